@@ -1,0 +1,48 @@
+"""`studio` command line: serve | export | params | train | evaluate | search | runs | bench."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from studio.errors import StudioError
+
+__all__ = ["main"]
+
+# Each sub-command lives in studio/commands/<name>.py with `add_parser(subparsers)` and
+# `run(args) -> int`. Modules load lazily so `studio params` does not import torch or mujoco.
+_COMMANDS: dict[str, str] = {
+    "params": "Print the design parameter spec and presets.",
+    "export": "Export a design as STL / 3MF / GLB parts, MJCF, or a benchmark object mesh.",
+    "evaluate": "Score a design's policy on the benchmark (AUC of success vs external force).",
+    "bench": "Run a benchmark (cad, env, ...) and print its figures.",
+}
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="studio", description=__doc__)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name, help_text in _COMMANDS.items():
+        module = importlib.import_module(f"studio.commands.{name}")
+        module.add_parser(sub, help_text)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except StudioError as exc:
+        print(f"studio {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"studio {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

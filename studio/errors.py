@@ -1,0 +1,17 @@
+"""The one error hierarchy of the studio: every user-facing failure is a StudioError."""
+
+from __future__ import annotations
+
+__all__ = ["DesignError", "ExportError", "StudioError"]
+
+
+class StudioError(Exception):
+    """Root of every error the studio reports to a user (one line, no traceback)."""
+
+
+class DesignError(StudioError, ValueError):
+    """A design parameter or design file is invalid; the message names what and what is allowed."""
+
+
+class ExportError(StudioError):
+    """An export could not be written (bad format, bad output path)."""
