@@ -16,8 +16,13 @@ __all__ = ["main"]
 _COMMANDS: dict[str, str] = {
     "params": "Print the design parameter spec and presets.",
     "export": "Export a design as STL / 3MF / GLB parts, MJCF, or a benchmark object mesh.",
-    "evaluate": "Score a design's policy on the benchmark (AUC of success vs external force).",
     "bench": "Run a benchmark (cad, env, ...) and print its figures.",
+}
+
+
+# Commands whose module may not be present in a partial checkout during development.
+_OPTIONAL: dict[str, str] = {
+    "evaluate": "Score a design's policy on the benchmark (AUC of success vs external force).",
 }
 
 
@@ -27,6 +32,12 @@ def _parser() -> argparse.ArgumentParser:
     sub.required = True
     for name, help_text in _COMMANDS.items():
         module = importlib.import_module(f"studio.commands.{name}")
+        module.add_parser(sub, help_text)
+    for name, help_text in _OPTIONAL.items():
+        try:
+            module = importlib.import_module(f"studio.commands.{name}")
+        except ModuleNotFoundError:
+            continue
         module.add_parser(sub, help_text)
     return parser
 
@@ -39,6 +50,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except StudioError as exc:
         print(f"studio {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into `head` and closed early
+        return 0
     except KeyboardInterrupt:
         print(f"studio {args.command}: interrupted", file=sys.stderr)
         return 130

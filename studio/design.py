@@ -6,7 +6,6 @@ import dataclasses
 import json
 import math
 import os
-
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -233,6 +232,8 @@ class HandDesign:
             raise DesignError(
                 f"unknown parameter {unknown[0]!r}; allowed: {', '.join(_SPEC)}"
             )
+        for key, value in params.items():
+            _SPEC[key].check(value)
         if not partial:
             missing = [k for k in _SPEC if k not in params]
             if missing:
@@ -277,7 +278,8 @@ class HandDesign:
         version = doc.get("schema_version")
         if version != SCHEMA_VERSION:
             raise DesignError(
-                f"{source}: schema_version = {version!r} is not supported; allowed: {SCHEMA_VERSION}"
+                f"{source}: schema_version = {version!r} is not supported; "
+                f"allowed: {SCHEMA_VERSION}"
             )
         extra = sorted(set(doc) - {"schema_version", "name", "parameters"})
         if extra:
@@ -348,7 +350,9 @@ def parse_design(text: str | bytes, source: str = "design") -> HandDesign:
     """Parse design JSON text (strict: NaN and Infinity are rejected)."""
 
     def _no_const(tok: str) -> None:
-        raise DesignError(f"{source}: {tok} is not allowed in a design file (numbers must be finite)")
+        raise DesignError(
+            f"{source}: {tok} is not allowed in a design file (numbers must be finite)"
+        )
 
     try:
         doc = json.loads(text, parse_constant=_no_const)

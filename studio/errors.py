@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["DesignError", "ExportError", "StudioError"]
+__all__ = ["DesignError", "ExportError", "SimError", "StudioError"]
 
 
 class StudioError(Exception):
@@ -15,3 +15,8 @@ class DesignError(StudioError, ValueError):
 
 class ExportError(StudioError):
     """An export could not be written (bad format, bad output path)."""
+
+
+class SimError(StudioError, ValueError):
+    """A simulation, task, metric or policy request is invalid (unknown object or scale, bad
+    force grid, a policy for another action mode); the message names what and what is allowed."""

@@ -31,6 +31,7 @@ __all__ = [
     "SOCKET_CLEARANCE",
     "SOCKET_WALL",
     "THUMB_BOSS_HEIGHT",
+    "WEDGE_EDGE",
     "Channel",
     "FingerFrame",
     "channels",
@@ -38,6 +39,7 @@ __all__ = [
     "finger_frames",
     "joint_offsets",
     "neck_section",
+    "tip_length",
     "tip_point",
     "web_thickness",
 ]
@@ -45,7 +47,7 @@ __all__ = [
 PALM_THICKNESS = 8.0
 """Palm plate thickness [mm]."""
 FINGER_CLEARANCE = 1.0
-"""Gap between a finger's back and the palm face, so a finger lying on the palm moves freely [mm]."""
+"""Gap between a finger's back and the palm face, so a finger on the palm moves freely [mm]."""
 MCP_GAP = 5.0
 """Length of the MCP neck (the two-way crease between mount and proximal phalanx) [mm]."""
 CREASE_GAP = 4.0
@@ -62,6 +64,8 @@ THUMB_BOSS_HEIGHT = PLUG_LENGTH
 """Height of the thumb mount above the palm face (its socket floor is the palm face) [mm]."""
 CHANNEL_DIAMETER = 1.6
 """Tendon channel diameter: a 0.8 mm braided line with clearance [mm]."""
+WEDGE_EDGE = 2.0
+"""Thickness of the wedge fingertip's thin edge, flush with the pad face [mm]."""
 
 JOINT_RANGES: dict[str, tuple[float, float]] = {
     # (ours) Ranges of the printed creases in NinjaFlex Edge 83A [deg]: the MCP neck bends
@@ -95,8 +99,25 @@ def tip_point(design: HandDesign) -> np.ndarray:
     For the wedge that is the middle of its thin edge at the pad side.
     """
     length = joint_offsets(design)["tip"]
-    z = 0.5 * design.finger_thickness - 1.0 if design.fingertip == "wedge" else 0.0
+    z = 0.5 * (design.finger_thickness - WEDGE_EDGE) if design.fingertip == "wedge" else 0.0
     return np.array([0.0, length, z])
+
+
+def tip_length(design: HandDesign) -> float:
+    """Length along Y' of the shaped end of the distal phalanx, ending at the tip [mm].
+
+    rounded: a half-ellipsoid dome, semi-axes (w/2, tip_length, t/2), tip_length = min(w, t)/2;
+    wedge: the back face slopes from the full section to a WEDGE_EDGE thick edge on the pad
+    side over half the distal length; flat: a square end whose pad and back edges are rounded
+    with radius tip_length = min(3, t/4). The CAD (finger.py) and the MuJoCo collision
+    shapes (hand_model.py) both read it from here.
+    """
+    w, t = design.finger_width, design.finger_thickness
+    if design.fingertip == "rounded":
+        return 0.5 * min(w, t)
+    if design.fingertip == "wedge":
+        return 0.5 * design.distal_length
+    return min(3.0, 0.25 * t)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,40 @@
+"""`studio bench NAME`: run a benchmark from studio.bench and print its figures."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+
+BENCHES = {
+    "cad": "full rebuild of every part to triangle meshes, and how it grows with resolution",
+    "env": "batched task stepping with a torch policy against raw MuJoCo stepping",
+}
+
+
+def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
+    p = sub.add_parser("bench", help=help_text, description=help_text)
+    names = p.add_subparsers(dest="bench", metavar="NAME")
+    names.required = True
+    for name, desc in BENCHES.items():
+        q = names.add_parser(name, help=desc, description=desc)
+        q.add_argument("--json", action="store_true", help="print the figures as JSON")
+        try:
+            module = importlib.import_module(f"studio.bench.{name}")
+        except ModuleNotFoundError:
+            continue
+        module.add_arguments(q)
+        q.set_defaults(func=_runner(module))
+
+
+def _runner(module):  # type: ignore[no-untyped-def]
+    def run(args: argparse.Namespace) -> int:
+        doc = module.run(args)
+        if args.json:
+            print(json.dumps(doc, indent=2))
+        else:
+            for key, value in doc.items():
+                print(f"{key}: {value}")
+        return 0
+
+    return run
