@@ -14,6 +14,7 @@ __all__ = ["main"]
 # Each sub-command lives in studio/commands/<name>.py with `add_parser(subparsers)` and
 # `run(args) -> int`. Modules load lazily so `studio params` does not import torch or mujoco.
 _COMMANDS: dict[str, str] = {
+    "serve": "Serve the browser design studio (binds 127.0.0.1 unless told otherwise).",
     "params": "Print the design parameter spec and presets.",
     "export": "Export a design as STL / 3MF / GLB parts, MJCF, or a benchmark object mesh.",
     "bench": "Run a benchmark (cad, env, ...) and print its figures.",

@@ -1,0 +1,28 @@
+"""`studio serve`: the browser design studio."""
+
+from __future__ import annotations
+
+import argparse
+
+from studio.design import resolve_design
+from studio.errors import StudioError
+
+
+def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
+    p = sub.add_parser("serve", help=help_text, description=help_text)
+    p.add_argument("--host", default="127.0.0.1",
+                   help="interface to bind (default 127.0.0.1: this machine only)")
+    p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
+    p.add_argument("--open", action="store_true", help="open a browser tab")
+    p.add_argument("--design", default="v5", help="design each new tab starts from")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not 0 < args.port < 65536:
+        raise StudioError(f"--port {args.port} is not a port; allowed: 1-65535")
+    design = resolve_design(args.design)
+    from studio.ui.app import serve
+
+    serve(args.host, args.port, args.open, design)
+    return 0

@@ -1,0 +1,115 @@
+"""The studio web app: one viser server, one independent editor session per browser tab."""
+
+from __future__ import annotations
+
+import threading
+import webbrowser
+from dataclasses import dataclass, field
+
+import viser
+
+from studio.design import PRESETS, HandDesign
+from studio.ui.cad_view import CadView
+from studio.ui.editor import Editor
+from studio.ui.export_panel import ExportPanel
+from studio.ui.history import History
+
+__all__ = ["Session", "Studio", "serve"]
+
+
+@dataclass
+class Session:
+    """Everything one tab owns."""
+
+    client: viser.ClientHandle
+    history: History
+    editor: Editor
+    cad: CadView
+    export: ExportPanel
+    extras: dict[str, object] = field(default_factory=dict)
+
+    def close(self) -> None:
+        self.cad.close()
+        for extra in self.extras.values():
+            close = getattr(extra, "close", None)
+            if close is not None:
+                close()
+
+
+class Studio:
+    """The server and its sessions. `sessions` is keyed by viser client id, behind a lock."""
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 8080,
+                 initial: HandDesign | None = None) -> None:
+        self.server = viser.ViserServer(host=host, port=port, label="DASH Studio", verbose=False)
+        self.initial = initial or PRESETS["v5"]
+        self.sessions: dict[int, Session] = {}
+        self._lock = threading.Lock()
+        self.server.gui.configure_theme(control_width="large", dark_mode=False,
+                                        show_logo=False, brand_color=(60, 110, 180))
+        self.server.scene.set_up_direction("+z")
+        self.server.scene.add_grid("/grid", width=0.4, height=0.4, cell_size=0.01,
+                                   section_size=0.05, position=(0.0, 0.06, -0.05))
+        self.server.on_client_connect(self._connect)
+        self.server.on_client_disconnect(self._disconnect)
+
+    @property
+    def port(self) -> int:
+        return int(self.server.get_port())
+
+    def _connect(self, client: viser.ClientHandle) -> None:
+        client.camera.position = (0.22, -0.2, 0.26)
+        client.camera.look_at = (0.0, 0.07, 0.0)
+        history = History(self.initial)
+        client.gui.add_markdown("## DASH Studio")
+        with client.gui.add_folder("Print report", expand_by_default=True, order=1000):
+            housing = client.gui.add_checkbox("show motor housing", True)
+            report_md = client.gui.add_markdown("building...")
+        cad = CadView(client, report_md)
+        housing.on_update(lambda _: cad.set_housing_visible(housing.value))
+        session_box: dict[str, Session] = {}
+
+        def on_change(design: HandDesign) -> None:
+            cad.request(design)
+            for extra in session_box["s"].extras.values():
+                hook = getattr(extra, "design_changed", None)
+                if hook is not None:
+                    hook(design)
+
+        editor = Editor(client, history, on_change)
+        export = ExportPanel(client, lambda: history.current)
+        session = Session(client, history, editor, cad, export)
+        session_box["s"] = session
+        with self._lock:
+            self.sessions[client.client_id] = session
+        cad.request(history.current)
+
+    def _disconnect(self, client: viser.ClientHandle) -> None:
+        with self._lock:
+            session = self.sessions.pop(client.client_id, None)
+        if session is not None:
+            session.close()
+
+    def stop(self) -> None:
+        with self._lock:
+            sessions = list(self.sessions.values())
+            self.sessions.clear()
+        for s in sessions:
+            s.close()
+        self.server.stop()
+
+
+def serve(host: str = "127.0.0.1", port: int = 8080, open_browser: bool = False,
+          initial: HandDesign | None = None) -> None:
+    """Run the studio until interrupted."""
+    studio = Studio(host, port, initial)
+    url = f"http://{'127.0.0.1' if host in ('0.0.0.0', '::') else host}:{studio.port}"
+    print(f"DASH Studio at {url}  (Ctrl+C to stop)", flush=True)
+    if open_browser:
+        webbrowser.open(url)
+    try:
+        threading.Event().wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        studio.stop()

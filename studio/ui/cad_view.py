@@ -1,0 +1,103 @@
+"""Live CAD in the scene: rebuilds the printable parts of the editor's design off the UI thread."""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import viser
+
+from studio.design import HandDesign
+from studio.errors import StudioError
+from studio.geometry.parts import DEFAULT_SEGMENTS, build_parts, print_orientation
+from studio.geometry.report import report
+from studio.ui.worker import LatestWorker
+
+__all__ = ["CAD_ROOT", "CadView", "PART_COLOURS"]
+
+CAD_ROOT = "/cad"
+PART_COLOURS = {"palm": (236, 226, 206), "housing": (96, 99, 110)}
+FINGER_COLOUR = (152, 186, 230)
+
+
+@dataclass
+class CadStats:
+    """Latency of each rebuild: slider change received -> meshes sent [ms]."""
+
+    latencies_ms: list[float] = field(default_factory=list)
+    builds: int = 0
+    last_triangles: int = 0
+
+
+class CadView:
+    """Owns `/cad/<part>` meshes and the print report of one tab."""
+
+    def __init__(self, client: viser.ClientHandle, report_md: viser.GuiMarkdownHandle) -> None:
+        self._client = client
+        self._report_md = report_md
+        self.show_housing = True
+        self._handles: dict[str, viser.MeshHandle] = {}
+        self.stats = CadStats()
+        self._lock = threading.Lock()
+        self._worker: LatestWorker[HandDesign] = LatestWorker(self._rebuild, "cad-rebuild")
+        self.last_vertices: dict[str, np.ndarray] = {}
+
+    def request(self, design: HandDesign) -> None:
+        """Queue a rebuild; returns at once."""
+        self._worker.submit(design)
+
+    def idle(self, timeout: float = 10.0) -> bool:
+        return self._worker.idle(timeout)
+
+    def close(self) -> None:
+        self._worker.close()
+
+    def set_housing_visible(self, visible: bool) -> None:
+        self.show_housing = visible
+        handle = self._handles.get("housing")
+        if handle is not None:
+            handle.visible = visible
+
+    def _rebuild(self, design: HandDesign, t0: float) -> None:
+        try:
+            parts = build_parts(design, DEFAULT_SEGMENTS)
+            meshes = {n: p.to_mesh() for n, p in parts.items()}
+        except StudioError as exc:  # a design the CAD refuses: say so, keep the last meshes
+            self._report_md.content = f"**CAD error:** {exc}"
+            return
+        with self._client.atomic():
+            for name, mesh in meshes.items():
+                verts = np.asarray(mesh.vert_properties, dtype=np.float32)[:, :3] * 1e-3
+                faces = np.asarray(mesh.tri_verts, dtype=np.uint32)
+                self._handles[name] = self._client.scene.add_mesh_simple(
+                    f"{CAD_ROOT}/{name}", verts, faces,
+                    color=PART_COLOURS.get(name, FINGER_COLOUR),
+                    visible=self.show_housing or name != "housing",
+                )
+                self.last_vertices[name] = verts
+        self._client.flush()
+        dt = (time.perf_counter() - t0) * 1e3
+        with self._lock:
+            self.stats.latencies_ms.append(dt)
+            self.stats.builds += 1
+            self.stats.last_triangles = sum(len(m.tri_verts) for m in meshes.values())
+        # The print report (trimesh checks, slicing) comes after the meshes are on screen.
+        printable = {n: print_orientation(n, s, design) for n, s in parts.items()}
+        self._report_md.content = report_markdown(report(design, printable))
+
+
+def report_markdown(doc: dict) -> str:
+    """The print report as a markdown table."""
+    rows = ["| part | cm³ | g | bbox mm | ok |", "|---|---|---|---|---|"]
+    for p in doc["parts"]:
+        bbox = "×".join(f"{v:.0f}" for v in p["bbox_mm"])
+        ok = "✔" if p["watertight"] and p["winding_consistent"] else "✘"
+        rows.append(f"| {p['name']} | {p['volume_cm3']:.1f} | {p['mass_g']:.1f} | {bbox} | {ok} |")
+    walls = doc["crease_walls_mm"]
+    rows.append("")
+    rows.append(f"Total {doc['total_mass_g']:.0f} g. Thinnest crease wall "
+                f"{min(walls.values()):.2f} mm (MCP {walls['mcp']:.2f}, PIP {walls['pip']:.2f}, "
+                f"DIP {walls['dip']:.2f}). NinjaFlex Edge 1.19 g/cm³, PLA 1.24 g/cm³.")
+    return "\n".join(rows)

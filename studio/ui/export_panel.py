@@ -1,0 +1,81 @@
+"""Export panel: download the current design as STL parts (zip), 3MF, GLB or MJCF (zip)."""
+
+from __future__ import annotations
+
+import io
+import tempfile
+import zipfile
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import viser
+
+from studio.design import HandDesign
+from studio.errors import StudioError
+from studio.geometry.export import assembly_bytes, parts_3mf, parts_zip
+from studio.geometry.parts import build_parts, print_orientation
+from studio.ui.names import safe_filename
+
+__all__ = ["EXPORTS", "ExportPanel", "export_bytes"]
+
+EXPORTS: dict[str, tuple[str, str]] = {
+    # key: (button label, file suffix)
+    "stl": ("STL parts (zip)", "_parts.zip"),
+    "3mf": ("3MF (all parts)", ".3mf"),
+    "glb": ("GLB (assembled)", ".glb"),
+    "mjcf": ("MJCF (zip)", "_mjcf.zip"),
+}
+
+
+def export_bytes(design: HandDesign, kind: str) -> bytes:
+    """The bytes of one export of `design`."""
+    if kind == "mjcf":
+        from studio.geometry.mjcf import write_mjcf
+
+        with tempfile.TemporaryDirectory() as tmp:
+            files = write_mjcf(design, Path(tmp))
+            buf = io.BytesIO()
+            with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
+                for f in files:
+                    zf.write(f, Path(f).name)
+            return buf.getvalue()
+    parts = build_parts(design)
+    printable = {n: print_orientation(n, s, design) for n, s in parts.items()}
+    if kind == "stl":
+        return parts_zip(printable)
+    if kind == "3mf":
+        return parts_3mf(printable)
+    return assembly_bytes(parts, "glb")
+
+
+class ExportPanel:
+    """Buttons that build an export on a worker thread and send it to this tab."""
+
+    _pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="export")
+
+    def __init__(self, client: viser.ClientHandle, design: Callable[[], HandDesign]) -> None:
+        self._client = client
+        self._design = design
+        gui = client.gui
+        with gui.add_folder("Export"):
+            gui.add_markdown("Print-ready parts lie in print orientation; GLB and MJCF are "
+                             "the assembled hand.")
+            self.buttons = {}
+            for kind, (label, _) in EXPORTS.items():
+                button = gui.add_button(label, icon=viser.Icon.DOWNLOAD)
+                button.on_click(lambda _, k=kind: self._pool.submit(self._send, k))
+                self.buttons[kind] = button
+            self.status = gui.add_markdown("")
+
+    def _send(self, kind: str) -> None:
+        design = self._design()
+        self.status.content = f"Building {EXPORTS[kind][0]}..."
+        try:
+            data = export_bytes(design, kind)
+        except StudioError as exc:
+            self.status.content = f"**Export failed:** {exc}"
+            return
+        self._client.send_file_download(safe_filename(design.name, EXPORTS[kind][1]), data)
+        self.status.content = f"Sent {safe_filename(design.name, EXPORTS[kind][1])} " \
+                              f"({len(data) / 1024:.0f} KiB)."

@@ -1,0 +1,68 @@
+"""A coalescing background worker: only the newest request is built; callbacks never block."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from typing import Generic, TypeVar
+
+__all__ = ["LatestWorker"]
+
+T = TypeVar("T")
+
+
+class LatestWorker(Generic[T]):
+    """Runs `job(item, requested_at)` on its own thread for the latest submitted item.
+
+    A slider dragged across twenty values while one rebuild runs triggers one more rebuild,
+    of the last value, not twenty.
+    """
+
+    def __init__(self, job: Callable[[T, float], None], name: str) -> None:
+        self._job = job
+        self._cond = threading.Condition()
+        self._pending: tuple[T, float] | None = None
+        self._busy = False
+        self._closed = False
+        self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
+        self._thread.start()
+
+    def submit(self, item: T) -> None:
+        with self._cond:
+            self._pending = (item, time.perf_counter())
+            self._cond.notify()
+
+    def idle(self, timeout: float = 10.0) -> bool:
+        """Wait until nothing is pending or running (for tests and benchmarks)."""
+        end = time.monotonic() + timeout
+        with self._cond:
+            while self._pending is not None or self._busy:
+                left = end - time.monotonic()
+                if left <= 0:
+                    return False
+                self._cond.wait(left)
+        return True
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+
+    def _loop(self) -> None:
+        while True:
+            with self._cond:
+                while self._pending is None and not self._closed:
+                    self._cond.wait()
+                if self._closed:
+                    return
+                assert self._pending is not None
+                item, t0 = self._pending
+                self._pending = None
+                self._busy = True
+            try:
+                self._job(item, t0)
+            finally:
+                with self._cond:
+                    self._busy = False
+                    self._cond.notify_all()
