@@ -10,7 +10,16 @@ from typing import Any
 
 from studio.errors import StudioError
 
-__all__ = ["CHROMIUM_ARGS", "chromium_path", "headless_page"]
+__all__ = [
+    "CHROMIUM_ARGS",
+    "chromium_path",
+    "close_notifications",
+    "headless_page",
+    "number_field",
+    "open_folder",
+    "select_option",
+    "slider_thumb",
+]
 
 CHROMIUM_ARGS = [
     "--no-sandbox", "--disable-gpu-sandbox", "--disable-quic", "--no-first-run",
@@ -44,3 +53,52 @@ def headless_page(url: str, width: int = 1400, height: int = 900) -> Iterator[An
             yield page
         finally:
             browser.close()
+
+
+def _folder(page: Any, folder: str) -> Any:
+    """The panel folder titled `folder` (innermost match)."""
+    xpath = (f"xpath=//div[contains(@class,'mantine-Paper-root')][./div[normalize-space(text())"
+             f"='{folder}']]")
+    return page.locator(xpath).last
+
+
+def slider_thumb(page: Any, folder: str, label: str) -> Any:
+    """The draggable thumb of the slider `label` in folder `folder`."""
+    box = _folder(page, folder)
+    target = box.locator(f"xpath=.//label[normalize-space(text())='{label}']").first
+    ident = target.get_attribute("for")
+    return page.locator(f'[id="{ident}"] [role="slider"]')
+
+
+def number_field(page: Any, folder: str, label: str) -> Any:
+    """The number field beside the slider `label` in folder `folder`."""
+    box = _folder(page, folder)
+    target = box.locator(f"xpath=.//label[normalize-space(text())='{label}']").first
+    ident = target.get_attribute("for")
+    return page.locator(f'xpath=//*[@id="{ident}"]/following-sibling::div//input').first
+
+
+def open_folder(page: Any, folder: str) -> None:
+    """Expand a collapsed folder (no-op when it is open)."""
+    box = _folder(page, folder)
+    title = box.locator("xpath=./div").first
+    if box.locator("[role='slider']").count() == 0:
+        title.click()
+        page.wait_for_timeout(300)
+
+
+def select_option(page: Any, label: str, option: str) -> None:
+    """Pick `option` in the dropdown labelled `label`."""
+    target = page.locator(f"xpath=//label[normalize-space(text())='{label}']").first
+    ident = target.get_attribute("for")
+    page.locator(f'[id="{ident}"]').click()
+    page.get_by_role("option", name=option, exact=True).click()
+
+
+def close_notifications(page: Any) -> None:
+    """Dismiss toasts (the software-WebGL warning) so screenshots show the scene."""
+    for button in page.locator(".mantine-Notification-closeButton").all():
+        try:
+            button.click(timeout=500)
+        except Exception:  # noqa: BLE001 - a toast that closed itself meanwhile
+            pass

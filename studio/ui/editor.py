@@ -6,6 +6,7 @@ import dataclasses
 import json
 import threading
 from collections.abc import Callable
+from typing import Any
 
 import viser
 
@@ -102,7 +103,8 @@ class Editor:
         if getattr(current, name) == value:
             return
         try:
-            design = dataclasses.replace(current, **{name: value}, name=_custom(current.name))
+            changes: dict[str, Any] = {name: value, "name": _custom(current.name)}
+            design = dataclasses.replace(current, **changes)
         except StudioError as exc:
             self.show_error(str(exc))
             return
@@ -146,17 +148,19 @@ class Editor:
                 for n, slider in self.sliders.items():
                     value = float(getattr(design, n))
                     if slider.value != value:
-                        slider.value = value
-                self.tip.value = design.fingertip
-                self.preset.value = design.name if design.name in PRESETS else "custom"
-                self.name.value = design.name
+                        slider.value = value  # type: ignore[misc]  # viser's typed read-only
+                self.tip.value = design.fingertip  # type: ignore[misc]
+                self.preset.value = (  # type: ignore[misc]
+                    design.name if design.name in PRESETS else "custom")
+                self.name.value = design.name  # type: ignore[misc]
         finally:
             self._syncing.on = False
 
     # ---- files -------------------------------------------------------------------------
     def _download(self) -> None:
         data = (json.dumps(self.design.to_json(), indent=2) + "\n").encode()
-        self._client.send_file_download(safe_filename(self.design.name, ".json"), data)
+        self._client.send_file_download(safe_filename(self.design.name, ".json"), data,
+                                         save_immediately=True)
 
     def _upload(self) -> None:
         file = self.upload.value
@@ -174,7 +178,8 @@ class Editor:
 
     def show_error(self, text: str) -> None:
         self.message.content = f"**Not loaded:** {text}"
-        self._client.add_notification("Design not changed", text, color="red", auto_close_seconds=8.0)
+        self._client.add_notification("Design not changed", text, color="red",
+                                      auto_close_seconds=8.0)
 
 
 def _custom(name: str) -> str:

@@ -64,9 +64,15 @@ class ExportPanel:
             self.buttons = {}
             for kind, (label, _) in EXPORTS.items():
                 button = gui.add_button(label, icon=viser.Icon.DOWNLOAD)
-                button.on_click(lambda _, k=kind: self._pool.submit(self._send, k))
+                button.on_click(self._click(kind))
                 self.buttons[kind] = button
             self.status = gui.add_markdown("")
+
+    def _click(self, kind: str) -> Callable[[object], None]:
+        def handler(_: object) -> None:
+            self._pool.submit(self._send, kind)
+
+        return handler
 
     def _send(self, kind: str) -> None:
         design = self._design()
@@ -76,6 +82,7 @@ class ExportPanel:
         except StudioError as exc:
             self.status.content = f"**Export failed:** {exc}"
             return
-        self._client.send_file_download(safe_filename(design.name, EXPORTS[kind][1]), data)
+        self._client.send_file_download(safe_filename(design.name, EXPORTS[kind][1]), data,
+                                         save_immediately=True)
         self.status.content = f"Sent {safe_filename(design.name, EXPORTS[kind][1])} " \
                               f"({len(data) / 1024:.0f} KiB)."

@@ -1,0 +1,177 @@
+"""The studio in a real browser: Playwright driving Debian's Chromium headless."""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+
+import numpy as np
+import pytest
+import trimesh
+
+from studio.design import PARAMETERS, PRESETS
+from studio.ui.app import Studio
+from studio.ui.browser import (
+    chromium_path,
+    close_notifications,
+    headless_page,
+    number_field,
+    open_folder,
+    select_option,
+    slider_thumb,
+)
+from studio.ui.editor import GROUPS
+
+try:
+    chromium_path()
+except Exception:  # noqa: BLE001
+    pytest.skip("Debian chromium is not installed", allow_module_level=True)
+
+
+@pytest.fixture(scope="module")
+def studio():
+    st = Studio(port=0)
+    yield st
+    st.stop()
+
+
+@pytest.fixture(scope="module")
+def page(studio):
+    with headless_page(f"http://127.0.0.1:{studio.port}") as page:
+        page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
+        close_notifications(page)
+        yield page
+
+
+def session(studio):
+    (s,) = studio.sessions.values()
+    assert s.cad.idle(20)
+    return s
+
+
+def test_page_has_every_control(page, studio):
+    for title, names in GROUPS:
+        open_folder(page, title)
+    assert page.locator("[role=slider]").count() == sum(len(n) for _, n in GROUPS) == 19
+    for label in ("preset", "fingertip", "name"):
+        assert page.locator(f"xpath=//label[normalize-space(text())='{label}']").count() == 1
+    for text in ("undo", "redo", "reset", "download design JSON", "upload design JSON",
+                 "STL parts (zip)", "3MF (all parts)", "GLB (assembled)", "MJCF (zip)"):
+        assert page.get_by_text(text, exact=True).count() >= 1, text
+    s = session(studio)
+    assert set(s.cad.last_vertices) == {"palm", "index", "middle", "ring", "thumb", "housing"}
+
+
+def test_slider_changes_mesh_and_screen(page, studio):
+    s = session(studio)
+    before = {k: v.copy() for k, v in s.cad.last_vertices.items()}
+    shot_before = page.screenshot()
+    field = number_field(page, "Phalanges", "proximal [mm]")
+    field.fill("55")
+    field.press("Enter")
+    page.wait_for_function("() => true")
+    s = session(studio)
+    deadline = 50
+    while s.history.current.proximal_length != 55 and deadline:
+        page.wait_for_timeout(100)
+        deadline -= 1
+    assert s.cad.idle(20)
+    assert s.history.current.proximal_length == 55
+    # Server side: the finger meshes grew by 10 mm (0.01 m) along the finger; the palm did not.
+    grew = s.cad.last_vertices["middle"][:, 1].max() - before["middle"][:, 1].max()
+    assert grew == pytest.approx(0.010, abs=1e-5)
+    assert np.array_equal(s.cad.last_vertices["palm"], before["palm"])
+    page.wait_for_timeout(800)
+    assert page.screenshot() != shot_before
+
+
+def test_preset_sets_every_slider(page, studio):
+    select_option(page, "preset", "v7")
+    page.wait_for_timeout(500)
+    s = session(studio)
+    assert s.history.current == PRESETS["v7"]
+    for title, names in GROUPS:
+        open_folder(page, title)
+        for name in names:
+            spec = next(p for p in PARAMETERS if p.name == name)
+            label = s.editor.sliders[name].label
+            thumb = slider_thumb(page, title, label)
+            assert float(thumb.get_attribute("aria-valuenow")) == pytest.approx(
+                getattr(PRESETS["v7"], name), abs=1e-6), (name, spec.unit)
+
+
+def test_undo_redo(page, studio):
+    select_option(page, "preset", "v5")
+    page.wait_for_timeout(300)
+    field = number_field(page, "Palm", "width [mm]")
+    field.fill("70")
+    field.press("Enter")
+    page.wait_for_timeout(500)
+    s = session(studio)
+    assert s.history.current.palm_width == 70
+    page.get_by_text("undo", exact=True).click()
+    page.wait_for_timeout(500)
+    assert session(studio).history.current == PRESETS["v5"]
+    assert float(slider_thumb(page, "Palm", "width [mm]").get_attribute("aria-valuenow")) == 84
+    page.get_by_text("redo", exact=True).click()
+    page.wait_for_timeout(500)
+    assert session(studio).history.current.palm_width == 70
+
+
+def test_export_stl_zip_reloads_watertight(page, studio):
+    with page.expect_download() as info:
+        page.get_by_text("STL parts (zip)", exact=True).click()
+    data = open(info.value.path(), "rb").read()
+    with zipfile.ZipFile(io.BytesIO(data)) as zf:
+        names = sorted(zf.namelist())
+        assert names == sorted(f"{p}.stl" for p in ("palm", "index", "middle", "ring",
+                                                    "thumb", "housing"))
+        for n in names:
+            mesh = trimesh.load(io.BytesIO(zf.read(n)), file_type="stl")
+            assert mesh.is_watertight, n
+    assert info.value.suggested_filename.endswith("_parts.zip")
+
+
+def test_export_3mf_and_design_json(page, studio):
+    with page.expect_download() as info:
+        page.get_by_text("3MF (all parts)", exact=True).click()
+    scene = trimesh.load(info.value.path(), file_type="3mf")
+    assert len(scene.geometry) == 6 and all(m.is_watertight for m in scene.geometry.values())
+    with page.expect_download() as info:
+        page.get_by_text("download design JSON", exact=True).click()
+    doc = json.loads(open(info.value.path()).read())
+    assert doc["schema_version"] == 1
+    assert doc["parameters"] == session(studio).history.current.parameters()
+
+
+def test_bad_upload_shows_error_and_changes_nothing(page, studio, tmp_path):
+    before = session(studio).history.current
+    bad = tmp_path / "bad.json"
+    doc = PRESETS["v6"].to_json()
+    doc["parameters"]["palm_width"] = 500
+    bad.write_text(json.dumps(doc))
+    page.locator("input[type=file]").set_input_files(str(bad))
+    page.get_by_text("is out of range", exact=False).first.wait_for(timeout=5000)
+    assert "'palm_width' = 500 is out of range; allowed range [69, 99] mm" in page.content()
+    assert session(studio).history.current == before
+    good = tmp_path / "good.json"
+    good.write_text(json.dumps(PRESETS["v6"].to_json()))
+    page.locator("input[type=file]").set_input_files(str(good))
+    page.wait_for_timeout(1000)
+    assert session(studio).history.current == PRESETS["v6"]
+
+
+def test_tabs_have_their_own_editor(page, studio):
+    select_option(page, "preset", "v5")
+    other = page.context.new_page()
+    other.goto(f"http://127.0.0.1:{studio.port}")
+    other.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
+    assert len(studio.sessions) == 2
+    select_option(other, "preset", "v3")
+    other.wait_for_timeout(500)
+    names = sorted(s.history.current.name for s in studio.sessions.values())
+    assert names == ["v3", "v5"]
+    other.close()
+    page.wait_for_timeout(500)
+    assert len(studio.sessions) == 1
