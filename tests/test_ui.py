@@ -51,9 +51,12 @@ def session(studio):
 
 
 def test_page_has_every_control(page, studio):
+    s = session(studio)
+    assert sum(len(n) for _, n in GROUPS) == 19
     for title, names in GROUPS:
         open_folder(page, title)
-    assert page.locator("[role=slider]").count() == sum(len(n) for _, n in GROUPS) == 19
+        for name in names:
+            assert slider_thumb(page, title, s.editor.sliders[name].label).count() == 1, name
     for label in ("preset", "fingertip", "name"):
         assert page.locator(f"xpath=//label[normalize-space(text())='{label}']").count() == 1
     for text in ("undo", "redo", "reset", "download design JSON", "upload design JSON",
@@ -175,3 +178,20 @@ def test_tabs_have_their_own_editor(page, studio):
     other.close()
     page.wait_for_timeout(500)
     assert len(studio.sessions) == 1
+
+
+def test_physics_preview_poses_follow_the_grasp_slider(page, studio):
+    s = session(studio)
+    physics = s.extras["physics"]
+    assert physics.idle(30)
+    model, data = physics.model, physics.data
+    tip = model.site("index_tip").id
+    before = data.site_xpos[tip].copy()
+    open_folder(page, "Physics preview")
+    field = number_field(page, "Physics preview", "grasp")
+    field.fill("1")
+    field.press("Enter")
+    page.wait_for_timeout(2500)
+    moved = np.linalg.norm(physics.data.site_xpos[tip] - before)
+    assert moved > 0.03  # the index tip swept several cm as the finger closed
+    assert physics.frames_sent > 10

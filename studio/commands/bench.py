@@ -9,6 +9,7 @@ import json
 BENCHES = {
     "cad": "full rebuild of every part to triangle meshes, and how it grows with resolution",
     "env": "batched task stepping with a torch policy against raw MuJoCo stepping",
+    "ui": "slider change in headless Chromium -> updated CAD meshes sent to the browser",
 }
 
 

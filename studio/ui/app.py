@@ -40,7 +40,8 @@ class Studio:
     """The server and its sessions. `sessions` is keyed by viser client id, behind a lock."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8080,
-                 initial: HandDesign | None = None) -> None:
+                 initial: HandDesign | None = None, physics: bool = True) -> None:
+        self.physics = physics
         self.server = viser.ViserServer(host=host, port=port, label="DASH Studio", verbose=False)
         self.initial = initial or PRESETS["v5"]
         self.sessions: dict[int, Session] = {}
@@ -58,8 +59,8 @@ class Studio:
         return int(self.server.get_port())
 
     def _connect(self, client: viser.ClientHandle) -> None:
-        client.camera.position = (0.22, -0.2, 0.26)
-        client.camera.look_at = (0.0, 0.07, 0.0)
+        client.camera.position = (0.42, -0.16, 0.3)
+        client.camera.look_at = (0.02, 0.2, -0.02)
         history = History(self.initial)
         client.gui.add_markdown("## DASH Studio")
         with client.gui.add_folder("Print report", expand_by_default=True, order=1000):
@@ -80,6 +81,10 @@ class Studio:
         export = ExportPanel(client, lambda: history.current)
         session = Session(client, history, editor, cad, export)
         session_box["s"] = session
+        if self.physics:
+            from studio.ui.physics_view import PhysicsView
+
+            session.extras["physics"] = PhysicsView(client, history.current)
         with self._lock:
             self.sessions[client.client_id] = session
         cad.request(history.current)

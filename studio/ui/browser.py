@@ -96,9 +96,12 @@ def select_option(page: Any, label: str, option: str) -> None:
 
 
 def close_notifications(page: Any) -> None:
-    """Dismiss toasts (the software-WebGL warning) so screenshots show the scene."""
-    for button in page.locator(".mantine-Notification-closeButton").all():
-        try:
-            button.click(timeout=500)
-        except Exception:  # noqa: BLE001 - a toast that closed itself meanwhile
-            pass
+    """Hide viser's toast about software WebGL (headless Chromium renders with SwiftShader),
+    so screenshots show the scene; the studio's own notifications stay visible."""
+    page.add_style_tag(content=".mantine-Notification-root:has(> div > "
+                               "div:first-child:is(:not(:empty))) { }")
+    page.evaluate("""() => {
+        for (const n of document.querySelectorAll('.mantine-Notification-root')) {
+            if (n.textContent.includes('Software WebGL')) n.style.display = 'none';
+        }
+    }""")

@@ -42,6 +42,9 @@ class CadView:
         self.stats = CadStats()
         self._lock = threading.Lock()
         self._worker: LatestWorker[HandDesign] = LatestWorker(self._rebuild, "cad-rebuild")
+        # The print report (trimesh checks, slicing) waits for the slider to rest.
+        self._reporter: LatestWorker[HandDesign] = LatestWorker(self._report, "cad-report",
+                                                                delay=0.3)
         self.last_vertices: dict[str, np.ndarray] = {}
 
     def request(self, design: HandDesign) -> None:
@@ -49,10 +52,11 @@ class CadView:
         self._worker.submit(design)
 
     def idle(self, timeout: float = 10.0) -> bool:
-        return self._worker.idle(timeout)
+        return self._worker.idle(timeout) and self._reporter.idle(timeout)
 
     def close(self) -> None:
         self._worker.close()
+        self._reporter.close()
 
     def set_housing_visible(self, visible: bool) -> None:
         self.show_housing = visible
@@ -83,7 +87,10 @@ class CadView:
             self.stats.latencies_ms.append(dt)
             self.stats.builds += 1
             self.stats.last_triangles = sum(len(m.tri_verts) for m in meshes.values())
-        # The print report (trimesh checks, slicing) comes after the meshes are on screen.
+        self._reporter.submit(design)
+
+    def _report(self, design: HandDesign, _t0: float) -> None:
+        parts = build_parts(design, DEFAULT_SEGMENTS)
         printable = {n: print_orientation(n, s, design) for n, s in parts.items()}
         self._report_md.content = report_markdown(report(design, printable))
 

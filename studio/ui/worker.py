@@ -19,8 +19,10 @@ class LatestWorker(Generic[T]):
     of the last value, not twenty.
     """
 
-    def __init__(self, job: Callable[[T, float], None], name: str) -> None:
+    def __init__(self, job: Callable[[T, float], None], name: str, delay: float = 0.0) -> None:
+        """`delay` [s]: wait until submissions pause this long before starting (debounce)."""
         self._job = job
+        self._delay = delay
         self._cond = threading.Condition()
         self._pending: tuple[T, float] | None = None
         self._busy = False
@@ -57,6 +59,14 @@ class LatestWorker(Generic[T]):
                 if self._closed:
                     return
                 assert self._pending is not None
+                while self._delay > 0 and not self._closed:
+                    assert self._pending is not None
+                    quiet = time.perf_counter() - self._pending[1]
+                    if quiet >= self._delay:
+                        break
+                    self._cond.wait(self._delay - quiet)
+                if self._closed or self._pending is None:
+                    return
                 item, t0 = self._pending
                 self._pending = None
                 self._busy = True

@@ -1,0 +1,176 @@
+"""MuJoCo preview of the editor's design: the hand on its mount over the table with an object.
+
+The model is rebuilt off the UI thread when the design changes; a sim thread steps it at real
+time while something moves and pushes body poses to the tab at 30 Hz.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import mujoco
+import numpy as np
+import viser
+
+from studio.design import FINGERS, HandDesign
+from studio.geometry.hand_model import FINGER_JOINTS
+from studio.geometry.objects import INSTANCES, ObjectInstance
+from studio.geometry.scene import scene_spec
+from studio.ui.mj_meshes import body_meshes
+from studio.ui.worker import LatestWorker
+
+__all__ = ["SIM_OFFSET", "SIM_ROOT", "PhysicsView", "instance_label"]
+
+SIM_ROOT = "/sim"
+SIM_OFFSET = (0.06, 0.36, -0.12)
+"""Where the simulated scene sits in the studio's scene, beside the CAD [m]."""
+FPS = 30.0
+
+
+def instance_label(inst: ObjectInstance) -> str:
+    return f"{inst.name} x{inst.scale:g}"
+
+
+class PhysicsView:
+    """Owns `/sim/...` for one tab: model, pose sliders, and a real-time stepping thread."""
+
+    def __init__(self, client: viser.ClientHandle, design: HandDesign) -> None:
+        self._client = client
+        self._lock = threading.RLock()
+        self.model: mujoco.MjModel | None = None
+        self.data: mujoco.MjData | None = None
+        self._frames: dict[int, viser.FrameHandle] = {}
+        self._design = design
+        self._instance = INSTANCES[0]
+        self._settle_until = 0.0
+        self._closed = threading.Event()
+        self.frames_sent = 0
+        gui = client.gui
+        self.root = client.scene.add_frame(SIM_ROOT, show_axes=False, position=SIM_OFFSET)
+        with gui.add_folder("Physics preview", order=500):
+            self.show = gui.add_checkbox("show physics", True)
+            labels = [instance_label(i) for i in INSTANCES]
+            self.object = gui.add_dropdown("object", labels, initial_value=labels[0])
+            self.close_amount = gui.add_slider("grasp", 0.0, 1.0, 0.01, 0.0,
+                                               hint="synergy: flex every finger joint")
+            self.spread = gui.add_slider("spread", -1.0, 1.0, 0.01, 0.0,
+                                         hint="synergy: abduction of every finger")
+            self.lift = gui.add_slider("mount height [m]", -0.2, 0.05, 0.005, 0.0,
+                                       hint="mount z relative to its home pose")
+            self.status = gui.add_markdown("")
+        with gui.add_folder("Joints [deg]", expand_by_default=False, order=501):
+            self.joints: dict[str, viser.GuiSliderHandle] = {}
+            for f in FINGERS:
+                for k in FINGER_JOINTS:
+                    self.joints[f"{f}_{k}"] = gui.add_slider(f"{f} {k}", -90.0, 90.0, 1.0, 0.0)
+        self.show.on_update(lambda _: setattr(self.root, "visible", self.show.value))
+        self.object.on_update(lambda _: self._pick_object(self.object.value))
+        self.close_amount.on_update(lambda _: self._synergy())
+        self.spread.on_update(lambda _: self._synergy())
+        self.lift.on_update(lambda _: self._kick())
+        for slider in self.joints.values():
+            slider.on_update(lambda _: self._kick())
+        self._builder: LatestWorker[tuple[HandDesign, ObjectInstance]] = LatestWorker(
+            self._build, "physics-build", delay=0.3)
+        self._thread = threading.Thread(target=self._loop, name="physics-step", daemon=True)
+        self._thread.start()
+        self.design_changed(design)
+
+    # ---- hooks from the app --------------------------------------------------------------
+    def design_changed(self, design: HandDesign) -> None:
+        self._design = design
+        self._builder.submit((design, self._instance))
+
+    def idle(self, timeout: float = 20.0) -> bool:
+        return self._builder.idle(timeout)
+
+    def close(self) -> None:
+        self._closed.set()
+        self._builder.close()
+
+    # ---- controls -------------------------------------------------------------------------
+    def _pick_object(self, label: str) -> None:
+        self._instance = next(i for i in INSTANCES if instance_label(i) == label)
+        self._builder.submit((self._design, self._instance))
+
+    def _synergy(self) -> None:
+        """Grasp and spread move the joint sliders; those are the servo targets."""
+        c, s = float(self.close_amount.value), float(self.spread.value)
+        with self._client.atomic():
+            for name, slider in self.joints.items():
+                kind = name.rsplit("_", 1)[1]
+                value = 20.0 * s if kind == "abd" else c * {"mcp": 70, "pip": 80, "dip": 60}[kind]
+                slider.value = round(value, 1)  # type: ignore[misc]
+        self._kick()
+
+    def _kick(self, seconds: float = 3.0) -> None:
+        self._settle_until = time.monotonic() + seconds
+
+    def targets(self) -> np.ndarray | None:
+        """Actuator targets from the sliders, clipped to each actuator's ctrlrange."""
+        with self._lock:
+            model = self.model
+            if model is None:
+                return None
+            ctrl = np.zeros(model.nu)
+            for a in range(model.nu):
+                name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
+                joint = name.removesuffix("_act")
+                if joint in self.joints:
+                    ctrl[a] = np.radians(float(self.joints[joint].value))
+                elif joint == "mount_z":
+                    ctrl[a] = float(self.lift.value)
+            lo, hi = model.actuator_ctrlrange.T
+            return np.clip(ctrl, lo, hi)
+
+    # ---- model and stepping ---------------------------------------------------------------
+    def _build(self, item: tuple[HandDesign, ObjectInstance], _t0: float) -> None:
+        design, instance = item
+        model = scene_spec(design, instance).compile()
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        meshes = body_meshes(model, world_extent=0.16)
+        with self._lock, self._client.atomic():
+            for frame in self._frames.values():
+                frame.remove()
+            self._frames = {}
+            for body, items in meshes.items():
+                frame = self._client.scene.add_frame(f"{SIM_ROOT}/b{body}", show_axes=False,
+                                                     position=data.xpos[body],
+                                                     wxyz=data.xquat[body])
+                for k, (mesh, rgb) in enumerate(items):
+                    self._client.scene.add_mesh_simple(
+                        f"{SIM_ROOT}/b{body}/g{k}", mesh.vertices.astype(np.float32),
+                        mesh.faces.astype(np.uint32), color=rgb)
+                self._frames[body] = frame
+            self.model, self.data = model, data
+        self.status.content = (f"{model.nbody} bodies, {model.njnt} joints, {model.nu} "
+                               f"actuators; object **{instance_label(instance)}** "
+                               f"({instance.mass * 1000:.0f} g)")
+        self._kick()
+
+    def push_poses(self) -> None:
+        with self._lock:
+            if self.data is None:
+                return
+            with self._client.atomic():
+                for body, frame in self._frames.items():
+                    frame.position = self.data.xpos[body]
+                    frame.wxyz = self.data.xquat[body]
+        self.frames_sent += 1
+
+    def _loop(self) -> None:
+        period = 1.0 / FPS
+        while not self._closed.wait(period):
+            if time.monotonic() > self._settle_until:
+                continue
+            ctrl = self.targets()
+            with self._lock:
+                model, data = self.model, self.data
+                if model is None or data is None or ctrl is None:
+                    continue
+                data.ctrl[:] = ctrl
+                steps = max(1, round(period / model.opt.timestep))
+                mujoco.mj_step(model, data, nstep=steps)
+            self.push_poses()
