@@ -1,0 +1,108 @@
+"""Policy checkpoints: a torch file with the TaskLayout it was trained on, checked before use.
+
+Format (a dict saved with `torch.save`, loaded with `weights_only=True`):
+
+    {"format": "dash-policy", "version": 1, "layout": TaskLayout.to_json(),
+     "kind": "mlp", "hidden": [256, 256], "state_dict": {...}}
+
+`kind = "mlp"` is a plain tanh MLP from observations to actions (the deterministic action of
+a Gaussian PPO policy); the training issue may add kinds. The layout check comes first, so a
+checkpoint for another action mode, level or observation layout fails with one clear error.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from studio.errors import SimError
+from studio.sim.layout import TaskLayout, check_layout
+
+__all__ = ["CHECKPOINT_FORMAT", "MLPPolicy", "load_checkpoint", "load_policy", "save_checkpoint"]
+
+CHECKPOINT_FORMAT = "dash-policy"
+"""Value of the `format` key of a policy checkpoint."""
+
+
+class MLPPolicy:
+    """A torch MLP `obs -> tanh(...) -> action`, run in float32 without gradients."""
+
+    def __init__(self, layout: TaskLayout, hidden: tuple[int, ...] = (256, 256),
+                 state_dict: dict[str, Any] | None = None, seed: int = 0) -> None:
+        import torch
+
+        self.layout, self.hidden = layout, tuple(int(h) for h in hidden)
+        layers: list[torch.nn.Module] = []
+        width = layout.obs_dim
+        with torch.random.fork_rng(devices=[]):  # seeded weights, global RNG untouched
+            torch.manual_seed(seed)
+            for h in self.hidden:
+                layers += [torch.nn.Linear(width, h), torch.nn.Tanh()]
+                width = h
+            layers.append(torch.nn.Linear(width, layout.act_dim))
+        self.net = torch.nn.Sequential(*layers)
+        if state_dict is not None:
+            try:
+                self.net.load_state_dict(state_dict)
+            except (RuntimeError, KeyError) as exc:
+                raise SimError(f"checkpoint weights do not fit an MLP {list(self.hidden)}: "
+                               f"{str(exc).splitlines()[0]}") from None
+        self.net.eval()
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        import torch
+
+        with torch.inference_mode():
+            x = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32))
+            return torch.clamp(self.net(x), -1.0, 1.0).numpy().astype(float)
+
+
+def save_checkpoint(path: str | os.PathLike[str], policy: MLPPolicy, **extra: Any) -> Path:
+    """Write an MLP policy checkpoint (atomically)."""
+    import io
+
+    import torch
+
+    from studio.atomic import write_bytes_atomic
+
+    doc = {"format": CHECKPOINT_FORMAT, "version": 1, "layout": policy.layout.to_json(),
+           "kind": "mlp", "hidden": list(policy.hidden),
+           "state_dict": policy.net.state_dict(), **extra}
+    buf = io.BytesIO()
+    torch.save(doc, buf)
+    return write_bytes_atomic(Path(path), buf.getvalue())
+
+
+def load_checkpoint(path: str | os.PathLike[str]) -> tuple[TaskLayout, dict[str, Any]]:
+    """Read a checkpoint; returns its layout and the whole document."""
+    import pickle
+
+    import torch
+
+    p = Path(path)
+    try:
+        doc = torch.load(p, map_location="cpu", weights_only=True)
+    except FileNotFoundError:
+        raise SimError(f"policy checkpoint {str(p)!r} does not exist") from None
+    except (OSError, RuntimeError, EOFError, pickle.UnpicklingError) as exc:
+        raise SimError(f"{str(p)!r} is not a readable torch checkpoint: "
+                       f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
+    if not isinstance(doc, dict) or "layout" not in doc:
+        raise SimError(f"{str(p)!r} is not a policy checkpoint: it has no 'layout' entry")
+    return TaskLayout.from_json(doc["layout"], source=str(p)), doc
+
+
+def load_policy(path: str | os.PathLike[str], task_layout: TaskLayout) -> MLPPolicy:
+    """Load a checkpoint and check its layout against the task's before building the policy."""
+    layout, doc = load_checkpoint(path)
+    check_layout(task_layout, layout, source=f"policy {str(path)!r}")
+    kind = doc.get("kind")
+    if kind != "mlp":
+        raise SimError(f"policy {str(path)!r} has kind {kind!r}; this studio runs: mlp")
+    hidden = doc.get("hidden")
+    if not isinstance(hidden, (list, tuple)) or not all(isinstance(h, int) for h in hidden):
+        raise SimError(f"policy {str(path)!r}: 'hidden' must be a list of layer widths")
+    return MLPPolicy(layout, tuple(hidden), doc.get("state_dict"))

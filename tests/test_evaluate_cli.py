@@ -1,0 +1,109 @@
+"""`studio evaluate`: JSON and text output, checkpoints, and one clear error per bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from studio.cli import main
+from studio.commands.evaluate import parse_forces
+from studio.design import PRESETS
+from studio.errors import SimError
+from studio.sim.checkpoint import MLPPolicy, load_checkpoint, save_checkpoint
+from studio.sim.env import Task
+from studio.sim.task import TaskConfig
+
+SMALL = ["--design", "v5", "--object", "sphere", "--scale", "1", "--goals", "2",
+         "--forces", "3", "--no-progress"]
+
+
+def _run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
+    rc = main(["evaluate", *args])
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def test_json_output(capsys: pytest.CaptureFixture[str]) -> None:
+    rc, out, _ = _run(capsys, *SMALL, "--policy", "none", "--json")
+    assert rc == 0
+    doc = json.loads(out)
+    assert doc["auc"] == 0.0 and doc["success_at_zero"] == 0.0
+    assert doc["per_object"] == {"sphere": 0.0}
+    assert doc["curve"] == [{"force": 0.0, "success": 0.0}, {"force": 0.5, "success": 0.0},
+                            {"force": 1.0, "success": 0.0}]
+    assert doc["episodes"] == 6 and doc["wall_s"] > 0
+    assert doc["level"] == "grasp"
+    assert doc["metric_version"] == "grasp-v1:pos0.02,rot0.4,lift0.03,ep2s"
+    assert doc["design"] == "v5" and doc["policy"] == "none"
+
+
+def test_text_output(capsys: pytest.CaptureFixture[str]) -> None:
+    rc, out, _ = _run(capsys, *SMALL, "--policy", "none", "--level", "reorient")
+    assert rc == 0
+    assert "level reorient (reorient-v1:pos0.02,rot0.4,lift0.03,ep2s)" in out
+    assert "1 instances x 3 forces x 2 goals = 6 episodes" in out
+    assert "M = 0.00 %" in out and "S(0) = 0.000" in out
+    assert "per object [%]: sphere 0.0" in out
+    assert "S(F): 0 N 0.000  0.5 N 0.000  1 N 0.000" in out
+
+
+def test_checkpoint_policy_runs_and_a_mismatch_is_refused(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    joint = Task.for_design(PRESETS["v5"], objects=["sphere"], scales=[1.0])
+    good = save_checkpoint(tmp_path / "joint.pt", MLPPolicy(joint.layout, hidden=(8,)))
+    layout, doc = load_checkpoint(good)
+    assert layout == joint.layout and doc["kind"] == "mlp"
+    rc, out, _ = _run(capsys, *SMALL, "--policy", str(good), "--json")
+    assert rc == 0 and json.loads(out)["episodes"] == 6
+
+    tendon = Task.for_design(PRESETS["v5"], TaskConfig(actuation="tendon"),
+                             objects=["sphere"], scales=[1.0])
+    bad = save_checkpoint(tmp_path / "tendon.pt", MLPPolicy(tendon.layout, hidden=(8,)))
+    rc, _, err = _run(capsys, *SMALL, "--policy", str(bad))
+    assert rc == 2
+    assert err.count("\n") == 1 and "error: policy" in err
+    assert "was built for action mode 'tendon' but the task uses 'joint'" in err
+    # With the matching actuation the same checkpoint runs.
+    rc, _, _ = _run(capsys, *SMALL, "--policy", str(bad), "--actuation", "tendon")
+    assert rc == 0
+
+
+def test_a_torch_file_without_layout_is_refused(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "weights.pt"
+    torch.save({"state_dict": {}}, path)
+    rc, _, err = _run(capsys, *SMALL, "--policy", str(path))
+    assert rc == 2 and "is not a policy checkpoint: it has no 'layout' entry" in err
+    (tmp_path / "junk.pt").write_text("not torch")
+    rc, _, err = _run(capsys, *SMALL, "--policy", str(tmp_path / "junk.pt"))
+    assert rc == 2 and "is not a readable torch checkpoint" in err
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--object", "banana"],
+     "unknown object 'banana'; allowed: barbell, board, cross3d, pen, ring, sphere"),
+    (["--scale", "2"], "object scale 2.0 is not allowed; allowed: 0.75, 1, 1.25"),
+    (["--forces", "0,-0.5,1"], "has a negative force"),
+    (["--forces", "0,1,0.5"], "is not strictly increasing"),
+    (["--forces", "1"], "need an integer >= 2"),
+    (["--forces", "many"], "is neither a number of levels nor a list"),
+    (["--goals", "0"], "--goals 0"),
+    (["--policy", "missing.pt"], "'missing.pt' is neither none, scripted nor an existing"),
+    (["--design", "v9"], "design 'v9' is neither a preset nor a .json file"),
+])
+def test_bad_input_is_one_clear_error(capsys: pytest.CaptureFixture[str], args: list[str],
+                                      message: str) -> None:
+    rc, out, err = _run(capsys, "--policy", "none", "--no-progress", *args)
+    assert rc == 2 and out == ""
+    assert err.startswith("studio evaluate: error: ") and err.count("\n") == 1
+    assert message in err
+
+
+def test_parse_forces() -> None:
+    assert parse_forces("3") == [0.0, 0.5, 1.0]
+    assert parse_forces("0, 0.25,1") == [0.0, 0.25, 1.0]
+    with pytest.raises(SimError):
+        parse_forces("0,x")

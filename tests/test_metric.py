@@ -1,0 +1,199 @@
+"""The AUC metric: worked examples by hand, force grids, bad input, a held-still hand scores 0."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from studio.design import PRESETS
+from studio.errors import SimError, StudioError
+from studio.sim.auc import auc, check_force_grid, force_grid
+from studio.sim.checkpoint import MLPPolicy
+from studio.sim.env import Task, TaskEnv
+from studio.sim.layout import TaskLayout
+from studio.sim.metric import evaluate, score
+from studio.sim.policy import HoldStill, ScriptedPolicy, make_policy
+from studio.sim.scene import InstanceSpec
+from studio.sim.task import TaskConfig
+
+
+def test_auc_worked_example_three_levels() -> None:
+    # F = 0, 0.5, 1 N with S = 1, 0.5, 0:
+    #   trapezoids 0.5 * (1 + 0.5) * 0.5 = 0.375 and 0.5 * (0.5 + 0) * 0.5 = 0.125
+    #   M = (0.375 + 0.125) / 1 N = 0.5
+    assert auc([0.0, 0.5, 1.0], [1.0, 0.5, 0.0]) == pytest.approx(0.5)
+
+
+def test_auc_worked_example_default_grid() -> None:
+    # 11 levels 0, 0.1, ..., 1 N; S steps down by 0.25 every two levels:
+    #   S = 1, 1, .75, .75, .5, .5, .25, .25, 0, 0, 0
+    #   pair means 1, .875, .75, .625, .5, .375, .25, .125, 0, 0 sum to 4.5
+    #   M = 0.1 N * 4.5 / 1 N = 0.45
+    s = [1, 1, 0.75, 0.75, 0.5, 0.5, 0.25, 0.25, 0, 0, 0]
+    assert auc(force_grid(11), s) == pytest.approx(0.45)
+    assert auc(force_grid(11), np.ones(11)) == pytest.approx(1.0)
+    assert auc(force_grid(11), np.zeros(11)) == 0.0
+
+
+def test_auc_divides_by_fmax() -> None:
+    # On [0, 2] N with S = 1 then 0: area 0.5 * 1 * 2 = 1, divided by Fmax = 2 N -> 0.5.
+    assert auc([0.0, 2.0], [1.0, 0.0]) == pytest.approx(0.5)
+
+
+def test_force_grid_default() -> None:
+    np.testing.assert_allclose(force_grid(), np.arange(11) / 10.0)
+    np.testing.assert_allclose(force_grid(3), [0.0, 0.5, 1.0])
+
+
+@pytest.mark.parametrize(("grid", "message"), [
+    ([0.0, -0.5, 1.0], "has a negative force"),
+    ([0.0, 0.5, 0.5, 1.0], "is not strictly increasing"),
+    ([0.0, 1.0, 0.5], "is not strictly increasing"),
+    ([0.1, 0.5, 1.0], "must start at 0 N"),
+    ([0.0], "needs at least two levels"),
+    ([0.0, float("nan")], "not finite"),
+])
+def test_bad_force_grid(grid: list[float], message: str) -> None:
+    with pytest.raises(SimError, match=message):
+        check_force_grid(grid)
+    with pytest.raises(SimError, match=message):
+        auc(grid, np.zeros(len(grid)))
+
+
+def test_bad_levels_and_success() -> None:
+    with pytest.raises(SimError, match="need an integer >= 2"):
+        force_grid(1)
+    with pytest.raises(SimError, match=r"must lie in \[0, 1\]"):
+        auc([0.0, 1.0], [0.5, 1.5])
+    with pytest.raises(SimError, match="shape"):
+        auc([0.0, 1.0], [0.5])
+
+
+def _spec(name: str, obj: str, scale: float) -> InstanceSpec:
+    return InstanceSpec(name=name, build=lambda: None, symmetries=np.eye(1, 4),  # type: ignore
+                        object=obj, scale=scale)
+
+
+def test_score_worked_example() -> None:
+    # Two instances of one object, grid 0, 0.5, 1 N, two goals each:
+    #   a: successes (1, 1), (1, 0), (0, 0) -> S = 1, .5, 0 -> M = 50 %  (first example)
+    #   b: successes (1, 0), (0, 0), (0, 0) -> S = .5, 0, 0 -> M = 0.5 * .5 * .5 = 12.5 %
+    #   mean over instances 31.25 %; the mean curve .75, .25, 0 has the same AUC:
+    #   0.5 * (.75 + .25) * .5 + 0.5 * .25 * .5 = .25 + .0625 = .3125
+    specs = [_spec("pen_1", "pen", 1.0), _spec("pen_1.25", "pen", 1.25)]
+    inst = np.array([0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1])
+    force = np.array([0, 0, 1, 1, 2, 2] * 2)
+    ok = np.array([1, 1, 1, 0, 0, 0, 1, 0, 0, 0, 0, 0], dtype=bool)
+    curves, per_instance, per_object, m = score(specs, [0.0, 0.5, 1.0], inst, force, ok)
+    assert per_instance == pytest.approx({"pen_1": 50.0, "pen_1.25": 12.5})
+    assert per_object == pytest.approx({"pen": 31.25})
+    assert m == pytest.approx(31.25)
+    mean_curve = curves.groupby("force")["success"].mean().to_numpy()
+    np.testing.assert_allclose(mean_curve, [0.75, 0.25, 0.0])
+    assert 100 * auc([0.0, 0.5, 1.0], mean_curve) == pytest.approx(m)
+    assert list(curves.columns) == ["instance", "object", "scale", "force", "success",
+                                    "episodes"]
+    assert curves["episodes"].tolist() == [2] * 6
+
+
+@pytest.fixture(scope="module")
+def small_task() -> Task:
+    return Task.for_design(PRESETS["v5"], objects=["sphere", "pen"], scales=[1.0])
+
+
+def test_held_still_hand_scores_zero(small_task: Task) -> None:
+    ev = evaluate(small_task, HoldStill(small_task.hold_action()), forces=[0.0, 0.5, 1.0],
+                  goals=3, nthread=2)
+    assert ev.auc == 0.0
+    assert ev.success_at_zero == 0.0
+    assert ev.episodes == 2 * 3 * 3
+    assert set(ev.per_instance) == {"sphere_1", "pen_1"}
+    doc = ev.to_json()
+    for key in ("auc", "success_at_zero", "per_object", "curve", "episodes", "wall_s",
+                "level", "metric_version"):
+        assert key in doc
+    assert doc["curve"] == [{"force": 0.0, "success": 0.0}, {"force": 0.5, "success": 0.0},
+                            {"force": 1.0, "success": 0.0}]
+    assert doc["level"] == "grasp"
+    assert doc["metric_version"] == "grasp-v1:pos0.02,rot0.4,lift0.03,ep2s"
+
+
+def test_evaluate_is_deterministic_and_reports_progress(small_task: Task) -> None:
+    calls: list[tuple[int, int]] = []
+    policy = MLPPolicy(small_task.layout, hidden=(16,), seed=3)
+    a = evaluate(small_task, policy, forces=[0.0, 1.0], goals=2, seed=5, nthread=2,
+                 progress=lambda d, t: calls.append((d, t)))
+    b = evaluate(small_task, policy, forces=[0.0, 1.0], goals=2, seed=5, nthread=1)
+    assert a.curves.equals(b.curves)
+    steps = small_task.config.episode_steps
+    assert calls[-1] == (steps, steps) and len(calls) == steps
+
+
+def test_bad_evaluation_input(small_task: Task) -> None:
+    hold = HoldStill(small_task.hold_action())
+    with pytest.raises(SimError, match="negative force"):
+        evaluate(small_task, hold, forces=[0.0, -1.0, 1.0])
+    with pytest.raises(SimError, match="not strictly increasing"):
+        evaluate(small_task, hold, forces=[0.0, 1.0, 0.5])
+    with pytest.raises(SimError, match="goals = 0"):
+        evaluate(small_task, hold, goals=0)
+    with pytest.raises(SimError, match="unknown object instance 'ring_1'; allowed: pen_1, sphere_1"):
+        evaluate(small_task, hold, instances=["ring_1"])
+
+
+def test_unknown_object_or_scale() -> None:
+    with pytest.raises(SimError, match="unknown object 'banana'; allowed: barbell, board"):
+        Task.for_design(PRESETS["v5"], objects=["banana"])
+    with pytest.raises(SimError, match="object scale 2.0 is not allowed; allowed: 0.75, 1, 1.25"):
+        Task.for_design(PRESETS["v5"], scales=[2.0])
+
+
+def test_policy_for_another_action_mode_is_refused(small_task: Task) -> None:
+    tendon = Task.for_design(PRESETS["v5"], TaskConfig(actuation="tendon"),
+                             objects=["sphere"], scales=[1.0])
+    policy = MLPPolicy(tendon.layout, hidden=(8,))
+    with pytest.raises(SimError, match="built for action mode 'tendon' but the task uses "
+                                       "'joint'") as err:
+        evaluate(small_task, policy, goals=1)
+    assert isinstance(err.value, StudioError)
+    assert isinstance(policy.layout, TaskLayout)
+
+
+
+def test_scripted_controller_shows_that_force_matters() -> None:
+    """The scripted pinch lifts pens at 0 N; 1 N in a random direction defeats it."""
+    task = Task.for_design(PRESETS["v5"], objects=["pen"])
+    ev = evaluate(task, make_policy("scripted", task), forces=[0.0, 1.0], goals=8, nthread=2)
+    curves = ev.curves.pivot(index="instance", columns="force", values="success")
+    drop = curves[0.0] - curves[1.0]
+    assert (drop > 0).any(), curves
+    assert ev.success_at_zero > 0.0
+    assert 0.0 < ev.auc < 100.0 * ev.success_at_zero
+
+
+def test_scripted_adapter_maps_targets_to_actions() -> None:
+    task = Task.for_design(PRESETS["v5"], objects=["sphere"], scales=[1.0])
+    policy = make_policy("scripted", task)
+    assert isinstance(policy, ScriptedPolicy)
+    env = TaskEnv(task, np.zeros(3, dtype=int), seed=0, auto_reset=False)
+    obs = env.observe()
+    hold_mount = env.ctrl[:, :6].copy()
+    for _ in range(20):  # into the descent: the hand has moved toward the object
+        obs = env.step(policy.act(obs)).obs
+    index = np.full(3, task.objects.index("sphere_1"))
+    t = np.full(3, 21 * task.config.control_dt)
+    mount, fingers = policy.script.targets(index, policy._xy, policy._yaw, t)
+    a = policy.act(obs)
+    env.apply_action(a)
+    lo, hi = task.scene.ctrlrange[6:, 0], task.scene.ctrlrange[6:, 1]
+    np.testing.assert_allclose(env.ctrl[:, 6:], np.clip(fingers, lo, hi), atol=1e-9)
+    # Mount: a delta toward the script's target, saturating at the task's mount rates.
+    rate = np.where(task.scene.mount_is_slide, task.config.mount_speed,
+                    task.config.mount_turn_rate) * task.config.control_dt
+    start = obs[:, task.layout.obs_slice("mount_target")]
+    np.testing.assert_allclose(env.ctrl[:, :6], start + np.clip(mount - start, -rate, rate),
+                               atol=1e-9)
+    assert np.abs(env.ctrl[:, :6] - hold_mount).max() > 0.05
+    # The remembered start position is the object's world position (it rests near 0, 0).
+    assert np.abs(policy._xy[:, :2]).max() <= task.config.object_xy_range + 2e-3
+    env.close()
