@@ -24,6 +24,7 @@ _COMMANDS: dict[str, str] = {
 # Commands whose module may not be present in a partial checkout during development.
 _OPTIONAL: dict[str, str] = {
     "evaluate": "Score a design's policy on the benchmark (AUC of success vs external force).",
+    "train": "Train, fine-tune or resume an expert policy for a design (PPO).",
 }
 
 

@@ -5,8 +5,10 @@ Format (a dict saved with `torch.save`, loaded with `weights_only=True`):
     {"format": "dash-policy", "version": 1, "layout": TaskLayout.to_json(),
      "kind": "mlp", "hidden": [256, 256], "state_dict": {...}}
 
-`kind = "mlp"` is a plain tanh MLP from observations to actions (the deterministic action of
-a Gaussian PPO policy); the training issue may add kinds. The layout check comes first, so a
+`kind = "mlp"` is a plain tanh MLP from observations to actions. `kind = "ppo"` is the
+trained actor-critic (`studio.sim.networks.ActorCritic`: running observation normalizer,
+Gaussian actor, critic) with `{"model": {"obs_dim", "act_dim", "hidden"}, "design": design
+JSON, "training": {...}}`; it runs as its deterministic mean. The layout check comes first, so a
 checkpoint for another action mode, level or observation layout fails with one clear error.
 """
 
@@ -21,7 +23,16 @@ import numpy as np
 from studio.errors import SimError
 from studio.sim.layout import TaskLayout, check_layout
 
-__all__ = ["CHECKPOINT_FORMAT", "MLPPolicy", "load_checkpoint", "load_policy", "save_checkpoint"]
+__all__ = [
+    "CHECKPOINT_FORMAT",
+    "MLPPolicy",
+    "PPOPolicy",
+    "load_checkpoint",
+    "load_policy",
+    "load_ppo_model",
+    "save_checkpoint",
+    "save_ppo_policy",
+]
 
 CHECKPOINT_FORMAT = "dash-policy"
 """Value of the `format` key of a policy checkpoint."""
@@ -95,13 +106,70 @@ def load_checkpoint(path: str | os.PathLike[str]) -> tuple[TaskLayout, dict[str,
     return TaskLayout.from_json(doc["layout"], source=str(p)), doc
 
 
-def load_policy(path: str | os.PathLike[str], task_layout: TaskLayout) -> MLPPolicy:
+class PPOPolicy:
+    """A trained actor-critic run as its deterministic mean (normalizer included)."""
+
+    def __init__(self, layout: TaskLayout, model: Any, doc: dict[str, Any]) -> None:
+        self.layout, self.model = layout, model
+        self.design = doc.get("design")
+        """The design JSON the policy was trained on (None if not recorded)."""
+        self.training = doc.get("training", {})
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.model.act(obs)
+
+
+def save_ppo_policy(path: str | os.PathLike[str], model: Any, layout_json: dict[str, Any],
+                    **extra: Any) -> Path:
+    """Write a trained ActorCritic as a `kind = "ppo"` checkpoint (atomically)."""
+    import io
+
+    import torch
+
+    from studio.atomic import write_bytes_atomic
+
+    doc = {"format": CHECKPOINT_FORMAT, "version": 1, "layout": layout_json, "kind": "ppo",
+           "model": model.config(), "state_dict": model.state_dict(), **extra}
+    buf = io.BytesIO()
+    torch.save(doc, buf)
+    return write_bytes_atomic(Path(path), buf.getvalue())
+
+
+def load_ppo_model(path: str | os.PathLike[str], task_layout: TaskLayout) -> Any:
+    """The ActorCritic of a `ppo` checkpoint, layout checked (for fine-tuning from it)."""
+    layout, doc = load_checkpoint(path)
+    check_layout(task_layout, layout, source=f"policy {str(path)!r}")
+    return _ppo_model(path, doc)
+
+
+def _ppo_model(path: str | os.PathLike[str], doc: dict[str, Any]) -> Any:
+    from studio.sim.networks import ActorCritic
+
+    if doc.get("kind") != "ppo":
+        raise SimError(f"policy {str(path)!r} has kind {doc.get('kind')!r}; fine-tuning needs a "
+                       f"ppo checkpoint (written by `studio train`)")
+    cfg = doc.get("model")
+    try:
+        model = ActorCritic(int(cfg["obs_dim"]), int(cfg["act_dim"]), tuple(cfg["hidden"]))
+        model.load_state_dict(doc["state_dict"])
+    except (TypeError, KeyError, RuntimeError) as exc:
+        raise SimError(f"policy {str(path)!r}: its weights do not load: "
+                       f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
+                       ) from None
+    model.eval()
+    return model
+
+
+def load_policy(path: str | os.PathLike[str], task_layout: TaskLayout
+                ) -> MLPPolicy | PPOPolicy:
     """Load a checkpoint and check its layout against the task's before building the policy."""
     layout, doc = load_checkpoint(path)
     check_layout(task_layout, layout, source=f"policy {str(path)!r}")
     kind = doc.get("kind")
+    if kind == "ppo":
+        return PPOPolicy(layout, _ppo_model(path, doc), doc)
     if kind != "mlp":
-        raise SimError(f"policy {str(path)!r} has kind {kind!r}; this studio runs: mlp")
+        raise SimError(f"policy {str(path)!r} has kind {kind!r}; this studio runs: mlp, ppo")
     hidden = doc.get("hidden")
     if not isinstance(hidden, (list, tuple)) or not all(isinstance(h, int) for h in hidden):
         raise SimError(f"policy {str(path)!r}: 'hidden' must be a list of layer widths")

@@ -1,0 +1,77 @@
+"""`studio train`: train (or fine-tune, or resume) an expert policy for a design."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+from pathlib import Path
+
+from studio.errors import StudioError
+
+
+def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
+    p = sub.add_parser(
+        "train", help=help_text, description=help_text,
+        epilog="Checkpoints go to OUT.train/ as training runs (state.pt, curve.csv, curve.png); "
+               "Ctrl+C or SIGTERM stops at the next iteration and keeps a usable policy. "
+               "`studio train --resume OUT.train` continues.")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--design", help="preset (v3, v5, v6, v7) or design JSON file")
+    src.add_argument("--resume", type=Path, metavar="DIR", help="continue the training in DIR")
+    p.add_argument("--out", type=Path, help="policy file to write (e.g. policies/v5.pt)")
+    p.add_argument("--budget", default="quick", help="tiny, quick (default) or standard")
+    p.add_argument("--init", type=Path, help="policy file to fine-tune from")
+    p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from studio.design import resolve_design
+    from studio.sim.train import BUDGETS, resume, train_design
+
+    stop = {"flag": False}
+
+    def _stop(*_: object) -> None:
+        stop["flag"] = True
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    bar = tqdm(total=None, unit="step", unit_scale=True, file=sys.stderr, dynamic_ncols=True)
+
+    def progress(m: dict[str, float]) -> None:
+        if bar.total is None:
+            bar.total = int(progress.total)  # type: ignore[attr-defined]
+        bar.n = int(m["global_step"])
+        sr = m["charts/success_rate"]
+        bar.set_postfix(success=f"{sr:.2f}" if math.isfinite(sr) else "-",
+                        ret=f"{m['charts/episodic_return']:.2f}", refresh=False)
+        bar.refresh()
+
+    if args.resume is not None:
+        import json
+
+        cfg = args.resume / "config.json"
+        if not cfg.exists():
+            raise StudioError(f"--resume {str(args.resume)!r} is not a training folder "
+                              f"(no config.json)")
+        progress.total = json.loads(cfg.read_text())["ppo"]["total_steps"]  # type: ignore
+        result = resume(args.resume, progress_fn=progress, should_stop=lambda: stop["flag"])
+    else:
+        if args.out is None:
+            raise StudioError("--design needs --out FILE (the policy to write)")
+        if args.budget not in BUDGETS:
+            raise StudioError(f"--budget {args.budget!r} is unknown; allowed: "
+                              f"{', '.join(BUDGETS)}")
+        design = resolve_design(args.design)
+        progress.total = BUDGETS[args.budget].total_steps  # type: ignore[attr-defined]
+        result = train_design(design, args.out, args.budget, init=args.init, seed=args.seed,
+                              progress_fn=progress, should_stop=lambda: stop["flag"])
+    bar.close()
+    state = "stopped" if stop["flag"] else "finished"
+    print(f"{state} after {result.steps} steps in {result.wall_s:.0f} s; policy "
+          f"{result.policy_path}; curve {result.folder / 'curve.png'}", file=sys.stderr)
+    return 0

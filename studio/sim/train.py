@@ -1,0 +1,193 @@
+"""Train an expert policy for a design: budgets, checkpoints as it goes, resume, learning curve.
+
+A training lives in a folder `<out>.train/` beside the policy file `<out>`:
+`state.pt` (weights, normalizer, optimizer, counters, RNG; written atomically every few
+iterations), `config.json`, `curve.csv` and `curve.png` (the learning curve). The policy file
+is written when training ends and at every checkpoint, so a stopped training leaves a usable
+policy. `resume(folder)` continues where the last checkpoint stopped.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from studio.atomic import write_bytes_atomic
+from studio.design import HandDesign
+from studio.errors import SimError
+from studio.sim.ppo import PPOConfig, TrainState, new_state, train
+
+__all__ = ["BUDGETS", "Budget", "TrainResult", "resume", "train_design"]
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How much to train: env rows, PPO steps, checkpoint spacing."""
+
+    envs_per_instance: int
+    """Parallel env rows per object instance (18 instances)."""
+    total_steps: int
+    """Policy steps to train for."""
+    checkpoint_every: int = 10
+    """Iterations between checkpoints."""
+
+
+BUDGETS: dict[str, Budget] = {
+    "tiny": Budget(envs_per_instance=2, total_steps=18 * 2 * 50 * 3, checkpoint_every=1),
+    "quick": Budget(envs_per_instance=8, total_steps=600_000),
+    "standard": Budget(envs_per_instance=14, total_steps=20_000_000),
+}
+TRAIN_FORCE_MAX = 1.0
+"""Rows train under constant forces spread evenly over [0, TRAIN_FORCE_MAX] N (random
+direction per episode), the range the metric scores."""
+
+
+@dataclass
+class TrainResult:
+    """What a training produced."""
+
+    policy_path: Path
+    folder: Path
+    steps: int
+    wall_s: float
+    curve: list[dict[str, float]]
+
+
+def _folder(out: Path) -> Path:
+    return out.with_name(out.name + ".train")
+
+
+def _make_env(design: HandDesign, envs_per_instance: int, seed: int, task_config: Any = None):
+    from studio.sim.env import Task, TaskEnv
+
+    task = Task.for_design(design, task_config)
+    n_inst = len(task.scene.names)
+    rows = n_inst * envs_per_instance
+    instance = np.arange(rows) % n_inst
+    force = np.linspace(0.0, TRAIN_FORCE_MAX, rows)[np.random.default_rng(seed).permutation(rows)]
+    return task, TaskEnv(task, instance, force, seed=seed)
+
+
+def _save(state: TrainState, folder: Path, out: Path, meta: dict[str, Any]) -> None:
+    from studio.sim.checkpoint import save_ppo_policy
+
+    buf = io.BytesIO()
+    torch.save({"model": state.model.state_dict(), "optimizer": state.optimizer.state_dict(),
+                "lr": state.lr, "iteration": state.iteration, "steps": state.steps,
+                "wall_s": state.wall_s, "curve": state.curve,
+                "torch_rng": torch.get_rng_state()}, buf)
+    write_bytes_atomic(folder / "state.pt", buf.getvalue())
+    write_curve(state.curve, folder)
+    save_ppo_policy(out, state.model, meta["layout"], design=meta["design"],
+                    training={"steps": state.steps, "wall_s": round(state.wall_s, 1),
+                              "budget": meta["budget"], "seed": meta["seed"],
+                              "init": meta.get("init")})
+
+
+def write_curve(curve: list[dict[str, float]], folder: Path) -> None:
+    """The learning curve as CSV and PNG (success rate and return against steps)."""
+    import pandas as pd
+
+    if not curve:
+        return
+    df = pd.DataFrame(curve)
+    write_bytes_atomic(folder / "curve.csv", df.to_csv(index=False).encode())
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3.2))
+    ax[0].plot(df["global_step"], df["charts/success_rate"], color="tab:blue")
+    ax[0].set(xlabel="policy steps", ylabel="success rate (training rows)", ylim=(0, 1))
+    ax[1].plot(df["global_step"], df["charts/episodic_return"], color="tab:orange")
+    ax[1].set(xlabel="policy steps", ylabel="episodic return")
+    for a in ax:
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    write_bytes_atomic(folder / "curve.png", buf.getvalue())
+
+
+def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
+                 init: str | Path | None = None, seed: int = 0,
+                 progress_fn: Callable[[dict[str, float]], None] | None = None,
+                 should_stop: Callable[[], bool] | None = None,
+                 ppo: PPOConfig | None = None) -> TrainResult:
+    """Train (or fine-tune from `init`, a policy file) an expert for `design`."""
+    if budget not in BUDGETS:
+        raise SimError(f"budget {budget!r} is unknown; allowed: {', '.join(BUDGETS)}")
+    out = Path(out)
+    folder = _folder(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    b = BUDGETS[budget]
+    config = replace(ppo or PPOConfig(), total_steps=b.total_steps, seed=seed)
+    meta = {"design": design.to_json(), "budget": budget, "seed": seed,
+            "init": None if init is None else str(init), "ppo": asdict(config),
+            "envs_per_instance": b.envs_per_instance, "checkpoint_every": b.checkpoint_every}
+    task, env = _make_env(design, b.envs_per_instance, seed)
+    meta["layout"] = task.layout.to_json()
+    write_bytes_atomic(folder / "config.json", (json.dumps(meta, indent=2) + "\n").encode())
+    init_model = None
+    if init is not None:
+        from studio.sim.checkpoint import load_ppo_model
+
+        init_model = load_ppo_model(init, task.layout)
+    state = new_state(task.layout.obs_dim, task.layout.act_dim, config, init_model)
+    return _run(env, config, state, folder, out, meta, b, progress_fn, should_stop)
+
+
+def resume(folder: str | Path, *, progress_fn: Callable[[dict[str, float]], None] | None = None,
+           should_stop: Callable[[], bool] | None = None) -> TrainResult:
+    """Continue a stopped training from its folder's last checkpoint."""
+    folder = Path(folder)
+    cfg_path, state_path = folder / "config.json", folder / "state.pt"
+    if not cfg_path.exists() or not state_path.exists():
+        raise SimError(f"{str(folder)!r} is not a training folder: it needs config.json and "
+                       f"state.pt (written by `studio train`)")
+    meta = json.loads(cfg_path.read_text())
+    design = HandDesign.from_json(meta["design"])
+    ppo = meta["ppo"]
+    config = PPOConfig(**{**ppo, "hidden": tuple(ppo["hidden"]),
+                          "lr_range": tuple(ppo["lr_range"])})
+    b = Budget(meta["envs_per_instance"], config.total_steps, meta["checkpoint_every"])
+    task, env = _make_env(design, b.envs_per_instance, meta["seed"] + 1000 * 0)
+    state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
+    try:
+        doc = torch.load(state_path, map_location="cpu", weights_only=False)
+        state.model.load_state_dict(doc["model"])
+        state.optimizer.load_state_dict(doc["optimizer"])
+    except Exception as exc:  # noqa: BLE001 - any unreadable state is one clear error
+        raise SimError(f"{str(state_path)!r} cannot be loaded: {exc}") from None
+    state.lr, state.iteration, state.steps = doc["lr"], doc["iteration"], doc["steps"]
+    state.wall_s, state.curve = doc["wall_s"], doc["curve"]
+    torch.set_rng_state(doc["torch_rng"])
+    # A resumed env starts fresh episodes from a seed advanced by the iteration count.
+    env.seed = int(meta["seed"]) + 7919 * state.iteration
+    out = folder.with_name(folder.name.removesuffix(".train"))
+    return _run(env, config, state, folder, out, meta, b, progress_fn, should_stop)
+
+
+def _run(env, config, state, folder, out, meta, b, progress_fn, should_stop) -> TrainResult:
+    def on_iter(st: TrainState, metrics: dict[str, float]) -> None:
+        if st.iteration % b.checkpoint_every == 0:
+            _save(st, folder, out, meta)
+        if progress_fn is not None:
+            progress_fn(metrics)
+
+    t0 = time.perf_counter()
+    state = train(env, config, state, progress_fn=on_iter, should_stop=should_stop)
+    _save(state, folder, out, meta)
+    env.close()
+    del t0
+    return TrainResult(out, folder, state.steps, state.wall_s, state.curve)

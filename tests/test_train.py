@@ -1,0 +1,110 @@
+"""PPO: GAE and losses against hand-worked numbers; a tiny training that must learn; resume."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from studio.design import PRESETS
+from studio.errors import SimError
+from studio.sim.networks import ActorCritic, RunningNorm
+from studio.sim.ppo import PPOConfig, gae, new_state, ppo_losses, train
+
+
+def test_gae_worked_example():
+    # T = 3, B = 1, gamma = 0.5, lambda = 0.5, the episode ends at t = 1 (done) and a new one
+    # runs at t = 2, cut by the rollout with V(s_3) = 4.
+    r = torch.tensor([[1.0], [2.0], [3.0]])
+    v = torch.tensor([[0.5], [1.0], [2.0]])
+    d = torch.tensor([[0.0], [1.0], [0.0]])
+    adv, ret = gae(r, v, d, torch.tensor([4.0]), gamma=0.5, lam=0.5)
+    # t=2: delta = 3 + 0.5*4 - 2 = 3;                          A2 = 3
+    # t=1: delta = 2 + 0 - 1 = 1 (terminal);                    A1 = 1
+    # t=0: delta = 1 + 0.5*1.0 - 0.5 = 1; A0 = 1 + 0.5*0.5*A1 = 1.25
+    assert adv[:, 0].tolist() == pytest.approx([1.25, 1.0, 3.0])
+    assert ret[:, 0].tolist() == pytest.approx([1.75, 2.0, 5.0])
+
+
+def test_ppo_losses_worked_example():
+    # ratio = e^0.5 = 1.6487 > 1 + clip for A > 0: clipped to 1.2 -> pg = -1.2 * 2 = -2.4
+    new, old = torch.tensor([0.5]), torch.tensor([0.0])
+    pg, vf, kl = ppo_losses(new, old, torch.tensor([2.0]), torch.tensor([3.0]),
+                            torch.tensor([1.0]), torch.tensor([2.0]), clip=0.2)
+    assert float(pg) == pytest.approx(-2.4)
+    # value: unclipped (3-2)^2 = 1, clipped old + 0.2 = 1.2 -> (1.2-2)^2 = 0.64; max = 1 -> 0.5
+    assert float(vf) == pytest.approx(0.5)
+    assert float(kl) == pytest.approx((math.exp(0.5) - 1) - 0.5)
+
+
+def test_running_norm_matches_numpy():
+    rng = np.random.default_rng(0)
+    data = rng.normal(3.0, 2.0, size=(300, 4))
+    norm = RunningNorm(4)
+    for chunk in np.split(data, 3):
+        norm.update(torch.as_tensor(chunk))
+    assert norm.mean.numpy() == pytest.approx(data.mean(0), abs=1e-3)
+    assert norm.var.numpy() == pytest.approx(data.var(0), rel=1e-3)
+
+
+@pytest.fixture(scope="module")
+def sphere_task():
+    from studio.sim.env import Task
+
+    return Task.for_design(PRESETS["v5"], objects=["sphere"], scales=[1.0])
+
+
+def test_tiny_training_learns(sphere_task):
+    """On the sphere alone, 10k steps of PPO raise the episodic return by more than half."""
+    from studio.sim.env import TaskEnv
+
+    env = TaskEnv(sphere_task, np.zeros(32, dtype=int), force=0.0, seed=0)
+    config = PPOConfig(total_steps=32 * 50 * 6, seed=0)
+    state = new_state(sphere_task.layout.obs_dim, sphere_task.layout.act_dim, config)
+    state = train(env, config, state)
+    returns = [m["charts/episodic_return"] for m in state.curve]
+    assert len(returns) == 6
+    assert np.mean(returns[-2:]) > 1.5 * returns[0], returns
+    env.close()
+
+
+def test_train_cli_resume_and_layout_errors(cli, tmp_path):
+    out = tmp_path / "v5.pt"
+    r = cli("train", "--design", "v5", "--out", str(out), "--budget", "tiny")
+    assert r.returncode == 0, r.stderr
+    folder = tmp_path / "v5.pt.train"
+    assert {p.name for p in folder.iterdir()} >= {"state.pt", "curve.csv", "curve.png",
+                                                  "config.json"}
+    import pandas as pd
+
+    curve = pd.read_csv(folder / "curve.csv")
+    assert curve["global_step"].tolist() == [1800, 3600, 5400]
+    # The shipped checkpoint carries weights, normalizer, design, layout and training record.
+    doc = torch.load(out, weights_only=True)
+    assert doc["kind"] == "ppo" and doc["design"]["name"] == "v5"
+    assert "norm.mean" in doc["state_dict"] and doc["layout"]["action_mode"] == "joint"
+    assert doc["training"]["steps"] == 5400
+    # Evaluate refuses it for another action mode.
+    r = cli("evaluate", "--design", "v5", "--policy", str(out), "--actuation", "tendon",
+            "--object", "sphere", "--goals", "1", "--forces", "2")
+    assert r.returncode == 2 and "action" in r.stderr and "Traceback" not in r.stderr
+    # Resume of a finished training continues from its counters (nothing left to do).
+    r = cli("train", "--resume", str(folder))
+    assert r.returncode == 0, r.stderr
+    assert "after 5400 steps" in r.stderr
+
+
+def test_fine_tune_needs_a_ppo_checkpoint(tmp_path):
+    from studio.sim.checkpoint import load_ppo_model
+    from studio.sim.env import Task
+
+    task = Task.for_design(PRESETS["v5"], objects=["pen"], scales=[1.0])
+    with pytest.raises(SimError, match="does not exist"):
+        load_ppo_model(tmp_path / "missing.pt", task.layout)
+    model = ActorCritic(task.layout.obs_dim, task.layout.act_dim, (8,))
+    from studio.sim.checkpoint import save_ppo_policy
+
+    save_ppo_policy(tmp_path / "p.pt", model, task.layout.to_json())
+    assert load_ppo_model(tmp_path / "p.pt", task.layout).hidden == (8,)
