@@ -89,7 +89,7 @@ def test_tendon_couples_pip_and_dip() -> None:
     assert pip == pytest.approx(dip, abs=0.05)  # equal crease stiffness shares it evenly
 
 
-@pytest.mark.parametrize("design", DESIGNS[:12], ids=[d.name for d in DESIGNS[:12]])
+@pytest.mark.parametrize("design", DESIGNS, ids=[d.name for d in DESIGNS])
 def test_link_lengths_and_finger_frames_match_design(design: HandDesign) -> None:
     model = hand_spec(design, mount=False).compile()
     for f in FINGERS:
@@ -103,7 +103,7 @@ def test_link_lengths_and_finger_frames_match_design(design: HandDesign) -> None
                                                                    abs=0.1)
 
 
-@pytest.mark.parametrize("design", DESIGNS[:10], ids=[d.name for d in DESIGNS[:10]])
+@pytest.mark.parametrize("design", DESIGNS[:16], ids=[d.name for d in DESIGNS[:16]])
 def test_fingertips_at_zero_pose_agree_with_cad(design: HandDesign) -> None:
     from studio.geometry.parts import build_parts
 

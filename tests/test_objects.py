@@ -13,7 +13,7 @@ import trimesh
 from studio.design import PRESETS
 from studio.errors import ExportError, SimError
 from studio.geometry.objects import (
-    DENSITY,
+    BALLAST_MASS,
     INSTANCES,
     OBJECTS,
     SCALES,
@@ -49,7 +49,9 @@ def test_dimensions_scale_and_cross3d_is_smallest() -> None:
         for (k, v1), (_, v0), (_, v2) in zip(one.dimensions, small.dimensions,
                                              big.dimensions, strict=True):
             assert (v0, v2) == pytest.approx((0.75 * v1, 1.25 * v1)), (name, k)
-        assert big.mass == pytest.approx(1.25**3 * one.mass)
+        assert (small.mass, one.mass, big.mass) == pytest.approx(
+            (0.75 * BALLAST_MASS, BALLAST_MASS, 1.25 * BALLAST_MASS))
+        assert big.volume == pytest.approx(1.25**3 * one.volume)
     size = {n: float(get_instance(n).extent.max()) for n in OBJECTS}
     assert min(size, key=size.__getitem__) == "cross3d"  # the paper's smallest object
     assert max(get_instance(n).extent.max() for n in OBJECTS) < 0.065  # fits an 84 mm palm
@@ -59,8 +61,8 @@ def test_dimensions_scale_and_cross3d_is_smallest() -> None:
 def test_mesh_is_watertight_and_matches_the_primitives(inst) -> None:
     mesh = object_mesh(inst.name, inst.scale)
     assert mesh.is_watertight and mesh.is_winding_consistent
-    # Mass from the analytic volume vs the printable solid (faceting, ring as capsules).
-    assert mesh.volume * 1e-9 * DENSITY == pytest.approx(inst.mass, rel=0.02)
+    # The analytic volume vs the printable solid (faceting, ring as capsules).
+    assert mesh.volume * 1e-9 == pytest.approx(inst.volume, rel=0.02)
     lo, hi = mesh.bounds
     assert 0.5e-3 * (hi - lo) == pytest.approx(inst.extent, abs=5e-4)
     assert lo[2] == pytest.approx(0.0, abs=1e-6)  # rests on the print bed

@@ -250,7 +250,7 @@ def test_reorient_goals_are_random_rotations() -> None:
 
 
 def test_external_force_moves_the_object(task: Task) -> None:
-    """The force is in the physics: 1 N pushes the 56 g sphere along its direction."""
+    """The force is in the physics: 1 N rolls the 150 g sphere along its horizontal part."""
     hold = np.tile(task.hold_action(), (8, 1))
     k = task.scene.index("sphere_1")
     pushed = TaskEnv(task, np.full(8, k), force=1.0, seed=4)
@@ -265,9 +265,13 @@ def test_external_force_moves_the_object(task: Task) -> None:
     still = free.sim.state[:, qo: qo + 3] - start
     assert np.abs(still).max() < 1e-3
     direction = pushed._xfrc[:, s.object_body, :3]
-    cos = np.sum(moved * direction, axis=1) / np.linalg.norm(moved, axis=1)
-    assert np.all(np.linalg.norm(moved, axis=1) > 0.005)
-    assert np.all(cos > 0.3)  # along the force (the table and gravity bend the path)
+    side = np.linalg.norm(direction[:, :2], axis=1) > 0.3  # rows pushed sideways enough
+    assert side.sum() >= 3
+    flat = moved[side, :2]
+    cos = np.sum(flat * direction[side, :2], axis=1) / (
+        np.linalg.norm(flat, axis=1) * np.linalg.norm(direction[side, :2], axis=1))
+    assert np.all(np.linalg.norm(flat, axis=1) > 0.002)
+    assert np.all(cos > 0.5)  # along the force's horizontal part
     pushed.close()
     free.close()
 

@@ -1,1 +1,4 @@
-"""Benchmarks behind `studio bench NAME`; each module has add_arguments(parser) and run(args) -> dict."""
+"""Benchmarks behind `studio bench NAME`.
+
+Each module has `add_arguments(parser)` and `run(args) -> dict`.
+"""

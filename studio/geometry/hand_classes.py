@@ -71,8 +71,11 @@ class Drive:
 
 DRIVES: dict[str, Drive] = {
     # Fingers (ours): an XC330-M288 (0.9 N m stall) through a tendon on a ~6 mm moment arm
-    # gives roughly 0.5 N m at a joint; the servo reaches it at ~30 deg of error.
-    "abd": Drive(kp=1.0, kv=0.02, force=0.3, armature=1e-4),
+    # gives roughly 0.5 N m at a flexion joint; the servo reaches it at ~30 deg of error.
+    # Abduction: the bidirectional pulley (r ~ 8 mm) pulls the side tendons on a 7.5 mm lever,
+    # so nearly the motor's stall torque reaches the MCP; the two-finger scissor pinch that
+    # lifts the 110-190 g benchmark objects needs it (0.3 N m lifted none, 0.6 N m 81%).
+    "abd": Drive(kp=3.0, kv=0.04, force=0.9, armature=1e-4),
     "mcp": Drive(kp=1.0, kv=0.03, force=0.5, armature=1e-4),
     "pip": Drive(kp=1.0, kv=0.02, force=0.5, armature=1e-4),
     "dip": Drive(kp=1.0, kv=0.02, force=0.5, armature=1e-4),

@@ -7,19 +7,26 @@ the board's thin axis along z, the cross3d standing on one arm. Sizes are in met
 the one-hot object id: shapes alphabetically, each at scales 0.75, 1, 1.25.
 
 Sizes at scale 1 (ours: DESIGN.md section 3; sized for a DASH hand with ~100 mm fingers,
-19 x 16 mm sections and an 84 mm palm). Density 500 kg/m^3 (PLA printed with ~30 % infill),
-so mass scales with scale^3; friction 1.0 (the paper's grip-tape covered objects).
+19 x 16 mm sections and an 84 mm palm). Masses (ours): every print is ballasted (steel shot
+in a hollow print) to `BALLAST_MASS` x scale: 112 / 150 / 188 g at scales 0.75 / 1 / 1.25.
+The metric pushes objects with up to 1 N in any direction for the whole episode (the paper):
+the 3-110 g of plain PLA prints slid or flew off before any grasp (the scripted grasp scored
+M = 7.7 %, S(0.7 N) = 0), while 150 g on the friction-1 table resists most directions of 1 N
+(it slides only when 1 N (cos a + sin a) > mu m g) and stays liftable by the two-finger pinch
+(150 g: 96 % scripted lifts; 200 g: 0 %).
+Friction 1.0 for object contacts (the paper's grip-tape covered objects).
 
-| object  | shape at scale 1 [mm]                              | mass [g] | scripted grasp |
-|---------|----------------------------------------------------|----------|----------------|
-| barbell | bar r 6 x 100 between plates r 18 x 12; 124 long   | 17.9     | bar, narrow    |
-| board   | box 80 x 50 x 12, lying flat                       | 24.0     | across 50, wide |
-| cross3d | three orthogonal bars 45 x 12 x 12 (span 45)       | 8.0      | arm ends, wide |
-| pen     | capsule r 6 with a 110 cylinder (122 long)         | 6.7      | narrow         |
-| ring    | 12 capsules r 6 on a circle r 25 (62 outer)        | 8.9      | across, wide   |
-| sphere  | r 30                                               | 56.5     | equator, wide  |
+| object  | shape at scale 1 [mm]                              | volume [cm3] | scripted grasp |
+|---------|----------------------------------------------------|--------------|----------------|
+| barbell | bar r 6 x 100 between plates r 18 x 12; 124 long   | 35.7         | bar, narrow    |
+| board   | box 80 x 50 x 12, lying flat                       | 48.0         | across 50, wide |
+| cross3d | three orthogonal bars 45 x 12 x 12 (span 45)       | 16.0         | arm ends, wide |
+| pen     | capsule r 6 with a 110 cylinder (122 long)         | 13.3         | narrow         |
+| ring    | 12 capsules r 6 on a circle r 25 (62 outer)        | 17.8         | across, wide   |
+| sphere  | r 30                                               | 113.1        | equator, wide  |
 
-Masses at scale 1; "narrow" is the index-middle pinch, "wide" index-ring (`sim/grasp_plan`).
+Volumes at scale 1; mass 150 g each at scale 1; "narrow" is the index-middle pinch, "wide"
+index-ring (`sim/grasp_plan`).
 cross3d is the smallest object (the paper's precision object), the pen the thinnest.
 """
 
@@ -40,7 +47,7 @@ from studio.atomic import write_bytes_atomic
 from studio.errors import ExportError, SimError
 
 __all__ = [
-    "DENSITY",
+    "BALLAST_MASS",
     "INSTANCES",
     "OBJECTS",
     "SCALES",
@@ -56,8 +63,8 @@ __all__ = [
 
 OBJECTS: tuple[str, ...] = ("barbell", "board", "cross3d", "pen", "ring", "sphere")
 SCALES: tuple[float, ...] = (0.75, 1.0, 1.25)
-DENSITY = 500.0
-"""Effective density of the printed objects [kg/m^3]."""
+BALLAST_MASS = 0.15
+"""Mass of a ballasted object at scale 1 [kg]; an instance weighs BALLAST_MASS x scale."""
 FRICTION = (1.0, 0.005, 0.0001)
 """Object friction: sliding [-], torsional [m], rolling [m]."""
 RING_SEGMENTS = 12
@@ -106,7 +113,7 @@ class ObjectInstance:
     parts: tuple[Primitive, ...]
     """Collision and visual primitives in the object frame."""
     mass: float
-    """Mass [kg]: DENSITY x the solid's volume (overlaps counted once)."""
+    """Mass [kg]: BALLAST_MASS x scale (ballasted print)."""
     rest_height: float
     """Height of the object frame above the table top when resting at identity [m]."""
     symmetry: tuple[tuple[float, float, float, float], ...]
@@ -117,6 +124,8 @@ class ObjectInstance:
     """True for the sphere: every rotation maps it onto itself (rotation error is 0)."""
     friction: tuple[float, float, float] = FRICTION
     """Sliding [-], torsional [m] and rolling [m] friction."""
+    volume: float = 0.0
+    """Solid volume of the primitives, overlaps counted once [m^3]."""
 
     @property
     def key(self) -> str:
@@ -231,8 +240,8 @@ def _build(name: str, s: float, index: int) -> ObjectInstance:
         volume, rest, full = parts[0].volume(), r, True
     else:  # pragma: no cover - guarded by OBJECTS
         raise SimError(f"unknown object {name!r}; allowed: {', '.join(OBJECTS)}")
-    return ObjectInstance(name, s, index, dims, tuple(parts), DENSITY * volume, rest, sym, axis,
-                          full)
+    return ObjectInstance(name, s, index, dims, tuple(parts), BALLAST_MASS * s, rest, sym, axis,
+                          full, volume=volume)
 
 
 INSTANCES: tuple[ObjectInstance, ...] = tuple(

@@ -20,8 +20,9 @@ __all__ = ["TABLE_FRICTION", "TABLE_HEIGHT", "add_scene", "scene_spec"]
 
 TABLE_HEIGHT = 0.4
 """Height of the table top above the floor [m] (drawn only; the floor has no contact)."""
-TABLE_FRICTION = (0.5, 0.005, 0.0001)
-"""Table friction (sliding, torsional, rolling); it wins over the object's by priority."""
+TABLE_FRICTION = (1.0, 0.005, 0.0001)
+"""Table friction (sliding, torsional, rolling); it wins over the object's by priority.
+Sliding 1.0: grip-taped objects on the benchmark table (the paper's real setup)."""
 
 
 def add_scene(spec: mujoco.MjSpec, instance: ObjectInstance | None = None) -> mujoco.MjSpec:

@@ -148,7 +148,7 @@ def _ppo_model(path: str | os.PathLike[str], doc: dict[str, Any]) -> Any:
     if doc.get("kind") != "ppo":
         raise SimError(f"policy {str(path)!r} has kind {doc.get('kind')!r}; fine-tuning needs a "
                        f"ppo checkpoint (written by `studio train`)")
-    cfg = doc.get("model")
+    cfg = doc.get("model") or {}
     try:
         model = ActorCritic(int(cfg["obs_dim"]), int(cfg["act_dim"]), tuple(cfg["hidden"]))
         model.load_state_dict(doc["state_dict"])

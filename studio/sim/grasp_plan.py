@@ -1,12 +1,15 @@
 """Grasp poses for the scripted controller: a scissor pinch between two fingers, per design.
 
 Why a scissor (measured, DESIGN.md section 3): on a DASH hand the thumb stands on the palm
-face 60-80 mm behind the finger bases and is longer than the fingers, so thumb and finger
-pads can only face each other across wide gaps (>= ~45 mm) high above the table; a sampled
-search over v5's joint space found no thumb-finger pad pinch of a 12 mm pen at table height.
-Two neighbouring fingers can: with the mount pitched 90 deg (palm vertical, fingers straight
-down), MCP abduction is a scissor motion in the vertical plane, the fingers' flat sides are
-vertical jaws reaching the table, and any height of contact is a sideways squeeze.
+face far behind the finger bases (72 mm on v5) and reaches further than the fingers, so
+thumb and finger pads face each other only across wide gaps. A planar search over 4e5
+random thumb and index flexions of v5 (any mount pitch, contacts on the flat part of a pad
+or tip end, pads tilted up by at most 40 deg, no link below the table) found no pad-to-pad
+pinch of a cylinder lying on the table below 36 mm diameter, and tip-end pinches of a 9-15
+mm pen in at most 2 of 1e5 samples. Two neighbouring fingers can: with the mount pitched
+90 deg (palm vertical, fingers straight down), MCP abduction is a scissor motion in the
+palm plane, the fingers' flat sides are vertical jaws that reach the table, and a contact
+at any height is a sideways squeeze.
 
 The plan, in the grasp frame (object at the origin, hand yaw 0): the chosen pair (index-
 middle for narrow objects, index-ring for wide ones) straddles the object at the contact
@@ -40,11 +43,11 @@ SQUEEZE = 0.010
 """How far the jaws are driven into the object in total [m]."""
 PITCH = 0.5 * math.pi
 """Mount pitch of the scissor grasp: palm vertical, fingers pointing down [rad]."""
-TILT = {"flat": 0.0, "wedge": 0.0, "rounded": math.radians(35.0)}
+TILT = {"flat": 0.0, "wedge": 0.0, "rounded": math.radians(45.0)}
 """Fingers tilted forward from vertical by fingertip shape [rad]: a dome's sides curve in
 over its last min(w, t)/2, so rounded tips lean until their flat sides reach low objects."""
 _ABD_LIMIT = math.radians(L.JOINT_RANGES["abd"][1]) - 0.01
-_IDLE = {"mcp": 0.5 * math.pi, "pip": 0.6, "dip": 0.4}
+_IDLE = {"mcp": 0.5 * math.pi, "pip": 1.7, "dip": 1.0}  # folded, clear of its mount
 
 
 @dataclass(frozen=True)
@@ -104,6 +107,12 @@ def _abd_for(design: HandDesign, finger: str, jaw_s: float, lever: float, side: 
     return max(-_ABD_LIMIT, min(_ABD_LIMIT, angle))
 
 
+def _jaw_offset(design: HandDesign) -> float:
+    """Where the jaw faces near the tip are, toward the pad from the finger's midline [mm]:
+    a wedge's is its thin pad-side edge; flat and rounded tips are centred."""
+    return float(L.tip_point(design)[2]) if design.fingertip == "wedge" else 0.0
+
+
 def _rot_y(angle: float) -> np.ndarray:
     c, s = math.cos(angle), math.sin(angle)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
@@ -133,11 +142,11 @@ def plan_grasp(design: HandDesign, instance: ObjectInstance) -> GraspPose:
     reach = gap_im + 2 * (length - hc) * math.sin(math.radians(12.0))
     pair = ("index", "middle") if width + 2 * OPEN_MARGIN / MM <= reach else ("index", "ring")
     upper, lower = pair
-    # Reference line: the pair's mean MCP, along palm +y, on the jaw's plane (a wedge's jaw
-    # near the tip is its thin pad-side edge, so the object is centred on that).
+    # Reference line: the pair's mean MCP, along palm +y, through the middle of the jaws
+    # near the tip (`_jaw_offset`); the object is centred on it.
     frames = [L.finger_frame(design, f) for f in pair]
     base = np.mean([fr.origin for fr in frames], axis=0)
-    base[2] += float(L.tip_point(design)[2])
+    base[2] += _jaw_offset(design)
     y_dir = np.array([0.0, 1.0, 0.0])
     centre = np.array([0.0, 0.5 * design.palm_height, 0.0])
     pitch = PITCH - TILT[design.fingertip]

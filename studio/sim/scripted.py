@@ -1,12 +1,13 @@
-"""Scripted grasp-and-lift: a design-aware, open-loop pinch controller (graspability check).
+"""Scripted grasp-and-lift: a design-aware, open-loop controller (the graspability check).
 
-For each object instance a grasp pose is solved once per design by inverse kinematics on the
-hand model (`GraspPlanner`): the thumb pad and the finger pads meet the object's sides at a
-contact height near the table, pads about vertical, the mount pitched as needed. At run time
-`ScriptedGrasp.targets` only moves that pose to the object's position and yaw and follows a
-fixed timeline (approach, descend, close, lift, hold), vectorized over a batch, so the task
-can run it as a policy. Targets are in joint space: mount targets relative to the home pose
-(`hand_model.MOUNT_JOINTS` order) and 16 finger joint targets (FINGERS x abd, mcp, pip, dip).
+For each object instance a grasp pose is planned once per design (`grasp_plan`: a scissor
+pinch between two fingers, and why). At run time `ScriptedGrasp.targets` only moves that pose
+to the object's position and yaw (modulo the object's symmetry) and follows a fixed timeline:
+approach above the object, descend, close, lift, hold. It is stateless and vectorized over a
+batch, so the task can run it as a policy on its observations. Targets are in joint space:
+mount targets relative to the home pose (`hand_model.MOUNT_JOINTS` order, [m] and [rad]) and
+16 finger joint targets (FINGERS x abd, mcp, pip, dip, [rad]); `finger_ctrl` maps them to the
+`tendon` actuators.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ class Timeline:
     descend: float = 1.1
     """Lower the hand to the grasp height."""
     close: float = 1.7
-    """Close fingers and thumb onto the object and squeeze."""
+    """Close the jaws onto the object and squeeze."""
     lift: float = 2.5
     """Raise the hand by `lift_height`."""
     end: float = 3.0
@@ -96,6 +97,7 @@ class ScriptedGrasp:
           t: time since the start of the grasp [s], (B,).
         """
         index = np.asarray(index, dtype=int)
+        obj_pos = np.asarray(obj_pos, dtype=float)
         t = np.asarray(t, dtype=float)
         tl = self.timeline
         yaw = self.hand_yaw(index, np.asarray(obj_yaw, dtype=float))
