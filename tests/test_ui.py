@@ -195,3 +195,42 @@ def test_physics_preview_poses_follow_the_grasp_slider(page, studio):
     moved = np.linalg.norm(physics.data.site_xpos[tip] - before)
     assert moved > 0.03  # the index tip swept several cm as the finger closed
     assert physics.frames_sent > 10
+
+
+def test_play_moves_the_object_and_reports_the_episode(page, studio):
+    s = session(studio)
+    physics = s.extras["physics"]
+    open_folder(page, "Physics preview")
+    select_option(page, "object", "board x1")
+    assert physics.idle(30)
+    open_folder(page, "Play policy")
+    select_option(page, "policy", "scripted grasp")
+    page.get_by_text("play", exact=True).click()
+    page.get_by_text("Episode 1:", exact=False).first.wait_for(timeout=30000)
+    player = physics.player
+    assert player.episodes >= 1
+    assert player.object_travel > 0.03  # the scripted grasp lifted the board several cm
+    assert "succeeded at 0.00 N" in player.result.content
+    page.get_by_text("stop", exact=True).click()
+    page.wait_for_timeout(300)
+    assert not player.playing
+
+
+def test_evaluate_in_background_plots_s_of_f(page, studio):
+    s = session(studio)
+    panel = s.extras["evaluate"]
+    open_folder(page, "Evaluate (AUC of S(F))")
+    select_option(page, "eval policy", "scripted grasp")
+    select_option(page, "goals per level", "2")
+    page.get_by_text("evaluate design", exact=True).click()
+    # The tab stays live while the child process runs: the editor still answers.
+    field = number_field(page, "Palm", "width [mm]")
+    field.fill("86")
+    field.press("Enter")
+    page.get_by_text("M = ", exact=False).first.wait_for(timeout=120000)
+    doc = panel.last
+    assert doc is not None and len(doc["curve"]) == 11
+    assert doc["episodes"] == 18 * 11 * 2
+    assert doc["curve"][0]["success"] > doc["curve"][-1]["success"]
+    assert panel.plot.visible
+    assert session(studio).history.current.palm_width == 86

@@ -82,9 +82,11 @@ class Studio:
         session = Session(client, history, editor, cad, export)
         session_box["s"] = session
         if self.physics:
+            from studio.ui.evaluate_panel import EvaluatePanel
             from studio.ui.physics_view import PhysicsView
 
             session.extras["physics"] = PhysicsView(client, history.current)
+            session.extras["evaluate"] = EvaluatePanel(client, lambda: history.current)
         with self._lock:
             self.sessions[client.client_id] = session
         cad.request(history.current)

@@ -82,7 +82,8 @@ def open_folder(page: Any, folder: str) -> None:
     """Expand a collapsed folder (no-op when it is open)."""
     box = _folder(page, folder)
     title = box.locator("xpath=./div").first
-    if box.locator("[role='slider']").count() == 0:
+    body = box.locator("xpath=./div[@aria-hidden]").first
+    if body.count() == 0 or body.get_attribute("aria-hidden") == "true":
         title.click()
         page.wait_for_timeout(300)
 

@@ -38,6 +38,8 @@ class PhysicsView:
     def __init__(self, client: viser.ClientHandle, design: HandDesign) -> None:
         self._client = client
         self._lock = threading.RLock()
+        self.lock = self._lock
+        """Held while the model or data change (the player writes the data too)."""
         self.model: mujoco.MjModel | None = None
         self.data: mujoco.MjData | None = None
         self._frames: dict[int, viser.FrameHandle] = {}
@@ -71,6 +73,9 @@ class PhysicsView:
         self.lift.on_update(lambda _: self._kick())
         for slider in self.joints.values():
             slider.on_update(lambda _: self._kick())
+        from studio.ui.playback import Player
+
+        self.player = Player(client, self, design)
         self._builder: LatestWorker[tuple[HandDesign, ObjectInstance]] = LatestWorker(
             self._build, "physics-build", delay=0.3)
         self._thread = threading.Thread(target=self._loop, name="physics-step", daemon=True)
@@ -78,8 +83,18 @@ class PhysicsView:
         self.design_changed(design)
 
     # ---- hooks from the app --------------------------------------------------------------
+    @property
+    def design(self) -> HandDesign:
+        return self._design
+
+    @property
+    def instance(self) -> ObjectInstance:
+        return self._instance
+
     def design_changed(self, design: HandDesign) -> None:
         self._design = design
+        self.player.stop()
+        self.player.refresh_choices(design)
         self._builder.submit((design, self._instance))
 
     def idle(self, timeout: float = 20.0) -> bool:
@@ -87,11 +102,13 @@ class PhysicsView:
 
     def close(self) -> None:
         self._closed.set()
+        self.player.close()
         self._builder.close()
 
     # ---- controls -------------------------------------------------------------------------
     def _pick_object(self, label: str) -> None:
         self._instance = next(i for i in INSTANCES if instance_label(i) == label)
+        self.player.stop()
         self._builder.submit((self._design, self._instance))
 
     def _synergy(self) -> None:
@@ -163,6 +180,10 @@ class PhysicsView:
     def _loop(self) -> None:
         period = 1.0 / FPS
         while not self._closed.wait(period):
+            if self.player.playing:
+                if self.player.tick(period):
+                    self.push_poses()
+                continue
             if time.monotonic() > self._settle_until:
                 continue
             ctrl = self.targets()
