@@ -96,7 +96,7 @@ class EvaluatePanel:
             self._proc.start()
         self.button.disabled = True
         self.progress.visible = True
-        self.progress.value = 0.0
+        self.progress.value = 0.0  # type: ignore[misc]  # viser types it read-only
         self.result.content = f"Evaluating **{design.name}** with {self.policy_menu.value}..."
         threading.Thread(target=self._watch, args=(q, self._proc, design.name),
                          daemon=True).start()
@@ -112,7 +112,7 @@ class EvaluatePanel:
                     break
                 continue
             if kind == "progress":
-                self.progress.value = 100.0 * float(payload)
+                self.progress.value = 100.0 * float(payload)  # type: ignore[misc]
                 continue
             if kind == "error":
                 self.result.content = f"**Cannot evaluate:** {payload}"

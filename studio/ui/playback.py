@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -27,8 +28,8 @@ class Player:
         self._view = view
         self._lock = threading.Lock()
         self.playing = False
-        self.env = None
-        self.policy = None
+        self.env: Any = None
+        self.policy: Any = None
         self.obs: np.ndarray | None = None
         self._budget = 0.0
         self._pause = 0.0
