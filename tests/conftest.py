@@ -19,6 +19,17 @@ def run_cli(*args: str, cwd: Path | None = None, timeout: float = 300) -> subpro
                           capture_output=True, text=True, timeout=timeout, check=False)
 
 
+def design_doc(**params: object) -> str:
+    """Design file text of v5 with `params` changed (or added)."""
+    import json
+
+    from studio.design import PRESETS
+
+    base: dict[str, object] = dict(PRESETS["v5"].parameters())
+    base.update(params)
+    return json.dumps({"schema_version": 1, "name": "t", "parameters": base})
+
+
 @pytest.fixture
 def cli():
     return run_cli

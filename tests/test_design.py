@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import design_doc as _doc
 
 from studio.design import (
     PARAMETERS,
@@ -100,12 +101,6 @@ def test_json_round_trip(tmp_path):
         doc = json.loads(path.read_text())
         assert doc["schema_version"] == 1 and doc["name"] == name
         assert load_design(path) == d
-
-
-def _doc(**params):
-    base = PRESETS["v5"].parameters()
-    base.update(params)
-    return json.dumps({"schema_version": 1, "name": "t", "parameters": base})
 
 
 @pytest.mark.parametrize(

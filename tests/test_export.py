@@ -7,6 +7,7 @@ import zipfile
 
 import pytest
 import trimesh
+from conftest import design_doc as _doc
 
 from studio.design import PRESETS
 from studio.geometry.parts import PART_NAMES, build_parts
@@ -82,12 +83,6 @@ def _write(tmp_path, text):
     path = tmp_path / "design.json"
     path.write_text(text)
     return path
-
-
-def _doc(**params):
-    base = PRESETS["v5"].parameters()
-    base.update(params)
-    return json.dumps({"schema_version": 1, "name": "t", "parameters": base})
 
 
 @pytest.mark.parametrize(

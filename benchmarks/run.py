@@ -1,0 +1,33 @@
+"""Run one benchmark and keep its figures: `python benchmarks/run.py cad|env|ui [options]`.
+
+Writes `benchmarks/results/NAME.json` (the same document `studio bench NAME --json` prints).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+from pathlib import Path
+
+from studio.commands.bench import BENCHES
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv or argv[0] not in BENCHES:
+        sys.exit(f"usage: run.py {{{','.join(BENCHES)}}} [options]")
+    name = argv[0]
+    module = importlib.import_module(f"studio.bench.{name}")
+    parser = argparse.ArgumentParser(prog=f"run.py {name}", description=BENCHES[name])
+    module.add_arguments(parser)
+    doc = module.run(parser.parse_args(argv[1:]))
+    out = Path(__file__).parent / "results" / f"{name}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(doc, indent=2) + "\n")
+    print(json.dumps(doc, indent=2))
+
+
+if __name__ == "__main__":
+    main()
