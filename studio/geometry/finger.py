@@ -45,18 +45,16 @@ def fingertip(design: HandDesign, segments: int) -> tuple[Manifold, float]:
     w, t = design.finger_width, design.finger_thickness
     end = L.joint_offsets(design)["tip"]
     hw, ht = 0.5 * w, 0.5 * t
+    r = L.tip_length(design)
     if design.fingertip == "rounded":
-        r = 0.5 * min(w, t)
         dome = Manifold.sphere(1.0, segments).rotate((-90.0, 0.0, 0.0)).scale((hw, r, ht))
         dome = dome.translate((0.0, end - r, 0.0))
         slab = box(-hw, hw, end - r - 1.0, end - r, -ht, ht)
         return Manifold.batch_hull([dome, slab]), r + 1.0
     if design.fingertip == "wedge":
-        length = 0.5 * design.distal_length
-        pts = [(x, end - length, z) for x in (-hw, hw) for z in (-ht, ht)]
-        pts += [(x, end, z) for x in (-hw, hw) for z in (ht - 2.0, ht)]
-        return hull_points(pts), length
-    r = min(3.0, 0.25 * t)
+        pts = [(x, end - r, z) for x in (-hw, hw) for z in (-ht, ht)]
+        pts += [(x, end, z) for x in (-hw, hw) for z in (ht - L.WEDGE_EDGE, ht)]
+        return hull_points(pts), r
     rods = [bore_x(end - r, z, -hw, hw, r, segments) for z in (ht - r, -ht + r)]
     slab = box(-hw, hw, end - r - 1.0, end - r, -ht, ht)
     return Manifold.batch_hull([*rods, slab]), r + 1.0

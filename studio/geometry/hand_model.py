@@ -115,19 +115,9 @@ def _palm(spec: mujoco.MjSpec, palm: mujoco.MjsBody, design: HandDesign) -> None
     hw, h, tp = 0.5 * design.palm_width, design.palm_height, L.PALM_THICKNESS
     for cls, name in ((col, "palm_plate"), (vis, "")):
         _box(palm, np.array([-hw, 0.0, -tp]), np.array([hw, h, 0.0]), cls, name)
-    w, t = design.finger_width, design.finger_thickness
-    g, c, wall = 0.5 * L.MCP_GAP, L.SOCKET_CLEARANCE, L.SOCKET_WALL
-    side = 0.5 * w + c + wall
     for f in FINGERS:
         frame = L.finger_frame(design, f)
-        bottom = -tp + 1.0 - frame.origin[2]  # 1 mm above the plate's back face
-        if f == "thumb":
-            lo = np.array([-side, bottom, -0.5 * t - c - wall])
-            hi = np.array([side, -g, 0.5 * t + c + wall])
-        else:
-            back = -g - L.PLUG_LENGTH - c - L.BACK_WALL
-            lo = np.array([-side, back, bottom])
-            hi = np.array([side, -g, 0.5 * t + c + wall])
+        lo, hi = L.mount_block(design, f)
         for cls, name in ((col, f"{f}_mount"), (vis, "")):
             _box(palm, lo, hi, cls, name, frame.rotation, frame.origin)
     palm.add_site(name="palm_center", pos=[0.0, 0.5 * h * MM, 0.0], size=[0.003, 0, 0],

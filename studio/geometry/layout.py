@@ -38,6 +38,7 @@ __all__ = [
     "finger_frame",
     "finger_frames",
     "joint_offsets",
+    "mount_block",
     "neck_section",
     "tip_length",
     "tip_point",
@@ -101,6 +102,23 @@ def tip_point(design: HandDesign) -> np.ndarray:
     length = joint_offsets(design)["tip"]
     z = 0.5 * (design.finger_thickness - WEDGE_EDGE) if design.fingertip == "wedge" else 0.0
     return np.array([0.0, length, z])
+
+
+def mount_block(design: HandDesign, finger: str) -> tuple[np.ndarray, np.ndarray]:
+    """Corners (lo, hi) of a finger's mount block on the palm, in that finger's frame [mm].
+
+    The block surrounds the plug's socket with SOCKET_WALL (BACK_WALL behind a finger's
+    socket, which the tendon bores turn down through) and reaches down to 1 mm above the
+    plate's back face. The CAD's palm and the MuJoCo palm's collision boxes both use it.
+    """
+    w, t = design.finger_width, design.finger_thickness
+    g, c, wall = 0.5 * MCP_GAP, SOCKET_CLEARANCE, SOCKET_WALL
+    side, top = 0.5 * w + c + wall, 0.5 * t + c + wall
+    bottom = -PALM_THICKNESS + 1.0 - finger_frame(design, finger).origin[2]
+    if finger == "thumb":  # standing on the palm: the finger frame's -Y' points down
+        return np.array([-side, bottom, -top]), np.array([side, -g, top])
+    back = -g - PLUG_LENGTH - c - BACK_WALL
+    return np.array([-side, back, bottom]), np.array([side, -g, top])
 
 
 def tip_length(design: HandDesign) -> float:

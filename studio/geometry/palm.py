@@ -30,19 +30,10 @@ def housing_holes(design: HandDesign) -> list[tuple[float, float]]:
 
 def _mount(design: HandDesign, finger: str) -> tuple[Manifold, Manifold, Manifold]:
     """(mount block, socket, straight-finger clearance envelope) in the finger frame."""
-    w, t = design.finger_width, design.finger_thickness
-    hw, ht = 0.5 * w, 0.5 * t
-    g = 0.5 * L.MCP_GAP
-    c, wall = L.SOCKET_CLEARANCE, L.SOCKET_WALL
-    frame = L.finger_frame(design, finger)
-    # Mount bottom 1 mm above the plate's back face, in finger-frame coordinates.
-    if finger == "thumb":
-        y_bottom = -L.PALM_THICKNESS + 1.0 - frame.origin[2]
-        block = box(-hw - c - wall, hw + c + wall, y_bottom, -g, -ht - c - wall, ht + c + wall)
-    else:
-        z_bottom = -L.PALM_THICKNESS + 1.0 - frame.origin[2]
-        back = -g - L.PLUG_LENGTH - c - L.BACK_WALL
-        block = box(-hw - c - wall, hw + c + wall, back, -g, z_bottom, ht + c + wall)
+    hw, ht = 0.5 * design.finger_width, 0.5 * design.finger_thickness
+    g, c = 0.5 * L.MCP_GAP, L.SOCKET_CLEARANCE
+    lo, hi = L.mount_block(design, finger)
+    block = box(lo[0], hi[0], lo[1], hi[1], lo[2], hi[2])
     socket = box(-hw - c, hw + c, -g - L.PLUG_LENGTH - c, -g + 1.0, -ht - c, ht + c)
     tip = L.joint_offsets(design)["tip"]
     envelope = box(-hw - 0.5, hw + 0.5, -g, tip + 5.0, -ht - 0.5, ht + 0.5)
