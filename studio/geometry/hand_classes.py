@@ -3,7 +3,7 @@
 One class per joint kind carries the joint range and the actuator's ctrlrange, gains and
 force limit (Menagerie convention); `visual` geoms are drawn only, `collision` geoms collide,
 and `pad` (every phalanx) has the compliant contact of the printed 83A pads. Gains are
-ours, chosen from the real hand's motors and kept stable at the 2 ms step.
+ours, chosen from the real hand's motors and kept stable at the 4 ms step.
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ class Drive:
     force: float
     """Force limit of the actuator, symmetric [N m] or [N]."""
     armature: float
-    """Reflected inertia of the drive [kg m^2] or [kg]; keeps the 2 ms step stable."""
+    """Reflected inertia of the drive [kg m^2] or [kg]; keeps the 4 ms step stable."""
 
 
 DRIVES: dict[str, Drive] = {

@@ -223,7 +223,9 @@ def hand_spec(design: HandDesign, actuation: Actuation = "joint", *,
     spec.modelname = f"dash_{design.name}"
     spec.compiler.degree = False
     spec.compiler.autolimits = True
-    spec.option.timestep = 0.002
+    # 4 ms: the presets and random designs stay warning-free under noisy controls, the
+    # scripted metric moves by 0.2 points from 2 ms (25.6 -> 25.8 %) and stepping is 1.6x faster.
+    spec.option.timestep = 0.004
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.impratio = 10.0

@@ -27,9 +27,9 @@ where `lifted = clip(lift / lift_min, 0, 1)`. Changing tolerances, episode lengt
 level changes `metric_version`, which is recorded with every score.
 
 Timing (defaults, chosen so that one design's full metric, 18 x 11 x 8 episodes, takes about
-half a minute on 2 cores): control at 25 Hz (`control_dt` 0.04 s), the model's 2 ms physics
-step, so 20 substeps per control step with the action held; episodes of 2 s (50 actions,
-1000 physics steps): enough to reach, close and lift, as the scripted grasp shows.
+a quarter of a minute on 2 cores): control at 25 Hz (`control_dt` 0.04 s), the model's 4 ms
+physics step, so 10 substeps per control step with the action held; episodes of 2 s (50
+actions, 500 physics steps): enough to reach, close and lift, as the scripted grasp shows.
 """
 
 from __future__ import annotations
