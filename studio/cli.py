@@ -25,6 +25,7 @@ _COMMANDS: dict[str, str] = {
 _OPTIONAL: dict[str, str] = {
     "evaluate": "Score a design's policy on the benchmark (AUC of success vs external force).",
     "train": "Train, fine-tune or resume an expert policy for a design (PPO).",
+    "transfer": "Transfer a policy to another design through stepping stones.",
 }
 
 

@@ -42,6 +42,7 @@ class Budget:
 
 BUDGETS: dict[str, Budget] = {
     "tiny": Budget(envs_per_instance=2, total_steps=18 * 2 * 50 * 3, checkpoint_every=1),
+    "stone": Budget(envs_per_instance=8, total_steps=300_000),
     "quick": Budget(envs_per_instance=8, total_steps=600_000),
     "standard": Budget(envs_per_instance=14, total_steps=20_000_000),
 }

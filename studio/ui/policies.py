@@ -1,32 +1,12 @@
-"""Policies the studio can play: the scripted grasp, a held-still hand, shipped experts."""
+"""Policies the studio offers: the nearest seed's expert, the scripted grasp, a held-still
+hand, and every shipped expert."""
 
 from __future__ import annotations
 
-from pathlib import Path
+from studio.design import HandDesign
+from studio.sim.experts import nearest_seed_policy, shipped
 
-import numpy as np
-
-from studio.design import PRESETS, HandDesign
-
-__all__ = ["POLICY_DIR", "nearest_seed_policy", "policy_choices"]
-
-POLICY_DIR = Path(__file__).resolve().parents[2] / "assets" / "policies"
-"""Shipped expert policies, `<preset>.pt` (assets/policies in the repository)."""
-
-
-def shipped() -> dict[str, Path]:
-    """Preset name -> shipped expert file, for the experts that exist."""
-    return {p.stem: p for p in sorted(POLICY_DIR.glob("*.pt")) if p.stem in PRESETS}
-
-
-def nearest_seed_policy(design: HandDesign) -> str | None:
-    """The shipped expert of the seed design nearest to `design` (normalized distance)."""
-    experts = shipped()
-    if not experts:
-        return None
-    x = design.normalized()
-    best = min(experts, key=lambda k: float(np.linalg.norm(PRESETS[k].normalized() - x)))
-    return str(experts[best])
+__all__ = ["policy_choices"]
 
 
 def policy_choices(design: HandDesign) -> dict[str, str]:
@@ -34,7 +14,7 @@ def policy_choices(design: HandDesign) -> dict[str, str]:
     out: dict[str, str] = {}
     near = nearest_seed_policy(design)
     if near is not None:
-        out[f"expert of nearest seed ({Path(near).stem})"] = near
+        out[f"expert of nearest seed ({near.stem})"] = str(near)
     out["scripted grasp"] = "scripted"
     out["hold still"] = "none"
     for name, path in shipped().items():

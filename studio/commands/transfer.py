@@ -1,0 +1,62 @@
+"""`studio transfer`: move a policy from one design to another through stepping stones."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+from pathlib import Path
+
+from studio.errors import StudioError
+
+
+def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
+    p = sub.add_parser("transfer", help=help_text, description=help_text)
+    p.add_argument("--from", dest="source", required=True, help="source preset or design JSON")
+    p.add_argument("--to", dest="target", required=True, help="target preset or design JSON")
+    p.add_argument("--out", type=Path, required=True, help="folder for stone policies + records")
+    p.add_argument("--policy", type=Path,
+                   help="source policy (default: the shipped expert of a preset source)")
+    p.add_argument("--xi", type=float, default=0.1, help="normalized stone spacing (0.1)")
+    p.add_argument("--q", type=float, default=20.0, help="pass threshold, M in %% (20)")
+    p.add_argument("--budget", default="stone", help="fine-tuning budget per stone (stone)")
+    p.add_argument("--goals", type=int, default=4, help="goals per level when scoring a stone")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from studio.atomic import write_bytes_atomic
+    from studio.design import PRESETS, resolve_design
+    from studio.sim.experts import POLICY_DIR
+    from studio.sim.train import BUDGETS
+    from studio.sim.transfer import TransferConfig, records_json, transfer
+
+    source, target = resolve_design(args.source), resolve_design(args.target)
+    if args.budget not in BUDGETS:
+        raise StudioError(f"--budget {args.budget!r} is unknown; allowed: {', '.join(BUDGETS)}")
+    policy = args.policy
+    if policy is None:
+        if args.source not in PRESETS or not (POLICY_DIR / f"{args.source}.pt").exists():
+            raise StudioError(f"no shipped expert for {args.source!r} in {POLICY_DIR}; "
+                              f"give --policy FILE")
+        policy = POLICY_DIR / f"{args.source}.pt"
+    config = TransferConfig(xi=args.xi, q=args.q, budget=args.budget, eval_goals=args.goals)
+    stop = {"flag": False}
+    signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))
+    signal.signal(signal.SIGINT, lambda *_: stop.update(flag=True))
+
+    def progress(rec) -> None:  # type: ignore[no-untyped-def]
+        mark = "pass" if rec.passed else "fail"
+        tuned = f"fine-tuned {rec.env_steps} steps" if rec.fine_tuned else "no fine-tuning"
+        print(f"stone {rec.index}: M {rec.auc:.1f} % ({mark}), {tuned}, "
+              f"{rec.distance_to_target:.3f} to go, {rec.wall_s:.0f} s", file=sys.stderr)
+
+    records = transfer(source, policy, target, args.out, config, progress_fn=progress,
+                       should_stop=lambda: stop["flag"])
+    doc = {"source": source.to_json(), "target": target.to_json(), "config": vars(config),
+           "stones": records_json(records)}
+    path = write_bytes_atomic(args.out / "transfer.json", (json.dumps(doc, indent=2) + "\n")
+                              .encode())
+    print(f"wrote {path}", file=sys.stderr)
+    return 0

@@ -1,0 +1,59 @@
+"""Stepping stones: spacing, the last stone is the target; a tiny transfer chain runs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from studio.design import PRESETS
+from studio.errors import SimError
+from studio.sim.transfer import TransferConfig, stepping_stones
+
+
+def test_stones_are_xi_apart_and_end_at_the_target():
+    rng = np.random.default_rng(3)
+    a, b = rng.random(19), rng.random(19)
+    dist = float(np.linalg.norm(b - a))
+    stones = stepping_stones(a, b, xi=0.1)
+    assert len(stones) == int(np.ceil(dist / 0.1))
+    gaps = np.linalg.norm(np.diff(np.vstack([a, *stones]), axis=0), axis=1)
+    assert gaps[:-1] == pytest.approx(0.1)
+    assert 0 < gaps[-1] <= 0.1 + 1e-12
+    assert np.array_equal(stones[-1], b)
+    # every stone lies on the segment from a to b
+    for s in stones:
+        t = np.dot(s - a, b - a) / dist**2
+        assert s == pytest.approx(a + t * (b - a))
+
+
+def test_no_stones_for_the_same_design_and_one_for_a_short_hop():
+    a = PRESETS["v5"].normalized()
+    assert stepping_stones(a, a, 0.1) == []
+    b = PRESETS["v3"].normalized()  # v3 differs from v5 in the thumb yaw only
+    assert len(stepping_stones(a, b, 0.5)) == 1
+
+
+def test_bad_config():
+    with pytest.raises(SimError, match="xi = 0"):
+        TransferConfig(xi=0)
+
+
+def test_tiny_transfer_chain(tmp_path):
+    from studio.sim.train import train_design
+    from studio.sim.transfer import transfer
+
+    src = PRESETS["v5"]
+    policy = train_design(src, tmp_path / "v5.pt", "tiny").policy_path
+    target = src.from_normalized(np.clip(src.normalized() + 0.03, 0, 1), fingertip="flat")
+    # q = 101 % cannot pass: every stone fine-tunes, and the chain stops after 2 failures.
+    cfg = TransferConfig(xi=0.1, q=101.0, budget="tiny", eval_goals=1, max_failed=2)
+    recs = transfer(src, policy, target, tmp_path / "chain", cfg)
+    assert [r.index for r in recs] == [1, 2]
+    assert all(r.fine_tuned and not r.passed and r.env_steps == 5400 for r in recs)
+    assert recs[0].distance_to_target == pytest.approx(
+        np.linalg.norm(target.normalized() - src.normalized()) - 0.1, abs=1e-9)
+    # q = 0 always passes: no fine-tuning, the inherited policy is kept.
+    cfg = TransferConfig(xi=0.2, q=0.0, budget="tiny", eval_goals=1)
+    recs = transfer(src, policy, target, tmp_path / "chain0", cfg)
+    assert all(r.passed and not r.fine_tuned and r.env_steps == 0 for r in recs)
+    assert recs[-1].distance_to_target == pytest.approx(0.0, abs=1e-9)
