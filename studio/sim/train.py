@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import io
 import json
-import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -162,7 +161,7 @@ def resume(folder: str | Path, *, progress_fn: Callable[[dict[str, float]], None
     config = PPOConfig(**{**ppo, "hidden": tuple(ppo["hidden"]),
                           "lr_range": tuple(ppo["lr_range"])})
     b = Budget(meta["envs_per_instance"], config.total_steps, meta["checkpoint_every"])
-    task, env = _make_env(design, b.envs_per_instance, meta["seed"] + 1000 * 0)
+    task, env = _make_env(design, b.envs_per_instance, meta["seed"])
     state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
     try:
         doc = torch.load(state_path, map_location="cpu", weights_only=False)
@@ -186,9 +185,7 @@ def _run(env, config, state, folder, out, meta, b, progress_fn, should_stop) -> 
         if progress_fn is not None:
             progress_fn(metrics)
 
-    t0 = time.perf_counter()
     state = train(env, config, state, progress_fn=on_iter, should_stop=should_stop)
     _save(state, folder, out, meta)
     env.close()
-    del t0
     return TrainResult(out, folder, state.steps, state.wall_s, state.curve)

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import viser
+from manifold3d import Manifold
 
 from studio.design import HandDesign
 from studio.errors import StudioError
@@ -43,8 +44,8 @@ class CadView:
         self._lock = threading.Lock()
         self._worker: LatestWorker[HandDesign] = LatestWorker(self._rebuild, "cad-rebuild")
         # The print report (trimesh checks, slicing) waits for the slider to rest.
-        self._reporter: LatestWorker[HandDesign] = LatestWorker(self._report, "cad-report",
-                                                                delay=0.3)
+        self._reporter: LatestWorker[tuple[HandDesign, dict[str, Manifold]]] = LatestWorker(
+            self._report, "cad-report", delay=0.3)
         self.last_vertices: dict[str, np.ndarray] = {}
 
     def request(self, design: HandDesign) -> None:
@@ -87,10 +88,10 @@ class CadView:
             self.stats.latencies_ms.append(dt)
             self.stats.builds += 1
             self.stats.last_triangles = sum(len(m.tri_verts) for m in meshes.values())
-        self._reporter.submit(design)
+        self._reporter.submit((design, parts))
 
-    def _report(self, design: HandDesign, _t0: float) -> None:
-        parts = build_parts(design, DEFAULT_SEGMENTS)
+    def _report(self, item: tuple[HandDesign, dict[str, Manifold]], _t0: float) -> None:
+        design, parts = item
         printable = {n: print_orientation(n, s, design) for n, s in parts.items()}
         self._report_md.content = report_markdown(report(design, printable))
 
