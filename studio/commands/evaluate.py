@@ -14,8 +14,9 @@ __all__ = ["add_parser", "parse_forces", "run"]
 def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     p = sub.add_parser("evaluate", help=help_text, description=help_text)
     p.add_argument("--design", default="v5", help="preset (v3, v5, v6, v7) or design JSON file")
-    p.add_argument("--policy", default="scripted",
-                   help="checkpoint file, 'none' (hold the hand still) or 'scripted' (default)")
+    p.add_argument("--policy", default="auto",
+                   help="checkpoint file, 'none' (hold the hand still), 'scripted', or 'auto' "
+                        "(default: the shipped expert of a preset design, else scripted)")
     p.add_argument("--level", default="grasp", choices=("grasp", "reorient"),
                    help="task level (default grasp)")
     p.add_argument("--actuation", default="joint", choices=("joint", "tendon"),
@@ -70,6 +71,12 @@ def run(args: argparse.Namespace) -> int:
     design = resolve_design(args.design)
     config = TaskConfig(level=args.level, actuation=args.actuation)
     task = Task.for_design(design, config, objects=args.object, scales=args.scale)
+    if args.policy == "auto":
+        from studio.design import PRESETS
+        from studio.sim.experts import shipped
+
+        expert = shipped().get(args.design) if args.design in PRESETS else None
+        args.policy = str(expert) if expert is not None else "scripted"
     policy = make_policy(args.policy, task)
     bar = None
     progress = None
