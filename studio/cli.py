@@ -26,6 +26,8 @@ _OPTIONAL: dict[str, str] = {
     "evaluate": "Score a design's policy on the benchmark (AUC of success vs external force).",
     "train": "Train, fine-tune or resume an expert policy for a design (PPO).",
     "transfer": "Transfer a policy to another design through stepping stones.",
+    "search": "Run, resume or background a co-design search (GA + policy transfer).",
+    "runs": "List, show, rank and export the designs of search runs.",
 }
 
 

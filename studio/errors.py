@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["DesignError", "ExportError", "SimError", "StudioError"]
+__all__ = ["DesignError", "ExportError", "SearchError", "SimError", "StudioError"]
 
 
 class StudioError(Exception):
@@ -20,3 +20,9 @@ class ExportError(StudioError):
 class SimError(StudioError, ValueError):
     """A simulation, task, metric or policy request is invalid (unknown object or scale, bad
     force grid, a policy for another action mode); the message names what and what is allowed."""
+
+
+class SearchError(StudioError, ValueError):
+    """A co-design search request, config, run store or run folder is invalid (bad config key
+    or value, a run folder that is missing or already running, a policy file that is missing or
+    does not match its recorded hash); the message names what and what is allowed."""

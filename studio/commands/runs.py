@@ -1,0 +1,168 @@
+"""`studio runs list|show|top|export`: read search runs from their stores (no torch needed)."""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from studio.errors import SearchError
+
+__all__ = ["add_parser", "run", "top_json"]
+
+FORMATS = ("stl", "3mf", "mjcf")
+
+
+def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
+    p = sub.add_parser("runs", help=help_text, description=help_text)
+    verbs = p.add_subparsers(dest="verb", metavar="VERB")
+    verbs.required = True
+    v = verbs.add_parser("list", help="the runs in a folder (or the run it is)")
+    v.add_argument("dir", type=Path, help="a run folder, or a folder of run folders")
+    v.add_argument("--json", action="store_true", help="print JSON")
+    v = verbs.add_parser("show", help="status, counts and the best design of a run")
+    v.add_argument("dir", type=Path, help="the run folder")
+    v.add_argument("--json", action="store_true", help="print JSON")
+    v = verbs.add_parser("top", help="the best designs of a run, best first")
+    v.add_argument("dir", type=Path, help="the run folder")
+    v.add_argument("-k", type=int, default=10, help="how many (default 10)")
+    v.add_argument("--pool", action="store_true", help="only designs in the elite pool")
+    v.add_argument("--json", action="store_true", help="print JSON")
+    v = verbs.add_parser("export", help="export the best pool designs as parts or MJCF")
+    v.add_argument("dir", type=Path, help="the run folder")
+    v.add_argument("--top", type=int, default=3, help="how many elites (default 3)")
+    v.add_argument("--format", choices=FORMATS, default="stl", help="stl, 3mf or mjcf")
+    v.add_argument("--out", type=Path, required=True, help="folder to write into")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from studio.search.store import RunStore
+
+    if args.verb == "list":
+        rows = [_list_row(d) for d in _run_dirs(args.dir)]
+        if args.json:
+            print(json.dumps(rows, indent=2))
+        for r in [] if args.json else rows:
+            print(f"{r['run_dir']}  {r['status']:<8}  candidates {r['candidates_done']}/"
+                  f"{r['N']}  evaluated {r['designs_evaluated']}  pool {r['pool_size']}  "
+                  f"best {_m(r['best_auc'])}  updated {_when(r['updated_at'])}")
+        return 0
+    if getattr(args, "k", 1) < 1 or getattr(args, "top", 1) < 1:
+        raise SearchError("-k / --top must be >= 1")
+    with RunStore.open(args.dir) as store:
+        if args.verb == "show":
+            summary = store.summary()
+            if args.json:
+                print(json.dumps(summary, indent=2))
+            else:
+                _print_show(summary, store.events().tail(8))
+        elif args.verb == "top":
+            rows = top_json(store, args.k, args.pool)
+            if args.json:
+                print(json.dumps(rows, indent=2))
+            for r in [] if args.json else rows:
+                where = "seed" if r["candidate_id"] is None else \
+                    f"candidate {r['candidate_id']} stone {r['stones']}"
+                print(f"#{r['id']:<5} M {r['auc']:6.2f} %  {'pool' if r['in_pool'] else '    '}"
+                      f"  {where}, from #{r['source_id']}")
+        else:
+            _export(store, args.top, args.format, args.out)
+    return 0
+
+
+def top_json(store: Any, k: int, pool_only: bool = False) -> list[dict[str, Any]]:
+    """The document `studio runs top --json` prints: best first."""
+    out = []
+    for r in store.top(k, pool_only).to_dict("records"):
+        out.append({"id": int(r["id"]), "auc": float(r["auc"]), "parameters": r["parameters"],
+                    "source_id": _int(r["source_id"]), "stones": int(r["stone"]),
+                    "in_pool": bool(r["in_pool"]), "candidate_id": _int(r["candidate_id"]),
+                    "lineage": r["lineage"], "per_object": r["per_object"],
+                    "policy": r["policy"]})
+    return out
+
+
+def _run_dirs(folder: Path) -> list[Path]:
+    from studio.search.store import STORE_FILE
+
+    if (folder / STORE_FILE).is_file():
+        return [folder]
+    if not folder.is_dir():
+        raise SearchError(f"{str(folder)!r} is not a folder")
+    return sorted(p.parent for p in folder.glob(f"*/{STORE_FILE}"))
+
+
+def _list_row(folder: Path) -> dict[str, Any]:
+    from studio.search.store import RunStore
+
+    with RunStore.open(folder) as store:
+        s = store.summary()
+    c = s["candidates"]
+    return {"run_dir": s["run_dir"], "status": s["status"],
+            "candidates_done": c["done"] + c["abandoned"] + c["failed"], "N": c["total"],
+            "designs_evaluated": s["designs_evaluated"], "pool_size": s["pool_size"],
+            "best_auc": None if s["best"] is None else s["best"]["auc"],
+            "updated_at": s["updated_at"]}
+
+
+def _print_show(s: dict[str, Any], events: Any) -> None:
+    c = s["candidates"]
+    print(f"run {s['run_dir']}: {s['status']}" + (f" ({s['reason']})" if s["reason"] else ""))
+    print(f"  candidates {c['sampled']}/{c['total']} sampled: done {c['done']}, abandoned "
+          f"{c['abandoned']}, failed {c['failed']}, running {c['running']}")
+    print(f"  designs evaluated {s['designs_evaluated']}, pool {s['pool_size']}")
+    if s["best"] is not None:
+        b = s["best"]
+        print(f"  best: design #{b['id']} M {b['auc']:.2f} %"
+              + ("" if b["candidate_id"] is None else
+                 f" (candidate {b['candidate_id']} stone {b['stone']})"))
+    print("  seeds: " + ", ".join(f"#{x['id']} {x['name']} M {_m(x['auc'])}"
+                                  for x in s["seeds"]))
+    for e in events.itertuples():
+        print(f"  {_when(e.time)}  {e.message}")
+
+
+def _export(store: Any, k: int, fmt: str, out: Path) -> None:
+    from studio.design import HandDesign, save_design
+
+    rows = store.top(k, pool_only=True).to_dict("records")
+    if not rows:
+        raise SearchError(f"run {str(store.run_dir)!r} has no scored design in its pool yet")
+    for rank, r in enumerate(rows, start=1):
+        design = HandDesign.from_parameters(r["parameters"], name=f"run-design-{r['id']}")
+        folder = out / f"rank{rank:02d}_design{r['id']}"
+        written = [save_design(design, folder / "design.json")]
+        if fmt == "mjcf":
+            from studio.geometry.mjcf import write_mjcf
+
+            written += list(write_mjcf(design, folder))
+        else:
+            from studio.geometry.export import export_parts
+            from studio.geometry.parts import build_parts, print_orientation
+
+            parts = build_parts(design)
+            printable = {n: print_orientation(n, s, design) for n, s in parts.items()}
+            target = folder / ("hand.3mf" if fmt == "3mf" else "parts")
+            written += export_parts(parts, printable, fmt, target)  # type: ignore[arg-type]
+        for path in written:
+            print(f"wrote {path}", file=sys.stderr)
+
+
+def _int(v: Any) -> int | None:
+    import pandas as pd
+
+    return None if v is None or pd.isna(v) else int(v)
+
+
+def _m(auc: float | None) -> str:
+    return "-" if auc is None else f"{auc:.2f} %"
+
+
+def _when(t: float | None) -> str:
+    if t is None:
+        return "-"
+    return datetime.datetime.fromtimestamp(t).strftime("%Y-%m-%d %H:%M:%S")

@@ -1,0 +1,110 @@
+"""`studio search`: run, resume or start in the background a co-design search (Algorithm 1)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from studio.errors import SearchError
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
+    p = sub.add_parser(
+        "search", help=help_text, description=help_text,
+        epilog="The run lives in --run-dir (run.sqlite, policies/, config.json, run.log). "
+               "Ctrl+C or SIGTERM stops it at a stone boundary and marks it stopped; "
+               "`studio search --run-dir DIR --resume` continues it. Watch it with "
+               "`studio runs show DIR`.")
+    p.add_argument("--run-dir", type=Path, required=True, help="the run folder")
+    p.add_argument("--config", type=Path, help="search config JSON (SearchConfig fields)")
+    p.add_argument("--budget", choices=("tiny", "quick", "standard"),
+                   help="named config the --config file's keys apply to (default standard)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run in --run-dir with its stored config")
+    p.add_argument("--executor", choices=("local", "inline", "ray"),
+                   help="where chains run (default: the config's, local)")
+    p.add_argument("--workers", type=int, help="chains at once (default: the config's, 2)")
+    p.add_argument("--address", help="Ray cluster address for --executor ray")
+    p.add_argument("--background", action="store_true",
+                   help="start the run as a detached process and return (log: DIR/run.log)")
+    p.add_argument("--json", action="store_true", help="print the final summary as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from studio.search.config import SearchConfig, load_config
+
+    if args.workers is not None and args.workers < 1:
+        raise SearchError(f"--workers {args.workers}; must be >= 1")
+    overrides: dict[str, Any] = {"executor": args.executor, "workers": args.workers,
+                                 "address": args.address}
+    config = None
+    if args.resume:
+        if args.config is not None or args.budget is not None:
+            raise SearchError("--resume keeps the run's stored config; drop --config/--budget")
+    else:
+        config = SearchConfig.for_budget(args.budget or "standard")
+        if args.config is not None:
+            config = load_config(args.config, base=config)
+    if args.background:
+        from studio.search.runner import LOG_FILE, start_run
+
+        proc = start_run(args.run_dir, config, resume=args.resume, **overrides)
+        print(f"run {args.run_dir} started as pid {proc.pid}; log {args.run_dir / LOG_FILE}",
+              file=sys.stderr)
+        return 0
+    from studio.search.runner import run_foreground
+
+    bar = _Progress(config.N if config is not None else None)
+    try:
+        summary = run_foreground(args.run_dir, config, resume=args.resume,
+                                 progress_fn=bar.update, **overrides)
+    finally:
+        bar.close()
+    best = summary["best"]
+    line = (f"run {args.run_dir} {summary['status']}: {summary['designs_evaluated']} designs "
+            f"evaluated, pool {summary['pool_size']}")
+    if best is not None:
+        line += f", best M {best['auc']:.2f} % (design #{best['id']})"
+    print(line, file=sys.stderr)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    return 0
+
+
+class _Progress:
+    """A tqdm bar over candidates on a terminal; one line per result otherwise (logs)."""
+
+    def __init__(self, total: int | None) -> None:
+        self.tty = sys.stderr.isatty()
+        self.bar: Any = None
+        self.total = total
+
+    def update(self, p: Any) -> None:
+        if not self.tty:
+            print(f"[{p.candidates_done}/{p.candidates_total}] {p.message}; pool "
+                  f"{p.pool_size}, best {_m(p.best_auc)}", file=sys.stderr, flush=True)
+            return
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=p.candidates_total, unit="cand", file=sys.stderr,
+                            dynamic_ncols=True)
+        self.bar.n = p.candidates_done
+        self.bar.set_postfix(evaluated=p.designs_evaluated, pool=p.pool_size,
+                             best=_m(p.best_auc), refresh=False)
+        self.bar.set_description(p.message[:40], refresh=False)
+        self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _m(auc: float | None) -> str:
+    return "-" if auc is None else f"{auc:.2f} %"

@@ -1,0 +1,319 @@
+"""Algorithm 1 (design and policy co-optimization) as a resumable loop over a run store.
+
+```
+D_e = initial designs with expert policies                      # pool.create_run
+for i in 1..N:
+    a, b ~ D_e;  new = clamp(crossover(a, b) + U(-theta_M, theta_M))
+    s = nearest(D_e, new);  transfer(s, pi_s, new) through stones xi apart
+    every stone with M > q joins D_e                             # bad ones are kept, not pooled
+```
+
+The run process is the only writer: it samples candidates, hands each candidate's chain to
+an executor, and commits every message (seed scores, stones, chain ends) to the store as it
+arrives. After each candidate is sampled, the generator state is stored with it, so a
+resumed run samples the same next candidate. With one worker the loop is Algorithm 1
+exactly; with several, candidate i+1 is sampled from the pool as it stands while earlier
+chains still run (an asynchronous GA).
+
+Stopping (`should_stop`): no new candidate; running chains end at the next stone boundary
+(a stone whose fine-tuning was cut is dropped and done again on resume); the run is marked
+stopped. Resuming continues each unfinished chain from its last recorded stone.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from studio.design import Fingertip, HandDesign
+from studio.errors import SearchError
+from studio.search.chain import ChainTask, SeedTask, Task, run_task
+from studio.search.config import SearchConfig, config_from_json
+from studio.search.executors import Executor, WorkerFn, make_executor
+from studio.search.lock import run_lock
+from studio.search.operators import propose
+from studio.search.pool import create_run, design_json
+from studio.search.store import RunStore, sha256_file
+from studio.sim.transfer import stepping_stones
+
+__all__ = ["SearchProgress", "run_search"]
+
+
+@dataclass(frozen=True)
+class SearchProgress:
+    """Where a run stands, after each result it commits."""
+
+    candidates_done: int
+    """Candidates whose chain ended (done, abandoned or failed)."""
+    candidates_total: int
+    """N."""
+    designs_evaluated: int
+    """Designs with a score (seeds and stones)."""
+    pool_size: int
+    """Designs in the elite pool D_e."""
+    best_auc: float | None
+    """Best M so far [%]."""
+    message: str
+    """What just happened, one line."""
+
+
+def run_search(run_dir: str | Path, config: SearchConfig | None = None, *, resume: bool = False,
+               progress_fn: Callable[[SearchProgress], None] | None = None,
+               should_stop: Callable[[], bool] | None = None, executor: str | None = None,
+               workers: int | None = None, address: str | None = None,
+               worker_fn: WorkerFn = run_task) -> dict[str, Any]:
+    """Run (or `resume`) the search in `run_dir`; returns the store's summary.
+
+    Args:
+      run_dir: the run folder (`run.sqlite`, `policies/`, `config.json`).
+      config: the search config of a new run (default: the standard budget).
+      resume: continue the run in `run_dir` with its stored config, pool and generator.
+      progress_fn: called with a SearchProgress after every committed result.
+      should_stop: polled between results; True stops the run at a stone boundary.
+      executor, workers, address: override the config's executor for this process only.
+      worker_fn: what runs a task (tests pass a stand-in for the simulation).
+    """
+    folder = Path(run_dir)
+    if resume:
+        if config is not None:
+            raise SearchError("a resumed run keeps its stored config; do not pass one")
+        store = RunStore.open(folder)
+        config = config_from_json(store.meta("config"), f"{folder}/config")
+    else:
+        config = config or SearchConfig()
+        store = create_run(folder, config)
+    overrides: dict[str, Any] = {k: v for k, v in (("executor", executor), ("workers", workers),
+                                   ("ray_address", address)) if v is not None}
+    config = replace(config, **overrides)
+    stop = should_stop or (lambda: False)
+    with store, run_lock(folder):
+        store.set_status("running", None, pid=os.getpid(), host=socket.gethostname())
+        search = _Search(store, config, stop, progress_fn)
+        try:
+            search.run(make_executor(config.executor, config.workers, stop,
+                                     address=config.ray_address, retries=config.retries,
+                                     worker_fn=worker_fn))
+        except BaseException as exc:
+            reason = str(exc) or type(exc).__name__
+            store.set_status("failed", reason)
+            raise
+        if search.stopping and not search.complete():
+            store.set_status("stopped", "stopped on request; `studio search --resume` "
+                                        "continues it")
+        else:
+            store.set_status("finished")
+        return store.summary()
+
+
+class _Search:
+    """The state of one run process: generator, tasks in flight, retries."""
+
+    def __init__(self, store: RunStore, config: SearchConfig, should_stop: Callable[[], bool],
+                 progress_fn: Callable[[SearchProgress], None] | None) -> None:
+        self.store, self.config, self.should_stop = store, config, should_stop
+        self.progress_fn, self.stopping = progress_fn, False
+        self.rng = np.random.default_rng(config.seed)
+        state = store.meta("rng_state")
+        if state is not None:
+            self.rng.bit_generator.state = state
+        self.next_i = int(store.meta("next_candidate", 1))
+        self.active: dict[str, Task] = {}
+        self.pending: deque[Task] = deque()
+        self.tries: dict[str, int] = {}
+        self.theta = config.mutation_range()
+
+    # ---- the loop ----------------------------------------------------------------------
+    def run(self, executor: Executor) -> None:
+        designs = self.store.designs()
+        if self.config.evaluate_seeds:
+            for row in designs[(designs.kind == "seed") & designs.auc.isna()].itertuples():
+                self.pending.append(SeedTask(int(row.id), design_json(row.parameters, row.name),
+                                             self._abs(row.policy), row.policy_sha256,
+                                             self.config.eval_goals, self.config.seed))
+        cands = self.store.candidates()
+        for cid in cands.loc[cands.status == "running", "id"]:
+            self._continue(int(cid))
+        try:
+            while True:
+                if not self.stopping and self.should_stop():
+                    self.stopping = True
+                    self.store.add_event("run", "stop requested: finishing the running stones")
+                while not self.stopping and len(self.active) < executor.slots:
+                    task = self.pending.popleft() if self.pending else self._sample()
+                    if task is None:
+                        if self.next_i > self.config.N:
+                            break
+                        continue  # a candidate with nothing to do (it is its own source)
+                    self.active[task.key] = task
+                    executor.submit(task)
+                if not self.active:
+                    return
+                executor.poll(self._sink, 0.5)
+        finally:
+            executor.close()
+
+    def complete(self) -> bool:
+        """Every candidate sampled and ended, every seed scored (when asked for)."""
+        cands, designs = self.store.candidates(), self.store.designs()
+        unscored = self.config.evaluate_seeds and bool(
+            designs[designs.kind == "seed"].auc.isna().any())
+        return self.next_i > self.config.N and not (cands.status == "running").any() \
+            and not unscored
+
+    def _sample(self) -> ChainTask | None:
+        """Algorithm 1, lines 4-8, for candidate `next_i`; records it with the rng state."""
+        if self.next_i > self.config.N:
+            return None
+        i, pool = self.next_i, self.store.pool()
+        vectors = np.vstack(pool.vector.to_list())  # (P, D)
+        prop = propose(vectors, self.theta, self.rng)
+        source = pool.iloc[prop.source]
+        tip: Fingertip = self.config.fingertip or source.parameters["fingertip"]  # type: ignore[assignment]
+        target = HandDesign.from_normalized(prop.vector, fingertip=tip, name=f"c{i}")
+        x, s = target.normalized(), np.asarray(source.vector)
+        planned = len(stepping_stones(s, x, self.config.xi, self.config.epsilon))
+        self.store.add_candidate({
+            "id": i, "parent_a": int(pool.iloc[prop.parents[0]].id),
+            "parent_b": int(pool.iloc[prop.parents[1]].id), "source_id": int(source.id),
+            "vector": x.tolist(), "parameters": target.parameters(),
+            "distance": float(np.linalg.norm(x - s)), "stones_planned": planned,
+            "status": "running"}, dict(self.rng.bit_generator.state))
+        self.next_i = i + 1
+        return self._continue(i, queue=False)
+
+    def _continue(self, cid: int, queue: bool = True) -> ChainTask | None:
+        """The task that carries candidate `cid` on from its last recorded stone (None when
+        its chain is over, which is then recorded)."""
+        cand = self._candidate(cid)
+        stones = self.store.stones(cid)
+        trailing = 0
+        for status in reversed(stones.status.to_list()):
+            if status != "failed":
+                break
+            trailing += 1
+        if len(stones) >= int(cand["stones_planned"]):
+            self.store.finish_candidate(cid, "done")
+            return None
+        if trailing >= self.config.max_failed:
+            self.store.finish_candidate(cid, "abandoned", f"{trailing} stones in a row "
+                                        f"scored below q = {self.config.q:g} %")
+            return None
+        start = self._design_row(cand["source_id"]) if stones.empty else stones.iloc[-1]
+        path = self._abs(start["policy"])
+        self._check_policy(path, start)
+        task = ChainTask(
+            cid, design_json(start["parameters"], str(start["name"])), path,
+            start["policy_sha256"], design_json(cand["parameters"], f"c{cid}"), len(stones),
+            str(self.store.run_dir.resolve() / "policies" / f"c{cid:04d}"
+                / f"from{len(stones):02d}"),
+            {**self.config.transfer_fields(), "max_failed": self.config.max_failed - trailing},
+            self.config.detail_eval)
+        if queue:
+            self.pending.append(task)
+        return task
+
+    # ---- committing results ------------------------------------------------------------
+    def _sink(self, msg: dict[str, Any]) -> None:
+        kind = msg["type"]
+        if kind == "scores":
+            self.store.set_scores(int(msg["design_id"]), msg)
+            self._progress(f"seed design #{msg['design_id']}: M {msg['auc']:.2f} %")
+        elif kind == "stone":
+            self._commit_stone(msg)
+        elif kind == "done":
+            self._done(msg)
+
+    def _commit_stone(self, msg: dict[str, Any]) -> None:
+        cid, k = int(msg["candidate_id"]), int(msg["stone"])
+        cand = self._candidate(cid)
+        prev = (self._design_row(cand["source_id"]) if k == 1
+                else self.store.stones(cid).set_index("stone").loc[k - 1])
+        in_pool = bool(msg["auc"] > self.config.q)
+        rid, _ = self.store.add_design({
+            "key": f"c{cid}:s{k}", "kind": "stone", "name": f"c{cid}s{k}", "candidate_id": cid,
+            "stone": k, "source_id": int(cand["source_id"]), "parent_a": int(cand["parent_a"]),
+            "parent_b": int(cand["parent_b"]), "lineage": [*prev["lineage"], int(prev["id"])],
+            "vector": msg["vector"], "parameters": msg["parameters"], "auc": msg["auc"],
+            "success_at_zero": msg["success_at_zero"], "per_object": msg.get("per_object"),
+            "curve": msg.get("curve"), "env_steps": msg["env_steps"], "wall_s": msg["wall_s"],
+            "fine_tuned": msg["fine_tuned"], "distance_to_target": msg["distance_to_target"],
+            "policy": self._rel(msg["policy"]), "policy_sha256": msg["policy_sha256"],
+            "status": "passed" if msg["passed"] else "failed", "in_pool": in_pool,
+        }, event=f"candidate {cid} stone {k}: M {msg['auc']:.2f} %"
+                 + (" (joins the pool)" if in_pool else ""))
+        self._progress(f"candidate {cid} stone {k}/{cand['stones_planned']}: M "
+                       f"{msg['auc']:.2f} %{', pooled' if in_pool else ''} (design #{rid})")
+
+    def _done(self, msg: dict[str, Any]) -> None:
+        task = self.active.pop(msg["key"])
+        error, crashed = msg.get("error"), bool(msg.get("crashed"))
+        if isinstance(task, SeedTask):
+            if error is None:
+                return
+            if crashed and self._retry(task, error):
+                return
+            raise SearchError(f"scoring seed design #{task.design_id} failed: {error}")
+        cid = task.candidate_id
+        if error is not None and not crashed:
+            self.store.finish_candidate(cid, "failed", error)
+            self._progress(f"candidate {cid} failed: {error}")
+            return
+        follow = self._continue(cid, queue=False)
+        if follow is None:
+            self._progress(f"candidate {cid} ended")
+        elif not self.stopping:
+            reason = error or "its chain ended before the candidate"
+            if not self._retry(follow, reason):
+                self.store.finish_candidate(cid, "failed", reason)
+
+    def _retry(self, task: Task, reason: str) -> bool:
+        n = self.tries[task.key] = self.tries.get(task.key, 0) + 1
+        if n > self.config.retries:
+            return False
+        self.store.add_event("retry", f"{task.key}: {reason}; try {n + 1} of "
+                             f"{self.config.retries + 1}")
+        self.pending.append(task)
+        return True
+
+    # ---- helpers -----------------------------------------------------------------------
+    def _progress(self, message: str) -> None:
+        if self.progress_fn is None:
+            return
+        s = self.store.summary()
+        c = s["candidates"]
+        self.progress_fn(SearchProgress(c["done"] + c["abandoned"] + c["failed"],
+                                        self.config.N, s["designs_evaluated"], s["pool_size"],
+                                        None if s["best"] is None else s["best"]["auc"],
+                                        message))
+
+    def _candidate(self, cid: int) -> pd.Series:
+        cands = self.store.candidates().set_index("id", drop=False)
+        return cands.loc[cid]
+
+    def _design_row(self, design_id: int) -> pd.Series:
+        designs = self.store.designs().set_index("id", drop=False)
+        return designs.loc[int(design_id)]
+
+    def _check_policy(self, path: str, row: pd.Series) -> None:
+        if not Path(path).is_file():
+            raise SearchError(f"policy file {path!r} of design #{row['id']} is missing; "
+                              f"restore it and resume, or start a new run")
+        if sha256_file(path) != row["policy_sha256"]:
+            raise SearchError(f"policy file {path!r} of design #{row['id']} does not match the "
+                              f"sha256 recorded when it was written (changed or corrupted); "
+                              f"it was not loaded")
+
+    def _abs(self, policy: str) -> str:
+        return str((self.store.run_dir / policy).resolve())
+
+    def _rel(self, policy: str) -> str:
+        root, path = self.store.run_dir.resolve(), Path(policy).resolve()
+        return str(path.relative_to(root)) if path.is_relative_to(root) else str(path)

@@ -1,0 +1,146 @@
+"""Work a search sends to an executor: score a seed, or run one candidate's transfer chain.
+
+A task is a frozen, picklable dataclass; `run_task` runs it in a worker (a local process, the
+run process itself, or a Ray task) and reports plain-dict messages through `emit`:
+
+- `{"type": "scores", "design_id", "auc", "success_at_zero", "per_object", "curve", "wall_s"}`
+- `{"type": "stone", "candidate_id", "stone", "offset", ...StoneRecord fields, "vector",
+  "per_object", "curve", "policy_sha256"}`
+
+Workers never touch the run store: the run process commits every message (executors.py).
+A stone whose fine-tuning was cut short by `should_stop` is not reported: the resumed run
+does that stone again.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+__all__ = ["ChainTask", "Emit", "SeedTask", "Task", "run_task"]
+
+Emit = Callable[[dict[str, Any]], None]
+
+
+@dataclass(frozen=True)
+class SeedTask:
+    """Score one initial-pool design with its expert."""
+
+    design_id: int
+    """designs.id of the seed."""
+    design: dict[str, Any]
+    """The design JSON."""
+    policy: str
+    """Its expert policy file (absolute)."""
+    policy_sha256: str
+    """Hash the file must have (checked before loading)."""
+    eval_goals: int
+    """Goals per instance and force level."""
+    seed: int
+    """Evaluation seed."""
+
+    @property
+    def key(self) -> str:
+        return f"seed:{self.design_id}"
+
+
+@dataclass(frozen=True)
+class ChainTask:
+    """Transfer a policy from `start` to the candidate `target` through stepping stones."""
+
+    candidate_id: int
+    """candidates.id."""
+    start: dict[str, Any]
+    """Design JSON the chain starts from: the source, or the last recorded stone."""
+    start_policy: str
+    """That design's policy file (absolute)."""
+    start_sha256: str
+    """Hash the start policy must have (checked before loading)."""
+    target: dict[str, Any]
+    """The candidate's design JSON."""
+    offset: int
+    """Stones already recorded for the candidate (0 for a new chain)."""
+    out_dir: str
+    """Folder for this chain segment's stone policies (absolute)."""
+    transfer: dict[str, Any]
+    """TransferConfig fields (xi, q, eps, budget, eval_goals, max_failed, seed)."""
+    detail_eval: bool
+    """Re-evaluate each stone to report per-object M and S(F)."""
+
+    @property
+    def key(self) -> str:
+        return f"chain:{self.candidate_id}"
+
+
+Task = SeedTask | ChainTask
+
+
+def run_task(task: Task, emit: Emit, should_stop: Callable[[], bool]) -> None:
+    """Run a task, reporting its results through `emit` as they come."""
+    if isinstance(task, SeedTask):
+        _check(task.policy, task.policy_sha256)
+        ev = _evaluate(task.design, task.policy, task.eval_goals, task.seed)
+        emit({"type": "scores", "design_id": task.design_id, **_scores(ev)})
+        return
+    _run_chain(task, emit, should_stop)
+
+
+def _run_chain(task: ChainTask, emit: Emit, should_stop: Callable[[], bool]) -> None:
+    from studio.design import HandDesign
+    from studio.search.store import sha256_file
+    from studio.sim.train import BUDGETS
+    from studio.sim.transfer import StoneRecord, TransferConfig, transfer
+
+    _check(task.start_policy, task.start_sha256)
+    config = TransferConfig(**task.transfer)
+    total = BUDGETS[config.budget].total_steps
+
+    def on_stone(rec: StoneRecord) -> None:
+        if rec.fine_tuned and rec.env_steps < total:
+            return  # fine-tuning stopped early: not a finished stone
+        msg = {"type": "stone", "candidate_id": task.candidate_id,
+               "stone": task.offset + rec.index, "offset": task.offset, **asdict(rec)}
+        design = HandDesign.from_parameters(rec.parameters, name=f"c{task.candidate_id}")
+        msg["vector"] = design.normalized().tolist()
+        msg["policy_sha256"] = sha256_file(rec.policy)
+        if getattr(rec, "per_object", None) is not None:  # a record with the details already
+            msg["per_object"] = getattr(rec, "per_object")
+            msg["curve"] = getattr(rec, "curve", None)
+        elif task.detail_eval:
+            scores = _scores(_evaluate(design.to_json(), rec.policy, config.eval_goals,
+                                       config.seed))
+            msg["per_object"], msg["curve"] = scores["per_object"], scores["curve"]
+        emit(msg)
+
+    transfer(HandDesign.from_json(task.start), task.start_policy,
+             HandDesign.from_json(task.target), Path(task.out_dir), config,
+             progress_fn=on_stone, should_stop=should_stop)
+
+
+def _check(policy: str, sha: str) -> None:
+    from studio.errors import SearchError
+    from studio.search.store import sha256_file
+
+    if not Path(policy).is_file():
+        raise SearchError(f"policy file {policy!r} is missing; it cannot be a transfer source")
+    if sha256_file(policy) != sha:
+        raise SearchError(f"policy file {policy!r} does not match the sha256 recorded when it "
+                          f"was written (changed or corrupted); it was not loaded")
+
+
+def _evaluate(design: dict[str, Any], policy: str, goals: int, seed: int) -> Any:
+    from studio.design import HandDesign
+    from studio.sim.checkpoint import load_policy
+    from studio.sim.env import Task as SimTask
+    from studio.sim.metric import evaluate
+
+    task = SimTask.for_design(HandDesign.from_json(design))
+    return evaluate(task, load_policy(policy, task.layout), goals=goals, seed=seed)
+
+
+def _scores(ev: Any) -> dict[str, Any]:
+    doc = ev.to_json()
+    return {"auc": float(ev.auc), "success_at_zero": float(ev.success_at_zero),
+            "per_object": doc["per_object"], "curve": doc["curve"], "wall_s": float(ev.wall_s)}

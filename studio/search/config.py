@@ -1,0 +1,254 @@
+"""SearchConfig: Algorithm 1's parameters, the initial pool, budgets and executor, as JSON.
+
+A config file is a JSON object with any of SearchConfig's field names (others are refused);
+`initial_pool` is a list of `{"design": PRESET_OR_FILE, "policy": FILE}` entries (or bare
+preset names, which use the shipped expert). Budgets (`SEARCH_BUDGETS`) are named sets of
+fields applied first; a file's keys then replace them.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import asdict, dataclass, fields, replace
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from studio.design import FINGERTIPS, SEARCH_NAMES
+from studio.errors import SearchError
+
+__all__ = ["EXECUTORS", "SEARCH_BUDGETS", "PoolEntry", "SearchConfig", "config_from_json",
+           "load_config", "save_config"]
+
+Executor = Literal["local", "inline", "ray"]
+EXECUTORS: tuple[str, ...] = ("local", "inline", "ray")
+
+
+@dataclass(frozen=True)
+class PoolEntry:
+    """One design of the initial pool with its expert policy."""
+
+    design: str
+    """Preset name (v3, v5, v6, v7) or the path of a design JSON file."""
+    policy: str | None = None
+    """Expert policy file; None: the shipped expert `assets/policies/<preset>.pt`."""
+
+    def to_json(self) -> dict[str, Any]:
+        return {"design": self.design, "policy": self.policy}
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """Algorithm 1 (DESIGN.md section 4) with our defaults; the `standard` budget."""
+
+    N: int = 40
+    """Candidates to sample (Algorithm 1's loop count)."""
+    xi: float = 0.1
+    """Stepping-stone spacing, normalized distance (each parameter scaled by its range)."""
+    q: float = 20.0
+    """Pool threshold: a stone with M > q [%] joins the pool (below it, it is fine-tuned)."""
+    theta_M: float | dict[str, float] = 0.05
+    """Mutation range, a fraction of each parameter's range: one number for all, or
+    {parameter: fraction} (parameters not named are not mutated)."""
+    epsilon: float = 1e-6
+    """Distance at which a stone counts as the candidate (normalized)."""
+    initial_pool: tuple[PoolEntry, ...] = (PoolEntry("v3"), PoolEntry("v5"))
+    """The designs with expert policies the search starts from."""
+    stone_budget: str = "stone"
+    """Fine-tuning budget of one stone (`studio.sim.train.BUDGETS`)."""
+    eval_goals: int = 4
+    """Episodes per instance and force level when scoring a stone (the metric's `goals`)."""
+    max_failed: int = 2
+    """Consecutive stones below q after fine-tuning that abandon a candidate's chain."""
+    fingertip: str | None = None
+    """Fingertip of every candidate; None: the candidate keeps its nearest source's (the
+    fingertip is not optimized, as in the paper)."""
+    evaluate_seeds: bool = True
+    """Score the initial pool's experts first (the reference M of the run)."""
+    detail_eval: bool = True
+    """Re-evaluate each stone's final policy to record per-object M and S(F); transfer's
+    records carry only M and S(0). Costs one evaluation per stone."""
+    seed: int = 0
+    """Seed of the search's generator (parents, crossover, mutation) and of training."""
+    executor: Executor = "local"
+    """Where chains run: `local` worker processes, `inline` in the run process, `ray`."""
+    workers: int = 2
+    """Chains that run at once (local: processes; ray: tasks in flight)."""
+    ray_address: str | None = None
+    """Ray cluster address (`ray.init(address=...)`); None starts or joins a local one."""
+    retries: int = 2
+    """Times a chain whose worker died is started again from its last recorded stone."""
+
+    def __post_init__(self) -> None:
+        from studio.sim.train import BUDGETS
+
+        _int("N", self.N, 1)
+        diagonal = math.sqrt(len(SEARCH_NAMES))  # the normalized space's diagonal
+        _num("xi", self.xi, f"a normalized distance in (0, {diagonal:.3g}]", 0.0, diagonal,
+             low_open=True)
+        _num("q", self.q, "an AUC threshold in [-100, 100] %", -100.0, 100.0)
+        _num("epsilon", self.epsilon, "a normalized distance in (0, xi)", 0.0, self.xi,
+             low_open=True, high_open=True)
+        if isinstance(self.theta_M, dict):
+            unknown = [k for k in self.theta_M if k not in SEARCH_NAMES]
+            if unknown:
+                raise SearchError(f"theta_M names unknown parameter {unknown[0]!r}; allowed: "
+                                  f"{', '.join(SEARCH_NAMES)}")
+            for k, v in self.theta_M.items():
+                _num(f"theta_M[{k!r}]", v, "a fraction of the range in [0, 1]", 0.0, 1.0)
+        else:
+            _num("theta_M", self.theta_M, "a fraction of the range in [0, 1]", 0.0, 1.0)
+        object.__setattr__(self, "initial_pool", tuple(self.initial_pool))
+        if not self.initial_pool or not all(isinstance(e, PoolEntry) for e in self.initial_pool):
+            raise SearchError("initial_pool must list at least one {design, policy} entry")
+        if self.stone_budget not in BUDGETS:
+            raise SearchError(f"stone_budget = {self.stone_budget!r} is unknown; allowed: "
+                              f"{', '.join(BUDGETS)}")
+        _int("eval_goals", self.eval_goals, 1)
+        _int("max_failed", self.max_failed, 1)
+        if self.fingertip is not None and self.fingertip not in FINGERTIPS:
+            raise SearchError(f"fingertip = {self.fingertip!r} is not allowed; allowed: "
+                              f"{', '.join(FINGERTIPS)} or null (the nearest source's)")
+        if self.executor not in EXECUTORS:
+            raise SearchError(f"executor = {self.executor!r} is unknown; allowed: "
+                              f"{', '.join(EXECUTORS)}")
+        _int("workers", self.workers, 1)
+        _int("retries", self.retries, 0)
+        _int("seed", self.seed, 0)
+
+    def mutation_range(self) -> np.ndarray:
+        """theta_M per element of the design vector, normalized, (D,)."""
+        if isinstance(self.theta_M, dict):
+            return np.array([float(self.theta_M.get(n, 0.0)) for n in SEARCH_NAMES])
+        return np.full(len(SEARCH_NAMES), float(self.theta_M))
+
+    def transfer_fields(self) -> dict[str, Any]:
+        """Keyword arguments of `studio.sim.transfer.TransferConfig` for a chain."""
+        return {"xi": self.xi, "q": self.q, "eps": self.epsilon, "budget": self.stone_budget,
+                "eval_goals": self.eval_goals, "max_failed": self.max_failed,
+                "seed": self.seed}
+
+    def to_json(self) -> dict[str, Any]:
+        doc = asdict(self)
+        doc["initial_pool"] = [e.to_json() for e in self.initial_pool]
+        return doc
+
+    @classmethod
+    def for_budget(cls, budget: str = "standard", **changes: Any) -> SearchConfig:
+        """The config of a named budget with `changes` applied."""
+        if budget not in SEARCH_BUDGETS:
+            raise SearchError(f"budget {budget!r} is unknown; allowed: "
+                              f"{', '.join(SEARCH_BUDGETS)}")
+        return replace(cls(), **{**SEARCH_BUDGETS[budget], **changes})
+
+
+SEARCH_BUDGETS: dict[str, dict[str, Any]] = {
+    # Smoke test: a few seconds of evaluations per stone, no useful training.
+    "tiny": {"N": 2, "xi": 0.5, "stone_budget": "tiny", "eval_goals": 1},
+    # CI-sized: a handful of candidates, one or two stones each (about 0.15 normalized apart).
+    "quick": {"N": 4, "xi": 0.2, "stone_budget": "stone", "eval_goals": 2},
+    # The defaults of SearchConfig.
+    "standard": {},
+}
+"""Named sets of SearchConfig fields (`studio search --budget NAME`)."""
+
+_FIELDS = {f.name for f in fields(SearchConfig)}
+
+
+def config_from_json(doc: object, source: str = "config",
+                     base: SearchConfig | None = None) -> SearchConfig:
+    """A SearchConfig from decoded JSON; keys not given keep `base`'s (default: standard)."""
+    if not isinstance(doc, dict):
+        raise SearchError(f"{source}: a search config is a JSON object, got "
+                          f"{type(doc).__name__}")
+    unknown = sorted(set(doc) - _FIELDS)
+    if unknown:
+        raise SearchError(f"{source}: unknown key {unknown[0]!r}; allowed: "
+                          f"{', '.join(sorted(_FIELDS))}")
+    changes = dict(doc)
+    if "initial_pool" in changes:
+        changes["initial_pool"] = _pool(changes["initial_pool"], source)
+    if isinstance(changes.get("theta_M"), dict):
+        changes["theta_M"] = dict(changes["theta_M"])
+    try:
+        return replace(base or SearchConfig(), **changes)
+    except SearchError as exc:
+        raise SearchError(f"{source}: {exc}") from None
+    except TypeError as exc:
+        raise SearchError(f"{source}: {exc}") from None
+
+
+def _pool(value: object, source: str) -> tuple[PoolEntry, ...]:
+    if not isinstance(value, list) or not value:
+        raise SearchError(f"{source}: initial_pool must be a non-empty list of "
+                          f"{{\"design\": ..., \"policy\": ...}} entries")
+    out = []
+    for k, item in enumerate(value):
+        if isinstance(item, str):
+            item = {"design": item}
+        if not isinstance(item, dict) or not isinstance(item.get("design"), str) or \
+                set(item) - {"design", "policy"}:
+            raise SearchError(f"{source}: initial_pool[{k}] = {item!r}; expected "
+                              f"{{\"design\": PRESET_OR_FILE, \"policy\": FILE_OR_NULL}}")
+        policy = item.get("policy")
+        if policy is not None and not isinstance(policy, str):
+            raise SearchError(f"{source}: initial_pool[{k}].policy = {policy!r}; expected a "
+                              f"file path or null")
+        out.append(PoolEntry(item["design"], policy))
+    return tuple(out)
+
+
+def load_config(path: str | os.PathLike[str], base: SearchConfig | None = None
+                ) -> SearchConfig:
+    """Read a config file; relative design and policy paths are taken from its folder."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise SearchError(f"cannot read search config {str(p)!r}: {exc.strerror}") from None
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise SearchError(f"{p}: malformed JSON at line {exc.lineno} column {exc.colno}: "
+                          f"{exc.msg}") from None
+    config = config_from_json(doc, str(p), base)
+    return replace(config, initial_pool=tuple(
+        PoolEntry(_rel(e.design, p.parent, is_design=True),
+                  None if e.policy is None else _rel(e.policy, p.parent))
+        for e in config.initial_pool))
+
+
+def _rel(ref: str, folder: Path, is_design: bool = False) -> str:
+    from studio.design import PRESETS
+
+    if (is_design and ref in PRESETS) or Path(ref).is_absolute():
+        return ref
+    return str((folder / ref).resolve())
+
+
+def save_config(config: SearchConfig, path: str | os.PathLike[str]) -> Path:
+    """Write a config file atomically."""
+    from studio.atomic import write_bytes_atomic
+
+    return write_bytes_atomic(Path(path),
+                              (json.dumps(config.to_json(), indent=2) + "\n").encode())
+
+
+def _int(name: str, value: object, low: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise SearchError(f"{name} = {value!r}; must be an integer >= {low}")
+
+
+def _num(name: str, value: object, what: str, low: float, high: float, *,
+         low_open: bool = False, high_open: bool = False) -> None:
+    ok = not isinstance(value, bool) and isinstance(value, (int, float)) and \
+        math.isfinite(value)
+    if ok:
+        v = float(value)  # type: ignore[arg-type]
+        ok = (v > low if low_open else v >= low) and (v < high if high_open else v <= high)
+    if not ok:
+        raise SearchError(f"{name} = {value!r}; must be {what}")
+

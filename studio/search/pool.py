@@ -1,0 +1,82 @@
+"""The initial pool of a run: resolve each entry's design and expert, copy the experts into
+the run folder, and record them as the seed designs of the store."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from studio.design import PRESETS, HandDesign, resolve_design
+from studio.errors import SearchError, StudioError
+from studio.search.config import PoolEntry, SearchConfig
+from studio.search.store import RunStore, sha256_file
+
+__all__ = ["create_run", "design_json", "entry_policy"]
+
+
+def entry_policy(entry: PoolEntry) -> Path:
+    """The expert file of a pool entry: its own, or the shipped expert of a preset."""
+    from studio.sim.experts import POLICY_DIR
+
+    if entry.policy is not None:
+        path = Path(entry.policy)
+        if not path.is_file():
+            raise SearchError(f"initial pool entry {entry.design!r}: policy file "
+                              f"{entry.policy!r} does not exist")
+        return path
+    shipped = POLICY_DIR / f"{entry.design}.pt"
+    if entry.design not in PRESETS or not shipped.is_file():
+        raise SearchError(f"initial pool entry {entry.design!r} has no policy: there is no "
+                          f"shipped expert {str(shipped)!r}; give one as "
+                          f"{{\"design\": {entry.design!r}, \"policy\": FILE}}")
+    return shipped
+
+
+def design_json(parameters: dict[str, Any], name: str) -> dict[str, Any]:
+    """A design document from a parameter mapping."""
+    return HandDesign.from_parameters(parameters, name=name).to_json()
+
+
+def create_run(run_dir: str | Path, config: SearchConfig) -> RunStore:
+    """A new run folder: the store with its config and one seed design per pool entry.
+
+    Every entry is checked before anything is written: its design resolves, its policy file
+    exists and is a readable policy checkpoint. The experts are copied (atomically) into
+    `DIR/policies/seeds/`, so the run does not depend on files outside its folder.
+    """
+    from studio.atomic import write_bytes_atomic
+    from studio.sim.checkpoint import load_checkpoint
+
+    folder = Path(run_dir)
+    seeds = []
+    for k, entry in enumerate(config.initial_pool):
+        try:
+            design = resolve_design(entry.design)
+        except StudioError as exc:
+            raise SearchError(f"initial pool entry {entry.design!r}: {exc}") from None
+        policy = entry_policy(entry)
+        try:
+            load_checkpoint(policy)
+        except StudioError as exc:
+            raise SearchError(f"initial pool entry {entry.design!r}: {exc}; it was not "
+                              f"loaded") from None
+        seeds.append((k, design, policy))
+    store = RunStore.create(folder, config.to_json())
+    write_bytes_atomic(folder / "config.json",
+                       (json.dumps(config.to_json(), indent=2) + "\n").encode())
+    for k, design, policy in seeds:
+        rel = Path("policies") / "seeds" / f"{k:02d}_{_safe(design.name)}.pt"
+        write_bytes_atomic(folder / rel, policy.read_bytes())
+        store.add_design({
+            "key": f"seed:{k}", "kind": "seed", "name": design.name, "stone": 0,
+            "lineage": [], "vector": design.normalized().tolist(),
+            "parameters": design.parameters(), "policy": str(rel),
+            "policy_sha256": sha256_file(folder / rel), "status": "seed", "in_pool": True,
+            "env_steps": 0, "fine_tuned": False,
+        }, event=f"seed {design.name} from {policy}")
+    return store
+
+
+def _safe(name: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in name)[:40] or "design"

@@ -1,0 +1,350 @@
+"""The run store: one SQLite file per search run (`DIR/run.sqlite`, WAL mode), read via pandas.
+
+One process writes (the run's, holding `DIR/run.lock`); any number read while it runs (WAL).
+Every insert is keyed, so a resumed run that commits a result again changes nothing:
+designs by `seed:<i>` or `c<candidate>:s<stone>`, candidates by their number, events tied
+to a result by a key of the same kind.
+
+Tables (JSON in TEXT columns; vectors are normalized, `SEARCH_NAMES` order):
+
+- `meta(key, value)`: schema_version, config, status, reason, rng_state, next_candidate,
+  pid, host, created_at, updated_at.
+- `candidates`: id (Algorithm 1's i), parent_a, parent_b, source_id (designs.id), vector,
+  parameters, distance (normalized, to the source), stones_planned, status
+  (running | done | abandoned | failed), error, created_at, finished_at.
+- `designs`: id, key, kind (seed | stone), name, candidate_id, stone (1 = first step; the last
+  stone of a finished chain is the candidate; 0 for seeds), source_id, parent_a, parent_b,
+  lineage (ids whose policies this one descends from, root first), vector, parameters, auc
+  [%], success_at_zero, per_object {object: M [%]}, curve [{force, success}], env_steps,
+  wall_s [s], fine_tuned, distance_to_target, policy (file), policy_sha256, status
+  (seed | passed | failed), in_pool, created_at.
+- `events`: id, key (NULL or unique), time, kind, candidate_id, design_id, message, data.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import sqlite3
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from studio.errors import SearchError
+from studio.search.lock import is_running
+
+__all__ = ["SCHEMA_VERSION", "STATUSES", "STORE_FILE", "RunStore", "sha256_file"]
+
+SCHEMA_VERSION = 1
+STORE_FILE = "run.sqlite"
+STATUSES = ("running", "stopped", "finished", "failed")
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS designs (
+  id INTEGER PRIMARY KEY AUTOINCREMENT, key TEXT NOT NULL UNIQUE, kind TEXT NOT NULL,
+  name TEXT, candidate_id INTEGER REFERENCES candidates(id), stone INTEGER NOT NULL,
+  source_id INTEGER REFERENCES designs(id), parent_a INTEGER REFERENCES designs(id),
+  parent_b INTEGER REFERENCES designs(id), lineage TEXT NOT NULL, vector TEXT NOT NULL,
+  parameters TEXT NOT NULL, auc REAL, success_at_zero REAL, per_object TEXT, curve TEXT,
+  env_steps INTEGER NOT NULL DEFAULT 0, wall_s REAL, fine_tuned INTEGER NOT NULL DEFAULT 0,
+  distance_to_target REAL, policy TEXT NOT NULL, policy_sha256 TEXT NOT NULL,
+  status TEXT NOT NULL, in_pool INTEGER NOT NULL, created_at REAL NOT NULL);
+CREATE TABLE IF NOT EXISTS candidates (
+  id INTEGER PRIMARY KEY, parent_a INTEGER REFERENCES designs(id),
+  parent_b INTEGER REFERENCES designs(id), source_id INTEGER REFERENCES designs(id),
+  vector TEXT NOT NULL, parameters TEXT NOT NULL, distance REAL NOT NULL,
+  stones_planned INTEGER NOT NULL, status TEXT NOT NULL, error TEXT,
+  created_at REAL NOT NULL, finished_at REAL);
+CREATE TABLE IF NOT EXISTS events (
+  id INTEGER PRIMARY KEY AUTOINCREMENT, key TEXT UNIQUE, time REAL NOT NULL,
+  kind TEXT NOT NULL, candidate_id INTEGER, design_id INTEGER, message TEXT NOT NULL,
+  data TEXT);
+CREATE INDEX IF NOT EXISTS designs_by_candidate ON designs(candidate_id, stone);
+"""
+_JSON = {"vector", "parameters", "lineage", "per_object", "curve", "data"}
+_DESIGN_COLS = ("key", "kind", "name", "candidate_id", "stone", "source_id", "parent_a",
+                "parent_b", "lineage", "vector", "parameters", "auc", "success_at_zero",
+                "per_object", "curve", "env_steps", "wall_s", "fine_tuned",
+                "distance_to_target", "policy", "policy_sha256", "status", "in_pool")
+
+_DEFAULTS = {"env_steps": 0, "fine_tuned": False, "lineage": []}
+
+
+def sha256_file(path: str | os.PathLike[str]) -> str:
+    """Hex SHA-256 of a file (policy files are checked against it before use)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+class RunStore:
+    """The SQLite store of one run folder; `create` a new run or `open` an existing one."""
+
+    def __init__(self, run_dir: Path, conn: sqlite3.Connection) -> None:
+        self.run_dir, self.path, self._conn = run_dir, run_dir / STORE_FILE, conn
+
+    # ---- opening -----------------------------------------------------------------------
+    @classmethod
+    def create(cls, run_dir: str | os.PathLike[str], config: dict[str, Any]) -> RunStore:
+        """A new store in `run_dir` (refused if the folder already holds a run)."""
+        folder = Path(run_dir)
+        if (folder / STORE_FILE).exists():
+            raise SearchError(f"{str(folder)!r} already holds a run ({STORE_FILE}); continue "
+                              f"it with --resume or choose another run folder")
+        folder.mkdir(parents=True, exist_ok=True)
+        store = cls(folder, _connect(folder / STORE_FILE))
+        store._conn.execute("PRAGMA journal_mode=WAL")
+        store._conn.executescript(_SCHEMA)
+        now = time.time()
+        with store.transaction():
+            store._set(schema_version=SCHEMA_VERSION, config=config, status="stopped",
+                       reason="created, not started yet", next_candidate=1, rng_state=None,
+                       created_at=now, updated_at=now)
+        return store
+
+    @classmethod
+    def open(cls, run_dir: str | os.PathLike[str]) -> RunStore:
+        """The store of an existing run folder."""
+        folder = Path(run_dir)
+        if not (folder / STORE_FILE).is_file():
+            raise SearchError(f"{str(folder)!r} is not a run folder: {STORE_FILE} is missing "
+                              f"(start a run with `studio search --run-dir DIR`)")
+        try:
+            store = cls(folder, _connect(folder / STORE_FILE))
+            version = store.meta("schema_version")
+        except sqlite3.DatabaseError as exc:
+            raise SearchError(f"{str(folder / STORE_FILE)!r} is not a readable run store: "
+                              f"{exc}") from None
+        if version != SCHEMA_VERSION:
+            raise SearchError(f"{str(store.path)!r} has schema_version {version!r}; this "
+                              f"studio reads {SCHEMA_VERSION}")
+        return store
+
+    def close(self) -> None:
+        self._conn.close()
+
+    def __enter__(self) -> RunStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @contextlib.contextmanager
+    def transaction(self) -> Iterator[sqlite3.Connection]:
+        """One atomic write: BEGIN IMMEDIATE ... COMMIT (ROLLBACK on error)."""
+        self._conn.execute("BEGIN IMMEDIATE")
+        try:
+            yield self._conn
+        except BaseException:
+            self._conn.execute("ROLLBACK")
+            raise
+        self._conn.execute("COMMIT")
+
+    # ---- meta --------------------------------------------------------------------------
+    def meta(self, key: str, default: Any = None) -> Any:
+        row = self._conn.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
+        return default if row is None else json.loads(row[0])
+
+    def _set(self, **values: Any) -> None:
+        self._conn.executemany(
+            "INSERT INTO meta(key, value) VALUES (?, ?) "
+            "ON CONFLICT(key) DO UPDATE SET value = excluded.value",
+            [(k, json.dumps(v)) for k, v in {**values, "updated_at": time.time()}.items()])
+
+    def set_meta(self, **values: Any) -> None:
+        with self.transaction():
+            self._set(**values)
+
+    def set_status(self, status: str, reason: str | None = None, **meta: Any) -> None:
+        if status not in STATUSES:
+            raise SearchError(f"run status {status!r}; allowed: {', '.join(STATUSES)}")
+        with self.transaction():
+            self._set(status=status, reason=reason, **meta)
+            word = "started" if status == "running" else status
+            self._event("status", f"run {word}" + (f": {reason}" if reason else ""))
+
+    # ---- writes (keyed, idempotent) ----------------------------------------------------
+    def add_design(self, row: dict[str, Any], event: str | None = None) -> tuple[int, bool]:
+        """Insert a design row unless its key exists; returns (id, whether inserted)."""
+        with self.transaction() as c:
+            cur = c.execute(
+                f"INSERT INTO designs({', '.join(_DESIGN_COLS)}, created_at) VALUES "
+                f"({', '.join('?' * len(_DESIGN_COLS))}, ?) ON CONFLICT(key) DO NOTHING",
+                [_enc(k, row.get(k, _DEFAULTS.get(k))) for k in _DESIGN_COLS] + [time.time()])
+            inserted = cur.rowcount == 1
+            rid = int(c.execute("SELECT id FROM designs WHERE key = ?",
+                                (row["key"],)).fetchone()[0])
+            if inserted and event is not None:
+                self._event("design", event, key=f"design:{row['key']}", design_id=rid,
+                            candidate_id=row.get("candidate_id"))
+        return rid, inserted
+
+    def set_scores(self, design_id: int, scores: dict[str, Any]) -> None:
+        """Fill a seed's scores once (a second call changes nothing)."""
+        cols = ("auc", "success_at_zero", "per_object", "curve", "wall_s")
+        with self.transaction() as c:
+            cur = c.execute(f"UPDATE designs SET {', '.join(f'{k} = ?' for k in cols)} "
+                            f"WHERE id = ? AND auc IS NULL",
+                            [_enc(k, scores.get(k)) for k in cols] + [design_id])
+            if cur.rowcount:
+                self._event("seed", f"design #{design_id} scored M {scores['auc']:.2f} %",
+                            key=f"scores:{design_id}", design_id=design_id)
+
+    def add_candidate(self, row: dict[str, Any], rng_state: dict[str, Any]) -> None:
+        """Record candidate `row["id"]` with the generator state after sampling it."""
+        cols = ("id", "parent_a", "parent_b", "source_id", "vector", "parameters", "distance",
+                "stones_planned", "status")
+        with self.transaction() as c:
+            c.execute(f"INSERT INTO candidates({', '.join(cols)}, created_at) VALUES "
+                      f"({', '.join('?' * len(cols))}, ?) ON CONFLICT(id) DO NOTHING",
+                      [_enc(k, row.get(k)) for k in cols] + [time.time()])
+            self._set(rng_state=rng_state, next_candidate=int(row["id"]) + 1)
+            self._event("candidate", f"candidate {row['id']}: {row['stones_planned']} stones "
+                        f"from design #{row['source_id']}", key=f"candidate:{row['id']}",
+                        candidate_id=row["id"])
+
+    def finish_candidate(self, candidate_id: int, status: str, error: str | None = None) -> None:
+        with self.transaction() as c:
+            cur = c.execute("UPDATE candidates SET status = ?, error = ?, finished_at = ? "
+                            "WHERE id = ? AND status = 'running'",
+                            (status, error, time.time(), candidate_id))
+            if cur.rowcount:
+                self._event("candidate", f"candidate {candidate_id} {status}"
+                            + (f": {error}" if error else ""),
+                            key=f"finished:{candidate_id}", candidate_id=candidate_id)
+
+    def add_event(self, kind: str, message: str, **fields: Any) -> None:
+        with self.transaction():
+            self._event(kind, message, **fields)
+
+    def _event(self, kind: str, message: str, *, key: str | None = None,
+               candidate_id: int | None = None, design_id: int | None = None,
+               data: Any = None) -> None:
+        self._conn.execute(
+            "INSERT INTO events(key, time, kind, candidate_id, design_id, message, data) "
+            "VALUES (?, ?, ?, ?, ?, ?, ?) ON CONFLICT(key) DO NOTHING",
+            (key, time.time(), kind, candidate_id, design_id, message,
+             None if data is None else json.dumps(data)))
+
+    # ---- reads -------------------------------------------------------------------------
+    def _frame(self, sql: str, params: tuple[Any, ...] = ()) -> pd.DataFrame:
+        df = pd.read_sql_query(sql, self._conn, params=params)
+        for col in _JSON & set(df.columns):
+            df[col] = [json.loads(v) if isinstance(v, str) else None for v in df[col]]
+        return df
+
+    def designs(self) -> pd.DataFrame:
+        """Every design evaluated or seeded, by id."""
+        return self._frame("SELECT * FROM designs ORDER BY id")
+
+    def pool(self) -> pd.DataFrame:
+        """The elite pool D_e: seeds and every stone that scored above q, by id."""
+        return self._frame("SELECT * FROM designs WHERE in_pool = 1 ORDER BY id")
+
+    def candidates(self) -> pd.DataFrame:
+        return self._frame("SELECT * FROM candidates ORDER BY id")
+
+    def events(self) -> pd.DataFrame:
+        return self._frame("SELECT * FROM events ORDER BY id")
+
+    def stones(self, candidate_id: int) -> pd.DataFrame:
+        """The recorded stones of one candidate's chain, in order."""
+        return self._frame("SELECT * FROM designs WHERE candidate_id = ? ORDER BY stone",
+                           (candidate_id,))
+
+    def top(self, k: int = 10, pool_only: bool = False) -> pd.DataFrame:
+        """The `k` best scored designs, best first (ties: the earlier)."""
+        where = "auc IS NOT NULL" + (" AND in_pool = 1" if pool_only else "")
+        return self._frame(f"SELECT * FROM designs WHERE {where} ORDER BY auc DESC, id "
+                           f"LIMIT ?", (int(k),))
+
+    def summary(self) -> dict[str, Any]:
+        """Status, counts and the best design (the document `studio runs show --json`)."""
+        status, reason = self.meta("status"), self.meta("reason")
+        if status == "running" and not is_running(self.run_dir):
+            status, reason = "failed", ("the run process ended without closing the run "
+                                        "(killed or crashed); `studio search --resume` "
+                                        "continues it")
+        count = self._conn.execute
+        evaluated = count("SELECT COUNT(*) FROM designs WHERE auc IS NOT NULL").fetchone()[0]
+        pool = count("SELECT COUNT(*) FROM designs WHERE in_pool = 1").fetchone()[0]
+        by_status = dict(count("SELECT status, COUNT(*) FROM candidates GROUP BY status")
+                         .fetchall())
+        config = self.meta("config") or {}
+        best = self.top(1)
+        seeds = self._frame("SELECT id, name, auc FROM designs WHERE kind = 'seed' ORDER BY id")
+        return {
+            "run_dir": str(self.run_dir), "status": status, "reason": reason,
+            "designs_evaluated": int(evaluated), "pool_size": int(pool),
+            "candidates": {"total": config.get("N"), "sampled": sum(by_status.values()),
+                           **{k: int(by_status.get(k, 0))
+                              for k in ("running", "done", "abandoned", "failed")}},
+            "best": None if best.empty else _brief(best.iloc[0]),
+            "seeds": [{"id": int(r.id), "name": r.name,
+                       "auc": None if pd.isna(r.auc) else float(r.auc)}
+                      for r in seeds.itertuples()],
+            "created_at": self.meta("created_at"), "updated_at": self.meta("updated_at"),
+            "config": config,
+        }
+
+    def integrity_check(self, check_files: bool = True) -> list[str]:
+        """Problems found (empty: the store is sound): SQLite's own check, references,
+        duplicate or missing stones, and (check_files) pool policy files against their hash."""
+        c = self._conn
+        problems = [r[0] for r in c.execute("PRAGMA integrity_check").fetchall()
+                    if r[0] != "ok"]
+        problems += [f"{r[0]} row {r[1]} refers to a missing {r[2]} row"
+                     for r in c.execute("PRAGMA foreign_key_check").fetchall()]
+        for cid, stone, n in c.execute(
+                "SELECT candidate_id, stone, COUNT(*) FROM designs WHERE kind = 'stone' "
+                "GROUP BY candidate_id, stone HAVING COUNT(*) > 1"):
+            problems.append(f"candidate {cid} stone {stone} is recorded {n} times")
+        for cid, n, top in c.execute(
+                "SELECT candidate_id, COUNT(*), MAX(stone) FROM designs WHERE kind = 'stone' "
+                "GROUP BY candidate_id"):
+            if n != top:
+                problems.append(f"candidate {cid} has {n} stones recorded but the last is {top}")
+        if check_files:
+            for rid, policy, sha in c.execute(
+                    "SELECT id, policy, policy_sha256 FROM designs WHERE in_pool = 1"):
+                path = self.run_dir / policy
+                if not path.is_file():
+                    problems.append(f"policy file {policy!r} of design #{rid} is missing")
+                elif sha256_file(path) != sha:
+                    problems.append(f"policy file {policy!r} of design #{rid} does not match "
+                                    f"its recorded sha256")
+        return problems
+
+
+def _brief(row: pd.Series) -> dict[str, Any]:
+    return {"id": int(row["id"]), "auc": float(row["auc"]), "parameters": row["parameters"],
+            "in_pool": bool(row["in_pool"]), "candidate_id": _opt_int(row["candidate_id"]),
+            "stone": int(row["stone"])}
+
+
+def _opt_int(v: Any) -> int | None:
+    return None if v is None or pd.isna(v) else int(v)
+
+
+def _enc(key: str, value: Any) -> Any:
+    if key in _JSON:
+        return None if value is None else json.dumps(value)
+    if isinstance(value, bool):
+        return int(value)
+    return value
+
+
+def _connect(path: Path) -> sqlite3.Connection:
+    conn = sqlite3.connect(path, timeout=30.0, isolation_level=None)
+    conn.execute("PRAGMA synchronous=FULL")
+    conn.execute("PRAGMA foreign_keys=ON")
+    return conn

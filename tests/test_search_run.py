@@ -1,0 +1,412 @@
+"""Search runs: the loop with a stand-in simulation (fast), a real tiny run in-process, SIGTERM
+and resume of a run process, and the `studio search` / `studio runs` command lines.
+
+The stand-in replaces only `studio.sim.transfer.transfer` and the evaluation inside a worker
+(a made-up M that grows toward v7), so everything else (sampling, messages, store, retries,
+resume) runs as in a real search.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import time
+from pathlib import Path
+from unittest import mock
+
+import numpy as np
+import pytest
+
+from studio.cli import main
+from studio.design import PRESETS, HandDesign
+from studio.errors import SearchError
+from studio.search import (
+    PoolEntry,
+    RunStore,
+    SearchConfig,
+    create_run,
+    run_search,
+    start_run,
+    stop_run,
+)
+from studio.search.chain import run_task
+from studio.search.store import sha256_file
+from studio.sim.transfer import StoneRecord, stepping_stones
+
+OPTIMUM = PRESETS["v7"].normalized()
+
+
+# ---- the stand-in simulation ---------------------------------------------------------------
+def _fake_auc(x: np.ndarray) -> float:
+    return float(60.0 - 100.0 * np.linalg.norm(np.asarray(x) - OPTIMUM))
+
+
+class _FakeEval:
+    def __init__(self, auc: float) -> None:
+        self.auc, self.success_at_zero, self.wall_s = auc, 0.5, 0.0
+
+    def to_json(self) -> dict:
+        return {"per_object": {"sphere": self.auc}, "curve": [{"force": 0.0, "success": 0.5}]}
+
+
+def _fake_evaluate(design: dict, policy: str, goals: int, seed: int) -> _FakeEval:
+    assert Path(policy).is_file()
+    return _FakeEval(_fake_auc(HandDesign.from_json(design).normalized()))
+
+
+def _fake_transfer(source, source_policy, target, out_dir, config, *, progress_fn=None,
+                   should_stop=None):
+    """transfer()'s contract without the physics: same stones, stop rules and records."""
+    from studio.sim.train import BUDGETS
+
+    out, failed, records = Path(out_dir), 0, []
+    out.mkdir(parents=True, exist_ok=True)
+    assert Path(source_policy).is_file()
+    for k, x in enumerate(stepping_stones(source.normalized(), target.normalized(), config.xi,
+                                          config.eps), start=1):
+        design = HandDesign.from_normalized(x, fingertip=target.fingertip)
+        auc = _fake_auc(design.normalized())
+        policy = out / f"stone_{k:02d}.pt"
+        policy.write_bytes(f"{out.name}/{k}".encode())
+        passed = auc >= config.q
+        failed = 0 if passed else failed + 1
+        steps = 0 if passed else BUDGETS[config.budget].total_steps
+        if not passed and should_stop is not None and should_stop():
+            steps //= 2  # fine-tuning cut short by a stop request
+        rec = StoneRecord(k, design.parameters(), float(np.linalg.norm(target.normalized() - x)),
+                          auc, 0.5, not passed, passed, steps, 0.0, str(policy))
+        records.append(rec)
+        if progress_fn is not None:
+            progress_fn(rec)
+        if failed >= config.max_failed or (should_stop is not None and should_stop()):
+            break
+    return records
+
+
+CRASH = {"chain:2": 0}
+"""Candidates whose first try raises (an unexpected error, like a dead worker)."""
+
+
+def fake_worker(task, emit, should_stop):
+    if CRASH.get(task.key) == 1:
+        CRASH[task.key] = 2
+        raise RuntimeError("worker lost")
+    with mock.patch("studio.sim.transfer.transfer", _fake_transfer), \
+            mock.patch("studio.search.chain._evaluate", _fake_evaluate):
+        run_task(task, emit, should_stop)
+
+
+@pytest.fixture(scope="module")
+def seed_policies(tmp_path_factory):
+    """Untrained ppo policies for v3 and v5, in the `studio train` format (1 s, not 15 s:
+    the runs below never need a policy that has learned anything)."""
+    from studio.sim.checkpoint import save_ppo_policy
+    from studio.sim.env import Task
+    from studio.sim.networks import ActorCritic
+
+    folder = tmp_path_factory.mktemp("policies")
+    out = {}
+    for name in ("v3", "v5"):
+        layout = Task.for_design(PRESETS[name]).layout
+        model = ActorCritic(layout.obs_dim, layout.act_dim)
+        out[name] = str(save_ppo_policy(folder / f"{name}.pt", model, layout.to_json(),
+                                        design=PRESETS[name].to_json()))
+    return out
+
+
+def _config(policies, **changes) -> SearchConfig:
+    pool = (PoolEntry("v3", policies["v3"]), PoolEntry("v5", policies["v5"]))
+    return SearchConfig.for_budget("tiny", **{"initial_pool": pool, "executor": "inline",
+                                              **changes})
+
+
+def _no_duplicates_and_sound(store: RunStore) -> None:
+    assert store.integrity_check() == []
+    d = store.designs()
+    assert d.key.is_unique
+    assert not d[d.kind == "stone"].duplicated(["candidate_id", "stone"]).any()
+
+
+# ---- the loop, with the stand-in -----------------------------------------------------------
+FAKE = {"N": 6, "xi": 0.05, "q": -18.0, "theta_M": 0.1, "seed": 3}
+
+
+def test_algorithm_1_with_a_stand_in_simulation(tmp_path, seed_policies):
+    summary = run_search(tmp_path / "run", _config(seed_policies, **FAKE), worker_fn=fake_worker)
+    assert summary["status"] == "finished"
+    with RunStore.open(tmp_path / "run") as store:
+        _no_duplicates_and_sound(store)
+        designs, cands = store.designs().set_index("id", drop=False), store.candidates()
+        stones = designs[designs.kind == "stone"]
+        assert len(cands) == 6 and set(cands.status) <= {"done", "abandoned"}
+        # every stone with M > q joins the pool; bad ones are kept with their scores
+        assert (stones.in_pool == (stones.auc > FAKE["q"])).all()
+        assert 0 < stones.in_pool.sum() < len(stones)
+        assert summary["pool_size"] == 2 + stones.in_pool.sum()
+        for c in cands.itertuples():
+            chain = stones[stones.candidate_id == c.id].sort_values("stone")
+            assert chain.stone.tolist() == list(range(1, len(chain) + 1))
+            # parents and source were pool members created before the candidate
+            for ref in (c.parent_a, c.parent_b, c.source_id):
+                assert designs.loc[ref, "in_pool"] and designs.loc[ref, "created_at"] <= c.created_at
+            src = np.asarray(designs.loc[c.source_id, "vector"])
+            assert c.stones_planned == len(stepping_stones(src, np.asarray(c.vector), 0.05))
+            # the source is the nearest pool design at sampling time
+            pool_then = designs[(designs.in_pool == 1) & (designs.created_at <= c.created_at)]
+            dists = [np.linalg.norm(np.asarray(v) - np.asarray(c.vector)) for v in pool_then.vector]
+            assert designs.loc[c.source_id, "id"] == pool_then.id.iloc[int(np.argmin(dists))]
+            # lineage: each stone descends from the one before, the first from the source
+            lineage = [c.source_id]
+            for s in chain.itertuples():
+                assert s.lineage[-len(lineage):] == lineage
+                lineage = [*lineage, s.id]
+            if c.status == "done":
+                assert len(chain) == c.stones_planned
+                assert np.allclose(chain.vector.iloc[-1], c.vector)  # the last stone is the candidate
+            else:
+                assert (chain.status.iloc[-2:] == "failed").all()  # 2 failures in a row
+        assert summary["best"]["auc"] == pytest.approx(designs.auc.max())
+
+
+def test_stop_and_resume_give_the_uninterrupted_run(tmp_path, seed_policies):
+    config = _config(seed_policies, **FAKE)
+    run_search(tmp_path / "a", config, worker_fn=fake_worker)
+    flag = {"stop": False, "stones": 0}
+
+    def progress(p):
+        flag["stones"] += "stone" in p.message
+        flag["stop"] = flag["stones"] >= 1  # stop after the first stone is recorded
+
+    s = run_search(tmp_path / "b", config, worker_fn=fake_worker, progress_fn=progress,
+                   should_stop=lambda: flag["stop"])
+    assert (s["status"], s["candidates"]["running"]) == ("stopped", 1)
+    assert len(RunStore.open(tmp_path / "b").stones(1)) == 1
+    s = run_search(tmp_path / "b", resume=True, worker_fn=fake_worker)
+    assert s["status"] == "finished"
+    with RunStore.open(tmp_path / "a") as a, RunStore.open(tmp_path / "b") as b:
+        _no_duplicates_and_sound(b)
+        da, db = a.designs(), b.designs()
+        assert da.key.tolist() == db.key.tolist()
+        assert np.allclose(np.vstack(da.vector.to_list()), np.vstack(db.vector.to_list()))
+        assert np.allclose(da.auc, db.auc) and (da.in_pool == db.in_pool).all()
+        ca, cb = a.candidates(), b.candidates()
+        # same generator state on resume (the resumed chain's stones differ by rounding only)
+        assert np.allclose(np.vstack(ca.vector.to_list()), np.vstack(cb.vector.to_list()),
+                           rtol=0, atol=1e-12)
+        assert ca.status.tolist() == cb.status.tolist()
+        assert a.meta("rng_state") == b.meta("rng_state")
+        assert b.stones(1).policy.iloc[1].startswith("policies/c0001/from01/")
+
+
+def test_a_crashed_chain_is_retried_from_its_last_stone(tmp_path, seed_policies):
+    CRASH["chain:2"] = 1
+    s = run_search(tmp_path / "run", _config(seed_policies, **FAKE), worker_fn=fake_worker)
+    assert CRASH["chain:2"] == 2 and s["status"] == "finished"
+    with RunStore.open(tmp_path / "run") as store:
+        _no_duplicates_and_sound(store)
+        retries = store.events().query("kind == 'retry'").message.tolist()
+        assert retries == ["chain:2: RuntimeError: worker lost; try 2 of 3"]
+
+
+def test_a_stone_cut_short_by_a_stop_is_done_again_on_resume(tmp_path, seed_policies):
+    from studio.sim.train import BUDGETS
+
+    # q = 99: every stone is fine-tuned and fails; the chain is abandoned after 2 in a row
+    config = _config(seed_policies, **{**FAKE, "N": 1, "q": 99.0})
+    flag = {"stop": False}
+    s = run_search(tmp_path / "run", config, worker_fn=fake_worker,
+                   progress_fn=lambda p: flag.update(stop="stone" in p.message),
+                   should_stop=lambda: flag["stop"])
+    store = RunStore.open(tmp_path / "run")
+    assert s["status"] == "stopped"
+    assert store.stones(1).stone.tolist() == [1]  # stone 2 was cut short: not recorded
+    s = run_search(tmp_path / "run", resume=True, worker_fn=fake_worker)
+    stones = store.stones(1)
+    assert stones.stone.tolist() == [1, 2]
+    assert (stones.env_steps == BUDGETS["tiny"].total_steps).all()
+    assert not stones.in_pool.any() and (stones.status == "failed").all()
+    assert store.candidates().status.tolist() == ["abandoned"]
+    assert store.candidates().error.iloc[0] == "2 stones in a row scored below q = 99 %"
+    assert s["pool_size"] == 2 and s["designs_evaluated"] == 4
+
+
+def test_ray_executor_without_ray_says_how_to_get_it():
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        pass
+    else:
+        pytest.skip("ray is installed here")
+    from studio.search.executors import make_executor
+
+    with pytest.raises(SearchError, match=r"executor 'ray' needs the ray package: pip install "
+                                          r"'dash-studio\[ray\]'"):
+        make_executor("ray", 2, lambda: False)
+
+
+def test_local_worker_processes(tmp_path, seed_policies):
+    config = _config(seed_policies, **{**FAKE, "N": 3}, executor="local", workers=2)
+    s = run_search(tmp_path / "run", config, worker_fn=fake_worker)
+    assert s["status"] == "finished" and s["candidates"]["sampled"] == 3
+    with RunStore.open(tmp_path / "run") as store:
+        _no_duplicates_and_sound(store)
+
+
+def test_missing_or_corrupted_policies_are_reported_not_loaded(tmp_path, seed_policies):
+    with pytest.raises(SearchError, match="initial pool entry 'v5' has no policy: there is no "
+                                          "shipped expert"):
+        create_run(tmp_path / "r0", SearchConfig(initial_pool=(PoolEntry("v5"),)))
+    with pytest.raises(SearchError, match="policy file 'nope.pt' does not exist"):
+        create_run(tmp_path / "r1", SearchConfig(initial_pool=(PoolEntry("v5", "nope.pt"),)))
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"\x00garbage")
+    with pytest.raises(SearchError, match="is not a readable torch checkpoint.*not loaded"):
+        create_run(tmp_path / "r2", SearchConfig(initial_pool=(PoolEntry("v5", str(junk)),)))
+    assert not (tmp_path / "r2").exists()  # nothing written for a bad pool
+    # a stone's policy corrupted while the run was stopped: the resume refuses to use it
+    flag = {"stop": False}
+    run_search(tmp_path / "run", _config(seed_policies, **FAKE), worker_fn=fake_worker,
+               progress_fn=lambda p: flag.update(stop="stone" in p.message),
+               should_stop=lambda: flag["stop"])
+    store = RunStore.open(tmp_path / "run")
+    policy = tmp_path / "run" / store.stones(1).policy.iloc[-1]
+    policy.write_bytes(b"flipped bits")
+    with pytest.raises(SearchError, match="does not match the sha256 recorded when it was "
+                                          "written .changed or corrupted.; it was not loaded"):
+        run_search(tmp_path / "run", resume=True, worker_fn=fake_worker)
+    s = store.summary()
+    assert s["status"] == "failed" and "does not match the sha256" in s["reason"]
+
+
+# ---- real simulation -----------------------------------------------------------------------
+def test_tiny_search_end_to_end_in_process(tmp_path, seed_policies):
+    # q = -1: the (untrained) policy passes every stone, so nothing is fine-tuned
+    config = _config(seed_policies, N=1, q=-1.0)
+    s = run_search(tmp_path / "run", config)
+    assert (s["status"], s["designs_evaluated"], s["pool_size"]) == ("finished", 3, 3)
+    with RunStore.open(tmp_path / "run") as store:
+        _no_duplicates_and_sound(store)
+        d = store.designs()
+        stone = d[d.kind == "stone"].iloc[0]
+        assert stone.auc == 0.0 and stone.in_pool and not stone.fine_tuned
+        assert set(stone.per_object) == {"barbell", "board", "cross3d", "pen", "ring", "sphere"}
+        assert [p["force"] for p in stone.curve] == pytest.approx(np.linspace(0, 1, 11).tolist())
+        assert d.loc[d.kind == "seed", "auc"].tolist() == [0.0, 0.0]
+        assert np.allclose(stone.vector, store.candidates().vector.iloc[0])
+
+
+def _wait_for_stones(run: Path, proc, n: int) -> None:
+    db = sqlite3.connect(run / "run.sqlite")
+    deadline = time.monotonic() + 120
+    while db.execute("SELECT COUNT(*) FROM designs WHERE kind = 'stone'").fetchone()[0] < n:
+        assert proc.poll() is None and time.monotonic() < deadline, (run / "run.log").read_text()
+        time.sleep(0.1)
+    db.close()
+
+
+@pytest.mark.slow
+def test_sigterm_kill_and_resume_of_a_run_process(tmp_path, seed_policies):
+    config = _config(seed_policies, N=2, xi=0.04, q=-1.0, executor="local", workers=1,
+                     evaluate_seeds=False, detail_eval=False)
+    run = tmp_path / "run"
+    # SIGTERM after the first stone is recorded: the run stops at a stone boundary
+    proc = start_run(run, config)
+    _wait_for_stones(run, proc, 1)
+    assert stop_run(run)  # SIGTERM to the pid the run recorded
+    assert proc.wait(timeout=120) == 0, (run / "run.log").read_text()
+    assert not stop_run(run)  # nothing runs there any more
+    with RunStore.open(run) as store:
+        s = store.summary()
+        assert s["status"] == "stopped" and s["candidates"]["done"] < 2, s
+        stopped_at = len(store.designs())
+    # resumed, then killed with SIGKILL while its next stone is being scored
+    proc = start_run(run, resume=True)
+    _wait_for_stones(run, proc, stopped_at - 1)
+    proc.kill()
+    proc.wait(timeout=30)
+    with RunStore.open(run) as store:
+        s = store.summary()
+        assert s["status"] == "failed" and "ended without closing the run" in s["reason"]
+        assert store.integrity_check() == []
+        pool_before = set(store.pool().key)
+    # resumed again, to the end
+    proc = start_run(run, resume=True)
+    assert proc.wait(timeout=240) == 0, (run / "run.log").read_text()
+    with RunStore.open(run) as store:
+        s = store.summary()
+        assert s["status"] == "finished" and s["candidates"]["done"] == 2, s
+        _no_duplicates_and_sound(store)
+        d, c = store.designs(), store.candidates()
+        assert pool_before <= set(store.pool().key)  # no elite lost
+        for cand in c.itertuples():  # every chain ends at its candidate
+            chain = store.stones(cand.id)
+            assert len(chain) == cand.stones_planned
+            assert np.allclose(chain.vector.iloc[-1], cand.vector)
+        messages = store.events().message.tolist()
+        assert "run stopped: stopped on request; `studio search --resume` continues it" in messages
+        assert messages[-1] == "run finished"
+        for p, sha in zip(d.policy, d.policy_sha256, strict=True):
+            assert sha256_file(run / p) == sha
+    assert "[1/2] candidate" in (run / "run.log").read_text()
+
+
+# ---- command lines -------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def fake_run(tmp_path_factory, seed_policies):
+    run = tmp_path_factory.mktemp("runs") / "fake"
+    run_search(run, _config(seed_policies, **FAKE), worker_fn=fake_worker)
+    return run
+
+
+def test_runs_show_and_top_json(fake_run, capsys):
+    assert main(["runs", "show", str(fake_run), "--json"]) == 0
+    show = json.loads(capsys.readouterr().out)
+    assert show["status"] == "finished"
+    assert {"status", "designs_evaluated", "pool_size", "best"} <= set(show)
+    assert set(show["best"]) >= {"auc", "parameters"}
+    assert show["best"]["parameters"]["fingertip"] in ("wedge", "flat")
+    assert main(["runs", "top", str(fake_run), "-k", "3", "--json"]) == 0
+    top = json.loads(capsys.readouterr().out)
+    assert len(top) == 3
+    assert all({"id", "auc", "parameters", "source_id", "stones", "in_pool"} <= set(r) for r in top)
+    assert [r["auc"] for r in top] == sorted((r["auc"] for r in top), reverse=True)
+    assert top[0]["auc"] == show["best"]["auc"] and top[0]["id"] == show["best"]["id"]
+    assert main(["runs", "list", str(fake_run.parent), "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [(r["status"], r["N"]) for r in rows] == [("finished", 6)]
+
+
+def test_runs_text_output(fake_run, capsys):
+    assert main(["runs", "show", str(fake_run)]) == 0
+    out = capsys.readouterr().out
+    assert "finished" in out and "candidates 6/6 sampled" in out and "best: design #" in out
+    assert main(["runs", "top", str(fake_run), "-k", "2"]) == 0
+    assert len(capsys.readouterr().out.splitlines()) == 2
+
+
+def test_runs_export(fake_run, tmp_path, capsys):
+    assert main(["runs", "export", str(fake_run), "--top", "2", "--format", "mjcf",
+                 "--out", str(tmp_path / "mj")]) == 0
+    folders = sorted(p.name for p in (tmp_path / "mj").iterdir())
+    assert len(folders) == 2 and folders[0].startswith("rank01_design")
+    assert (tmp_path / "mj" / folders[0] / "hand.xml").is_file()
+    assert main(["runs", "export", str(fake_run), "--top", "1", "--format", "3mf",
+                 "--out", str(tmp_path / "p")]) == 0
+    (folder,) = (tmp_path / "p").iterdir()
+    assert (folder / "hand.3mf").stat().st_size > 1000
+    doc = json.loads((folder / "design.json").read_text())
+    with RunStore.open(fake_run) as store:
+        assert doc["parameters"] == store.top(1, pool_only=True).parameters.iloc[0]
+
+
+def test_command_line_errors(fake_run, tmp_path, capsys):
+    assert main(["runs", "show", str(tmp_path / "none")]) == 2
+    assert "is not a run folder: run.sqlite is missing" in capsys.readouterr().err
+    assert main(["search", "--run-dir", str(fake_run), "--resume", "--budget", "tiny"]) == 2
+    assert "--resume keeps the run's stored config" in capsys.readouterr().err
+    assert main(["search", "--run-dir", str(tmp_path / "new"), "--budget", "tiny"]) == 2
+    assert "initial pool entry 'v3' has no policy" in capsys.readouterr().err
+    cfg = tmp_path / "c.json"
+    cfg.write_text(json.dumps({"N": 0}))
+    assert main(["search", "--run-dir", str(tmp_path / "new"), "--config", str(cfg)]) == 2
+    assert "c.json: N = 0; must be an integer >= 1" in capsys.readouterr().err

@@ -1,0 +1,140 @@
+"""The run store: WAL mode, keyed idempotent inserts, integrity check, DataFrame reads, lock."""
+
+from __future__ import annotations
+
+import sqlite3
+
+import numpy as np
+import pytest
+
+from studio.design import PRESETS
+from studio.errors import SearchError
+from studio.search.lock import is_running, run_lock
+from studio.search.store import RunStore, sha256_file
+
+
+def _design(key: str, policy: str, auc: float | None, **extra):
+    d = PRESETS["v5"]
+    row = {"key": key, "kind": "seed", "name": key, "stone": 0, "lineage": [],
+           "vector": d.normalized().tolist(), "parameters": d.parameters(), "auc": auc,
+           "policy": policy, "policy_sha256": "", "status": "seed", "in_pool": True}
+    row.update(extra)
+    return row
+
+
+@pytest.fixture
+def store(tmp_path):
+    run = tmp_path / "run"
+    s = RunStore.create(run, {"N": 2, "q": 20.0})
+    (run / "p0.pt").write_bytes(b"policy zero")
+    s.add_design({**_design("seed:0", "p0.pt", None),
+                  "policy_sha256": sha256_file(run / "p0.pt")})
+    yield s
+    s.close()
+
+
+def _stone(cid: int, k: int, auc: float, run) -> dict:
+    name = f"c{cid}s{k}.pt"
+    (run / name).write_bytes(name.encode())
+    return _design(f"c{cid}:s{k}", name, auc, kind="stone", candidate_id=cid, stone=k,
+                   source_id=1, parent_a=1, parent_b=1, lineage=[1], status="passed",
+                   in_pool=auc > 20, policy_sha256=sha256_file(run / name), env_steps=10,
+                   per_object={"sphere": auc}, curve=[{"force": 0.0, "success": 0.5}])
+
+
+def _candidate(cid: int) -> dict:
+    return {"id": cid, "parent_a": 1, "parent_b": 1, "source_id": 1,
+            "vector": [0.5] * 19, "parameters": PRESETS["v5"].parameters(), "distance": 0.1,
+            "stones_planned": 2, "status": "running"}
+
+
+def test_wal_mode_and_readers_while_a_write_is_open(store):
+    mode = sqlite3.connect(store.path).execute("PRAGMA journal_mode").fetchone()[0]
+    assert mode == "wal"
+    reader = RunStore.open(store.run_dir)
+    with store.transaction() as c:  # an open write transaction does not block a reader
+        c.execute("UPDATE designs SET auc = 50 WHERE id = 1")
+        assert reader.designs().auc.isna().all()  # it sees the last commit
+    assert reader.designs().auc.tolist() == [50.0]
+    reader.close()
+
+
+def test_inserts_are_idempotent(store):
+    rng_state = dict(np.random.default_rng(3).bit_generator.state)
+    for _ in range(3):  # a resumed run commits the same results again
+        store.add_candidate(_candidate(1), rng_state)
+        rid, _ = store.add_design(_stone(1, 1, 30.0, store.run_dir), event="stone 1")
+        store.finish_candidate(1, "done")
+        store.set_scores(1, {"auc": 12.5, "success_at_zero": 0.5, "per_object": {},
+                             "curve": [], "wall_s": 1.0})
+    assert store.add_design(_stone(1, 1, 99.0, store.run_dir)) == (rid, False)
+    designs, events = store.designs(), store.events()
+    assert designs.key.tolist() == ["seed:0", "c1:s1"]
+    assert designs.auc.tolist() == [12.5, 30.0]  # the first commit stands
+    assert len(store.candidates()) == 1
+    assert store.candidates().status.tolist() == ["done"]
+    assert events.key.dropna().is_unique
+    assert sorted(events.kind.tolist()) == ["candidate", "candidate", "design", "seed"]
+    assert store.meta("rng_state") == rng_state
+    assert store.meta("next_candidate") == 2
+
+
+def test_dataframe_reads_decode_json(store):
+    run = store.run_dir
+    store.add_candidate(_candidate(1), {})
+    store.add_design(_stone(1, 1, 10.0, run))
+    store.add_design(_stone(1, 2, 40.0, run))
+    df = store.designs()
+    assert isinstance(df.vector.iloc[0], list) and len(df.vector.iloc[0]) == 19
+    assert df.parameters.iloc[0]["fingertip"] == "flat"
+    assert df.per_object.iloc[2] == {"sphere": 40.0}
+    assert store.top(5).key.tolist() == ["c1:s2", "c1:s1"]  # unscored seed left out
+    assert store.pool().key.tolist() == ["seed:0", "c1:s2"]
+    assert store.stones(1).stone.tolist() == [1, 2]
+    s = store.summary()
+    assert (s["status"], s["designs_evaluated"], s["pool_size"]) == ("stopped", 2, 2)
+    assert s["best"]["auc"] == 40.0 and s["best"]["id"] == 3
+    assert s["candidates"] == {"total": 2, "sampled": 1, "running": 1, "done": 0,
+                               "abandoned": 0, "failed": 0}
+
+
+def test_integrity_check(store):
+    run = store.run_dir
+    assert store.integrity_check() == []
+    store.add_candidate(_candidate(1), {})
+    store.add_design(_stone(1, 2, 40.0, run))  # stone 1 never recorded
+    (run / "p0.pt").write_bytes(b"tampered")
+    problems = store.integrity_check()
+    assert "candidate 1 has 1 stones recorded but the last is 2" in problems
+    assert "policy file 'p0.pt' of design #1 does not match its recorded sha256" in problems
+    (run / "p0.pt").unlink()
+    assert "policy file 'p0.pt' of design #1 is missing" in store.integrity_check()
+    assert store.integrity_check(check_files=False) == [
+        "candidate 1 has 1 stones recorded but the last is 2"]
+
+
+def test_open_create_and_status_errors(tmp_path, store):
+    with pytest.raises(SearchError, match="is not a run folder: run.sqlite is missing"):
+        RunStore.open(tmp_path / "nowhere")
+    with pytest.raises(SearchError, match="already holds a run"):
+        RunStore.create(store.run_dir, {})
+    with pytest.raises(SearchError, match="run status 'paused'; allowed: running, stopped"):
+        store.set_status("paused")
+    (tmp_path / "junk").mkdir()
+    (tmp_path / "junk" / "run.sqlite").write_bytes(b"not a database at all" * 100)
+    with pytest.raises(SearchError, match="is not a readable run store"):
+        RunStore.open(tmp_path / "junk")
+
+
+def test_a_running_status_without_its_process_reads_failed(store):
+    store.set_status("running")
+    assert not is_running(store.run_dir)
+    s = store.summary()
+    assert s["status"] == "failed" and "ended without closing the run" in s["reason"]
+    with run_lock(store.run_dir):
+        assert is_running(store.run_dir)
+        assert store.summary()["status"] == "running"
+        with pytest.raises(SearchError, match="is already running in another process"):
+            with run_lock(store.run_dir, wait_s=0.2):
+                pass
+    assert not is_running(store.run_dir)
