@@ -149,7 +149,7 @@ def test_config_defaults_budgets_and_json_round_trip(tmp_path):
     ({"initial_pool": []}, "initial_pool must be a non-empty list"),
     ({"initial_pool": [{"design": "v5", "expert": "x"}]}, r"initial_pool\[0\] = "),
     ({"workers": 0}, "workers = 0; must be an integer >= 1"),
-    ({"generations": 3}, "unknown key 'generations'; allowed: N, detail_eval"),
+    ({"generations": 3}, "unknown key 'generations'; allowed: N, epsilon"),
 ])
 def test_bad_config_names_the_field(doc, message):
     with pytest.raises(SearchError, match=f"^cfg.json: {message}"):

@@ -307,7 +307,7 @@ def _wait_for_stones(run: Path, proc, n: int) -> None:
 @pytest.mark.slow
 def test_sigterm_kill_and_resume_of_a_run_process(tmp_path, seed_policies):
     config = _config(seed_policies, N=2, xi=0.04, q=-1.0, executor="local", workers=1,
-                     evaluate_seeds=False, detail_eval=False)
+                     evaluate_seeds=False)
     run = tmp_path / "run"
     # SIGTERM after the first stone is recorded: the run stops at a stone boundary
     proc = start_run(run, config)

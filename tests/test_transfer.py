@@ -50,6 +50,9 @@ def test_tiny_transfer_chain(tmp_path):
     recs = transfer(src, policy, target, tmp_path / "chain", cfg)
     assert [r.index for r in recs] == [1, 2]
     assert all(r.fine_tuned and not r.passed and r.env_steps == 5400 for r in recs)
+    # Each record carries the stone's S(F) and per-object scores (no second evaluation).
+    assert [c["force"] for c in recs[0].curve] == pytest.approx([0.1 * k for k in range(11)])
+    assert set(recs[0].per_object) == {"barbell", "board", "cross3d", "pen", "ring", "sphere"}
     assert recs[0].distance_to_target == pytest.approx(
         np.linalg.norm(target.normalized() - src.normalized()) - 0.1, abs=1e-9)
     # q = 0 always passes: no fine-tuning, the inherited policy is kept.

@@ -8,6 +8,7 @@ CAD rebuild (`build_parts` + `to_mesh`) of the same designs.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
@@ -49,7 +50,7 @@ def run(args: argparse.Namespace) -> dict:
     base = []
     v5 = PRESETS["v5"]
     for v in values:
-        d = v5.__class__(**{**v5.parameters(), "proximal_length": round(v * 2) / 2})
+        d = dataclasses.replace(v5, proximal_length=round(v * 2) / 2)
         t0 = time.perf_counter()
         for p in build_parts(d).values():
             p.to_mesh()

@@ -214,8 +214,7 @@ class _Search:
             start["policy_sha256"], design_json(cand["parameters"], f"c{cid}"), len(stones),
             str(self.store.run_dir.resolve() / "policies" / f"c{cid:04d}"
                 / f"from{len(stones):02d}"),
-            {**self.config.transfer_fields(), "max_failed": self.config.max_failed - trailing},
-            self.config.detail_eval)
+            {**self.config.transfer_fields(), "max_failed": self.config.max_failed - trailing})
         if queue:
             self.pending.append(task)
         return task

@@ -66,8 +66,6 @@ class ChainTask:
     """Folder for this chain segment's stone policies (absolute)."""
     transfer: dict[str, Any]
     """TransferConfig fields (xi, q, eps, budget, eval_goals, max_failed, seed)."""
-    detail_eval: bool
-    """Re-evaluate each stone to report per-object M and S(F)."""
 
     @property
     def key(self) -> str:
@@ -105,13 +103,6 @@ def _run_chain(task: ChainTask, emit: Emit, should_stop: Callable[[], bool]) -> 
         design = HandDesign.from_parameters(rec.parameters, name=f"c{task.candidate_id}")
         msg["vector"] = design.normalized().tolist()
         msg["policy_sha256"] = sha256_file(rec.policy)
-        if getattr(rec, "per_object", None) is not None:  # a record with the details already
-            msg["per_object"] = getattr(rec, "per_object")
-            msg["curve"] = getattr(rec, "curve", None)
-        elif task.detail_eval:
-            scores = _scores(_evaluate(design.to_json(), rec.policy, config.eval_goals,
-                                       config.seed))
-            msg["per_object"], msg["curve"] = scores["per_object"], scores["curve"]
         emit(msg)
 
     transfer(HandDesign.from_json(task.start), task.start_policy,

@@ -68,9 +68,6 @@ class SearchConfig:
     fingertip is not optimized, as in the paper)."""
     evaluate_seeds: bool = True
     """Score the initial pool's experts first (the reference M of the run)."""
-    detail_eval: bool = True
-    """Re-evaluate each stone's final policy to record per-object M and S(F); transfer's
-    records carry only M and S(0). Costs one evaluation per stone."""
     seed: int = 0
     """Seed of the search's generator (parents, crossover, mutation) and of training."""
     executor: Executor = "local"

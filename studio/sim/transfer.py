@@ -16,7 +16,7 @@ from __future__ import annotations
 import shutil
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -78,6 +78,10 @@ class StoneRecord:
     """Wall time of the stone (evaluations included) [s]."""
     policy: str
     """Policy file of the stone."""
+    per_object: dict[str, float] = field(default_factory=dict)
+    """M of each object under the stone's final policy [%]."""
+    curve: list[dict[str, float]] = field(default_factory=list)
+    """S(F) of the stone's final policy: [{"force", "success"}]."""
 
 
 def stepping_stones(source: np.ndarray, target: np.ndarray, xi: float,
@@ -138,7 +142,8 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
         failed = 0 if passed else failed + 1
         rec = StoneRecord(k, design.parameters(), float(np.linalg.norm(target.normalized() - unit)),
                           float(ev.auc), float(ev.success_at_zero), tuned, passed, int(steps),
-                          time.perf_counter() - t0, str(stone_policy))
+                          time.perf_counter() - t0, str(stone_policy),
+                          dict(ev.per_object), ev.to_json()["curve"])
         records.append(rec)
         if progress_fn is not None:
             progress_fn(rec)
