@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -233,7 +233,3 @@ def train(env: VecEnv, config: PPOConfig, state: TrainState, *,
         if progress_fn is not None:
             progress_fn(state, metrics)
     return state
-
-
-def config_dict(config: PPOConfig) -> dict[str, Any]:
-    return asdict(config)
