@@ -138,3 +138,22 @@ def test_a_running_status_without_its_process_reads_failed(store):
             with run_lock(store.run_dir, wait_s=0.2):
                 pass
     assert not is_running(store.run_dir)
+
+
+def test_the_studio_offers_each_runs_nearest_and_best_elites(store, tmp_path):
+    from studio.ui.policies import policy_choices
+
+    run = store.run_dir
+    store.add_candidate(_candidate(1), {})
+    for k, auc in enumerate([30.0, 45.0, 10.0], start=1):
+        store.add_design(_stone(1, k, auc, run))
+    (run / "c1s2.pt").write_bytes(b"tampered")  # the best elite's file changed: never offered
+    store.set_scores(1, {"auc": 25.0})
+    choices = policy_choices(PRESETS["v5"], tmp_path)
+    runs = {k: v for k, v in choices.items() if k.startswith("run run:")}
+    # the seed (M 25) is the nearest elite; c1s1 (M 30) is offered too; c1s3 is not in the
+    # pool (M 10 < q) and c1s2 fails its sha256 check
+    assert runs == {"run run: nearest elite #1 (M 25.0 %)": str(run / "p0.pt"),
+                    "run run: elite #2 (M 30.0 %)": str(run / "c1s1.pt")}
+    assert "scripted grasp" in choices
+    assert policy_choices(PRESETS["v5"], tmp_path / "nowhere") == policy_choices(PRESETS["v5"])

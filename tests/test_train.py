@@ -90,6 +90,14 @@ def test_train_cli_resume_and_layout_errors(cli, tmp_path):
     r = cli("evaluate", "--design", "v5", "--policy", str(out), "--actuation", "tendon",
             "--object", "sphere", "--goals", "1", "--forces", "2")
     assert r.returncode == 2 and "action" in r.stderr and "Traceback" not in r.stderr
+    # An unknown base or level is one clear error and writes nothing.
+    r = cli("train", "--design", "v5", "--out", str(tmp_path / "x.pt"), "--budget", "tiny",
+            "--base", "oracle")
+    assert r.returncode == 2 and "base 'oracle' is unknown; allowed: none, scripted" in r.stderr
+    r = cli("train", "--design", "v5", "--out", str(tmp_path / "x.pt"), "--budget", "tiny",
+            "--level", "juggle")
+    assert r.returncode == 2 and "level 'juggle' is unknown" in r.stderr
+    assert not (tmp_path / "x.pt").exists() and not (tmp_path / "x.pt.train").exists()
     # Resume of a finished training continues from its counters (nothing left to do).
     r = cli("train", "--resume", str(folder))
     assert r.returncode == 0, r.stderr

@@ -21,9 +21,14 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     src.add_argument("--design", help="preset (v3, v5, v6, v7) or design JSON file")
     src.add_argument("--resume", type=Path, metavar="DIR", help="continue the training in DIR")
     p.add_argument("--out", type=Path, help="policy file to write (e.g. policies/v5.pt)")
-    p.add_argument("--budget", default="quick", help="tiny, quick (default) or standard")
+    p.add_argument("--budget", default="quick",
+                   help="tiny, stone, quick (default, 1.5M steps) or standard (6M steps)")
     p.add_argument("--init", type=Path, help="policy file to fine-tune from")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    p.add_argument("--base", default="scripted",
+                   help="controller the policy learns a residual of: scripted (default; the "
+                        "design's scripted grasp) or none (the network acts alone)")
+    p.add_argument("--level", default="grasp", help="task level: grasp (default) or reorient")
     p.set_defaults(func=run)
 
 
@@ -69,7 +74,8 @@ def run(args: argparse.Namespace) -> int:
         design = resolve_design(args.design)
         progress.total = BUDGETS[args.budget].total_steps  # type: ignore[attr-defined]
         result = train_design(design, args.out, args.budget, init=args.init, seed=args.seed,
-                              progress_fn=progress, should_stop=lambda: stop["flag"])
+                              progress_fn=progress, should_stop=lambda: stop["flag"],
+                              base=args.base, level=args.level)
     bar.close()
     state = "stopped" if stop["flag"] else "finished"
     print(f"{state} after {result.steps} steps in {result.wall_s:.0f} s; policy "

@@ -128,7 +128,7 @@ def _evaluate(design: dict[str, Any], policy: str, goals: int, seed: int) -> Any
     from studio.sim.metric import evaluate
 
     task = SimTask.for_design(HandDesign.from_json(design))
-    return evaluate(task, load_policy(policy, task.layout), goals=goals, seed=seed)
+    return evaluate(task, load_policy(policy, task), goals=goals, seed=seed)
 
 
 def _scores(ev: Any) -> dict[str, Any]:

@@ -8,8 +8,10 @@ Format (a dict saved with `torch.save`, loaded with `weights_only=True`):
 `kind = "mlp"` is a plain tanh MLP from observations to actions. `kind = "ppo"` is the
 trained actor-critic (`studio.sim.networks.ActorCritic`: running observation normalizer,
 Gaussian actor, critic) with `{"model": {"obs_dim", "act_dim", "hidden"}, "design": design
-JSON, "training": {...}}`; it runs as its deterministic mean. The layout check comes first, so a
-checkpoint for another action mode, level or observation layout fails with one clear error.
+JSON, "training": {...}, "base": "none" | "scripted", "residual_scale": {block: scale}}`; it
+runs as its deterministic mean, added to its base controller's action when the base is not
+`none` (`studio.sim.residual`). The layout check comes first, so a checkpoint for another
+action mode, level or observation layout fails with one clear error.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from studio.sim.layout import TaskLayout, check_layout
 
 __all__ = [
     "CHECKPOINT_FORMAT",
+    "checkpoint_base",
     "MLPPolicy",
     "PPOPolicy",
     "load_checkpoint",
@@ -107,16 +110,37 @@ def load_checkpoint(path: str | os.PathLike[str]) -> tuple[TaskLayout, dict[str,
 
 
 class PPOPolicy:
-    """A trained actor-critic run as its deterministic mean (normalizer included)."""
+    """A trained actor-critic run as its deterministic mean (normalizer included), on top of
+    its base controller when it is a residual policy."""
 
-    def __init__(self, layout: TaskLayout, model: Any, doc: dict[str, Any]) -> None:
+    def __init__(self, layout: TaskLayout, model: Any, doc: dict[str, Any],
+                 task: Any = None) -> None:
+        from studio.sim.residual import ResidualPolicy, base_policy, scale_vector
+
         self.layout, self.model = layout, model
         self.design = doc.get("design")
         """The design JSON the policy was trained on (None if not recorded)."""
         self.training = doc.get("training", {})
+        self.base = checkpoint_base(doc)
+        """Base controller of a residual policy (`none`: the network acts alone)."""
+        self._residual = None
+        if self.base != "none":
+            if task is None:
+                raise SimError(f"policy base {self.base!r} needs the task it runs on")
+            self._residual = ResidualPolicy(base_policy(self.base, task), model,
+                                            scale_vector(layout, doc.get("residual_scale")))
 
     def act(self, obs: np.ndarray) -> np.ndarray:
+        if self._residual is not None:
+            return self._residual.act(obs)
         return self.model.act(obs)
+
+
+def checkpoint_base(doc: dict[str, Any]) -> str:
+    """The base controller a checkpoint document declares (`none` when it declares none)."""
+    from studio.sim.residual import check_base
+
+    return check_base(str(doc.get("base", "none")))
 
 
 def save_ppo_policy(path: str | os.PathLike[str], model: Any, layout_json: dict[str, Any],
@@ -135,10 +159,15 @@ def save_ppo_policy(path: str | os.PathLike[str], model: Any, layout_json: dict[
     return write_bytes_atomic(Path(path), buf.getvalue())
 
 
-def load_ppo_model(path: str | os.PathLike[str], task_layout: TaskLayout) -> Any:
-    """The ActorCritic of a `ppo` checkpoint, layout checked (for fine-tuning from it)."""
+def load_ppo_model(path: str | os.PathLike[str], task_layout: TaskLayout,
+                   base: str | None = None) -> Any:
+    """The ActorCritic of a `ppo` checkpoint, layout (and base, if given) checked, for
+    fine-tuning from it."""
     layout, doc = load_checkpoint(path)
     check_layout(task_layout, layout, source=f"policy {str(path)!r}")
+    if base is not None and checkpoint_base(doc) != base:
+        raise SimError(f"policy {str(path)!r} is a residual of base {checkpoint_base(doc)!r}; "
+                       f"this training uses base {base!r}")
     return _ppo_model(path, doc)
 
 
@@ -160,14 +189,16 @@ def _ppo_model(path: str | os.PathLike[str], doc: dict[str, Any]) -> Any:
     return model
 
 
-def load_policy(path: str | os.PathLike[str], task_layout: TaskLayout
-                ) -> MLPPolicy | PPOPolicy:
-    """Load a checkpoint and check its layout against the task's before building the policy."""
+def load_policy(path: str | os.PathLike[str], task: Any) -> MLPPolicy | PPOPolicy:
+    """Load a checkpoint for `task` (a `studio.sim.env.Task`, or only its TaskLayout for a
+    policy without a base controller), checking the layout before building the policy."""
+    task_layout = task if isinstance(task, TaskLayout) else task.layout
     layout, doc = load_checkpoint(path)
     check_layout(task_layout, layout, source=f"policy {str(path)!r}")
     kind = doc.get("kind")
     if kind == "ppo":
-        return PPOPolicy(layout, _ppo_model(path, doc), doc)
+        return PPOPolicy(layout, _ppo_model(path, doc), doc,
+                         None if isinstance(task, TaskLayout) else task)
     if kind != "mlp":
         raise SimError(f"policy {str(path)!r} has kind {kind!r}; this studio runs: mlp, ppo")
     hidden = doc.get("hidden")

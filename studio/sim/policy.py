@@ -141,7 +141,7 @@ def make_policy(ref: str, task: Task) -> Policy:
         raise SimError(f"policy {ref!r} is neither none, scripted nor an existing checkpoint file")
     from studio.sim.checkpoint import load_policy
 
-    return load_policy(path, task.layout)
+    return load_policy(path, task)
 
 
 def _layout_of(policy: Policy) -> TaskLayout | None:

@@ -23,8 +23,10 @@ from studio.atomic import write_bytes_atomic
 from studio.design import HandDesign
 from studio.errors import SimError
 from studio.sim.ppo import PPOConfig, TrainState, new_state, train
+from studio.sim.residual import DEFAULT_BASE
 
-__all__ = ["BUDGETS", "Budget", "TrainResult", "resume", "train_design"]
+__all__ = ["BUDGETS", "Budget", "ThresholdResult", "TrainResult", "resume", "train_design",
+           "train_to_threshold"]
 
 
 @dataclass(frozen=True)
@@ -42,8 +44,8 @@ class Budget:
 BUDGETS: dict[str, Budget] = {
     "tiny": Budget(envs_per_instance=2, total_steps=18 * 2 * 50 * 3, checkpoint_every=1),
     "stone": Budget(envs_per_instance=8, total_steps=300_000),
-    "quick": Budget(envs_per_instance=8, total_steps=600_000),
-    "standard": Budget(envs_per_instance=14, total_steps=20_000_000),
+    "quick": Budget(envs_per_instance=8, total_steps=1_500_000),
+    "standard": Budget(envs_per_instance=14, total_steps=6_000_000),
 }
 TRAIN_FORCE_MAX = 1.0
 """Rows train under constant forces spread evenly over [0, TRAIN_FORCE_MAX] N (random
@@ -65,15 +67,21 @@ def _folder(out: Path) -> Path:
     return out.with_name(out.name + ".train")
 
 
-def _make_env(design: HandDesign, envs_per_instance: int, seed: int, task_config: Any = None):
+def _make_env(design: HandDesign, envs_per_instance: int, seed: int, base: str = "none",
+              task_config: Any = None):
+    """The task and the env PPO trains on: a TaskEnv, wrapped as a ResidualEnv for a base."""
     from studio.sim.env import Task, TaskEnv
+    from studio.sim.residual import ResidualEnv, base_policy, scale_vector
 
     task = Task.for_design(design, task_config)
     n_inst = len(task.scene.names)
     rows = n_inst * envs_per_instance
     instance = np.arange(rows) % n_inst
     force = np.linspace(0.0, TRAIN_FORCE_MAX, rows)[np.random.default_rng(seed).permutation(rows)]
-    return task, TaskEnv(task, instance, force, seed=seed)
+    env: Any = TaskEnv(task, instance, force, seed=seed)
+    if base != "none":
+        env = ResidualEnv(env, base_policy(base, task), scale_vector(task.layout))
+    return task, env
 
 
 def _save(state: TrainState, folder: Path, out: Path, meta: dict[str, Any]) -> None:
@@ -89,7 +97,8 @@ def _save(state: TrainState, folder: Path, out: Path, meta: dict[str, Any]) -> N
     save_ppo_policy(out, state.model, meta["layout"], design=meta["design"],
                     training={"steps": state.steps, "wall_s": round(state.wall_s, 1),
                               "budget": meta["budget"], "seed": meta["seed"],
-                              "init": meta.get("init")})
+                              "init": meta.get("init")},
+                    base=meta.get("base", "none"), residual_scale=meta.get("residual_scale"))
 
 
 def write_curve(curve: list[dict[str, float]], folder: Path) -> None:
@@ -123,26 +132,44 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
                  init: str | Path | None = None, seed: int = 0,
                  progress_fn: Callable[[dict[str, float]], None] | None = None,
                  should_stop: Callable[[], bool] | None = None,
-                 ppo: PPOConfig | None = None) -> TrainResult:
-    """Train (or fine-tune from `init`, a policy file) an expert for `design`."""
+                 ppo: PPOConfig | None = None, base: str = DEFAULT_BASE,
+                 level: str = "grasp") -> TrainResult:
+    """Train (or fine-tune from `init`, a policy file) an expert for `design`.
+
+    `base` is the controller the policy is a residual of (`studio.sim.residual`): `scripted`
+    (default) or `none` (the network acts alone). A fine-tuning keeps the base of `init`.
+    `level` is the task level (`grasp` or `reorient`, `studio.sim.task.TaskConfig`).
+    """
+    from studio.sim.residual import RESIDUAL_INIT_LOG_STD, RESIDUAL_SCALE, check_base
+    from studio.sim.task import TaskConfig
+
     if budget not in BUDGETS:
         raise SimError(f"budget {budget!r} is unknown; allowed: {', '.join(BUDGETS)}")
+    check_base(base)
+    if init is not None:
+        from studio.sim.checkpoint import checkpoint_base, load_checkpoint
+
+        base = checkpoint_base(load_checkpoint(init)[1])
     out = Path(out)
     folder = _folder(out)
-    folder.mkdir(parents=True, exist_ok=True)
     b = BUDGETS[budget]
-    config = replace(ppo or PPOConfig(), total_steps=b.total_steps, seed=seed)
+    if ppo is None:
+        ppo = PPOConfig(init_log_std=RESIDUAL_INIT_LOG_STD) if base != "none" else PPOConfig()
+    config = replace(ppo, total_steps=b.total_steps, seed=seed)
     meta = {"design": design.to_json(), "budget": budget, "seed": seed,
             "init": None if init is None else str(init), "ppo": asdict(config),
-            "envs_per_instance": b.envs_per_instance, "checkpoint_every": b.checkpoint_every}
-    task, env = _make_env(design, b.envs_per_instance, seed)
+            "envs_per_instance": b.envs_per_instance, "checkpoint_every": b.checkpoint_every,
+            "base": base, "residual_scale": dict(RESIDUAL_SCALE) if base != "none" else None,
+            "level": TaskConfig(level=level).level}
+    task, env = _make_env(design, b.envs_per_instance, seed, base, TaskConfig(level=level))
     meta["layout"] = task.layout.to_json()
-    write_bytes_atomic(folder / "config.json", (json.dumps(meta, indent=2) + "\n").encode())
     init_model = None
     if init is not None:
         from studio.sim.checkpoint import load_ppo_model
 
-        init_model = load_ppo_model(init, task.layout)
+        init_model = load_ppo_model(init, task.layout, base)
+    folder.mkdir(parents=True, exist_ok=True)
+    write_bytes_atomic(folder / "config.json", (json.dumps(meta, indent=2) + "\n").encode())
     state = new_state(task.layout.obs_dim, task.layout.act_dim, config, init_model)
     return _run(env, config, state, folder, out, meta, b, progress_fn, should_stop)
 
@@ -161,7 +188,10 @@ def resume(folder: str | Path, *, progress_fn: Callable[[dict[str, float]], None
     config = PPOConfig(**{**ppo, "hidden": tuple(ppo["hidden"]),
                           "lr_range": tuple(ppo["lr_range"])})
     b = Budget(meta["envs_per_instance"], config.total_steps, meta["checkpoint_every"])
-    task, env = _make_env(design, b.envs_per_instance, meta["seed"])
+    from studio.sim.task import TaskConfig
+
+    task, env = _make_env(design, b.envs_per_instance, meta["seed"], meta.get("base", "none"),
+                          TaskConfig(level=meta.get("level", "grasp")))
     state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
     try:
         doc = torch.load(state_path, map_location="cpu", weights_only=False)
@@ -173,7 +203,8 @@ def resume(folder: str | Path, *, progress_fn: Callable[[dict[str, float]], None
     state.wall_s, state.curve = doc["wall_s"], doc["curve"]
     torch.set_rng_state(doc["torch_rng"])
     # A resumed env starts fresh episodes from a seed advanced by the iteration count.
-    env.seed = int(meta["seed"]) + 7919 * state.iteration
+    inner = getattr(env, "env", env)  # a ResidualEnv's TaskEnv
+    inner.seed = int(meta["seed"]) + 7919 * state.iteration
     out = folder.with_name(folder.name.removesuffix(".train"))
     return _run(env, config, state, folder, out, meta, b, progress_fn, should_stop)
 
@@ -189,3 +220,67 @@ def _run(env, config, state, folder, out, meta, b, progress_fn, should_stop) -> 
     _save(state, folder, out, meta)
     env.close()
     return TrainResult(out, folder, state.steps, state.wall_s, state.curve)
+
+
+@dataclass
+class ThresholdResult:
+    """What `train_to_threshold` measured."""
+
+    reached: bool
+    """Whether M reached q within the step limit."""
+    steps: int
+    """Training steps at the first evaluation with M >= q (else the steps trained)."""
+    wall_s: float
+    """Wall time, evaluations included [s]."""
+    history: list[dict[str, float]]
+    """Every evaluation: {"steps", "auc", "success_at_zero"}."""
+
+
+def train_to_threshold(design: HandDesign, q: float, *, check_every: int = 72_000,
+                       max_steps: int = 1_500_000, eval_goals: int = 4, seed: int = 0,
+                       envs_per_instance: int | None = None, base: str = DEFAULT_BASE,
+                       progress_fn: Callable[[dict[str, float]], None] | None = None
+                       ) -> ThresholdResult:
+    """Train a fresh policy for `design` until its M reaches `q` [%] (the transfer benchmark's
+    from-scratch side): PPO as in `train_design` with the `stone` budget's rows, scored by
+    `studio.sim.metric.evaluate(goals=eval_goals, seed=seed)` before training and every
+    `check_every` steps, stopped at the first score >= q or after `max_steps`."""
+    import time
+
+    from studio.sim.checkpoint import PPOPolicy
+    from studio.sim.env import Task
+    from studio.sim.metric import evaluate
+    from studio.sim.residual import RESIDUAL_INIT_LOG_STD, RESIDUAL_SCALE
+
+    t0 = time.perf_counter()
+    rows = envs_per_instance or BUDGETS["stone"].envs_per_instance
+    ppo = PPOConfig(init_log_std=RESIDUAL_INIT_LOG_STD) if base != "none" else PPOConfig()
+    config = replace(ppo, total_steps=max_steps, seed=seed)
+    task, env = _make_env(design, rows, seed, base)
+    eval_task = Task.for_design(design)
+    state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
+    doc = {"base": base, "residual_scale": dict(RESIDUAL_SCALE)}
+    history: list[dict[str, float]] = []
+
+    def score() -> bool:
+        ev = evaluate(eval_task, PPOPolicy(task.layout, state.model, doc, eval_task),
+                      goals=eval_goals, seed=seed)
+        history.append({"steps": float(state.steps), "auc": float(ev.auc),
+                        "success_at_zero": float(ev.success_at_zero)})
+        if progress_fn is not None:
+            progress_fn(history[-1])
+        return ev.auc >= q
+
+    done = {"flag": score()}
+    last = {"steps": 0}
+
+    def on_iter(st: TrainState, _: dict[str, float]) -> None:
+        if st.steps - last["steps"] >= check_every or st.steps >= max_steps:
+            last["steps"] = st.steps
+            done["flag"] = score()
+
+    if not done["flag"]:
+        state = train(env, config, state, progress_fn=on_iter, should_stop=lambda: done["flag"])
+    env.close()
+    return ThresholdResult(done["flag"], int(history[-1]["steps"]),
+                           time.perf_counter() - t0, history)

@@ -125,7 +125,7 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
         task = Task.for_design(design)
 
         def score(path: Path, task: Task = task) -> Any:
-            return evaluate(task, load_policy(path, task.layout), goals=config.eval_goals,
+            return evaluate(task, load_policy(path, task), goals=config.eval_goals,
                             seed=config.seed)
 
         ev, steps, tuned = score(policy), 0, False

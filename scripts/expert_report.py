@@ -1,0 +1,105 @@
+"""Score the shipped experts and their scripted bases; write the README's table and S(F) plot.
+
+    .venv/bin/python scripts/expert_report.py [--designs v3,v5,v6,v7] [--goals 8]
+
+For each preset with a shipped expert (assets/policies/<preset>.pt) this runs the full metric
+(18 instances x 11 forces x `goals`, seed 0) of the expert and of the scripted grasp it is a
+residual of, writes `assets/policies/<preset>.metric.json` (the `studio evaluate --json`
+document of the expert, plus the script's), `assets/policies/sf_curves.png` (S(F) of every
+expert, the scripts dashed) and prints a Markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import sys
+
+from studio.atomic import write_bytes_atomic
+from studio.design import PRESETS
+from studio.errors import StudioError
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--designs", default="v3,v5,v6,v7")
+    parser.add_argument("--goals", type=int, default=8)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    try:
+        rows = _score(args.designs.split(","), args.goals, args.seed)
+    except StudioError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print("| design | policy | training steps | S(0) | M [%] | " +
+          " | ".join(rows[0]["expert"]["per_object"]) + " |")
+    print("|---|---|---|---|---|" + "---|" * len(rows[0]["expert"]["per_object"]))
+    for r in rows:
+        for label, doc in (("expert", r["expert"]), ("scripted base", r["scripted"])):
+            objs = " | ".join(f"{v:.1f}" for v in doc["per_object"].values())
+            steps = f"{r['steps']:,}" if label == "expert" else "-"
+            print(f"| {r['design']} | {label} | {steps} | {doc['success_at_zero']:.2f} | "
+                  f"{doc['auc']:.1f} | {objs} |")
+    return 0
+
+
+def _score(designs: list[str], goals: int, seed: int) -> list[dict]:
+    import torch
+    from tqdm import tqdm
+
+    from studio.sim.env import Task
+    from studio.sim.experts import POLICY_DIR, shipped
+    from studio.sim.metric import evaluate
+    from studio.sim.policy import ScriptedPolicy, make_policy
+
+    experts = shipped()
+    missing = [d for d in designs if d not in experts]
+    if missing:
+        raise StudioError(f"no shipped expert for {missing[0]!r} (train it with "
+                          f"scripts/train_experts.sh {missing[0]})")
+    rows = []
+    for name in tqdm(designs, desc="designs", file=sys.stderr):
+        task = Task.for_design(PRESETS[name])
+        expert = evaluate(task, make_policy(str(experts[name]), task), goals=goals, seed=seed)
+        script = evaluate(task, ScriptedPolicy(task), goals=goals, seed=seed)
+        doc = torch.load(experts[name], weights_only=True)
+        steps = int(doc.get("training", {}).get("steps", 0))
+        out = {**expert.to_json(), "design": name, "policy": f"{name}.pt",
+               "training": doc.get("training", {}), "scripted_base": script.to_json()}
+        write_bytes_atomic(POLICY_DIR / f"{name}.metric.json",
+                           (json.dumps(out, indent=2) + "\n").encode())
+        rows.append({"design": name, "steps": steps, "expert": expert.to_json(),
+                     "scripted": script.to_json()})
+    _plot(rows, POLICY_DIR / "sf_curves.png")
+    return rows
+
+
+def _plot(rows: list[dict], path) -> None:  # type: ignore[no-untyped-def]
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for k, r in enumerate(rows):
+        color = f"C{k}"
+        for doc, style, label in ((r["expert"], "-", f"{r['design']} expert"),
+                                  (r["scripted"], "--", f"{r['design']} scripted base")):
+            f = [c["force"] for c in doc["curve"]]
+            s = [c["success"] for c in doc["curve"]]
+            ax.plot(f, s, style, color=color, marker="o" if style == "-" else None, ms=3,
+                    label=f"{label} (M {doc['auc']:.1f} %)")
+    ax.set(xlabel="external force F [N]", ylabel="success rate S(F)", ylim=(0, 1),
+           title="S(F) of the shipped experts, grasp level, 18 instances")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    write_bytes_atomic(path, buf.getvalue())
+
+
+if __name__ == "__main__":
+    sys.exit(main())

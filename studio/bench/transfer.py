@@ -1,0 +1,120 @@
+"""Transfer efficiency: env steps to reach the pool threshold q by transfer against from scratch.
+
+For each target design (default: v6, v7 and `far`, a fixed design 0.4 from v5 along a random
+direction of the search's mutation, all at normalized distance >= 0.3 from the source):
+
+- transfer: `studio.sim.transfer.transfer` from the source expert through stepping stones
+  `xi` apart, each stone evaluated and fine-tuned (the `stone` budget, in full) only when
+  below q; its steps are the fine-tuning steps of all stones, counted only when the chain
+  reaches the target with M >= q;
+- scratch: a fresh policy of the same kind (the same residual network on the target's own
+  scripted grasp, the same PPO settings, rows and seed) trained on the target alone, scored
+  with the same evaluation (goals, seed) before training and every `check_every` steps, until
+  M >= q or `max_steps`.
+
+`step_ratio = max(scratch, floor) / max(transfer, floor)` with `floor` one PPO iteration of
+the stone budget (18 x 8 rows x 50 steps = 7,200), so a side that needs no training counts as
+one iteration; a scratch run that never reaches q gives a lower bound (`scratch_reached`
+false). `median_step_ratio` is the median over targets.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+from typing import Any
+
+import numpy as np
+
+from studio.design import HandDesign, resolve_design
+
+__all__ = ["add_arguments", "far_target", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--source", default="v5", help="source design (default v5)")
+    parser.add_argument("--policy", help="source expert (default: the shipped one)")
+    parser.add_argument("--targets", default="v6,v7,far",
+                        help="comma-separated presets, design files or `far` (default v6,v7,far)")
+    parser.add_argument("--q", type=float, default=None,
+                        help="pool threshold M [%%] (default: the search's SearchConfig.q)")
+    parser.add_argument("--xi", type=float, default=0.2, help="stone spacing (default 0.2)")
+    parser.add_argument("--eval-goals", type=int, default=4,
+                        help="goals per instance and force level of every evaluation")
+    parser.add_argument("--check-every", type=int, default=72_000,
+                        help="scratch: training steps between evaluations")
+    parser.add_argument("--max-steps", type=int, default=1_500_000,
+                        help="scratch: step limit")
+    parser.add_argument("--budget", default="stone", help="fine-tuning budget of a stone")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out-dir", default=None,
+                        help="where stone policies go (default: a temporary folder)")
+
+
+def far_target(source: HandDesign, distance: float = 0.4, seed: int = 7) -> HandDesign:
+    """A fixed design `distance` (normalized) from `source`, along the direction of one of
+    the search's mutations (uniform in +-theta_M per parameter, rescaled), kept in bounds."""
+    from studio.search.operators import clamp, mutate
+
+    x = source.normalized()
+    step = mutate(x, 0.2, np.random.default_rng(seed)) - x
+    y = clamp(x + distance * step / np.linalg.norm(step))
+    return HandDesign.from_normalized(y, fingertip=source.fingertip, name="far")
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    import tempfile
+    import time
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from studio.errors import SimError
+    from studio.search.config import SearchConfig
+    from studio.sim.experts import shipped
+    from studio.sim.train import BUDGETS, train_to_threshold
+    from studio.sim.transfer import TransferConfig, transfer
+
+    source = resolve_design(args.source)
+    policy = args.policy or shipped().get(args.source)
+    if policy is None:
+        raise SimError(f"no shipped expert for {args.source!r}; pass --policy FILE")
+    q = SearchConfig().q if args.q is None else float(args.q)
+    targets = [far_target(source) if t == "far" else resolve_design(t)
+               for t in args.targets.split(",")]
+    b = BUDGETS[args.budget]
+    floor = 18 * b.envs_per_instance * 50
+    out_root = Path(args.out_dir or tempfile.mkdtemp(prefix="bench-transfer-"))
+    rows = []
+    for target in tqdm(targets, desc="targets", unit="design"):
+        dist = float(np.linalg.norm(target.normalized() - source.normalized()))
+        t0 = time.perf_counter()
+        cfg = TransferConfig(xi=args.xi, q=q, budget=args.budget, eval_goals=args.eval_goals,
+                             seed=args.seed)
+        recs = transfer(source, policy, target, out_root / target.name, cfg)
+        t_wall = time.perf_counter() - t0
+        t_steps = sum(r.env_steps for r in recs)
+        reached = bool(recs) and recs[-1].passed and recs[-1].distance_to_target < 1e-6
+        scratch = train_to_threshold(target, q, check_every=args.check_every,
+                                     max_steps=args.max_steps, eval_goals=args.eval_goals,
+                                     seed=args.seed, envs_per_instance=b.envs_per_instance)
+        ratio = max(scratch.steps, floor) / max(t_steps, floor) if reached else None
+        rows.append({
+            "target": target.name, "distance": round(dist, 3),
+            "transfer_reached": reached, "transfer_steps": int(t_steps),
+            "transfer_wall_s": round(t_wall, 1), "stones": len(recs),
+            "stones_fine_tuned": sum(r.fine_tuned for r in recs),
+            "transfer_auc": round(recs[-1].auc, 2) if recs else None,
+            "scratch_reached": scratch.reached, "scratch_steps": scratch.steps,
+            "scratch_wall_s": round(scratch.wall_s, 1),
+            "scratch_auc": round(scratch.history[-1]["auc"], 2),
+            "scratch_history": scratch.history,
+            "step_ratio": None if ratio is None else round(ratio, 2),
+            "parameters": target.parameters(),
+        })
+    ratios = [r["step_ratio"] for r in rows if r["step_ratio"] is not None]
+    return {"source": args.source, "policy": str(policy), "q": q, "xi": args.xi,
+            "eval_goals": args.eval_goals, "stone_budget": args.budget,
+            "floor_steps": floor, "check_every": args.check_every,
+            "max_steps": args.max_steps, "targets": rows,
+            "median_step_ratio": round(statistics.median(ratios), 2) if ratios else None}

@@ -1,0 +1,95 @@
+"""Residual policies: zero residual is the script, checkpoints carry their base, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from studio.design import PRESETS
+from studio.errors import SimError
+
+
+@pytest.fixture(scope="module")
+def pen_task():
+    from studio.sim.env import Task
+
+    return Task.for_design(PRESETS["v5"], objects=["pen", "ring"], scales=[1.0])
+
+
+def _zero_model(task):
+    from studio.sim.networks import ActorCritic
+
+    model = ActorCritic(task.layout.obs_dim, task.layout.act_dim, (16,))
+    with torch.no_grad():
+        model.actor[-1].weight.zero_()
+        model.actor[-1].bias.zero_()
+    return model
+
+
+def test_scale_vector_follows_the_action_blocks(pen_task):
+    from studio.sim.residual import RESIDUAL_SCALE, scale_vector
+
+    s = scale_vector(pen_task.layout)
+    nm = dict(pen_task.layout.act)["mount"]
+    assert s.shape == (pen_task.layout.act_dim,)
+    assert np.all(s[:nm] == RESIDUAL_SCALE["mount"]) and np.all(s[nm:] == RESIDUAL_SCALE["hand"])
+    with pytest.raises(SimError, match="no entry for action block 'hand'"):
+        scale_vector(pen_task.layout, {"mount": 1.0})
+
+
+def test_a_zero_residual_acts_as_the_script_and_a_bias_shifts_it(pen_task):
+    from studio.sim.env import TaskEnv
+    from studio.sim.policy import ScriptedPolicy
+    from studio.sim.residual import ResidualPolicy, scale_vector
+
+    env = TaskEnv(pen_task, np.array([0, 1, 0, 1]), force=0.3, seed=2)
+    obs = env.reset()
+    script, model = ScriptedPolicy(pen_task), _zero_model(pen_task)
+    residual = ResidualPolicy(ScriptedPolicy(pen_task), model, scale_vector(pen_task.layout))
+    for _ in range(20):
+        a = script.act(obs)
+        assert residual.act(obs) == pytest.approx(a, abs=1e-7)
+        obs = env.step(a).obs
+    with torch.no_grad():
+        model.actor[-1].bias.fill_(0.5)
+    shifted = residual.act(obs) - script.act(obs)
+    scale = scale_vector(pen_task.layout)
+    room = np.clip(script.act(obs) + 0.5 * scale, -1, 1) - script.act(obs)
+    assert shifted == pytest.approx(room, abs=1e-6)
+    env.close()
+
+
+def test_residual_checkpoint_needs_its_task_and_keeps_its_base(tmp_path, pen_task):
+    from studio.sim.checkpoint import load_policy, load_ppo_model, save_ppo_policy
+
+    model = _zero_model(pen_task)
+    save_ppo_policy(tmp_path / "r.pt", model, pen_task.layout.to_json(), base="scripted",
+                    residual_scale={"mount": 0.25, "hand": 0.1})
+    policy = load_policy(tmp_path / "r.pt", pen_task)
+    assert policy.base == "scripted"
+    with pytest.raises(SimError, match="base 'scripted' needs the task"):
+        load_policy(tmp_path / "r.pt", pen_task.layout)
+    with pytest.raises(SimError, match="residual of base 'scripted'; this training uses base "
+                                       "'none'"):
+        load_ppo_model(tmp_path / "r.pt", pen_task.layout, "none")
+    save_ppo_policy(tmp_path / "bad.pt", model, pen_task.layout.to_json(), base="magic")
+    with pytest.raises(SimError, match="base 'magic' is unknown; allowed: none, scripted"):
+        load_policy(tmp_path / "bad.pt", pen_task)
+
+
+def test_training_a_residual_writes_its_base_and_fine_tuning_keeps_it(tmp_path):
+    from studio.sim.train import train_design
+
+    first = train_design(PRESETS["v5"], tmp_path / "a.pt", "tiny")
+    doc = torch.load(first.policy_path, weights_only=True)
+    assert doc["base"] == "scripted" and doc["residual_scale"] == {"mount": 0.25, "hand": 0.1}
+    # The residual starts from the script: its first iteration already lifts objects.
+    assert first.curve[0]["charts/success_rate"] > 0.0
+    # Fine-tuning asks for base none but inherits scripted from its init.
+    second = train_design(PRESETS["v3"], tmp_path / "b.pt", "tiny", init=first.policy_path,
+                          base="none")
+    assert torch.load(second.policy_path, weights_only=True)["base"] == "scripted"
+    with pytest.raises(SimError, match="policy base 'oracle' is unknown"):
+        train_design(PRESETS["v5"], tmp_path / "c.pt", "tiny", base="oracle")
+    assert not (tmp_path / "c.pt.train").exists()
