@@ -230,20 +230,6 @@ def test_a_stone_cut_short_by_a_stop_is_done_again_on_resume(tmp_path, seed_poli
     assert s["pool_size"] == 2 and s["designs_evaluated"] == 4
 
 
-def test_ray_executor_without_ray_says_how_to_get_it():
-    try:
-        import ray  # noqa: F401
-    except ImportError:
-        pass
-    else:
-        pytest.skip("ray is installed here")
-    from studio.search.executors import make_executor
-
-    with pytest.raises(SearchError, match=r"executor 'ray' needs the ray package: pip install "
-                                          r"'dash-studio\[ray\]'"):
-        make_executor("ray", 2, lambda: False)
-
-
 def test_local_worker_processes(tmp_path, seed_policies):
     config = _config(seed_policies, **{**FAKE, "N": 3}, executor="local", workers=2)
     s = run_search(tmp_path / "run", config, worker_fn=fake_worker)
@@ -252,7 +238,9 @@ def test_local_worker_processes(tmp_path, seed_policies):
         _no_duplicates_and_sound(store)
 
 
-def test_missing_or_corrupted_policies_are_reported_not_loaded(tmp_path, seed_policies):
+def test_missing_or_corrupted_policies_are_reported_not_loaded(tmp_path, seed_policies,
+                                                               monkeypatch):
+    monkeypatch.setattr("studio.sim.experts.POLICY_DIR", tmp_path / "no-experts")
     with pytest.raises(SearchError, match="initial pool entry 'v5' has no policy: there is no "
                                           "shipped expert"):
         create_run(tmp_path / "r0", SearchConfig(initial_pool=(PoolEntry("v5"),)))

@@ -99,8 +99,7 @@ def run_search(run_dir: str | Path, config: SearchConfig | None = None, *, resum
         search = _Search(store, config, stop, progress_fn)
         try:
             search.run(make_executor(config.executor, config.workers, stop,
-                                     address=config.ray_address, retries=config.retries,
-                                     worker_fn=worker_fn))
+                                     address=config.ray_address, worker_fn=worker_fn))
         except BaseException as exc:
             reason = str(exc) or type(exc).__name__
             store.set_status("failed", reason)
@@ -214,7 +213,8 @@ class _Search:
             start["policy_sha256"], design_json(cand["parameters"], f"c{cid}"), len(stones),
             str(self.store.run_dir.resolve() / "policies" / f"c{cid:04d}"
                 / f"from{len(stones):02d}"),
-            {**self.config.transfer_fields(), "max_failed": self.config.max_failed - trailing})
+            {**self.config.transfer_fields(), "max_failed": self.config.max_failed - trailing,
+             "index_offset": len(stones)})
         if queue:
             self.pending.append(task)
         return task

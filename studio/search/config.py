@@ -75,7 +75,8 @@ class SearchConfig:
     workers: int = 2
     """Chains that run at once (local: processes; ray: tasks in flight)."""
     ray_address: str | None = None
-    """Ray cluster address (`ray.init(address=...)`); None starts or joins a local one."""
+    """Ray cluster address (`ray.init(address=...)`, `auto`: the cluster `ray start` began);
+    None starts a private local Ray for the run."""
     retries: int = 2
     """Times a chain whose worker died is started again from its last recorded stone."""
 

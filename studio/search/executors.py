@@ -5,9 +5,10 @@ writes the store.
   back over a queue as each stone finishes. A worker dies with the run process (Linux
   PR_SET_PDEATHSIG), ignores Ctrl+C (the run process stops it through an event).
 - `inline`: tasks run in the run process itself, one at a time (tests, debugging).
-- `ray`: one Ray task per chain (`pip install 'dash-studio[ray]'`), retried by Ray when its
-  worker dies (`max_retries`); its messages arrive when the task ends. The run folder must be
-  on storage every Ray node sees.
+- `ray`: one Ray generator task per chain (`pip install 'dash-studio[ray]'`) on a private
+  local Ray instance or a cluster (`address`); messages stream back as each stone finishes.
+  A task whose worker dies ends with a crashed done message, and the run retries it from
+  its last committed stone. The run folder must be on storage every Ray node sees.
 
 Every task ends with one `{"type": "done", "key", "stopped", "error", "crashed"}` message:
 `error` is None on success; `crashed` marks a failure worth retrying (a dead worker, an
@@ -28,8 +29,7 @@ from typing import Any
 from studio.errors import SearchError, StudioError
 from studio.search.chain import Emit, Task, run_task
 
-__all__ = ["Executor", "InlineExecutor", "LocalExecutor", "RayExecutor", "WorkerFn",
-           "make_executor"]
+__all__ = ["Executor", "InlineExecutor", "LocalExecutor", "Sink", "WorkerFn", "make_executor"]
 
 Sink = Callable[[dict[str, Any]], None]
 WorkerFn = Callable[[Task, Emit, Callable[[], bool]], None]
@@ -165,90 +165,15 @@ class LocalExecutor(Executor):
         self._running.clear()
 
 
-class _StopFlag:
-    """A Ray actor the run process sets to stop its tasks."""
-
-    def __init__(self) -> None:
-        self.value = False
-
-    def set(self) -> None:
-        self.value = True
-
-    def get(self) -> bool:
-        return self.value
-
-
-def _ray_main(worker_fn: WorkerFn, task: Task, flag: Any) -> list[dict[str, Any]]:
-    """A Ray task: run one task, return its messages (the done message last)."""
-    import ray
-
-    last = {"t": 0.0, "v": False}
-
-    def should_stop() -> bool:  # ask the flag actor at most every 2 s
-        if not last["v"] and time.monotonic() - last["t"] > 2.0:
-            last["t"], last["v"] = time.monotonic(), bool(ray.get(flag.get.remote()))
-        return bool(last["v"])
-
-    msgs: list[dict[str, Any]] = []
-    msgs.append(_guarded(worker_fn, task, msgs.append, should_stop))
-    return msgs
-
-
-class RayExecutor(Executor):
-    """One Ray task per chain on a local or remote Ray cluster."""
-
-    def __init__(self, workers: int, should_stop: Callable[[], bool], address: str | None,
-                 retries: int, worker_fn: WorkerFn = run_task) -> None:
-        try:
-            import ray
-        except ImportError:
-            raise SearchError("executor 'ray' needs the ray package: pip install "
-                              "'dash-studio[ray]' (or 'ray[default]'), or use --executor "
-                              "local") from None
-        self._ray, self.slots, self._should_stop, self._fn = ray, workers, should_stop, worker_fn
-        ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
-        self._flag = ray.remote(_StopFlag).remote()
-        self._remote = ray.remote(max_retries=retries, num_cpus=1)(_ray_main)
-        self._refs: dict[Any, str] = {}
-        self._stopped = False
-
-    def submit(self, task: Task) -> None:
-        self._refs[self._remote.remote(self._fn, task, self._flag)] = task.key
-
-    def poll(self, sink: Sink, timeout: float) -> None:
-        ray = self._ray
-        if self._should_stop() and not self._stopped:
-            self._stopped = True
-            self._flag.set.remote()
-        if not self._refs:
-            return
-        ready, _ = ray.wait(list(self._refs), num_returns=1, timeout=timeout)
-        for ref in ready:
-            key = self._refs.pop(ref)
-            try:
-                msgs = ray.get(ref)
-            except ray.exceptions.RayError as exc:  # the task failed after its retries
-                msgs = [_done(key, self._stopped, f"ray task failed: "
-                              f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}",
-                              crashed=True)]
-            for msg in msgs:
-                sink(msg)
-
-    def busy(self) -> int:
-        return len(self._refs)
-
-    def close(self) -> None:
-        self._refs.clear()
-
-
 def make_executor(kind: str, workers: int, should_stop: Callable[[], bool], *,
-                  address: str | None = None, retries: int = 2,
-                  worker_fn: WorkerFn = run_task) -> Executor:
+                  address: str | None = None, worker_fn: WorkerFn = run_task) -> Executor:
     """The executor named `kind` (local, inline or ray)."""
     if kind == "local":
         return LocalExecutor(workers, should_stop, worker_fn)
     if kind == "inline":
         return InlineExecutor(should_stop, worker_fn)
     if kind == "ray":
-        return RayExecutor(workers, should_stop, address, retries, worker_fn)
+        from studio.search.ray_executor import RayExecutor
+
+        return RayExecutor(workers, should_stop, address, worker_fn)
     raise SearchError(f"executor {kind!r} is unknown; allowed: local, inline, ray")

@@ -23,6 +23,7 @@ from studio.errors import SearchError
 from studio.search.algorithm import SearchProgress, run_search
 from studio.search.config import SearchConfig
 from studio.search.lock import is_running
+from studio.search.ray_executor import require_ray
 from studio.search.store import RunStore
 
 __all__ = ["LOG_FILE", "run_foreground", "start_run", "stop_run"]
@@ -41,7 +42,8 @@ def start_run(run_dir: str | Path, config: SearchConfig | None = None, *, resume
         RunStore.open(folder).close()
         if is_running(folder):
             raise SearchError(f"run {str(folder)!r} is already running")
-    else:
+    _check_executor(folder, config, resume, executor)  # here, not in the detached run's log
+    if not resume:
         create_run(folder, config or SearchConfig()).close()
     cmd = [sys.executable, "-m", "studio.cli", "search", "--run-dir", str(folder), "--resume"]
     for flag, value in (("--executor", executor), ("--workers", workers),
@@ -81,6 +83,7 @@ def run_foreground(run_dir: str | Path, config: SearchConfig | None = None, *,
                    progress_fn: Callable[[SearchProgress], None] | None = None,
                    **overrides: Any) -> dict[str, Any]:
     """Run the search in this process until it finishes or SIGTERM / SIGINT stop it."""
+    _check_executor(Path(run_dir), config, resume, overrides.get("executor"))
     stop = {"flag": False}
 
     def _stop(signum: int, frame: FrameType | None) -> None:
@@ -93,3 +96,16 @@ def run_foreground(run_dir: str | Path, config: SearchConfig | None = None, *,
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
+
+
+def _check_executor(folder: Path, config: SearchConfig | None, resume: bool,
+                    executor: str | None) -> None:
+    """Refuse, before any run folder is made, an executor this machine cannot start."""
+    if executor is None:
+        if resume:
+            with RunStore.open(folder) as store:
+                executor = (store.meta("config") or {}).get("executor")
+        else:
+            executor = (config or SearchConfig()).executor
+    if executor == "ray":
+        require_ray()

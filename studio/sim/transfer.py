@@ -45,7 +45,10 @@ class TransferConfig:
     max_failed: int = 2
     """Consecutive stones below q after fine-tuning that abandon the chain."""
     seed: int = 0
-    """Seed of evaluations and fine-tuning."""
+    """Seed of evaluations and fine-tuning (stone k fine-tunes with seed + index_offset + k)."""
+    index_offset: int = 0
+    """Stones of this chain done before (a resumed chain): keeps the fine-tuning seeds of a
+    resumed chain equal to those of an uninterrupted one."""
 
     def __post_init__(self) -> None:
         if not (0 < self.xi <= 1.0 * np.sqrt(19)):
@@ -132,7 +135,8 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
         stone_policy = out / f"stone_{k:02d}.pt"
         if ev.auc < config.q:
             result = train_design(design, stone_policy, config.budget, init=policy,
-                                  seed=config.seed + k, should_stop=should_stop)
+                                  seed=config.seed + config.index_offset + k,
+                                  should_stop=should_stop)
             steps, tuned = result.steps, True
             ev = score(stone_policy)
         else:
