@@ -107,3 +107,23 @@ def test_parse_forces() -> None:
     assert parse_forces("0, 0.25,1") == [0.0, 0.25, 1.0]
     with pytest.raises(SimError):
         parse_forces("0,x")
+
+
+def test_a_preset_is_scored_with_its_shipped_expert_which_beats_its_script(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """`studio evaluate --design v5` picks assets/policies/v5.pt; on the ring and the board
+    (the objects a scissor pinch holds best) the learned residual scores well above the
+    scripted grasp it corrects, on the same episodes."""
+    from studio.sim.experts import POLICY_DIR
+
+    common = ["--object", "ring", "--object", "board", "--scale", "1", "--goals", "2",
+              "--forces", "6", "--json", "--no-progress"]
+    assert main(["evaluate", "--design", "v5", *common]) == 0
+    expert = json.loads(capsys.readouterr().out)
+    assert expert["policy"] == str(POLICY_DIR / "v5.pt")
+    assert main(["evaluate", "--design", "v5", "--policy", "scripted", *common]) == 0
+    script = json.loads(capsys.readouterr().out)
+    assert expert["auc"] > script["auc"] + 10.0, (expert["auc"], script["auc"])
+    # no reorient expert is shipped: that level falls back to the script
+    assert main(["evaluate", "--design", "v5", "--level", "reorient", *common]) == 0
+    assert json.loads(capsys.readouterr().out)["policy"] == "scripted"

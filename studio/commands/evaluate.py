@@ -75,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
         from studio.design import PRESETS
         from studio.sim.experts import shipped
 
-        expert = shipped().get(args.design) if args.design in PRESETS else None
+        expert = shipped(config.level).get(args.design) if args.design in PRESETS else None
         args.policy = str(expert) if expert is not None else "scripted"
     policy = make_policy(args.policy, task)
     bar = None

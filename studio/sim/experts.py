@@ -1,4 +1,5 @@
-"""Shipped expert policies (assets/policies/<preset>.pt) and the nearest seed's expert."""
+"""Shipped expert policies (assets/policies/<preset>.pt; the reorient level's in
+assets/policies/reorient/) and the nearest seed's expert."""
 
 from __future__ import annotations
 
@@ -14,9 +15,10 @@ POLICY_DIR = Path(__file__).resolve().parents[2] / "assets" / "policies"
 """Shipped expert policies, `<preset>.pt` (assets/policies in the repository)."""
 
 
-def shipped() -> dict[str, Path]:
-    """Preset name -> shipped expert file, for the experts that exist."""
-    return {p.stem: p for p in sorted(POLICY_DIR.glob("*.pt")) if p.stem in PRESETS}
+def shipped(level: str = "grasp") -> dict[str, Path]:
+    """Preset name -> shipped expert file of the task level, for the experts that exist."""
+    folder = POLICY_DIR if level == "grasp" else POLICY_DIR / level
+    return {p.stem: p for p in sorted(folder.glob("*.pt")) if p.stem in PRESETS}
 
 
 def nearest_seed_policy(design: HandDesign) -> Path | None:
