@@ -398,3 +398,22 @@ def test_command_line_errors(fake_run, tmp_path, capsys):
     cfg.write_text(json.dumps({"N": 0}))
     assert main(["search", "--run-dir", str(tmp_path / "new"), "--config", str(cfg)]) == 2
     assert "c.json: N = 0; must be an integer >= 1" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_a_quick_search_from_the_shipped_v3_and_v5_experts(tmp_path, capsys):
+    """The quick budget from the shipped experts: 4 candidates, real transfer chains, scored
+    by MuJoCo rollouts; it finishes, keeps every stone once, and its pool grows."""
+    from studio.sim.experts import shipped
+
+    assert {"v3", "v5"} <= set(shipped())
+    rc = main(["search", "--run-dir", str(tmp_path / "run"), "--budget", "quick", "--json"])
+    assert rc == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["status"] == "finished" and s["candidates"]["sampled"] == 4
+    assert {seed["name"] for seed in s["seeds"]} == {"v3", "v5"}
+    assert s["designs_evaluated"] >= 6 and s["pool_size"] >= 2
+    with RunStore.open(tmp_path / "run") as store:
+        _no_duplicates_and_sound(store)
+        stones = store.designs().query("kind == 'stone'")
+        assert (stones.auc > 0).all() and stones.curve.map(len).eq(11).all()
