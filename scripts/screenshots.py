@@ -1,11 +1,16 @@
 """Take the README's screenshots of every main view from headless Chromium (Playwright).
 
 Run: `python scripts/screenshots.py` (writes screenshots/*.png). Needs Debian's chromium.
+`--views runs` takes only the runs views (gallery, compare, progress); they show a real
+tiny search (`--runs-dir DIR` with a finished run in it, or one made here: a tiny-trained
+expert for both seeds, then a tiny-budget run of 10 candidates with q = 25 %, a few
+minutes).
 """
 
 from __future__ import annotations
 
 import argparse
+import tempfile
 import time
 from pathlib import Path
 
@@ -34,17 +39,103 @@ def _scroll_panel_to(page, text: str) -> None:
     page.wait_for_timeout(300)
 
 
+def tiny_run(runs_dir: Path) -> Path:
+    """A finished tiny search in `runs_dir/tiny` (v3 and v5 seeds, one tiny-trained expert)."""
+    from studio.design import PRESETS
+    from studio.search import PoolEntry, RunStore, SearchConfig, start_run
+    from studio.sim.train import train_design
+
+    folder = runs_dir / "tiny"
+    policy = runs_dir / "v5_tiny.pt"
+    print("training a tiny expert for the seeds...", flush=True)
+    train_design(PRESETS["v5"], policy, "tiny")
+    config = SearchConfig.for_budget("tiny", N=10, q=25.0, initial_pool=(
+        PoolEntry("v3", str(policy)), PoolEntry("v5", str(policy))))
+    proc = start_run(folder, config)
+    while proc.poll() is None:
+        with RunStore.open(folder) as store:
+            s = store.summary()
+        print(f"  run: {s['designs_evaluated']} designs evaluated, pool {s['pool_size']}",
+              flush=True)
+        time.sleep(10)
+    if proc.returncode != 0:
+        raise SystemExit(f"the tiny run failed; see {folder / 'run.log'}")
+    return folder
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=OUT)
+    parser.add_argument("--views", choices=("all", "editor", "runs"), default="all",
+                        help="editor: editor, physics, S(F), export; runs: gallery, compare, "
+                             "progress")
+    parser.add_argument("--runs-dir", type=Path,
+                        help="a runs folder with a finished run (default: make a tiny one)")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        runs_dir = args.runs_dir
+        if args.views != "editor" and runs_dir is None:
+            runs_dir = Path(tmp)
+            tiny_run(runs_dir)
+        if args.views != "runs":
+            editor_views(args.out)
+        if args.views != "editor":
+            assert runs_dir is not None
+            runs_views(args.out, runs_dir)
+    print(f"wrote {sorted(p.name for p in args.out.glob('*.png'))}")
+
+
+def runs_views(out: Path, runs_dir: Path) -> None:
+    """The gallery of a run, two elites compared (and played), the progress plots."""
+    studio = Studio(port=0, runs_dir=runs_dir)
+    try:
+        with headless_page(f"http://127.0.0.1:{studio.port}", 1500, 1000) as page:
+            page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
+            _wait(lambda: len(studio.sessions) == 1, 60)
+            (s,) = studio.sessions.values()
+            runs = s.extras["runs"]
+            close_notifications(page)
+            s.extras["physics"].show.value = False
+            # 1. The gallery, its best design loaded into the editor's CAD.
+            page.get_by_text("Gallery", exact=True).first.click()
+            _wait(lambda: len(runs.gallery.shown) >= 3)
+            page.get_by_role("button", name="load", exact=True).first.click()
+            _wait(lambda: all(c.thumb is not None for c in runs.gallery._cards if c.elite), 60)
+            s.cad.idle(30)
+            s.cad.set_housing_visible(False)
+            s.client.camera.position = (0.3, -0.17, 0.3)
+            s.client.camera.look_at = (0.07, 0.1, 0.0)
+            page.wait_for_timeout(2000)
+            page.screenshot(path=str(out / "gallery.png"))
+            # 2. Designs #1 and #2 compared, both playing under the same force.
+            page.get_by_text("Compare", exact=True).first.click()
+            _wait(lambda: all(runs.compare.picked()))
+            page.get_by_text("play A and B together", exact=True).click()
+            player = runs.compare.player
+            _wait(lambda: player is not None and player.frames_sent > 40, 60)
+            page.wait_for_timeout(800)
+            page.screenshot(path=str(out / "compare.png"))
+            page.get_by_text("stop playing", exact=True).click()
+            _wait(lambda: player is not None and not player.playing)
+            # 3. The progress plots.
+            page.get_by_text("Progress", exact=True).first.click()
+            page.wait_for_timeout(1500)
+            page.screenshot(path=str(out / "progress.png"))
+    finally:
+        studio.stop()
+
+
+def editor_views(out: Path) -> None:
+    """Editor with CAD, physics preview in a grasp, S(F) plot, export panel."""
     studio = Studio(port=0)
     try:
         with headless_page(f"http://127.0.0.1:{studio.port}", 1500, 950) as page:
             page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
+            _wait(lambda: len(studio.sessions) == 1, 60)
             (s,) = studio.sessions.values()
             physics, evaluate = s.extras["physics"], s.extras["evaluate"]
+            s.extras["runs"].window.minimize()  # these views are about the editor
             close_notifications(page)
             # 1. Editor with the printable CAD of v7 and its print report.
             select_option(page, "preset", "v7")
@@ -55,7 +146,7 @@ def main() -> None:
             s.client.camera.look_at = (0.0, 0.08, 0.01)
             open_folder(page, "Index placement")
             page.wait_for_timeout(1500)
-            page.screenshot(path=str(args.out / "editor_cad.png"))
+            page.screenshot(path=str(out / "editor_cad.png"))
             # 2. Physics preview in the middle of a scripted grasp of the board (v5).
             s.cad.set_housing_visible(True)
             select_option(page, "preset", "v5")
@@ -71,7 +162,7 @@ def main() -> None:
             _scroll_panel_to(page, "play")
             page.get_by_text("play", exact=True).click()
             _wait(lambda: physics.player.object_travel > 0.05, 30)
-            page.screenshot(path=str(args.out / "physics_grasp.png"))
+            page.screenshot(path=str(out / "physics_grasp.png"))
             page.get_by_text("stop", exact=True).click()
             # 3. The S(F) plot of a background evaluation.
             open_folder(page, "Evaluate (AUC of S(F))")
@@ -81,7 +172,7 @@ def main() -> None:
             _wait(lambda: evaluate.last is not None, 300)
             page.wait_for_timeout(1500)
             _scroll_panel_to(page, "evaluate design")
-            page.screenshot(path=str(args.out / "sf_plot.png"))
+            page.screenshot(path=str(out / "sf_plot.png"))
             # 4. The export panel.
             _scroll_panel_to(page, "MJCF (zip)")
             s.client.camera.position = (0.2, -0.13, 0.2)
@@ -92,10 +183,9 @@ def main() -> None:
             s.cad.idle(30)
             _scroll_panel_to(page, "MJCF (zip)")
             page.wait_for_timeout(1200)
-            page.screenshot(path=str(args.out / "export_panel.png"))
+            page.screenshot(path=str(out / "export_panel.png"))
     finally:
         studio.stop()
-    print(f"wrote {sorted(p.name for p in args.out.glob('*.png'))}")
 
 
 if __name__ == "__main__":

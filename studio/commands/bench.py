@@ -10,6 +10,9 @@ BENCHES = {
     "cad": "full rebuild of every part to triangle meshes, and how it grows with resolution",
     "env": "batched task stepping with a torch policy against raw MuJoCo stepping",
     "ui": "slider change in headless Chromium -> updated CAD meshes sent to the browser",
+    "gallery": "a 500-design run store: new best design committed -> its gallery card in "
+               "headless Chromium",
+    "transfer": "env steps to reach the pool threshold q: transfer from v5 against scratch",
 }
 
 

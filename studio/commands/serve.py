@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from studio.design import resolve_design
 from studio.errors import StudioError
@@ -15,6 +16,9 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
     p.add_argument("--open", action="store_true", help="open a browser tab")
     p.add_argument("--design", default="v5", help="design each new tab starts from")
+    p.add_argument("--runs-dir", type=Path, default=Path("runs"),
+                   help="folder of co-design search runs the runs panel lists and starts "
+                        "runs in (default ./runs)")
     p.set_defaults(func=run)
 
 
@@ -24,5 +28,7 @@ def run(args: argparse.Namespace) -> int:
     design = resolve_design(args.design)
     from studio.ui.app import serve
 
-    serve(args.host, args.port, args.open, design)
+    if args.runs_dir.exists() and not args.runs_dir.is_dir():
+        raise StudioError(f"--runs-dir {str(args.runs_dir)!r} is not a folder")
+    serve(args.host, args.port, args.open, design, runs_dir=args.runs_dir)
     return 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import threading
 import webbrowser
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import viser
 
@@ -13,6 +14,7 @@ from studio.ui.cad_view import CadView
 from studio.ui.editor import Editor
 from studio.ui.export_panel import ExportPanel
 from studio.ui.history import History
+from studio.ui.run_watch import RunsWatcher
 
 __all__ = ["Session", "Studio", "serve"]
 
@@ -40,8 +42,12 @@ class Studio:
     """The server and its sessions. `sessions` is keyed by viser client id, behind a lock."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8080,
-                 initial: HandDesign | None = None, physics: bool = True) -> None:
+                 initial: HandDesign | None = None, physics: bool = True,
+                 runs_dir: str | Path | None = "runs") -> None:
+        """`runs_dir`: the folder of search runs the runs panel lists and starts runs in
+        (None: no runs panel)."""
         self.physics = physics
+        self.runs = None if runs_dir is None else RunsWatcher(runs_dir)
         self.server = viser.ViserServer(host=host, port=port, label="DASH Studio", verbose=False)
         self.initial = initial or PRESETS["v5"]
         self.sessions: dict[int, Session] = {}
@@ -62,13 +68,22 @@ class Studio:
         client.camera.position = (0.42, -0.16, 0.3)
         client.camera.look_at = (0.02, 0.2, -0.02)
         history = History(self.initial)
+        session_box: dict[str, Session] = {}
         client.gui.add_markdown("## DASH Studio")
         with client.gui.add_folder("Print report", expand_by_default=True, order=1000):
             housing = client.gui.add_checkbox("show motor housing", True)
             report_md = client.gui.add_markdown("building...")
         cad = CadView(client, report_md)
+        runs = None
+        if self.runs is not None:  # its own docked window: runs, gallery, compare, progress
+            from studio.ui.runs_panel import RunsPanel
+
+            def load(design: HandDesign) -> None:  # the editor is built below
+                session_box["s"].editor.set_design(design)
+
+            runs = RunsPanel(client, self.runs, lambda: history.current, load,
+                             physics=self.physics)
         housing.on_update(lambda _: cad.set_housing_visible(housing.value))
-        session_box: dict[str, Session] = {}
 
         def on_change(design: HandDesign) -> None:
             cad.request(design)
@@ -81,12 +96,16 @@ class Studio:
         export = ExportPanel(client, lambda: history.current)
         session = Session(client, history, editor, cad, export)
         session_box["s"] = session
+        if runs is not None:
+            session.extras["runs"] = runs
         if self.physics:
             from studio.ui.evaluate_panel import EvaluatePanel
             from studio.ui.physics_view import PhysicsView
 
-            session.extras["physics"] = PhysicsView(client, history.current)
-            session.extras["evaluate"] = EvaluatePanel(client, lambda: history.current)
+            runs_dir = None if self.runs is None else self.runs.runs_dir
+            session.extras["physics"] = PhysicsView(client, history.current, runs_dir)
+            session.extras["evaluate"] = EvaluatePanel(client, lambda: history.current,
+                                                       runs_dir)
         with self._lock:
             self.sessions[client.client_id] = session
         cad.request(history.current)
@@ -103,13 +122,15 @@ class Studio:
             self.sessions.clear()
         for s in sessions:
             s.close()
+        if self.runs is not None:
+            self.runs.close()  # the runs themselves go on
         self.server.stop()
 
 
 def serve(host: str = "127.0.0.1", port: int = 8080, open_browser: bool = False,
-          initial: HandDesign | None = None) -> None:
+          initial: HandDesign | None = None, runs_dir: str | Path = "runs") -> None:
     """Run the studio until interrupted."""
-    studio = Studio(host, port, initial)
+    studio = Studio(host, port, initial, runs_dir=runs_dir)
     url = f"http://{'127.0.0.1' if host in ('0.0.0.0', '::') else host}:{studio.port}"
     print(f"DASH Studio at {url}  (Ctrl+C to stop)", flush=True)
     if open_browser:

@@ -7,6 +7,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -53,8 +54,10 @@ class EvaluatePanel:
 
     _ctx = mp.get_context("spawn")
 
-    def __init__(self, client: viser.ClientHandle, design: Callable[[], HandDesign]) -> None:
+    def __init__(self, client: viser.ClientHandle, design: Callable[[], HandDesign],
+                 runs_dir: Path | None = None) -> None:
         self._client = client
+        self._runs_dir = runs_dir
         self._design = design
         self._proc: Any = None
         self._lock = threading.Lock()
@@ -62,7 +65,7 @@ class EvaluatePanel:
         gui = client.gui
         with gui.add_folder("Evaluate (AUC of S(F))", order=503):
             start = design()
-            self._choices = policy_choices(start)
+            self._choices = policy_choices(start, runs_dir)
             self.policy_menu = gui.add_dropdown("eval policy", tuple(self._choices),
                                                 initial_value=next(iter(self._choices)))
             self.goals = gui.add_dropdown("goals per level", GOALS, initial_value="8")
@@ -80,7 +83,7 @@ class EvaluatePanel:
         self.button.on_click(lambda _: self.start())
 
     def design_changed(self, design: HandDesign) -> None:
-        self._choices = policy_choices(design)
+        self._choices = policy_choices(design, self._runs_dir)
         self.policy_menu.options = tuple(self._choices)
 
     def start(self) -> None:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import threading
 import time
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -35,7 +36,8 @@ def instance_label(inst: ObjectInstance) -> str:
 class PhysicsView:
     """Owns `/sim/...` for one tab: model, pose sliders, and a real-time stepping thread."""
 
-    def __init__(self, client: viser.ClientHandle, design: HandDesign) -> None:
+    def __init__(self, client: viser.ClientHandle, design: HandDesign,
+                 runs_dir: Path | None = None) -> None:
         self._client = client
         self._lock = threading.RLock()
         self.lock = self._lock
@@ -75,7 +77,7 @@ class PhysicsView:
             slider.on_update(lambda _: self._kick())
         from studio.ui.playback import Player
 
-        self.player = Player(client, self, design)
+        self.player = Player(client, self, design, runs_dir)
         self._builder: LatestWorker[tuple[HandDesign, ObjectInstance]] = LatestWorker(
             self._build, "physics-build", delay=0.3)
         self._thread = threading.Thread(target=self._loop, name="physics-step", daemon=True)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -23,8 +24,10 @@ _PAUSE_S = 1.0  # pause on the last frame of an episode before the next one [s]
 class Player:
     """Runs a single-row TaskEnv with a policy; the preview draws its state."""
 
-    def __init__(self, client: viser.ClientHandle, view: object, design: HandDesign) -> None:
+    def __init__(self, client: viser.ClientHandle, view: object, design: HandDesign,
+                 runs_dir: Path | None = None) -> None:
         self._client = client
+        self._runs_dir = runs_dir
         self._view = view
         self._lock = threading.Lock()
         self.playing = False
@@ -38,7 +41,7 @@ class Player:
         self.object_travel = 0.0
         gui = client.gui
         with gui.add_folder("Play policy", order=502):
-            self._choices = policy_choices(design)
+            self._choices = policy_choices(design, runs_dir)
             self.policy_menu = gui.add_dropdown("policy", tuple(self._choices),
                                                 initial_value=next(iter(self._choices)))
             self.force = gui.add_slider("force [N]", 0.0, 1.0, 0.05, 0.0,
@@ -51,7 +54,7 @@ class Player:
                                                 opacity=0.35, visible=False)
 
     def refresh_choices(self, design: HandDesign) -> None:
-        self._choices = policy_choices(design)
+        self._choices = policy_choices(design, self._runs_dir)
         self.policy_menu.options = tuple(self._choices)
 
     def toggle(self) -> None:

@@ -1,0 +1,209 @@
+"""The compare tab: two elites of a run side by side (parameter differences, both S(F)
+curves), and both played at once under the same force."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import viser
+from viser import uplot
+
+from studio.design import PARAMETERS
+from studio.errors import StudioError
+from studio.geometry.objects import INSTANCES
+from studio.ui.compare_play import ComparePlayer, Side
+from studio.ui.physics_view import instance_label
+from studio.ui.run_snapshot import Elite, RunSnapshot, read_curve
+
+__all__ = ["Compare", "parameter_differences"]
+
+_NONE = "(none)"
+_FORCES = np.linspace(0.0, 1.0, 11)
+_SPEC = {p.name: p for p in PARAMETERS}
+
+
+def parameter_differences(a: Elite, b: Elite) -> tuple[str, str]:
+    """Markdown: (M of both and how many parameters differ, a table of those parameters,
+    the largest difference relative to the parameter's range first)."""
+    rows = []
+    for name, spec in _SPEC.items():
+        va, vb = a.parameters[name], b.parameters[name]
+        if spec.choices:
+            if va != vb:
+                rows.append((1.0, f"| {name} | {va} | {vb} | |"))
+            continue
+        d = float(vb) - float(va)
+        if abs(d) > 1e-9:
+            span = float(spec.max or 1.0) - float(spec.min or 0.0)
+            rows.append((abs(d) / span, f"| {name} [{spec.unit}] | {float(va):.1f} | "
+                                        f"{float(vb):.1f} | {d:+.1f} |"))
+    ma = "unscored" if a.auc is None else f"{a.auc:.1f} %"
+    mb = "unscored" if b.auc is None else f"{b.auc:.1f} %"
+    head = (f"**A** #{a.id} `{a.name}` M {ma} · **B** #{b.id} `{b.name}` M {mb}; "
+            f"{len(rows)} of {len(_SPEC)} parameters differ (table below).")
+    if not rows:
+        return head, ""
+    table = ["| parameter | A | B | B − A |", "|---|---|---|---|"]
+    table += [r for _, r in sorted(rows, key=lambda r: -r[0])]
+    return head, "\n".join(table)
+
+
+class Compare:
+    """The compare tab of one browser tab (build it inside the tab's container)."""
+
+    def __init__(self, client: viser.ClientHandle, physics: bool = True) -> None:
+        self._client = client
+        self._lock = threading.RLock()
+        self._snap: RunSnapshot | None = None
+        self._curves: dict[tuple[str, int], list[dict[str, float]]] = {}
+        gui = client.gui
+        self.header = gui.add_markdown("Pick designs A and B here or with the A / B buttons "
+                                       "of the gallery.")
+        self.a = gui.add_dropdown("design A", (_NONE,), initial_value=_NONE)
+        self.b = gui.add_dropdown("design B", (_NONE,), initial_value=_NONE)
+        self.summary = gui.add_markdown("")
+        self.plot = gui.add_uplot(
+            data=(_FORCES, np.full(11, np.nan), np.full(11, np.nan)),
+            series=(uplot.Series(label="F [N]"),
+                    uplot.Series(label="A", stroke="#3c6eb4", width=2),
+                    uplot.Series(label="B", stroke="#d9822b", width=2, dash=(6.0, 4.0))),
+            scales={"x": uplot.Scale(time=False, range=(0.0, 1.0)),
+                    "y": uplot.Scale(range=(0.0, 1.0))},
+            title="S(F): success rate vs external force", aspect=1.5)
+        self.player: ComparePlayer | None = None
+        if physics:
+            labels = [instance_label(i) for i in INSTANCES]
+            self.instance = gui.add_dropdown("play object", labels, initial_value="board x1")
+            self.force = gui.add_slider("same force [N]", 0.0, 1.0, 0.05, 0.0,
+                                        hint="external force on the object of both hands")
+            self.play = gui.add_button("play A and B together", icon=viser.Icon.PLAYER_PLAY)
+            self.play_result = gui.add_markdown("")
+            self.player = ComparePlayer(client, self._played)
+            self.play.on_click(lambda _: threading.Thread(
+                target=self._toggle, name="compare-start", daemon=True).start())
+        self.diff = gui.add_markdown("")
+        self.a.on_update(lambda _: self._update())
+        self.b.on_update(lambda _: self._update())
+
+    # ---- selection ------------------------------------------------------------------------
+    def show(self, snap: RunSnapshot | None) -> None:
+        """Offer `snap`'s elites; keep the picks still in it (the best two at first)."""
+        with self._lock:
+            self._snap = snap
+            elites = () if snap is None else snap.elites
+            wanted = [self._id(self.a.value), self._id(self.b.value)]
+            if wanted == [None, None] and len(elites) >= 2:
+                wanted = [elites[0].id, elites[1].id]
+            labels = (_NONE, *(e.label for e in elites))
+            for menu, want in zip((self.a, self.b), wanted, strict=True):
+                if tuple(menu.options) != labels:
+                    menu.options = labels
+                keep = next((e.label for e in elites if e.id == want), _NONE)
+                if menu.value != keep:
+                    menu.value = keep  # type: ignore[misc]  # viser types it read-only
+            self._update()
+
+    def pick(self, side: str, elite: Elite) -> None:
+        """Make `elite` design A or B."""
+        with self._lock:
+            menu = self.a if side == "A" else self.b
+            if elite.label not in menu.options:
+                return
+            menu.value = elite.label  # type: ignore[misc]
+        self._update()
+
+    def picked(self) -> tuple[Elite | None, Elite | None]:
+        with self._lock:
+            snap = self._snap
+            if snap is None:
+                return None, None
+            return (snap.elite(self._id(self.a.value) or -1),
+                    snap.elite(self._id(self.b.value) or -1))
+
+    @staticmethod
+    def _id(label: str) -> int | None:
+        if not label.startswith("#"):
+            return None
+        return int(label[1:].split(" ", 1)[0])
+
+    def _update(self) -> None:
+        with self._lock:
+            snap = self._snap
+            a, b = self.picked()
+            if snap is None or a is None or b is None:
+                self.summary.content = "Pick two designs of the run to compare."
+                self.diff.content = ""
+                self.plot.data = (_FORCES, np.full(11, np.nan), np.full(11, np.nan))
+                return
+            head, table = parameter_differences(a, b)
+            try:
+                curves = [self._curve(snap, e) for e in (a, b)]
+            except StudioError as exc:
+                curves = [[], []]
+                head += f"\n\n**Cannot read the curves:** {exc}"
+            if self.summary.content != head:
+                self.summary.content = head
+            if self.diff.content != table:
+                self.diff.content = table
+            self.plot.data = (_FORCES, *(_on_grid(c) for c in curves))
+
+    def _curve(self, snap: RunSnapshot, elite: Elite) -> list[dict[str, float]]:
+        key = (str(snap.run_dir), elite.id)
+        curve = self._curves.get(key)
+        if curve is None:
+            curve = read_curve(snap.run_dir, elite.id)
+            if curve:  # a scored design's curve never changes
+                self._curves[key] = curve
+        return curve
+
+    # ---- playing --------------------------------------------------------------------------
+    def _toggle(self) -> None:
+        assert self.player is not None
+        if self.player.playing:
+            self.player.stop()
+            self.player.restore_camera()
+            self.play.label = "play A and B together"
+            return
+        with self._lock:
+            snap = self._snap
+            a, b = self.picked()
+        if snap is None or a is None or b is None:
+            self.play_result.content = "**Cannot play:** pick designs A and B first."
+            return
+        sides = []
+        for label, e in (("A", a), ("B", b)):
+            m = "unscored" if e.auc is None else f"M {e.auc:.1f} %"
+            sides.append(Side(label, f"#{e.id} {e.name} ({m})", e.design(snap.name),
+                              str(snap.run_dir / e.policy)))
+        instance = next(i for i in INSTANCES if instance_label(i) == self.instance.value)
+        self.play.disabled = True
+        self.play_result.content = "Building both scenes..."
+        try:
+            self.player.start(sides, instance, float(self.force.value))
+        except StudioError as exc:
+            self.play_result.content = f"**Cannot play:** {exc}"
+            return
+        finally:
+            self.play.disabled = False
+        self.player.look()
+        self.play.label = "stop playing"
+        self.play_result.content = (f"Playing A and B on **{self.instance.value}** at "
+                                    f"{float(self.force.value):.2f} N (camera moved to them).")
+
+    def _played(self, text: str) -> None:
+        self.play_result.content = text
+
+    def close(self) -> None:
+        if self.player is not None:
+            self.player.close()
+
+
+def _on_grid(curve: list[dict[str, float]]) -> np.ndarray:
+    """S at the 11 force levels (NaN where the curve has no point)."""
+    out = np.full(11, np.nan)
+    for point in curve:
+        k = int(round(float(point["force"]) * 10))
+        if 0 <= k <= 10:
+            out[k] = float(point["success"])
+    return out

@@ -1,0 +1,228 @@
+"""Play two designs at once, side by side in the scene, under the same force.
+
+Each side is a single-row TaskEnv of its design with its own expert policy; both start
+every episode from the same seed (the same object start, goal and force direction) and the
+same force magnitude. A thread steps both in real time and draws them at 30 Hz under
+`/compare/a` and `/compare/b`, beside the editor's CAD and physics preview.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+import viser
+
+from studio.design import HandDesign
+from studio.geometry.objects import ObjectInstance
+
+__all__ = ["COMPARE_ROOT", "ComparePlayer", "Side"]
+
+COMPARE_ROOT = "/compare"
+_OFFSETS = ((0.55, 0.36, -0.12), (0.95, 0.36, -0.12))
+"""Where sides A and B sit in the studio's scene [m] (the physics preview is at x = 0.06)."""
+_FPS = 30.0
+_PAUSE_S = 1.0
+
+
+@dataclass
+class Side:
+    """One design being played."""
+
+    label: str
+    """`A` or `B`."""
+    title: str
+    """What the scene label says (design and M)."""
+    design: HandDesign
+    policy: str
+    """Policy reference for `studio.sim.policy.make_policy` (a file)."""
+    env: Any = None
+    policy_obj: Any = None
+    obs: np.ndarray | None = None
+    model: Any = None
+    data: Any = None
+    frames: dict[int, viser.FrameHandle] = field(default_factory=dict)
+    budget: float = 0.0
+    done: bool = False
+    episodes: int = 0
+    successes: int = 0
+    last: str = ""
+
+
+class ComparePlayer:
+    """Steps and draws sides A and B; `on_result(text)` gets a line after every episode."""
+
+    def __init__(self, client: viser.ClientHandle, on_result: Callable[[str], None]) -> None:
+        self._client = client
+        self._on_result = on_result
+        self._lock = threading.Lock()
+        self._sides: list[Side] = []
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.force = 0.0
+        self.frames_sent = 0
+        self._camera: tuple[np.ndarray, np.ndarray] | None = None
+
+    @property
+    def playing(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    @property
+    def sides(self) -> list[Side]:
+        with self._lock:
+            return list(self._sides)
+
+    def start(self, sides: list[Side], instance: ObjectInstance, force: float) -> None:
+        """Build both envs and scenes (raises StudioError, e.g. a missing policy file), then
+        play until `stop`."""
+        from studio.geometry.scene import scene_spec
+        from studio.sim.env import Task, TaskEnv
+        from studio.sim.policy import make_policy
+        from studio.ui.mj_meshes import body_meshes
+
+        self.stop()
+        try:
+            for side in sides:  # everything that can fail, before anything is shown
+                task = Task.for_design(side.design, objects=[instance.name],
+                                       scales=[instance.scale])
+                side.policy_obj = make_policy(side.policy, task)
+                side.env = TaskEnv(task, np.zeros(1, dtype=int), force, seed=0, nthread=1,
+                                   auto_reset=False)
+                side.model = scene_spec(side.design, instance).compile()
+                side.data = mujoco.MjData(side.model)
+                side.obs = side.env.reset()
+        except BaseException:
+            for side in sides:
+                if side.env is not None:
+                    side.env.close()
+            raise
+        scene = self._client.scene
+        with self._client.atomic():
+            scene.add_frame(COMPARE_ROOT, show_axes=False)
+            for side, offset in zip(sides, _OFFSETS, strict=False):
+                root = f"{COMPARE_ROOT}/{side.label.lower()}"
+                scene.add_frame(root, show_axes=False, position=offset)
+                scene.add_label(f"{root}/title", f"{side.label}: {side.title}",
+                                position=(0.0, 0.0, 0.32))
+                mujoco.mj_forward(side.model, side.data)
+                for body, items in body_meshes(side.model, world_extent=0.16).items():
+                    side.frames[body] = scene.add_frame(
+                        f"{root}/b{body}", show_axes=False, position=side.data.xpos[body],
+                        wxyz=side.data.xquat[body])
+                    for k, (mesh, rgb) in enumerate(items):
+                        scene.add_mesh_simple(f"{root}/b{body}/g{k}",
+                                              mesh.vertices.astype(np.float32),
+                                              mesh.faces.astype(np.uint32), color=rgb)
+        with self._lock:
+            self._sides = sides
+        self.force = float(force)
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._loop, name="compare-play", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop playing and take both scenes away."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+        self._thread = None
+        with self._lock:
+            sides, self._sides = self._sides, []
+        for side in sides:
+            if side.env is not None:
+                side.env.close()
+        if sides:
+            self._client.scene.remove_by_name(COMPARE_ROOT)
+
+    def close(self) -> None:
+        self.stop()
+
+    def look(self) -> None:
+        """Point the tab's camera at both sides (framed left of the editor's panel, which
+        floats over the right of the view); `restore_camera` puts it back."""
+        cam = self._client.camera
+        self._camera = (np.array(cam.position), np.array(cam.look_at))
+        cam.position = (0.98, -0.55, 0.38)
+        cam.look_at = (0.98, 0.36, -0.02)
+
+    def restore_camera(self) -> None:
+        """The camera where it was before `look`."""
+        if self._camera is not None:
+            position, look_at = self._camera
+            self._client.camera.position = position
+            self._client.camera.look_at = look_at
+            self._camera = None
+
+    # ---- stepping ---------------------------------------------------------------------------
+    def _loop(self) -> None:
+        try:
+            self._play()
+        except Exception as exc:  # noqa: BLE001  # say why it stopped rather than freeze
+            self._on_result(f"**Playback stopped:** {type(exc).__name__}: {exc}")
+
+    def _play(self) -> None:
+        period, pause = 1.0 / _FPS, 0.0
+        while not self._stop.wait(period):
+            with self._lock:
+                sides = list(self._sides)
+            if not sides:
+                return
+            if pause > 0:
+                pause -= period
+                if pause <= 0:
+                    for side in sides:
+                        side.env.seed = side.episodes  # the same episode seed on both sides
+                        side.obs = side.env.reset()
+                        side.done = False
+                continue
+            for side in sides:
+                self._tick(side, period)
+            self._draw(sides)
+            if all(s.done for s in sides):
+                self._on_result(self.summary(sides))
+                pause = _PAUSE_S
+
+    def _tick(self, side: Side, dt: float) -> None:
+        if side.done:
+            return
+        env = side.env
+        side.budget += dt
+        while side.budget >= env.config.control_dt:
+            side.budget -= env.config.control_dt
+            res = env.step(side.policy_obj.act(side.obs))
+            side.obs = res.obs
+            if res.done[0]:
+                ok = bool(res.success[0])
+                side.episodes += 1
+                side.successes += int(ok)
+                side.last = "success" if ok else "failure"
+                side.done = True
+                side.budget = 0.0
+                break
+
+    def _draw(self, sides: list[Side]) -> None:
+        from studio.sim.backend import STATE_SPEC
+
+        with self._client.atomic():
+            for side in sides:
+                size = mujoco.mj_stateSize(side.model, STATE_SPEC)
+                mujoco.mj_setState(side.model, side.data, side.env.sim.state[0, :size],
+                                   STATE_SPEC)
+                mujoco.mj_kinematics(side.model, side.data)
+                for body, frame in side.frames.items():
+                    frame.position = side.data.xpos[body]
+                    frame.wxyz = side.data.xquat[body]
+        self.frames_sent += 1
+
+    def summary(self, sides: list[Side] | None = None) -> str:
+        """One line per side: the last episode and the success count at this force."""
+        sides = self.sides if sides is None else sides
+        parts = [f"**{s.label}** {s.last}, {s.successes}/{s.episodes} succeeded"
+                 for s in sides]
+        n = max((s.episodes for s in sides), default=0)
+        return f"Episode {n} at {self.force:.2f} N (same start, goal and force " \
+               f"direction on both): " + "; ".join(parts) + "."

@@ -1,0 +1,166 @@
+"""The gallery tab: a run's elite pool ranked by M, one card per design, updated in place.
+
+A card is a thumbnail, M with the per-object scores and the lineage, and one row of
+buttons: load into the editor, set as design A or B of the comparison, export. The tab keeps
+a fixed set of cards and rewrites only those whose design or text changed, so a run with
+hundreds of elites costs one snapshot read and at most `shown` small updates per commit.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import viser
+
+from studio.ui.run_snapshot import Elite, RunSnapshot
+from studio.ui.thumbnails import THUMB_SIZE, design_hash
+
+__all__ = ["ACTIONS", "SHOW_TOP", "Gallery", "elite_markdown"]
+
+SHOW_TOP = ("6", "12", "24")
+"""How many of the best elites the gallery shows."""
+ACTIONS = ("load", "A", "B", "STL", "3MF", "MJCF")
+"""A card's buttons: load into the editor, compare as A / B, export (STL zip, 3MF, MJCF zip)."""
+EXPORT_KINDS = {"STL": "stl", "3MF": "3mf", "MJCF": "mjcf"}
+_PLACEHOLDER = np.full((THUMB_SIZE[1], THUMB_SIZE[0], 3), 232, dtype=np.uint8)
+
+
+def elite_markdown(rank: int, elite: Elite, names: dict[int, str]) -> str:
+    """A card's text: rank, M, S(0), per-object M, lineage (source and stones)."""
+    m = "not scored yet" if elite.auc is None else f"M {elite.auc:.1f} %"
+    head = f"**#{rank} · {m}** · design #{elite.id} `{elite.name}`"
+    if elite.success_at_zero is not None:
+        head += f" · S(0) {elite.success_at_zero:.2f}"
+    objects = " · ".join(f"{k} {v:.0f}" for k, v in
+                         sorted(elite.per_object.items(), key=lambda kv: -kv[1]))
+    if elite.kind == "seed":
+        origin = "seed design of the run"
+    else:
+        source = "" if elite.source_id is None else \
+            f"from #{elite.source_id} `{names.get(elite.source_id, '?')}`, "
+        stones = f"{elite.stone} stone{'s' if elite.stone != 1 else ''}"
+        tuned = f"fine-tuned {elite.env_steps / 1e3:.1f}k steps" if elite.fine_tuned else \
+            "source's policy passed"
+        chain = " → ".join(f"#{i}" for i in (*elite.lineage, elite.id))
+        cand = "" if elite.candidate_id is None else f" of candidate {elite.candidate_id}"
+        origin = f"{source}{stones}{cand} ({tuned}); {chain}"
+    lines = [head, f"per object M [%]: {objects}" if objects else "", origin]
+    return "\n\n".join(line for line in lines if line)
+
+
+@dataclass
+class _Card:
+    image: viser.GuiImageHandle
+    text: viser.GuiMarkdownHandle
+    actions: viser.GuiButtonGroupHandle
+    elite: Elite | None = None
+    thumb: str | None = None
+    """Thumbnail key on show (None: the placeholder)."""
+    content: str = ""
+
+
+class Gallery:
+    """The gallery tab of one browser tab (build it inside the tab's container)."""
+
+    def __init__(self, client: viser.ClientHandle,
+                 thumbnail: Callable[[RunSnapshot, Elite], np.ndarray | None],
+                 on_action: Callable[[str, RunSnapshot, Elite], None]) -> None:
+        self._client = client
+        self._thumbnail = thumbnail
+        self._on_action = on_action
+        self._lock = threading.RLock()
+        self._snap: RunSnapshot | None = None
+        self._cards: list[_Card] = []
+        gui = client.gui
+        self.header = gui.add_markdown("No run selected: start one in the Runs tab.")
+        self.show_top = gui.add_dropdown("show top", SHOW_TOP, initial_value=SHOW_TOP[0])
+        self.show_top.on_update(lambda _: self._redraw())
+        self._box = gui.add_folder(None)  # the cards, added later from other threads
+
+    @property
+    def shown(self) -> list[Elite]:
+        """The elites on the cards, in rank order."""
+        with self._lock:
+            return [c.elite for c in self._cards if c.elite is not None]
+
+    def show(self, snap: RunSnapshot | None) -> None:
+        """Show `snap`'s elites (None: nothing selected)."""
+        with self._lock:
+            self._snap = snap
+            self._redraw()
+
+    def thumbnail_ready(self, key: str) -> None:
+        with self._lock:
+            if self._snap is not None and any(
+                    c.elite is not None and c.thumb != key and
+                    design_hash(c.elite.parameters) == key for c in self._cards):
+                self._redraw()
+
+    def _redraw(self) -> None:
+        with self._lock:
+            snap = self._snap
+            if snap is None:
+                header = "No run selected: start one in the Runs tab."
+                elites: tuple[Elite, ...] = ()
+            else:
+                elites = snap.elites[:int(self.show_top.value)]
+                scored = sum(e.auc is not None for e in snap.elites)
+                header = (f"Run **{snap.name}** ({snap.status}): {snap.pool_size} elites, "
+                          f"{scored} scored; the best {len(elites)} by M (AUC of S(F)).")
+            if self.header.content != header:
+                self.header.content = header
+            names = {} if snap is None else {e.id: e.name for e in snap.elites}
+            with self._client.atomic():
+                while len(self._cards) < len(elites):
+                    self._cards.append(self._new_card())
+                for rank, card in enumerate(self._cards, start=1):
+                    if rank > len(elites):
+                        if card.elite is not None:
+                            card.elite, card.content, card.thumb = None, "", None
+                            for h in (card.image, card.text, card.actions):
+                                h.visible = False
+                        continue
+                    assert snap is not None
+                    self._fill(card, rank, elites[rank - 1], snap, names)
+
+    def _new_card(self) -> _Card:
+        gui = self._client.gui
+        with self._box:
+            card = _Card(gui.add_image(_PLACEHOLDER, format="png", visible=False),
+                         gui.add_markdown("", visible=False),
+                         gui.add_button_group("", ACTIONS, visible=False))
+
+        def click(event: viser.GuiEvent[viser.GuiButtonGroupHandle]) -> None:
+            self._click(card, event.target.value)
+
+        card.actions.on_click(click)
+        return card
+
+    def _fill(self, card: _Card, rank: int, elite: Elite, snap: RunSnapshot,
+              names: dict[int, str]) -> None:
+        content = elite_markdown(rank, elite, names)
+        key = design_hash(elite.parameters)
+        if card.content != content:
+            card.text.content = content
+            card.content = content
+        if card.thumb != key:
+            image = self._thumbnail(snap, elite)
+            if image is not None:
+                card.image.image = image
+                card.thumb = key
+            elif card.thumb is not None:  # rendering: the placeholder until it is ready
+                card.image.image = _PLACEHOLDER
+                card.thumb = None
+        card.elite = elite
+        if not card.text.visible:
+            for h in (card.image, card.text, card.actions):
+                h.visible = True
+
+    def _click(self, card: _Card, action: str) -> None:
+        with self._lock:
+            elite, snap = card.elite, self._snap
+        if elite is not None and snap is not None:
+            self._on_action(action, snap, elite)

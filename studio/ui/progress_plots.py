@@ -1,0 +1,65 @@
+"""The progress tab: best and median M, pool size and environment steps against the designs
+a run has evaluated (uPlot, redrawn from each new snapshot)."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import viser
+from viser import uplot
+
+from studio.ui.run_snapshot import RunSnapshot
+
+__all__ = ["ProgressPlots"]
+
+_X = uplot.Series(label="designs evaluated")
+
+
+class ProgressPlots:
+    """Three plots of the selected run (build it inside the tab's container)."""
+
+    def __init__(self, client: viser.ClientHandle) -> None:
+        self._lock = threading.Lock()
+        gui = client.gui
+        empty = (np.zeros(1), np.full(1, np.nan))
+        self.summary = gui.add_markdown("No run selected.")
+        x_scale = uplot.Scale(time=False, auto=True)
+        self.auc = gui.add_uplot(
+            data=(*empty, np.full(1, np.nan)),
+            series=(_X, uplot.Series(label="best M [%]", stroke="#3c6eb4", width=2),
+                    uplot.Series(label="median M of the pool [%]", stroke="#d9822b",
+                                 width=2)),
+            scales={"x": x_scale, "y": uplot.Scale(auto=True)},
+            title="M (AUC of S(F)) vs designs evaluated", aspect=1.6)
+        self.pool = gui.add_uplot(
+            data=empty,
+            series=(_X, uplot.Series(label="pool size", stroke="#3a9a5b", width=2)),
+            scales={"x": x_scale, "y": uplot.Scale(auto=True)},
+            title="elite pool size", aspect=2.2)
+        self.steps = gui.add_uplot(
+            data=empty,
+            series=(_X, uplot.Series(label="env steps [M]", stroke="#7a5cb0", width=2)),
+            scales={"x": x_scale, "y": uplot.Scale(auto=True)},
+            title="environment steps spent fine-tuning", aspect=2.2)
+        self.points = 0
+        """Points on the plots now (tests read it)."""
+
+    def show(self, snap: RunSnapshot | None) -> None:
+        with self._lock:
+            if snap is None:
+                self.summary.content = "No run selected."
+                return
+            p = snap.progress
+            n = len(p.evaluated)
+            self.points = n
+            best = "-" if snap.best_auc is None else f"{snap.best_auc:.1f} %"
+            self.summary.content = (
+                f"Run **{snap.name}** ({snap.status}): {snap.designs_evaluated} designs "
+                f"evaluated, pool {snap.pool_size}, best M {best}, "
+                f"{snap.env_steps / 1e6:.2f} M env steps.")
+            if n == 0:
+                return
+            self.auc.data = (p.evaluated, p.best, p.median)
+            self.pool.data = (p.evaluated, p.pool)
+            self.steps.data = (p.evaluated, p.env_steps / 1e6)

@@ -1,0 +1,327 @@
+"""The runs panel of one tab: configure, launch, stop and resume co-design searches, and follow
+the selected run in the Gallery, Compare and Progress tabs.
+
+A docked window beside the editor with four tabs. Runs are detached processes
+(`RunsWatcher.launch`): closing the tab or the server does not stop them. The panel only
+reads their stores, through the server's RunsWatcher, which calls `runs_changed` here.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import viser
+
+from studio.design import HandDesign, save_design
+from studio.errors import SearchError, StudioError
+from studio.search.config import PoolEntry, SearchConfig, config_from_json
+from studio.ui.compare import Compare
+from studio.ui.export_panel import EXPORTS, export_bytes
+from studio.ui.gallery import EXPORT_KINDS, Gallery
+from studio.ui.names import safe_filename
+from studio.ui.progress_plots import ProgressPlots
+from studio.ui.run_snapshot import Elite, RunSnapshot
+from studio.ui.run_watch import RunsWatcher
+
+__all__ = ["EDITOR_DESIGN_FILE", "PANEL_WIDTH", "RunsPanel", "runs_table"]
+
+PANEL_WIDTH = 450
+"""Width of the docked runs window [px]."""
+EDITOR_DESIGN_FILE = "editor_design.json"
+"""Where a run seeded with the editor's design keeps that design (in its run folder)."""
+_NO_RUN = "(no runs yet)"
+_BUDGETS = ("tiny", "quick", "standard")
+
+
+def _status(snap: RunSnapshot) -> str:
+    if snap.status == "stopped" and (snap.reason or "").startswith("created"):
+        return "starting"
+    return snap.status
+
+
+def runs_table(runs: dict[str, RunSnapshot], runs_dir: Path) -> str:
+    """Markdown: every run of the folder with its status and progress, newest first."""
+    if not runs:
+        return (f"No runs in `{runs_dir}` yet. Configure one below and launch it; "
+                f"`studio search --run-dir {runs_dir}/NAME` runs show up here too.")
+    rows = [f"Runs in `{runs_dir}`:", "", "| run | status | candidates | designs | pool | "
+            "best M |", "|---|---|---|---|---|---|"]
+    for snap in sorted(runs.values(), key=lambda s: -(s.updated_at or 0.0)):
+        best = "-" if snap.best_auc is None else f"{snap.best_auc:.1f} %"
+        n = "?" if snap.N is None else snap.N
+        rows.append(f"| {snap.name} | {_status(snap)} | {snap.candidates_done}/{n} | "
+                    f"{snap.designs_evaluated} | {snap.pool_size} | {best} |")
+    return "\n".join(rows)
+
+
+class RunsPanel:
+    """Runs, Gallery, Compare and Progress tabs of one browser tab."""
+
+    _pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="runs-panel")
+
+    def __init__(self, client: viser.ClientHandle, watcher: RunsWatcher,
+                 design: Callable[[], HandDesign], load: Callable[[HandDesign], None],
+                 physics: bool = True) -> None:
+        self._client = client
+        self._watcher = watcher
+        self._design = design
+        self._load = load
+        self._lock = threading.RLock()
+        self._runs: dict[str, RunSnapshot] = {}
+        self._loaded: tuple[HandDesign, Path] | None = None
+        self.selected: str | None = None
+        gui = client.gui
+        self.window = gui.add_panel(order=10)
+        with self.window.add_tab("Runs", viser.Icon.LIST_DETAILS):
+            self._build_runs_tab(gui)
+        with self.window.add_tab("Gallery", viser.Icon.PHOTO):
+            self.gallery = Gallery(client, self._thumbnail, self._card_action)
+            self.gallery_message = gui.add_markdown("")
+        with self.window.add_tab("Compare", viser.Icon.ARROWS_DIFF):
+            self.compare = Compare(client, physics)
+        with self.window.add_tab("Progress", viser.Icon.CHART_LINE):
+            self.progress = ProgressPlots(client)
+        self.window.dock_left()
+        self.window.set_width(PANEL_WIDTH)
+        watcher.subscribe(self)
+
+    # ---- the runs tab ---------------------------------------------------------------------
+    def _build_runs_tab(self, gui: Any) -> None:
+        self.table = gui.add_markdown("")
+        self.run = gui.add_dropdown("run", (_NO_RUN,), initial_value=_NO_RUN)
+        self.bar = gui.add_progress_bar(0.0, animated=False)
+        self.state = gui.add_markdown("")
+        self.actions = gui.add_button_group("selected run", ("stop run", "resume run"))
+        with gui.add_folder("New search"):
+            self.name = gui.add_text("run name", _new_name())
+            self.budget = gui.add_dropdown("budget", _BUDGETS, initial_value="quick")
+            base = SearchConfig.for_budget("quick")
+            self.N = gui.add_number("N", base.N, step=1, hint="candidates to sample")
+            self.xi = gui.add_number("xi", base.xi, step=0.01,
+                                     hint="stepping-stone spacing (normalized distance)")
+            self.q = gui.add_number("q [%]", base.q, step=0.5,
+                                    hint="a stone with M above q joins the elite pool")
+            self.theta = gui.add_number("theta_M", float(base.theta_M), step=0.01,  # type: ignore[arg-type]
+                                        hint="mutation range, a fraction of each range")
+            self.pool_v3 = gui.add_checkbox("pool: v3", True, hint="v3 with its shipped expert")
+            self.pool_v5 = gui.add_checkbox("pool: v5", True, hint="v5 with its shipped expert")
+            self.pool_editor = gui.add_checkbox(
+                "pool: editor design", False,
+                hint="the design in the editor, with the expert of its nearest seed (or the "
+                     "policy of the run design it was loaded from, while unchanged)")
+            self.pool_json = gui.add_text(
+                "pool JSON", "",
+                hint='optional, replaces v3/v5: [{"design": "v5", "policy": "FILE.pt"}, ...]')
+            self.launch = gui.add_button("launch search", icon=viser.Icon.PLAYER_PLAY)
+            self.message = gui.add_markdown("")
+        self.run.on_update(lambda _: self._select(self.run.value))
+        self.budget.on_update(lambda _: self._budget_defaults(self.budget.value))
+        self.launch.on_click(lambda _: self._launch())
+        self.actions.on_click(lambda event: self._pool.submit(
+            self._run_action, event.target.value, self.selected))
+
+    def _budget_defaults(self, budget: str) -> None:
+        base = SearchConfig.for_budget(budget)
+        self.N.value = base.N
+        self.xi.value = base.xi
+
+    def config(self, run_dir: Path) -> SearchConfig:
+        """The search config the form describes (SearchError naming the bad field)."""
+        pool: list[PoolEntry] = []
+        text = self.pool_json.value.strip()
+        if text:
+            try:
+                doc = json.loads(text)
+            except json.JSONDecodeError as exc:
+                raise SearchError(f"pool JSON: malformed JSON at column {exc.colno}: "
+                                  f"{exc.msg}") from None
+            pool += config_from_json({"initial_pool": doc}, "pool JSON").initial_pool
+        else:
+            pool += [PoolEntry(p) for p, box in (("v3", self.pool_v3), ("v5", self.pool_v5))
+                     if box.value]
+        if self.pool_editor.value:
+            pool.append(PoolEntry(str(run_dir.resolve() / EDITOR_DESIGN_FILE),
+                                  str(self._editor_policy())))
+        if not pool:
+            raise SearchError("the initial pool is empty: tick v3, v5 or the editor design, "
+                              "or give pool JSON")
+        return SearchConfig.for_budget(
+            self.budget.value, N=_integral(self.N.value), xi=self.xi.value, q=self.q.value,
+            theta_M=self.theta.value, initial_pool=tuple(pool))
+
+    def _editor_policy(self) -> Path:
+        from studio.sim.experts import nearest_seed_policy
+
+        design = self._design()
+        if self._loaded is not None and self._loaded[0] == design and \
+                self._loaded[1].is_file():
+            return self._loaded[1]
+        near = nearest_seed_policy(design)
+        if near is None:
+            raise SearchError("the editor design has no expert to start from: no shipped "
+                              "expert in assets/policies; give its policy with pool JSON")
+        return near
+
+    def _launch(self) -> None:
+        try:
+            name = self.name.value.strip()
+            folder = self._watcher.run_dir(name)
+            config = self.config(folder)
+        except StudioError as exc:
+            self._error("Search not launched", str(exc))
+            return
+        self.launch.disabled = True
+        self.message.content = f"Starting run **{name}** (checking the initial pool)..."
+        design = self._design() if self.pool_editor.value else None
+        self._pool.submit(self._start, name, folder, config, design)
+
+    def _start(self, name: str, folder: Path, config: SearchConfig,
+               design: HandDesign | None) -> None:
+        written: Path | None = None
+        try:
+            if design is not None:
+                if (folder / "run.sqlite").exists():
+                    raise SearchError(f"a run named {name!r} exists already; choose another "
+                                      f"name")
+                written = save_design(design, folder / EDITOR_DESIGN_FILE)
+            proc = self._watcher.launch(name, config)
+        except StudioError as exc:
+            if written is not None and not (folder / "run.sqlite").exists():
+                written.unlink(missing_ok=True)
+                if folder.is_dir() and not any(folder.iterdir()):
+                    folder.rmdir()
+            self._error("Search not launched", str(exc))
+            return
+        finally:
+            self.launch.disabled = False
+        self.message.content = (f"Run **{name}** started (process {proc.pid}, log "
+                                f"`{folder / 'run.log'}`). It goes on when this tab or the "
+                                f"server closes.")
+        self.name.value = _new_name()
+        with self._lock:
+            self.selected = name
+        self._watcher.kick()
+
+    def _run_action(self, action: str, name: str | None) -> None:
+        if name is None:
+            self._error("No run selected", "pick a run first")
+            return
+        try:
+            if action == "stop run":
+                if self._watcher.stop(name):
+                    self.state.content = (f"Stop requested: **{name}** ends at its next stone "
+                                          f"boundary; resume continues it.")
+                else:
+                    self.state.content = f"**{name}** is not running."
+            else:
+                snap = self._runs.get(name)
+                if snap is not None and snap.status in ("running", "finished"):
+                    self.state.content = f"**{name}** is {snap.status}; nothing to resume."
+                    return
+                proc = self._watcher.resume(name)
+                self.state.content = f"Resuming **{name}** (process {proc.pid})."
+        except StudioError as exc:
+            self._error(f"Cannot {action.split(maxsplit=1)[0]} {name}", str(exc))
+
+    def _error(self, title: str, text: str) -> None:
+        self.message.content = f"**{title}:** {text}"
+        self._client.add_notification(title, text, color="red", auto_close_seconds=8.0)
+
+    # ---- following the runs ---------------------------------------------------------------
+    def runs_changed(self, runs: dict[str, RunSnapshot], changed: set[str]) -> None:
+        with self._lock:
+            self._runs = runs
+            self.table.content = runs_table(runs, self._watcher.runs_dir)
+            names = tuple(sorted(runs)) or (_NO_RUN,)
+            if self.selected not in runs:
+                newest = max(runs.values(), key=lambda s: s.updated_at or 0.0, default=None)
+                self.selected = None if newest is None else newest.name
+                changed = changed | set(runs)
+            if tuple(self.run.options) != names:
+                self.run.options = names
+            if self.selected is not None and self.run.value != self.selected:
+                self.run.value = self.selected  # type: ignore[misc]  # fires _select
+            elif self.selected in changed or self.selected is None:
+                self._show(self.selected)
+
+    def _select(self, name: str) -> None:
+        with self._lock:
+            if name not in self._runs:
+                return
+            self.selected = name
+            self._show(name)
+
+    def _show(self, name: str | None) -> None:
+        snap = self._runs.get(name) if name is not None else None
+        self.gallery.show(snap)
+        self.compare.show(snap)
+        self.progress.show(snap)
+        if snap is None:
+            self.bar.value = 0.0  # type: ignore[misc]
+            self.state.content = ""
+            return
+        self.bar.value = 100.0 * snap.fraction_done  # type: ignore[misc]
+        lines = [f"**{snap.name}**: {_status(snap)}"
+                 + (f" ({snap.reason})" if snap.reason and _status(snap) != "starting" else "")
+                 + f"; {snap.candidates_done}/{'?' if snap.N is None else snap.N} "
+                   f"candidates ended, "
+                   f"{snap.candidates_running} running."]
+        lines += [f"- {m}" for m in snap.events[:4]]
+        self.state.content = "\n".join(lines)
+
+    def thumbnail_ready(self, key: str) -> None:
+        self.gallery.thumbnail_ready(key)
+
+    def _thumbnail(self, snap: RunSnapshot, elite: Elite) -> np.ndarray | None:
+        return self._watcher.thumbnail(snap.run_dir, elite)
+
+    # ---- gallery actions ------------------------------------------------------------------
+    def _card_action(self, action: str, snap: RunSnapshot, elite: Elite) -> None:
+        if action == "load":
+            design = elite.design(snap.name)
+            with self._lock:
+                self._loaded = (design, snap.run_dir / elite.policy)
+            self._load(design)
+            self.gallery_message.content = (
+                f"Loaded design #{elite.id} into the editor as **{design.name}**. Tick "
+                f"'pool: editor design' in the Runs tab to seed a new run with it.")
+        elif action in ("A", "B"):
+            self.compare.pick(action, elite)
+            self.gallery_message.content = f"Design #{elite.id} is {action} in the Compare tab."
+        else:
+            self._pool.submit(self._export, snap, elite, EXPORT_KINDS[action])
+
+    def _export(self, snap: RunSnapshot, elite: Elite, kind: str) -> None:
+        label, suffix = EXPORTS[kind]
+        design = elite.design(snap.name)
+        self.gallery_message.content = f"Building {label} of design #{elite.id}..."
+        try:
+            data = export_bytes(design, kind)
+        except StudioError as exc:
+            self.gallery_message.content = f"**Export failed:** {exc}"
+            return
+        filename = safe_filename(design.name, suffix)
+        self._client.send_file_download(filename, data, save_immediately=True)
+        self.gallery_message.content = f"Sent {filename} ({len(data) / 1024:.0f} KiB)."
+
+    def close(self) -> None:
+        self._watcher.unsubscribe(self)
+        self.compare.close()
+
+
+def _new_name() -> str:
+    return time.strftime("run-%Y%m%d-%H%M%S")
+
+
+def _integral(value: float) -> object:
+    """A whole number typed in a number field as an int (other values go on to be refused)."""
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    return value
