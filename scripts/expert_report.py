@@ -2,9 +2,10 @@
 
     .venv/bin/python scripts/expert_report.py [--designs v3,v5,v6,v7] [--goals 8]
 
-For each preset with a shipped expert (assets/policies/<preset>.pt) this runs the full metric
-(18 instances x 11 forces x `goals`, seed 0) of the expert and of the scripted grasp it is a
-residual of, writes `assets/policies/<preset>.metric.json` (the `studio evaluate --json`
+For each preset this runs the full metric (18 instances x 11 forces x `goals`, seed 0) of its
+shipped expert (assets/policies/<preset>.pt; a preset without one plays its nearest seed's
+expert, transferred as the studio does) and of the scripted grasp it is a residual of; writes
+`assets/policies/<preset>.metric.json` (the `studio evaluate --json`
 document of the expert, plus the script's), `assets/policies/sf_curves.png` (S(F) of every
 expert, the scripts dashed) and prints a Markdown table.
 """
@@ -36,9 +37,9 @@ def main(argv: list[str] | None = None) -> int:
           " | ".join(rows[0]["expert"]["per_object"]) + " |")
     print("|---|---|---|---|---|" + "---|" * len(rows[0]["expert"]["per_object"]))
     for r in rows:
-        for label, doc in (("expert", r["expert"]), ("scripted base", r["scripted"])):
+        for label, doc in ((r["label"], r["expert"]), ("scripted base", r["scripted"])):
             objs = " | ".join(f"{v:.1f}" for v in doc["per_object"].values())
-            steps = f"{r['steps']:,}" if label == "expert" else "-"
+            steps = f"{r['steps']:,}" if label != "scripted base" else "-"
             print(f"| {r['design']} | {label} | {steps} | {doc['success_at_zero']:.2f} | "
                   f"{doc['auc']:.1f} | {objs} |")
     return 0
@@ -49,28 +50,31 @@ def _score(designs: list[str], goals: int, seed: int) -> list[dict]:
     from tqdm import tqdm
 
     from studio.sim.env import Task
-    from studio.sim.experts import POLICY_DIR, shipped
+    from studio.sim.experts import POLICY_DIR, nearest_seed_policy, shipped
     from studio.sim.metric import evaluate
     from studio.sim.policy import ScriptedPolicy, make_policy
 
     experts = shipped()
-    missing = [d for d in designs if d not in experts]
-    if missing:
-        raise StudioError(f"no shipped expert for {missing[0]!r} (train it with "
-                          f"scripts/train_experts.sh {missing[0]})")
+    if not experts:
+        raise StudioError("no shipped expert (train one with scripts/train_experts.sh v5)")
     rows = []
     for name in tqdm(designs, desc="designs", file=sys.stderr):
         task = Task.for_design(PRESETS[name])
-        expert = evaluate(task, make_policy(str(experts[name]), task), goals=goals, seed=seed)
+        # a design without an expert of its own plays its nearest seed's (as the studio does)
+        own = name in experts
+        path = experts[name] if own else nearest_seed_policy(PRESETS[name])
+        assert path is not None
+        expert = evaluate(task, make_policy(str(path), task), goals=goals, seed=seed)
         script = evaluate(task, ScriptedPolicy(task), goals=goals, seed=seed)
-        doc = torch.load(experts[name], weights_only=True)
+        doc = torch.load(path, weights_only=True)
         steps = int(doc.get("training", {}).get("steps", 0))
-        out = {**expert.to_json(), "design": name, "policy": f"{name}.pt",
+        out = {**expert.to_json(), "design": name, "policy": path.name, "own_expert": own,
                "training": doc.get("training", {}), "scripted_base": script.to_json()}
         write_bytes_atomic(POLICY_DIR / f"{name}.metric.json",
                            (json.dumps(out, indent=2) + "\n").encode())
         rows.append({"design": name, "steps": steps, "expert": expert.to_json(),
-                     "scripted": script.to_json()})
+                     "scripted": script.to_json(),
+                     "label": "expert" if own else f"{path.stem} expert, transferred"})
     _plot(rows, POLICY_DIR / "sf_curves.png")
     return rows
 
@@ -84,7 +88,7 @@ def _plot(rows: list[dict], path) -> None:  # type: ignore[no-untyped-def]
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     for k, r in enumerate(rows):
         color = f"C{k}"
-        for doc, style, label in ((r["expert"], "-", f"{r['design']} expert"),
+        for doc, style, label in ((r["expert"], "-", f"{r['design']} {r['label']}"),
                                   (r["scripted"], "--", f"{r['design']} scripted base")):
             f = [c["force"] for c in doc["curve"]]
             s = [c["success"] for c in doc["curve"]]

@@ -11,7 +11,7 @@ for what in "$@"; do
     v5) "$STUDIO" train --design v5 --budget standard --seed 0 --out assets/policies/v5.pt ;;
     v3|v6|v7) "$STUDIO" train --design "$what" --budget quick --seed 0 \
                 --out "assets/policies/$what.pt" ;;
-    v5-reorient) "$STUDIO" train --design v5 --level reorient --budget quick --seed 0 \
+    v5-reorient) "$STUDIO" train --design v5 --level reorient --budget stone --seed 0 \
                    --out assets/policies/reorient/v5.pt ;;
     *) echo "unknown expert $what (allowed: v5 v3 v6 v7 v5-reorient)" >&2; exit 2 ;;
   esac

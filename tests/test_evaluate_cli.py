@@ -124,6 +124,8 @@ def test_a_preset_is_scored_with_its_shipped_expert_which_beats_its_script(
     assert main(["evaluate", "--design", "v5", "--policy", "scripted", *common]) == 0
     script = json.loads(capsys.readouterr().out)
     assert expert["auc"] > script["auc"] + 10.0, (expert["auc"], script["auc"])
-    # no reorient expert is shipped: that level falls back to the script
+    # the reorient level has its own expert; v7 has none at all and falls back to the script
     assert main(["evaluate", "--design", "v5", "--level", "reorient", *common]) == 0
+    assert json.loads(capsys.readouterr().out)["policy"] == str(POLICY_DIR / "reorient" / "v5.pt")
+    assert main(["evaluate", "--design", "v7", *common]) == 0
     assert json.loads(capsys.readouterr().out)["policy"] == "scripted"
