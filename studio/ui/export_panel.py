@@ -8,6 +8,7 @@ import zipfile
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import viser
 
@@ -75,14 +76,20 @@ class ExportPanel:
         return handler
 
     def _send(self, kind: str) -> None:
-        design = self._design()
-        self.status.content = f"Building {EXPORTS[kind][0]}..."
-        try:
-            data = export_bytes(design, kind)
-        except StudioError as exc:
-            self.status.content = f"**Export failed:** {exc}"
-            return
-        self._client.send_file_download(safe_filename(design.name, EXPORTS[kind][1]), data,
-                                         save_immediately=True)
-        self.status.content = f"Sent {safe_filename(design.name, EXPORTS[kind][1])} " \
-                              f"({len(data) / 1024:.0f} KiB)."
+        send_export(self._client, self._design(), kind, self.status)
+
+
+def send_export(client: viser.ClientHandle, design: HandDesign, kind: str, status: Any,
+                what: str = "") -> None:
+    """Build export `kind` of `design` and send it to the browser as a download, reporting
+    in the markdown handle `status` (`what` names the design in the messages)."""
+    label, suffix = EXPORTS[kind]
+    status.content = f"Building {label}{what}..."
+    try:
+        data = export_bytes(design, kind)
+    except StudioError as exc:
+        status.content = f"**Export failed:** {exc}"
+        return
+    filename = safe_filename(design.name, suffix)
+    client.send_file_download(filename, data, save_immediately=True)
+    status.content = f"Sent {filename} ({len(data) / 1024:.0f} KiB)."

@@ -23,9 +23,8 @@ from studio.design import HandDesign, save_design
 from studio.errors import SearchError, StudioError
 from studio.search.config import PoolEntry, SearchConfig, config_from_json
 from studio.ui.compare import Compare
-from studio.ui.export_panel import EXPORTS, export_bytes
+from studio.ui.export_panel import send_export
 from studio.ui.gallery import EXPORT_KINDS, Gallery
-from studio.ui.names import safe_filename
 from studio.ui.progress_plots import ProgressPlots
 from studio.ui.run_snapshot import Elite, RunSnapshot
 from studio.ui.run_watch import RunsWatcher
@@ -299,17 +298,8 @@ class RunsPanel:
             self._pool.submit(self._export, snap, elite, EXPORT_KINDS[action])
 
     def _export(self, snap: RunSnapshot, elite: Elite, kind: str) -> None:
-        label, suffix = EXPORTS[kind]
-        design = elite.design(snap.name)
-        self.gallery_message.content = f"Building {label} of design #{elite.id}..."
-        try:
-            data = export_bytes(design, kind)
-        except StudioError as exc:
-            self.gallery_message.content = f"**Export failed:** {exc}"
-            return
-        filename = safe_filename(design.name, suffix)
-        self._client.send_file_download(filename, data, save_immediately=True)
-        self.gallery_message.content = f"Sent {filename} ({len(data) / 1024:.0f} KiB)."
+        send_export(self._client, elite.design(snap.name), kind, self.gallery_message,
+                    f" of design #{elite.id}")
 
     def close(self) -> None:
         self._watcher.unsubscribe(self)
