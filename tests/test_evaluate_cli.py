@@ -110,7 +110,7 @@ def test_parse_forces() -> None:
 
 
 def test_a_preset_is_scored_with_its_shipped_expert_which_beats_its_script(
-        capsys: pytest.CaptureFixture[str]) -> None:
+        capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     """`studio evaluate --design v5` picks assets/policies/v5.pt; on the ring and the board
     (the objects a scissor pinch holds best) the learned residual scores well above the
     scripted grasp it corrects, on the same episodes."""
@@ -124,8 +124,10 @@ def test_a_preset_is_scored_with_its_shipped_expert_which_beats_its_script(
     assert main(["evaluate", "--design", "v5", "--policy", "scripted", *common]) == 0
     script = json.loads(capsys.readouterr().out)
     assert expert["auc"] > script["auc"] + 10.0, (expert["auc"], script["auc"])
-    # the reorient level has its own expert; v7 has none at all and falls back to the script
+    # the reorient level has its own expert; a design file (not a preset) gets the script
     assert main(["evaluate", "--design", "v5", "--level", "reorient", *common]) == 0
     assert json.loads(capsys.readouterr().out)["policy"] == str(POLICY_DIR / "reorient" / "v5.pt")
-    assert main(["evaluate", "--design", "v7", *common]) == 0
+    mine = tmp_path / "mine.json"
+    mine.write_text(json.dumps(PRESETS["v5"].to_json()))
+    assert main(["evaluate", "--design", str(mine), *common]) == 0
     assert json.loads(capsys.readouterr().out)["policy"] == "scripted"
