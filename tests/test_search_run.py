@@ -387,7 +387,8 @@ def test_runs_export(fake_run, tmp_path, capsys):
         assert doc["parameters"] == store.top(1, pool_only=True).parameters.iloc[0]
 
 
-def test_command_line_errors(fake_run, tmp_path, capsys):
+def test_command_line_errors(fake_run, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("studio.sim.experts.POLICY_DIR", tmp_path / "no-experts")
     assert main(["runs", "show", str(tmp_path / "none")]) == 2
     assert "is not a run folder: run.sqlite is missing" in capsys.readouterr().err
     assert main(["search", "--run-dir", str(fake_run), "--resume", "--budget", "tiny"]) == 2
