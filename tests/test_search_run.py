@@ -393,6 +393,8 @@ def test_command_line_errors(fake_run, tmp_path, capsys, monkeypatch):
     assert "is not a run folder: run.sqlite is missing" in capsys.readouterr().err
     assert main(["search", "--run-dir", str(fake_run), "--resume", "--budget", "tiny"]) == 2
     assert "--resume keeps the run's stored config" in capsys.readouterr().err
+    assert main(["runs", "stop", str(fake_run), "--wait", "0"]) == 2
+    assert "is not running; nothing to stop" in capsys.readouterr().err
     assert main(["search", "--run-dir", str(tmp_path / "new"), "--budget", "tiny"]) == 2
     assert "initial pool entry 'v3' has no policy" in capsys.readouterr().err
     cfg = tmp_path / "c.json"

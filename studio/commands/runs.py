@@ -1,4 +1,5 @@
-"""`studio runs list|show|top|export`: read search runs from their stores (no torch needed)."""
+"""`studio runs list|show|top|export|stop`: read search runs from their stores (no torch
+needed), and stop a running one."""
 
 from __future__ import annotations
 
@@ -36,11 +37,25 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     v.add_argument("--top", type=int, default=3, help="how many elites (default 3)")
     v.add_argument("--format", choices=FORMATS, default="stl", help="stl, 3mf or mjcf")
     v.add_argument("--out", type=Path, required=True, help="folder to write into")
+    v = verbs.add_parser("stop", help="stop a running run at its next stone boundary (SIGTERM)")
+    v.add_argument("dir", type=Path, help="the run folder")
+    v.add_argument("--wait", type=float, default=120.0,
+                   help="seconds to wait for it to end (default 120)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from studio.search.store import RunStore
+
+    if args.verb == "stop":
+        from studio.search.runner import stop_run
+
+        if not stop_run(args.dir, wait_s=args.wait):
+            raise SearchError(f"run {str(args.dir)!r} is not running; nothing to stop")
+        with RunStore.open(args.dir) as store:
+            status = store.summary()["status"]
+        print(f"run {args.dir}: {status}")
+        return 0
 
     if args.verb == "list":
         rows = [_list_row(d) for d in _run_dirs(args.dir)]
