@@ -9,8 +9,10 @@ STUDIO=${STUDIO:-.venv/bin/studio}
 for what in "$@"; do
   case "$what" in
     v5) "$STUDIO" train --design v5 --budget standard --seed 0 --out assets/policies/v5.pt ;;
-    v3|v6|v7) "$STUDIO" train --design "$what" --budget quick --seed 0 \
-                --out "assets/policies/$what.pt" ;;
+    v3) "$STUDIO" train --design v3 --budget quick --seed 0 --out assets/policies/v3.pt ;;
+    # v6, v7: the v5 expert fine-tuned on the design (a one-hop transfer), stone budget
+    v6|v7) "$STUDIO" train --design "$what" --init assets/policies/v5.pt --budget stone \
+             --seed 0 --out "assets/policies/$what.pt" ;;
     v5-reorient) "$STUDIO" train --design v5 --level reorient --budget stone --seed 0 \
                    --out assets/policies/reorient/v5.pt ;;
     *) echo "unknown expert $what (allowed: v5 v3 v6 v7 v5-reorient)" >&2; exit 2 ;;
