@@ -93,3 +93,18 @@ def test_training_a_residual_writes_its_base_and_fine_tuning_keeps_it(tmp_path):
     with pytest.raises(SimError, match="policy base 'oracle' is unknown"):
         train_design(PRESETS["v5"], tmp_path / "c.pt", "tiny", base="oracle")
     assert not (tmp_path / "c.pt.train").exists()
+
+
+def test_train_to_threshold_stops_at_q_or_at_the_step_limit():
+    from studio.sim.train import train_to_threshold
+
+    # q below the script's score: reached before any training
+    hit = train_to_threshold(PRESETS["v5"], -1.0, eval_goals=1, envs_per_instance=1,
+                             max_steps=900)
+    assert hit.reached and hit.steps == 0 and len(hit.history) == 1
+    # q out of reach: trains to the limit and scores there as well
+    miss = train_to_threshold(PRESETS["v5"], 101.0, check_every=900, eval_goals=1,
+                              envs_per_instance=1, max_steps=1800)
+    assert not miss.reached and miss.steps == 1800
+    assert [h["steps"] for h in miss.history] == [0.0, 900.0, 1800.0]
+    assert all(0.0 <= h["auc"] <= 100.0 for h in miss.history)

@@ -250,6 +250,11 @@ class RunStore:
         """The elite pool D_e: seeds and every stone that scored above q, by id."""
         return self._frame("SELECT * FROM designs WHERE in_pool = 1 ORDER BY id")
 
+    def pool_policies(self) -> pd.DataFrame:
+        """The scored pool's id, auc, vector, policy and policy_sha256 only (cheap to read)."""
+        return self._frame("SELECT id, auc, vector, policy, policy_sha256 FROM designs "
+                           "WHERE in_pool = 1 AND auc IS NOT NULL ORDER BY id")
+
     def candidates(self) -> pd.DataFrame:
         return self._frame("SELECT * FROM candidates ORDER BY id")
 

@@ -84,6 +84,13 @@ def _make_env(design: HandDesign, envs_per_instance: int, seed: int, base: str =
     return task, env
 
 
+def _default_ppo(base: str) -> PPOConfig:
+    """PPO settings of a new training: a residual policy starts with less exploration noise."""
+    from studio.sim.residual import RESIDUAL_INIT_LOG_STD
+
+    return PPOConfig(init_log_std=RESIDUAL_INIT_LOG_STD) if base != "none" else PPOConfig()
+
+
 def _save(state: TrainState, folder: Path, out: Path, meta: dict[str, Any]) -> None:
     from studio.sim.checkpoint import save_ppo_policy
 
@@ -140,7 +147,7 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
     (default) or `none` (the network acts alone). A fine-tuning keeps the base of `init`.
     `level` is the task level (`grasp` or `reorient`, `studio.sim.task.TaskConfig`).
     """
-    from studio.sim.residual import RESIDUAL_INIT_LOG_STD, RESIDUAL_SCALE, check_base
+    from studio.sim.residual import RESIDUAL_SCALE, check_base
     from studio.sim.task import TaskConfig
 
     if budget not in BUDGETS:
@@ -153,9 +160,7 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
     out = Path(out)
     folder = _folder(out)
     b = BUDGETS[budget]
-    if ppo is None:
-        ppo = PPOConfig(init_log_std=RESIDUAL_INIT_LOG_STD) if base != "none" else PPOConfig()
-    config = replace(ppo, total_steps=b.total_steps, seed=seed)
+    config = replace(ppo or _default_ppo(base), total_steps=b.total_steps, seed=seed)
     meta = {"design": design.to_json(), "budget": budget, "seed": seed,
             "init": None if init is None else str(init), "ppo": asdict(config),
             "envs_per_instance": b.envs_per_instance, "checkpoint_every": b.checkpoint_every,
@@ -248,22 +253,19 @@ def train_to_threshold(design: HandDesign, q: float, *, check_every: int = 72_00
     import time
 
     from studio.sim.checkpoint import PPOPolicy
-    from studio.sim.env import Task
     from studio.sim.metric import evaluate
-    from studio.sim.residual import RESIDUAL_INIT_LOG_STD, RESIDUAL_SCALE
+    from studio.sim.residual import RESIDUAL_SCALE
 
     t0 = time.perf_counter()
     rows = envs_per_instance or BUDGETS["stone"].envs_per_instance
-    ppo = PPOConfig(init_log_std=RESIDUAL_INIT_LOG_STD) if base != "none" else PPOConfig()
-    config = replace(ppo, total_steps=max_steps, seed=seed)
+    config = replace(_default_ppo(base), total_steps=max_steps, seed=seed)
     task, env = _make_env(design, rows, seed, base)
-    eval_task = Task.for_design(design)
     state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
     doc = {"base": base, "residual_scale": dict(RESIDUAL_SCALE)}
     history: list[dict[str, float]] = []
 
     def score() -> bool:
-        ev = evaluate(eval_task, PPOPolicy(task.layout, state.model, doc, eval_task),
+        ev = evaluate(task, PPOPolicy(task.layout, state.model, doc, task),
                       goals=eval_goals, seed=seed)
         history.append({"steps": float(state.steps), "auc": float(ev.auc),
                         "success_at_zero": float(ev.success_at_zero)})

@@ -14,6 +14,23 @@ __all__ = ["policy_choices", "run_policies"]
 
 RUN_POLICY_LIMIT = 5
 """Best elites per run offered in the dropdown (besides the one nearest the design)."""
+_VERIFIED: dict[tuple[str, int, int], str] = {}
+"""(path, mtime_ns, size) -> sha256 of policy files already hashed: the menu is rebuilt on
+every design change, and a file is hashed again only when it changes."""
+
+
+def _sha256(path: Path) -> str | None:
+    """sha256 of `path` (cached by mtime and size), None when it is not a file."""
+    from studio.search.store import sha256_file
+
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    key = (str(path), st.st_mtime_ns, st.st_size)
+    if key not in _VERIFIED:
+        _VERIFIED[key] = sha256_file(path)
+    return _VERIFIED[key]
 
 
 def policy_choices(design: HandDesign, runs_dir: str | Path | None = None) -> dict[str, str]:
@@ -38,7 +55,7 @@ def run_policies(runs_dir: Path, design: HandDesign,
     policy files that are missing or do not match the sha256 the run recorded, are skipped
     (never loaded; the runs panel reports the run)."""
     from studio.errors import StudioError
-    from studio.search.store import STORE_FILE, RunStore, sha256_file
+    from studio.search.store import STORE_FILE, RunStore
 
     out: dict[str, str] = {}
     if not runs_dir.is_dir():
@@ -47,12 +64,10 @@ def run_policies(runs_dir: Path, design: HandDesign,
     for folder in sorted(p.parent for p in runs_dir.glob(f"*/{STORE_FILE}")):
         try:
             with RunStore.open(folder) as store:
-                pool = store.pool()
+                pool = store.pool_policies()
         except (StudioError, OSError, ValueError):
             continue
-        pool = pool[pool["auc"].notna()].reset_index(drop=True)
-        files = [folder / p for p in pool["policy"]]
-        ok = [f.is_file() and sha256_file(f) == sha for f, sha in zip(files, pool["policy_sha256"])]
+        ok = [_sha256(folder / p) == sha for p, sha in zip(pool["policy"], pool["policy_sha256"])]
         pool = pool[ok].reset_index(drop=True)
         if pool.empty:
             continue
