@@ -3,10 +3,10 @@
     .venv/bin/python scripts/expert_report.py [--designs v3,v5,v6,v7] [--goals 8]
 
 For each preset this runs the full metric (18 instances x 11 forces x `goals`, seed 0) of its
-shipped expert (assets/policies/<preset>.pt; a preset without one plays its nearest seed's
+shipped expert (studio/policies/experts/<preset>.pt; a preset without one plays its nearest seed's
 expert, transferred as the studio does) and of the scripted grasp it is a residual of; writes
-`assets/policies/<preset>.metric.json` (the `studio evaluate --json`
-document of the expert, plus the script's), `assets/policies/sf_curves.png` (S(F) of every
+`studio/policies/experts/<preset>.metric.json` (the `studio evaluate --json`
+document of the expert, plus the script's), `studio/policies/experts/sf_curves.png` (S(F) of every
 expert, the scripts dashed) and prints a Markdown table.
 """
 
@@ -49,10 +49,11 @@ def _score(designs: list[str], goals: int, seed: int) -> list[dict]:
     import torch
     from tqdm import tqdm
 
-    from studio.sim.env import Task
-    from studio.sim.experts import POLICY_DIR, nearest_seed_policy, shipped
-    from studio.sim.metric import evaluate
-    from studio.sim.policy import ScriptedPolicy, make_policy
+    from studio.policies.builtin import ScriptedPolicy
+    from studio.policies.experts import POLICY_DIR, nearest_seed_policy, shipped
+    from studio.policies.factory import make_policy
+    from studio.task.env import Task
+    from studio.task.metric import evaluate
 
     experts = shipped()
     if not experts:

@@ -3,7 +3,7 @@
     .venv/bin/python scripts/graspability.py --design v5 --tries 20
 
 Each try puts the object at a random pose within 3 cm of the table centre and tells the
-controller that pose with small errors (see `studio.sim.scripted.lift_rates`). An instance
+controller that pose with small errors (see `studio.policies.scripted.lift_rates`). An instance
 that no try lifts would make the metric meaningless for that design (DESIGN.md section 3).
 """
 
@@ -16,7 +16,7 @@ import time
 
 from studio.design import resolve_design
 from studio.errors import StudioError
-from studio.sim.scripted import lift_rates
+from studio.policies.scripted import lift_rates
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -42,8 +42,8 @@ def _scroll_panel_to(page, text: str) -> None:
 def tiny_run(runs_dir: Path) -> Path:
     """A finished tiny search in `runs_dir/tiny` (v3 and v5 seeds, one tiny-trained expert)."""
     from studio.design import PRESETS
+    from studio.learn.trainer import train_design
     from studio.search import PoolEntry, RunStore, SearchConfig, start_run
-    from studio.sim.train import train_design
 
     folder = runs_dir / "tiny"
     policy = runs_dir / "v5_tiny.pt"

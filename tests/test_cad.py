@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from manifold3d import Error
 
 from studio.design import FINGERS, PRESETS, SEARCH_NAMES, HandDesign
-from studio.geometry import layout as L
+from studio.geometry import dimensions as L
 from studio.geometry.mesh import to_trimesh
 from studio.geometry.parts import PART_NAMES, build_parts, print_parts
 from studio.geometry.report import crease_walls

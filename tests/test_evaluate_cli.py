@@ -12,9 +12,9 @@ from studio.cli import main
 from studio.commands.evaluate import parse_forces
 from studio.design import PRESETS
 from studio.errors import SimError
-from studio.sim.checkpoint import MLPPolicy, load_checkpoint, save_checkpoint
-from studio.sim.env import Task
-from studio.sim.task import TaskConfig
+from studio.policies.checkpoint import MLPPolicy, load_checkpoint, save_checkpoint
+from studio.task.definition import TaskConfig
+from studio.task.env import Task
 
 SMALL = ["--design", "v5", "--object", "sphere", "--scale", "1", "--goals", "2",
          "--forces", "3", "--no-progress"]
@@ -111,10 +111,10 @@ def test_parse_forces() -> None:
 
 def test_a_preset_is_scored_with_its_shipped_expert_which_beats_its_script(
         capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    """`studio evaluate --design v5` picks assets/policies/v5.pt; on the ring and the board
+    """`studio evaluate --design v5` picks studio/policies/experts/v5.pt; on the ring and the board
     (the objects a scissor pinch holds best) the learned residual scores well above the
     scripted grasp it corrects, on the same episodes."""
-    from studio.sim.experts import POLICY_DIR
+    from studio.policies.experts import POLICY_DIR
 
     common = ["--object", "ring", "--object", "board", "--scale", "1", "--goals", "2",
               "--forces", "6", "--json", "--no-progress"]

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from studio.design import FINGERS, PRESETS
-from studio.geometry.objects import INSTANCES
-from studio.sim.scripted import ScriptedGrasp, finger_ctrl, lift_rates
+from studio.model.objects import INSTANCES
+from studio.policies.scripted import ScriptedGrasp, finger_ctrl, lift_rates
 
 
 def test_v5_lifts_every_instance() -> None:

@@ -7,14 +7,15 @@ import pytest
 
 from studio.design import PRESETS
 from studio.errors import SimError, StudioError
-from studio.sim.auc import auc, check_force_grid, force_grid
-from studio.sim.checkpoint import MLPPolicy
-from studio.sim.env import Task, TaskEnv
-from studio.sim.layout import TaskLayout
-from studio.sim.metric import evaluate, score
-from studio.sim.policy import HoldStill, ScriptedPolicy, make_policy
-from studio.sim.scene import InstanceSpec
-from studio.sim.task import TaskConfig
+from studio.policies.builtin import HoldStill, ScriptedPolicy
+from studio.policies.checkpoint import MLPPolicy
+from studio.policies.factory import make_policy
+from studio.task.auc import auc, check_force_grid, force_grid
+from studio.task.definition import TaskConfig
+from studio.task.env import Task, TaskEnv
+from studio.task.instances import InstanceSpec
+from studio.task.metric import evaluate, score
+from studio.task.spaces import TaskLayout
 
 
 def test_auc_worked_example_three_levels() -> None:

@@ -9,8 +9,8 @@ import pytest
 
 from studio.design import FINGERS, PRESETS, HandDesign
 from studio.errors import SimError
-from studio.geometry import layout as L
-from studio.geometry.hand_model import (
+from studio.geometry import dimensions as L
+from studio.model.hand import (
     FINGER_JOINTS,
     HOME,
     MOUNT_JOINTS,
@@ -18,9 +18,9 @@ from studio.geometry.hand_model import (
     actuator_names,
     hand_spec,
 )
-from studio.geometry.mjcf import write_mjcf
-from studio.geometry.objects import INSTANCES, get_instance
-from studio.geometry.scene import scene_spec
+from studio.model.mjcf import write_mjcf
+from studio.model.objects import INSTANCES, get_instance
+from studio.model.scene import scene_spec
 
 RNG = np.random.default_rng(20240607)
 RANDOM = [HandDesign.from_normalized(RNG.random(19), fingertip=tip, name=f"random{k}")

@@ -12,7 +12,7 @@ import trimesh
 
 from studio.design import PRESETS
 from studio.errors import ExportError, SimError
-from studio.geometry.objects import (
+from studio.model.objects import (
     BALLAST_MASS,
     INSTANCES,
     OBJECTS,
@@ -24,7 +24,7 @@ from studio.geometry.objects import (
     symmetry_quats,
     symmetry_rotations,
 )
-from studio.geometry.scene import scene_spec
+from studio.model.scene import scene_spec
 
 
 def test_instances_are_ordered_and_indexed() -> None:

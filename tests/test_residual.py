@@ -12,13 +12,13 @@ from studio.errors import SimError
 
 @pytest.fixture(scope="module")
 def pen_task():
-    from studio.sim.env import Task
+    from studio.task.env import Task
 
     return Task.for_design(PRESETS["v5"], objects=["pen", "ring"], scales=[1.0])
 
 
 def _zero_model(task):
-    from studio.sim.networks import ActorCritic
+    from studio.policies.networks import ActorCritic
 
     model = ActorCritic(task.layout.obs_dim, task.layout.act_dim, (16,))
     with torch.no_grad():
@@ -28,7 +28,7 @@ def _zero_model(task):
 
 
 def test_scale_vector_follows_the_action_blocks(pen_task):
-    from studio.sim.residual import RESIDUAL_SCALE, scale_vector
+    from studio.policies.residual import RESIDUAL_SCALE, scale_vector
 
     s = scale_vector(pen_task.layout)
     nm = dict(pen_task.layout.act)["mount"]
@@ -39,9 +39,9 @@ def test_scale_vector_follows_the_action_blocks(pen_task):
 
 
 def test_a_zero_residual_acts_as_the_script_and_a_bias_shifts_it(pen_task):
-    from studio.sim.env import TaskEnv
-    from studio.sim.policy import ScriptedPolicy
-    from studio.sim.residual import ResidualPolicy, scale_vector
+    from studio.policies.builtin import ScriptedPolicy
+    from studio.policies.residual import ResidualPolicy, scale_vector
+    from studio.task.env import TaskEnv
 
     env = TaskEnv(pen_task, np.array([0, 1, 0, 1]), force=0.3, seed=2)
     obs = env.reset()
@@ -61,7 +61,7 @@ def test_a_zero_residual_acts_as_the_script_and_a_bias_shifts_it(pen_task):
 
 
 def test_residual_checkpoint_needs_its_task_and_keeps_its_base(tmp_path, pen_task):
-    from studio.sim.checkpoint import load_policy, load_ppo_model, save_ppo_policy
+    from studio.policies.checkpoint import load_policy, load_ppo_model, save_ppo_policy
 
     model = _zero_model(pen_task)
     save_ppo_policy(tmp_path / "r.pt", model, pen_task.layout.to_json(), base="scripted",
@@ -79,7 +79,7 @@ def test_residual_checkpoint_needs_its_task_and_keeps_its_base(tmp_path, pen_tas
 
 
 def test_training_a_residual_writes_its_base_and_fine_tuning_keeps_it(tmp_path):
-    from studio.sim.train import train_design
+    from studio.learn.trainer import train_design
 
     first = train_design(PRESETS["v5"], tmp_path / "a.pt", "tiny")
     doc = torch.load(first.policy_path, weights_only=True)
@@ -96,7 +96,7 @@ def test_training_a_residual_writes_its_base_and_fine_tuning_keeps_it(tmp_path):
 
 
 def test_train_to_threshold_stops_at_q_or_at_the_step_limit():
-    from studio.sim.train import train_to_threshold
+    from studio.learn.trainer import train_to_threshold
 
     # q below the script's score: reached before any training
     hit = train_to_threshold(PRESETS["v5"], -1.0, eval_goals=1, envs_per_instance=1,

@@ -22,7 +22,7 @@ from studio.search import (
     sample_parents,
     save_config,
 )
-from studio.sim.transfer import stepping_stones
+from studio.search.transfer import stepping_stones
 
 D = len(SEARCH_NAMES)
 

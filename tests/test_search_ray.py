@@ -30,6 +30,7 @@ from studio.search import (
     start_run,
 )
 from studio.search.chain import run_task
+from studio.search.messages import StoneDone
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +45,7 @@ def ray_module():
 @pytest.fixture(scope="module")
 def experts(ray_module, tmp_path_factory):
     """v3 and v5 policies trained with the `tiny` budget (residuals over the scripted grasp)."""
-    from studio.sim.train import train_design
+    from studio.learn.trainer import train_design
 
     folder = tmp_path_factory.mktemp("experts")
     return {name: str(train_design(PRESETS[name], folder / f"{name}.pt", "tiny").policy_path)
@@ -155,9 +156,9 @@ def dies_after_its_first_stone(task, emit, should_stop):
 
     def emit_then_die(msg):
         emit(msg)
-        if msg["type"] == "stone" and not marker.exists():
+        if isinstance(msg, StoneDone) and not marker.exists():
             marker.write_text(str(os.getpid()))
-            _wait_committed(run, f"c{msg['candidate_id']}:s{msg['stone']}")
+            _wait_committed(run, f"c{msg.candidate_id}:s{msg.stone}")
             os.kill(os.getpid(), signal.SIGKILL)
 
     run_task(task, emit_then_die, should_stop)

@@ -1,7 +1,7 @@
 """Search runs: the loop with a stand-in simulation (fast), a real tiny run in-process, SIGTERM
 and resume of a run process, and the `studio search` / `studio runs` command lines.
 
-The stand-in replaces only `studio.sim.transfer.transfer` and the evaluation inside a worker
+The stand-in replaces only `studio.search.transfer.transfer` and the evaluation inside a worker
 (a made-up M that grows toward v7), so everything else (sampling, messages, store, retries,
 resume) runs as in a real search.
 """
@@ -31,7 +31,7 @@ from studio.search import (
 )
 from studio.search.chain import run_task
 from studio.search.store import sha256_file
-from studio.sim.transfer import StoneRecord, stepping_stones
+from studio.search.transfer import StoneRecord, stepping_stones
 
 OPTIMUM = PRESETS["v7"].normalized()
 
@@ -57,7 +57,7 @@ def _fake_evaluate(design: dict, policy: str, goals: int, seed: int) -> _FakeEva
 def _fake_transfer(source, source_policy, target, out_dir, config, *, progress_fn=None,
                    should_stop=None):
     """transfer()'s contract without the physics: same stones, stop rules and records."""
-    from studio.sim.train import BUDGETS
+    from studio.learn.budgets import BUDGETS
 
     out, failed, records = Path(out_dir), 0, []
     out.mkdir(parents=True, exist_ok=True)
@@ -91,7 +91,7 @@ def fake_worker(task, emit, should_stop):
     if CRASH.get(task.key) == 1:
         CRASH[task.key] = 2
         raise RuntimeError("worker lost")
-    with mock.patch("studio.sim.transfer.transfer", _fake_transfer), \
+    with mock.patch("studio.search.transfer.transfer", _fake_transfer), \
             mock.patch("studio.search.chain._evaluate", _fake_evaluate):
         run_task(task, emit, should_stop)
 
@@ -100,9 +100,9 @@ def fake_worker(task, emit, should_stop):
 def seed_policies(tmp_path_factory):
     """Untrained ppo policies for v3 and v5, in the `studio train` format (1 s, not 15 s:
     the runs below never need a policy that has learned anything)."""
-    from studio.sim.checkpoint import save_ppo_policy
-    from studio.sim.env import Task
-    from studio.sim.networks import ActorCritic
+    from studio.policies.checkpoint import save_ppo_policy
+    from studio.policies.networks import ActorCritic
+    from studio.task.env import Task
 
     folder = tmp_path_factory.mktemp("policies")
     out = {}
@@ -140,7 +140,7 @@ def test_algorithm_1_with_a_stand_in_simulation(tmp_path, seed_policies):
         stones = designs[designs.kind == "stone"]
         assert len(cands) == 6 and set(cands.status) <= {"done", "abandoned"}
         # every stone with M > q joins the pool; bad ones are kept with their scores
-        assert (stones.in_pool == (stones.auc > FAKE["q"])).all()
+        assert (stones.in_pool == (stones.auc >= FAKE["q"])).all()
         assert 0 < stones.in_pool.sum() < len(stones)
         assert summary["pool_size"] == 2 + stones.in_pool.sum()
         for c in cands.itertuples():
@@ -209,7 +209,7 @@ def test_a_crashed_chain_is_retried_from_its_last_stone(tmp_path, seed_policies)
 
 
 def test_a_stone_cut_short_by_a_stop_is_done_again_on_resume(tmp_path, seed_policies):
-    from studio.sim.train import BUDGETS
+    from studio.learn.budgets import BUDGETS
 
     # q = 99: every stone is fine-tuned and fails; the chain is abandoned after 2 in a row
     config = _config(seed_policies, **{**FAKE, "N": 1, "q": 99.0})
@@ -240,7 +240,7 @@ def test_local_worker_processes(tmp_path, seed_policies):
 
 def test_missing_or_corrupted_policies_are_reported_not_loaded(tmp_path, seed_policies,
                                                                monkeypatch):
-    monkeypatch.setattr("studio.sim.experts.POLICY_DIR", tmp_path / "no-experts")
+    monkeypatch.setattr("studio.policies.experts.POLICY_DIR", tmp_path / "no-experts")
     with pytest.raises(SearchError, match="initial pool entry 'v5' has no policy: there is no "
                                           "shipped expert"):
         create_run(tmp_path / "r0", SearchConfig(initial_pool=(PoolEntry("v5"),)))
@@ -388,7 +388,7 @@ def test_runs_export(fake_run, tmp_path, capsys):
 
 
 def test_command_line_errors(fake_run, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr("studio.sim.experts.POLICY_DIR", tmp_path / "no-experts")
+    monkeypatch.setattr("studio.policies.experts.POLICY_DIR", tmp_path / "no-experts")
     assert main(["runs", "show", str(tmp_path / "none")]) == 2
     assert "is not a run folder: run.sqlite is missing" in capsys.readouterr().err
     assert main(["search", "--run-dir", str(fake_run), "--resume", "--budget", "tiny"]) == 2
@@ -407,7 +407,7 @@ def test_command_line_errors(fake_run, tmp_path, capsys, monkeypatch):
 def test_a_quick_search_from_the_shipped_v3_and_v5_experts(tmp_path, capsys):
     """The quick budget from the shipped experts: 4 candidates, real transfer chains, scored
     by MuJoCo rollouts; it finishes, keeps every stone once, and its pool grows."""
-    from studio.sim.experts import shipped
+    from studio.policies.experts import shipped
 
     assert {"v3", "v5"} <= set(shipped())
     rc = main(["search", "--run-dir", str(tmp_path / "run"), "--budget", "quick", "--json"])

@@ -141,7 +141,8 @@ def test_a_running_status_without_its_process_reads_failed(store):
 
 
 def test_the_studio_offers_each_runs_nearest_and_best_elites(store, tmp_path):
-    from studio.ui.policies import policy_choices
+    from studio.ui.policy_menu import policy_choices
+    from studio.ui.run_watch import RunsWatcher
 
     run = store.run_dir
     store.add_candidate(_candidate(1), {})
@@ -149,11 +150,16 @@ def test_the_studio_offers_each_runs_nearest_and_best_elites(store, tmp_path):
         store.add_design(_stone(1, k, auc, run))
     (run / "c1s2.pt").write_bytes(b"tampered")  # the best elite's file changed: never offered
     store.set_scores(1, {"auc": 25.0})
-    choices = policy_choices(PRESETS["v5"], tmp_path)
+    watcher = RunsWatcher(tmp_path, period_s=3600)  # it checks the files, off the UI thread
+    try:
+        watcher.poll()
+        choices = policy_choices(PRESETS["v5"], watcher.snapshots)
+    finally:
+        watcher.close()
     runs = {k: v for k, v in choices.items() if k.startswith("run run:")}
     # the seed (M 25) is the nearest elite; c1s1 (M 30) is offered too; c1s3 is not in the
     # pool (M 10 < q) and c1s2 fails its sha256 check
     assert runs == {"run run: nearest elite #1 (M 25.0 %)": str(run / "p0.pt"),
                     "run run: elite #2 (M 30.0 %)": str(run / "c1s1.pt")}
     assert "scripted grasp" in choices
-    assert policy_choices(PRESETS["v5"], tmp_path / "nowhere") == policy_choices(PRESETS["v5"])
+    assert policy_choices(PRESETS["v5"], dict) == policy_choices(PRESETS["v5"])

@@ -10,12 +10,12 @@ import pytest
 
 from studio.design import PRESETS
 from studio.errors import SimError
-from studio.sim import rotations as R
-from studio.sim.backend import STATE_SPEC, BatchedSim
-from studio.sim.env import Task, TaskEnv
-from studio.sim.layout import TaskLayout, check_layout
-from studio.sim.scene import InstanceSpec, SceneModels
-from studio.sim.task import TaskConfig, reward, success_terms
+from studio.task import rotations as R
+from studio.task.backend import STATE_SPEC, BatchedSim
+from studio.task.definition import TaskConfig, reward, success_terms
+from studio.task.env import Task, TaskEnv
+from studio.task.instances import InstanceSpec, SceneModels
+from studio.task.spaces import TaskLayout, check_layout
 
 Z = np.array([0.0, 0.0, 1.0])
 X = np.array([1.0, 0.0, 0.0])
@@ -317,7 +317,7 @@ def test_auto_reset_starts_the_next_episode(task: Task) -> None:
 
 
 def test_a_scene_without_the_task_names_is_refused() -> None:
-    from studio.geometry.scene import scene_spec
+    from studio.model.scene import scene_spec
 
     empty = InstanceSpec(name="empty", build=lambda: scene_spec(PRESETS["v5"], None),
                          symmetries=np.eye(1, 4))

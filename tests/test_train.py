@@ -10,8 +10,8 @@ import torch
 
 from studio.design import PRESETS
 from studio.errors import SimError
-from studio.sim.networks import ActorCritic, RunningNorm
-from studio.sim.ppo import PPOConfig, gae, new_state, ppo_losses, train
+from studio.learn.ppo import PPOConfig, gae, new_state, ppo_losses, train
+from studio.policies.networks import ActorCritic, RunningNorm
 
 
 def test_gae_worked_example():
@@ -51,14 +51,14 @@ def test_running_norm_matches_numpy():
 
 @pytest.fixture(scope="module")
 def sphere_task():
-    from studio.sim.env import Task
+    from studio.task.env import Task
 
     return Task.for_design(PRESETS["v5"], objects=["sphere"], scales=[1.0])
 
 
 def test_tiny_training_learns(sphere_task):
     """On the sphere alone, 10k steps of PPO raise the episodic return by more than half."""
-    from studio.sim.env import TaskEnv
+    from studio.task.env import TaskEnv
 
     env = TaskEnv(sphere_task, np.zeros(32, dtype=int), force=0.0, seed=0)
     config = PPOConfig(total_steps=32 * 50 * 6, seed=0)
@@ -105,14 +105,14 @@ def test_train_cli_resume_and_layout_errors(cli, tmp_path):
 
 
 def test_fine_tune_needs_a_ppo_checkpoint(tmp_path):
-    from studio.sim.checkpoint import load_ppo_model
-    from studio.sim.env import Task
+    from studio.policies.checkpoint import load_ppo_model
+    from studio.task.env import Task
 
     task = Task.for_design(PRESETS["v5"], objects=["pen"], scales=[1.0])
     with pytest.raises(SimError, match="does not exist"):
         load_ppo_model(tmp_path / "missing.pt", task.layout)
     model = ActorCritic(task.layout.obs_dim, task.layout.act_dim, (8,))
-    from studio.sim.checkpoint import save_ppo_policy
+    from studio.policies.checkpoint import save_ppo_policy
 
     save_ppo_policy(tmp_path / "p.pt", model, task.layout.to_json())
     assert load_ppo_model(tmp_path / "p.pt", task.layout).hidden == (8,)

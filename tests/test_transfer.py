@@ -7,7 +7,7 @@ import pytest
 
 from studio.design import PRESETS
 from studio.errors import SimError
-from studio.sim.transfer import TransferConfig, stepping_stones
+from studio.search.transfer import TransferConfig, stepping_stones
 
 
 def test_stones_are_xi_apart_and_end_at_the_target():
@@ -39,8 +39,8 @@ def test_bad_config():
 
 
 def test_tiny_transfer_chain(tmp_path):
-    from studio.sim.train import train_design
-    from studio.sim.transfer import transfer
+    from studio.learn.trainer import train_design
+    from studio.search.transfer import transfer
 
     src = PRESETS["v5"]
     policy = train_design(src, tmp_path / "v5.pt", "tiny").policy_path

@@ -46,10 +46,10 @@ def measure(design_ref: str = "v5", envs: int = 576, rounds: int = 5, steps: int
     """The figures `studio bench env --json` prints."""
     import torch
 
-    from studio.sim.backend import BatchedSim
-    from studio.sim.checkpoint import MLPPolicy
-    from studio.sim.env import Task, TaskEnv
-    from studio.sim.metric import DEFAULT_GOALS, evaluate
+    from studio.policies.checkpoint import MLPPolicy
+    from studio.task.backend import BatchedSim
+    from studio.task.env import Task, TaskEnv
+    from studio.task.metric import DEFAULT_GOALS, evaluate
 
     torch.set_num_threads(torch_threads)
     design = resolve_design(design_ref)

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from studio.design import PRESETS, HandDesign
+from studio.task.auc import passes_q
 
 __all__ = ["add_arguments", "add_synthetic_design", "run", "synthetic_run"]
 
@@ -46,8 +47,8 @@ def add_synthetic_design(store: Any, i: int, auc: float, rng: np.random.Generato
         "curve": [{"force": float(f), "success": float(s0 * (1 - f / 2))} for f in _FORCES],
         "env_steps": int(rng.integers(0, 300_000)), "wall_s": 1.0, "fine_tuned": True,
         "distance_to_target": 0.0, "policy": f"policies/synthetic/{i}.pt",
-        "policy_sha256": "0" * 64, "status": "passed" if auc > q else "failed",
-        "in_pool": bool(auc > q)}, event=f"synthetic design {i}: M {auc:.2f} %")
+        "policy_sha256": "0" * 64, "status": "passed" if passes_q(auc, q) else "failed",
+        "in_pool": passes_q(auc, q)}, event=f"synthetic design {i}: M {auc:.2f} %")
     return rid
 
 
@@ -83,18 +84,16 @@ def run(args: argparse.Namespace) -> dict:
     from studio.search.store import RunStore
     from studio.ui.app import Studio
     from studio.ui.browser import headless_page
-    from studio.ui.run_snapshot import connect_readonly, read_snapshot
 
     with tempfile.TemporaryDirectory() as tmp:
         runs = Path(tmp)
         folder = synthetic_run(runs / "big", args.designs)
-        conn = connect_readonly(folder)
         reads = []
-        for _ in range(20):
-            t0 = time.perf_counter()
-            snap = read_snapshot(conn, folder)
-            reads.append((time.perf_counter() - t0) * 1e3)
-        conn.close()
+        with RunStore.open(folder, readonly=True) as reader:
+            for _ in range(20):
+                t0 = time.perf_counter()
+                snap = reader.snapshot()
+                reads.append((time.perf_counter() - t0) * 1e3)
         studio = Studio(port=0, physics=False, runs_dir=runs)
         rng = np.random.default_rng(1)
         latency = []

@@ -3,7 +3,7 @@
 For each target design (default: v6, v7 and `far`, a fixed design 0.4 from v5 along a random
 direction of the search's mutation, all at normalized distance >= 0.3 from the source):
 
-- transfer: `studio.sim.transfer.transfer` from the source expert through stepping stones
+- transfer: `studio.search.transfer.transfer` from the source expert through stepping stones
   `xi` apart, each stone evaluated and fine-tuned (the `stone` budget, in full) only when
   below q; its steps are the fine-tuning steps of all stones, counted only when the chain
   reaches the target with M >= q;
@@ -70,10 +70,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from tqdm import tqdm
 
     from studio.errors import SimError
+    from studio.learn.trainer import BUDGETS, train_to_threshold
+    from studio.policies.experts import shipped
     from studio.search.config import SearchConfig
-    from studio.sim.experts import shipped
-    from studio.sim.train import BUDGETS, train_to_threshold
-    from studio.sim.transfer import TransferConfig, transfer
+    from studio.search.transfer import TransferConfig, transfer
 
     source = resolve_design(args.source)
     policy = args.policy or shipped().get(args.source)

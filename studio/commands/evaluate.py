@@ -7,6 +7,8 @@ import json
 import sys
 
 from studio.errors import SimError
+from studio.model.actuation import ACTUATIONS
+from studio.task.spaces import LEVELS
 
 __all__ = ["add_parser", "parse_forces", "run"]
 
@@ -17,9 +19,9 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     p.add_argument("--policy", default="auto",
                    help="checkpoint file, 'none' (hold the hand still), 'scripted', or 'auto' "
                         "(default: the shipped expert of a preset design, else scripted)")
-    p.add_argument("--level", default="grasp", choices=("grasp", "reorient"),
+    p.add_argument("--level", default="grasp", choices=LEVELS,
                    help="task level (default grasp)")
-    p.add_argument("--actuation", default="joint", choices=("joint", "tendon"),
+    p.add_argument("--actuation", default="joint", choices=ACTUATIONS,
                    help="hand actuation of the policy (default joint)")
     p.add_argument("--object", action="append", metavar="NAME",
                    help="evaluate only this object (repeatable); default all six")
@@ -38,7 +40,7 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
 
 def parse_forces(text: str) -> list[float]:
     """`K` -> K even levels over [0, 1] N; `a,b,c` -> that grid (validated by the metric)."""
-    from studio.sim.auc import check_force_grid, force_grid
+    from studio.task.auc import check_force_grid, force_grid
 
     text = text.strip()
     if "," not in text:
@@ -57,10 +59,10 @@ def parse_forces(text: str) -> list[float]:
 
 def run(args: argparse.Namespace) -> int:
     from studio.design import resolve_design
-    from studio.sim.env import Task
-    from studio.sim.metric import DEFAULT_GOALS, evaluate
-    from studio.sim.policy import make_policy
-    from studio.sim.task import TaskConfig
+    from studio.policies.factory import make_policy
+    from studio.task.definition import TaskConfig
+    from studio.task.env import Task
+    from studio.task.metric import DEFAULT_GOALS, evaluate
 
     forces = parse_forces(args.forces)
     goals = DEFAULT_GOALS if args.goals is None else args.goals
@@ -73,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     task = Task.for_design(design, config, objects=args.object, scales=args.scale)
     if args.policy == "auto":
         from studio.design import PRESETS
-        from studio.sim.experts import shipped
+        from studio.policies.experts import shipped
 
         expert = shipped(config.level).get(args.design) if args.design in PRESETS else None
         args.policy = str(expert) if expert is not None else "scripted"

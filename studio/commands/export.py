@@ -9,6 +9,7 @@ from pathlib import Path
 
 from studio.design import resolve_design
 from studio.errors import ExportError
+from studio.model.actuation import ACTUATIONS
 
 FORMATS = ("stl", "3mf", "glb", "mjcf")
 
@@ -33,7 +34,7 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--segments", type=int, default=32,
                    help="circular resolution, a multiple of 4 (default 32)")
-    p.add_argument("--actuation", choices=("joint", "tendon"), default="joint",
+    p.add_argument("--actuation", choices=ACTUATIONS, default="joint",
                    help="MJCF actuation: 16 joint servos or 12 tendon actuators")
     p.set_defaults(func=run)
 
@@ -49,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     if args.object:
         if args.out is None:
             raise ExportError("--object needs --out FILE.stl or FILE.3mf")
-        from studio.geometry.objects import export_object
+        from studio.model.objects import export_object
 
         path = export_object(args.object, args.scale, args.out)
         print(f"wrote {path}", file=sys.stderr)
@@ -63,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     check_segments(args.segments)
     written: list[Path] = []
     if args.out is not None and fmt == "mjcf":
-        from studio.geometry.mjcf import write_mjcf
+        from studio.model.mjcf import write_mjcf
 
         written = list(write_mjcf(design, args.out, actuation=args.actuation))
     printable = None

@@ -152,7 +152,7 @@ def _export(store: Any, k: int, fmt: str, out: Path) -> None:
         folder = out / f"rank{rank:02d}_design{r['id']}"
         written = [save_design(design, folder / "design.json")]
         if fmt == "mjcf":
-            from studio.geometry.mjcf import write_mjcf
+            from studio.model.mjcf import write_mjcf
 
             written += list(write_mjcf(design, folder))
         else:

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from studio.errors import SearchError
+from studio.search.config import EXECUTORS, SEARCH_BUDGETS
 
 __all__ = ["add_parser", "run"]
 
@@ -22,11 +23,11 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
                "`studio runs show DIR`.")
     p.add_argument("--run-dir", type=Path, required=True, help="the run folder")
     p.add_argument("--config", type=Path, help="search config JSON (SearchConfig fields)")
-    p.add_argument("--budget", choices=("tiny", "quick", "standard"),
+    p.add_argument("--budget", choices=tuple(SEARCH_BUDGETS),
                    help="named config the --config file's keys apply to (default standard)")
     p.add_argument("--resume", action="store_true",
                    help="continue the run in --run-dir with its stored config")
-    p.add_argument("--executor", choices=("local", "inline", "ray"),
+    p.add_argument("--executor", choices=EXECUTORS,
                    help="where chains run (default: the config's, local)")
     p.add_argument("--workers", type=int, help="chains at once (default: the config's, 2)")
     p.add_argument("--address", help="Ray cluster address for --executor ray")

@@ -9,6 +9,9 @@ import sys
 from pathlib import Path
 
 from studio.errors import StudioError
+from studio.learn.budgets import BUDGETS
+from studio.policies.residual import BASES
+from studio.task.spaces import LEVELS
 
 
 def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
@@ -21,14 +24,18 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     src.add_argument("--design", help="preset (v3, v5, v6, v7) or design JSON file")
     src.add_argument("--resume", type=Path, metavar="DIR", help="continue the training in DIR")
     p.add_argument("--out", type=Path, help="policy file to write (e.g. policies/v5.pt)")
-    p.add_argument("--budget", default="quick",
-                   help="tiny, stone, quick (default, 1.5M steps) or standard (6M steps)")
+    p.add_argument("--budget", default="quick", choices=tuple(BUDGETS),
+                   help="training budget (default quick: "
+                        f"{BUDGETS['quick'].total_steps / 1e6:g}M steps; standard "
+                        f"{BUDGETS['standard'].total_steps / 1e6:g}M)")
     p.add_argument("--init", type=Path, help="policy file to fine-tune from")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
-    p.add_argument("--base", default="scripted",
-                   help="controller the policy learns a residual of: scripted (default; the "
-                        "design's scripted grasp) or none (the network acts alone)")
-    p.add_argument("--level", default="grasp", help="task level: grasp (default) or reorient")
+    p.add_argument("--base", default="scripted",  # checked by check_base: one clear line
+                   help=f"controller the policy learns a residual of ({', '.join(BASES)}): "
+                        "scripted (default; the design's scripted grasp) or none (the network "
+                        "acts alone)")
+    p.add_argument("--level", default="grasp",  # checked by TaskConfig: one clear line
+                   help=f"task level: {', '.join(LEVELS)} (default grasp)")
     p.set_defaults(func=run)
 
 
@@ -36,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from studio.design import resolve_design
-    from studio.sim.train import BUDGETS, resume, train_design
+    from studio.learn.trainer import resume, train_design
 
     stop = {"flag": False}
 

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from studio.errors import StudioError
+from studio.learn.budgets import BUDGETS
 
 
 def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
@@ -20,7 +21,8 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
                    help="source policy (default: the shipped expert of a preset source)")
     p.add_argument("--xi", type=float, default=0.1, help="normalized stone spacing (0.1)")
     p.add_argument("--q", type=float, default=20.0, help="pass threshold, M in %% (20)")
-    p.add_argument("--budget", default="stone", help="fine-tuning budget per stone (stone)")
+    p.add_argument("--budget", default="stone", choices=tuple(BUDGETS),
+                   help="fine-tuning budget per stone (default stone)")
     p.add_argument("--goals", type=int, default=4, help="goals per level when scoring a stone")
     p.set_defaults(func=run)
 
@@ -28,9 +30,8 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
 def run(args: argparse.Namespace) -> int:
     from studio.atomic import write_bytes_atomic
     from studio.design import PRESETS, resolve_design
-    from studio.sim.experts import POLICY_DIR
-    from studio.sim.train import BUDGETS
-    from studio.sim.transfer import TransferConfig, records_json, transfer
+    from studio.policies.experts import POLICY_DIR
+    from studio.search.transfer import TransferConfig, records_json, transfer
 
     source, target = resolve_design(args.source), resolve_design(args.target)
     if args.budget not in BUDGETS:

@@ -1,11 +1,9 @@
-"""Design -> geometry: printable parts (manifold3d), exports, the MuJoCo model and objects.
-
-Heavy submodules (MuJoCo model, objects) import lazily; import them by name.
-"""
+"""Design -> printable CAD: the hand's dimensions and frames [mm], its parts (manifold3d),
+print report and STL/3MF/GLB export."""
 
 from __future__ import annotations
 
-from studio.geometry.layout import FingerFrame, finger_frame, finger_frames
+from studio.geometry.dimensions import FingerFrame, finger_frame, finger_frames
 from studio.geometry.parts import DEFAULT_SEGMENTS, PART_NAMES, build_parts, print_parts
 
 __all__ = [

@@ -1,7 +1,7 @@
 """One DASH finger in its own frame: plug, MCP neck, three phalanges, creases, tendon bores, tip.
 
 All four fingers (thumb included) print from this one part. Frame and dimensions come from
-`studio.geometry.layout`: origin at the MCP centre, +Y' toward the tip, +Z' toward the pad.
+`studio.geometry.dimensions`: origin at the MCP centre, +Y' toward the tip, +Z' toward the pad.
 """
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from __future__ import annotations
 from manifold3d import Manifold
 
 from studio.design import HandDesign
-from studio.geometry import layout as L
+from studio.geometry import dimensions as L
 from studio.geometry.primitives import (
     bore_segments,
     bore_x,

@@ -9,7 +9,7 @@ from __future__ import annotations
 from manifold3d import Manifold, OpType
 
 from studio.design import HandDesign
-from studio.geometry import layout as L
+from studio.geometry import dimensions as L
 from studio.geometry.palm import HOUSING_HOLE_DIAMETER, housing_holes
 from studio.geometry.primitives import bore_segments, bore_z, box
 

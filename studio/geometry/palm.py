@@ -11,7 +11,7 @@ import numpy as np
 from manifold3d import CrossSection, Manifold, OpType
 
 from studio.design import FINGERS, HandDesign
-from studio.geometry import layout as L
+from studio.geometry import dimensions as L
 from studio.geometry.primitives import bore_segments, bore_z, box, place
 
 __all__ = ["HOUSING_HOLE_DIAMETER", "housing_holes", "palm"]

@@ -10,7 +10,7 @@ import numpy as np
 from manifold3d import Manifold, OpType
 
 from studio.design import FINGERS, HandDesign
-from studio.geometry import layout as L
+from studio.geometry import dimensions as L
 from studio.geometry.finger import finger
 from studio.geometry.housing import housing
 from studio.geometry.palm import palm

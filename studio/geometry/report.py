@@ -7,7 +7,7 @@ from dataclasses import asdict, dataclass
 from manifold3d import Manifold
 
 from studio.design import HandDesign
-from studio.geometry import layout as L
+from studio.geometry import dimensions as L
 from studio.geometry.finger import finger
 from studio.geometry.mesh import to_trimesh
 from studio.geometry.parts import MATERIALS, PART_MATERIAL

@@ -5,7 +5,7 @@ D_e = initial designs with expert policies                      # pool.create_ru
 for i in 1..N:
     a, b ~ D_e;  new = clamp(crossover(a, b) + U(-theta_M, theta_M))
     s = nearest(D_e, new);  transfer(s, pi_s, new) through stones xi apart
-    every stone with M > q joins D_e                             # bad ones are kept, not pooled
+    every stone with M >= q joins D_e                            # bad ones are kept, not pooled
 ```
 
 The run process is the only writer: it samples candidates, hands each candidate's chain to
@@ -39,10 +39,12 @@ from studio.search.chain import ChainTask, SeedTask, Task, run_task
 from studio.search.config import SearchConfig, config_from_json
 from studio.search.executors import Executor, WorkerFn, make_executor
 from studio.search.lock import run_lock
+from studio.search.messages import Message, SeedScored, StoneDone, TaskDone
 from studio.search.operators import propose
 from studio.search.pool import create_run, design_json
 from studio.search.store import RunStore, sha256_file
-from studio.sim.transfer import stepping_stones
+from studio.search.transfer import stepping_stones
+from studio.task.auc import passes_q
 
 __all__ = ["SearchProgress", "run_search"]
 
@@ -220,40 +222,39 @@ class _Search:
         return task
 
     # ---- committing results ------------------------------------------------------------
-    def _sink(self, msg: dict[str, Any]) -> None:
-        kind = msg["type"]
-        if kind == "scores":
-            self.store.set_scores(int(msg["design_id"]), msg)
-            self._progress(f"seed design #{msg['design_id']}: M {msg['auc']:.2f} %")
-        elif kind == "stone":
+    def _sink(self, msg: Message) -> None:
+        if isinstance(msg, SeedScored):
+            self.store.set_scores(msg.design_id, msg.scores())
+            self._progress(f"seed design #{msg.design_id}: M {msg.auc:.2f} %")
+        elif isinstance(msg, StoneDone):
             self._commit_stone(msg)
-        elif kind == "done":
+        elif isinstance(msg, TaskDone):
             self._done(msg)
 
-    def _commit_stone(self, msg: dict[str, Any]) -> None:
-        cid, k = int(msg["candidate_id"]), int(msg["stone"])
+    def _commit_stone(self, msg: StoneDone) -> None:
+        cid, k, rec = msg.candidate_id, msg.stone, msg.record
         cand = self._candidate(cid)
         prev = (self._design_row(cand["source_id"]) if k == 1
                 else self.store.stones(cid).set_index("stone").loc[k - 1])
-        in_pool = bool(msg["auc"] > self.config.q)
+        in_pool = passes_q(rec.auc, self.config.q)
         rid, _ = self.store.add_design({
             "key": f"c{cid}:s{k}", "kind": "stone", "name": f"c{cid}s{k}", "candidate_id": cid,
             "stone": k, "source_id": int(cand["source_id"]), "parent_a": int(cand["parent_a"]),
             "parent_b": int(cand["parent_b"]), "lineage": [*prev["lineage"], int(prev["id"])],
-            "vector": msg["vector"], "parameters": msg["parameters"], "auc": msg["auc"],
-            "success_at_zero": msg["success_at_zero"], "per_object": msg.get("per_object"),
-            "curve": msg.get("curve"), "env_steps": msg["env_steps"], "wall_s": msg["wall_s"],
-            "fine_tuned": msg["fine_tuned"], "distance_to_target": msg["distance_to_target"],
-            "policy": self._rel(msg["policy"]), "policy_sha256": msg["policy_sha256"],
-            "status": "passed" if msg["passed"] else "failed", "in_pool": in_pool,
-        }, event=f"candidate {cid} stone {k}: M {msg['auc']:.2f} %"
+            "vector": msg.vector, "parameters": rec.parameters, "auc": rec.auc,
+            "success_at_zero": rec.success_at_zero, "per_object": rec.per_object,
+            "curve": rec.curve, "env_steps": rec.env_steps, "wall_s": rec.wall_s,
+            "fine_tuned": rec.fine_tuned, "distance_to_target": rec.distance_to_target,
+            "policy": self._rel(rec.policy), "policy_sha256": msg.policy_sha256,
+            "status": "passed" if rec.passed else "failed", "in_pool": in_pool,
+        }, event=f"candidate {cid} stone {k}: M {rec.auc:.2f} %"
                  + (" (joins the pool)" if in_pool else ""))
         self._progress(f"candidate {cid} stone {k}/{cand['stones_planned']}: M "
-                       f"{msg['auc']:.2f} %{', pooled' if in_pool else ''} (design #{rid})")
+                       f"{rec.auc:.2f} %{', pooled' if in_pool else ''} (design #{rid})")
 
-    def _done(self, msg: dict[str, Any]) -> None:
-        task = self.active.pop(msg["key"])
-        error, crashed = msg.get("error"), bool(msg.get("crashed"))
+    def _done(self, msg: TaskDone) -> None:
+        task = self.active.pop(msg.key)
+        error, crashed = msg.error, msg.crashed
         if isinstance(task, SeedTask):
             if error is None:
                 return

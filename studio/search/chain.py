@@ -1,13 +1,10 @@
 """Work a search sends to an executor: score a seed, or run one candidate's transfer chain.
 
 A task is a frozen, picklable dataclass; `run_task` runs it in a worker (a local process, the
-run process itself, or a Ray task) and reports plain-dict messages through `emit`:
+run process itself, or a Ray task) and reports `SeedScored` and `StoneDone` messages
+(`studio.search.messages`) through `emit`.
 
-- `{"type": "scores", "design_id", "auc", "success_at_zero", "per_object", "curve", "wall_s"}`
-- `{"type": "stone", "candidate_id", "stone", "offset", ...StoneRecord fields, "vector",
-  "per_object", "curve", "policy_sha256"}`
-
-Workers never touch the run store: the run process commits every message (executors.py).
+Workers never touch the run store: the run process commits every message (algorithm.py).
 A stone whose fine-tuning was cut short by `should_stop` is not reported: the resumed run
 does that stone again.
 """
@@ -15,13 +12,15 @@ does that stone again.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from studio.search.messages import Message, SeedScored, StoneDone
+
 __all__ = ["ChainTask", "Emit", "SeedTask", "Task", "run_task"]
 
-Emit = Callable[[dict[str, Any]], None]
+Emit = Callable[[Message], None]
 
 
 @dataclass(frozen=True)
@@ -80,16 +79,16 @@ def run_task(task: Task, emit: Emit, should_stop: Callable[[], bool]) -> None:
     if isinstance(task, SeedTask):
         _check(task.policy, task.policy_sha256)
         ev = _evaluate(task.design, task.policy, task.eval_goals, task.seed)
-        emit({"type": "scores", "design_id": task.design_id, **_scores(ev)})
+        emit(SeedScored(task.design_id, **_scores(ev)))
         return
     _run_chain(task, emit, should_stop)
 
 
 def _run_chain(task: ChainTask, emit: Emit, should_stop: Callable[[], bool]) -> None:
     from studio.design import HandDesign
+    from studio.learn.budgets import BUDGETS
     from studio.search.store import sha256_file
-    from studio.sim.train import BUDGETS
-    from studio.sim.transfer import StoneRecord, TransferConfig, transfer
+    from studio.search.transfer import StoneRecord, TransferConfig, transfer
 
     _check(task.start_policy, task.start_sha256)
     config = TransferConfig(**task.transfer)
@@ -98,12 +97,9 @@ def _run_chain(task: ChainTask, emit: Emit, should_stop: Callable[[], bool]) -> 
     def on_stone(rec: StoneRecord) -> None:
         if rec.fine_tuned and rec.env_steps < total:
             return  # fine-tuning stopped early: not a finished stone
-        msg = {"type": "stone", "candidate_id": task.candidate_id,
-               "stone": task.offset + rec.index, "offset": task.offset, **asdict(rec)}
         design = HandDesign.from_parameters(rec.parameters, name=f"c{task.candidate_id}")
-        msg["vector"] = design.normalized().tolist()
-        msg["policy_sha256"] = sha256_file(rec.policy)
-        emit(msg)
+        emit(StoneDone(task.candidate_id, task.offset + rec.index, task.offset, rec,
+                       design.normalized().tolist(), sha256_file(rec.policy)))
 
     transfer(HandDesign.from_json(task.start), task.start_policy,
              HandDesign.from_json(task.target), Path(task.out_dir), config,
@@ -123,9 +119,9 @@ def _check(policy: str, sha: str) -> None:
 
 def _evaluate(design: dict[str, Any], policy: str, goals: int, seed: int) -> Any:
     from studio.design import HandDesign
-    from studio.sim.checkpoint import load_policy
-    from studio.sim.env import Task as SimTask
-    from studio.sim.metric import evaluate
+    from studio.policies.checkpoint import load_policy
+    from studio.task.env import Task as SimTask
+    from studio.task.metric import evaluate
 
     task = SimTask.for_design(HandDesign.from_json(design))
     return evaluate(task, load_policy(policy, task), goals=goals, seed=seed)

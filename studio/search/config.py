@@ -13,18 +13,17 @@ import math
 import os
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
 from studio.design import FINGERTIPS, SEARCH_NAMES
 from studio.errors import SearchError
+from studio.search.executors import EXECUTORS, ExecutorName
 
 __all__ = ["EXECUTORS", "SEARCH_BUDGETS", "PoolEntry", "SearchConfig", "config_from_json",
            "load_config", "save_config"]
 
-Executor = Literal["local", "inline", "ray"]
-EXECUTORS: tuple[str, ...] = ("local", "inline", "ray")
 
 
 @dataclass(frozen=True)
@@ -34,7 +33,7 @@ class PoolEntry:
     design: str
     """Preset name (v3, v5, v6, v7) or the path of a design JSON file."""
     policy: str | None = None
-    """Expert policy file; None: the shipped expert `assets/policies/<preset>.pt`."""
+    """Expert policy file; None: the shipped expert `studio/policies/experts/<preset>.pt`."""
 
     def to_json(self) -> dict[str, Any]:
         return {"design": self.design, "policy": self.policy}
@@ -49,7 +48,8 @@ class SearchConfig:
     xi: float = 0.1
     """Stepping-stone spacing, normalized distance (each parameter scaled by its range)."""
     q: float = 20.0
-    """Pool threshold: a stone with M > q [%] joins the pool (below it, it is fine-tuned)."""
+    """Pool threshold [%]: a stone with M >= q passes and joins the pool (below, it is
+    fine-tuned); `studio.task.auc.passes_q`."""
     theta_M: float | dict[str, float] = 0.05
     """Mutation range, a fraction of each parameter's range: one number for all, or
     {parameter: fraction} (parameters not named are not mutated)."""
@@ -58,7 +58,7 @@ class SearchConfig:
     initial_pool: tuple[PoolEntry, ...] = (PoolEntry("v3"), PoolEntry("v5"))
     """The designs with expert policies the search starts from."""
     stone_budget: str = "stone"
-    """Fine-tuning budget of one stone (`studio.sim.train.BUDGETS`)."""
+    """Fine-tuning budget of one stone (`studio.learn.trainer.BUDGETS`)."""
     eval_goals: int = 4
     """Episodes per instance and force level when scoring a stone (the metric's `goals`)."""
     max_failed: int = 2
@@ -70,7 +70,7 @@ class SearchConfig:
     """Score the initial pool's experts first (the reference M of the run)."""
     seed: int = 0
     """Seed of the search's generator (parents, crossover, mutation) and of training."""
-    executor: Executor = "local"
+    executor: ExecutorName = "local"
     """Where chains run: `local` worker processes, `inline` in the run process, `ray`."""
     workers: int = 2
     """Chains that run at once (local: processes; ray: tasks in flight)."""
@@ -81,7 +81,7 @@ class SearchConfig:
     """Times a chain whose worker died is started again from its last recorded stone."""
 
     def __post_init__(self) -> None:
-        from studio.sim.train import BUDGETS
+        from studio.learn.budgets import BUDGETS
 
         _int("N", self.N, 1)
         diagonal = math.sqrt(len(SEARCH_NAMES))  # the normalized space's diagonal
@@ -124,7 +124,7 @@ class SearchConfig:
         return np.full(len(SEARCH_NAMES), float(self.theta_M))
 
     def transfer_fields(self) -> dict[str, Any]:
-        """Keyword arguments of `studio.sim.transfer.TransferConfig` for a chain."""
+        """Keyword arguments of `studio.search.transfer.TransferConfig` for a chain."""
         return {"xi": self.xi, "q": self.q, "eps": self.epsilon, "budget": self.stone_budget,
                 "eval_goals": self.eval_goals, "max_failed": self.max_failed,
                 "seed": self.seed}

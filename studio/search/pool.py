@@ -17,7 +17,7 @@ __all__ = ["create_run", "design_json", "entry_policy"]
 
 def entry_policy(entry: PoolEntry) -> Path:
     """The expert file of a pool entry: its own, or the shipped expert of a preset."""
-    from studio.sim.experts import POLICY_DIR
+    from studio.policies.experts import POLICY_DIR
 
     if entry.policy is not None:
         path = Path(entry.policy)
@@ -46,7 +46,7 @@ def create_run(run_dir: str | Path, config: SearchConfig) -> RunStore:
     `DIR/policies/seeds/`, so the run does not depend on files outside its folder.
     """
     from studio.atomic import write_bytes_atomic
-    from studio.sim.checkpoint import load_checkpoint
+    from studio.policies.checkpoint import load_checkpoint
 
     folder = Path(run_dir)
     seeds = []

@@ -22,8 +22,8 @@ from typing import Any
 from studio.errors import SearchError
 from studio.search.algorithm import SearchProgress, run_search
 from studio.search.config import SearchConfig
+from studio.search.executors.ray_engine import require_ray
 from studio.search.lock import is_running
-from studio.search.ray_executor import require_ray
 from studio.search.store import RunStore
 
 __all__ = ["LOG_FILE", "run_foreground", "start_run", "stop_run"]

@@ -36,6 +36,7 @@ import pandas as pd
 
 from studio.errors import SearchError
 from studio.search.lock import is_running
+from studio.search.snapshot import SNAPSHOT_COLUMNS, RunSnapshot, build_snapshot
 
 __all__ = ["SCHEMA_VERSION", "STATUSES", "STORE_FILE", "RunStore", "sha256_file"]
 
@@ -112,19 +113,26 @@ class RunStore:
         return store
 
     @classmethod
-    def open(cls, run_dir: str | os.PathLike[str]) -> RunStore:
-        """The store of an existing run folder."""
+    def open(cls, run_dir: str | os.PathLike[str], *, readonly: bool = False) -> RunStore:
+        """The store of an existing run folder.
+
+        `readonly`: a read-only connection (the studio's, and any reader beside the run
+        process; WAL lets it read while the run writes), usable from any one thread at a time.
+        """
         folder = Path(run_dir)
         if not (folder / STORE_FILE).is_file():
             raise SearchError(f"{str(folder)!r} is not a run folder: {STORE_FILE} is missing "
                               f"(start a run with `studio search --run-dir DIR`)")
         try:
-            store = cls(folder, _connect(folder / STORE_FILE))
+            conn = (_connect_readonly(folder / STORE_FILE) if readonly
+                    else _connect(folder / STORE_FILE))
+            store = cls(folder, conn)
             version = store.meta("schema_version")
         except sqlite3.DatabaseError as exc:
             raise SearchError(f"{str(folder / STORE_FILE)!r} is not a readable run store: "
                               f"{exc}") from None
         if version != SCHEMA_VERSION:
+            store.close()
             raise SearchError(f"{str(store.path)!r} has schema_version {version!r}; this "
                               f"studio reads {SCHEMA_VERSION}")
         return store
@@ -272,6 +280,41 @@ class RunStore:
         return self._frame(f"SELECT * FROM designs WHERE {where} ORDER BY auc DESC, id "
                            f"LIMIT ?", (int(k),))
 
+    def signature(self) -> tuple[Any, ...]:
+        """Changes whenever the run commits anything or its process starts or ends: every
+        write adds an event or a design row or updates `meta.updated_at` (a few indexed
+        aggregates, cheap to poll)."""
+        row = self._conn.execute(
+            "SELECT (SELECT MAX(id) FROM events), (SELECT MAX(id) FROM designs), "
+            "(SELECT COUNT(*) FROM designs), (SELECT value FROM meta WHERE key = 'updated_at')"
+        ).fetchone()
+        return (*row, is_running(self.run_dir))
+
+    def snapshot(self, name: str | None = None) -> RunSnapshot:
+        """What the studio shows of the run, read in one transaction (a consistent view while
+        the run writes); JSON is decoded only for the elite pool."""
+        conn = self._conn
+        conn.execute("BEGIN")
+        try:
+            meta = {k: json.loads(v) for k, v in conn.execute("SELECT key, value FROM meta")}
+            rows = conn.execute(f"SELECT {', '.join(SNAPSHOT_COLUMNS)} FROM designs "
+                                f"ORDER BY id").fetchall()
+            by_status = dict(conn.execute(
+                "SELECT status, COUNT(*) FROM candidates GROUP BY status").fetchall())
+            events = tuple(r[0] for r in conn.execute(
+                "SELECT message FROM events ORDER BY id DESC LIMIT 5"))
+        finally:
+            conn.execute("COMMIT")
+        return build_snapshot(self.run_dir, name, meta, rows, by_status, events)
+
+    def curve(self, design_id: int) -> list[dict[str, float]]:
+        """The S(F) curve of one design ([{force, success}], empty when unscored)."""
+        row = self._conn.execute("SELECT curve FROM designs WHERE id = ?",
+                                 (int(design_id),)).fetchone()
+        if row is None:
+            raise SearchError(f"run {str(self.run_dir)!r} has no design #{design_id}")
+        return json.loads(row[0]) if row[0] else []
+
     def summary(self) -> dict[str, Any]:
         """Status, counts and the best design (the document `studio runs show --json`)."""
         status, reason = self.meta("status"), self.meta("reason")
@@ -346,6 +389,11 @@ def _enc(key: str, value: Any) -> Any:
     if isinstance(value, bool):
         return int(value)
     return value
+
+
+def _connect_readonly(path: Path) -> sqlite3.Connection:
+    return sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True, timeout=5.0,
+                           isolation_level=None, check_same_thread=False)
 
 
 def _connect(path: Path) -> sqlite3.Connection:

@@ -102,10 +102,10 @@ class Studio:
             from studio.ui.evaluate_panel import EvaluatePanel
             from studio.ui.physics_view import PhysicsView
 
-            runs_dir = None if self.runs is None else self.runs.runs_dir
-            session.extras["physics"] = PhysicsView(client, history.current, runs_dir)
+            snapshots = None if self.runs is None else self.runs.snapshots
+            session.extras["physics"] = PhysicsView(client, history.current, snapshots)
             session.extras["evaluate"] = EvaluatePanel(client, lambda: history.current,
-                                                       runs_dir)
+                                                       snapshots)
         with self._lock:
             self.sessions[client.client_id] = session
         cad.request(history.current)

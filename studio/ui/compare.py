@@ -11,10 +11,11 @@ from viser import uplot
 
 from studio.design import PARAMETERS
 from studio.errors import StudioError
-from studio.geometry.objects import INSTANCES
+from studio.model.objects import INSTANCES
+from studio.search.snapshot import Elite, RunSnapshot
+from studio.search.store import RunStore
 from studio.ui.compare_play import ComparePlayer, Side
 from studio.ui.physics_view import instance_label
-from studio.ui.run_snapshot import Elite, RunSnapshot, read_curve
 
 __all__ = ["Compare", "parameter_differences"]
 
@@ -152,7 +153,8 @@ class Compare:
         key = (str(snap.run_dir), elite.id)
         curve = self._curves.get(key)
         if curve is None:
-            curve = read_curve(snap.run_dir, elite.id)
+            with RunStore.open(snap.run_dir, readonly=True) as store:
+                curve = store.curve(elite.id)
             if curve:  # a scored design's curve never changes
                 self._curves[key] = curve
         return curve

@@ -18,7 +18,7 @@ import numpy as np
 import viser
 
 from studio.design import HandDesign
-from studio.geometry.objects import ObjectInstance
+from studio.model.objects import ObjectInstance
 
 __all__ = ["COMPARE_ROOT", "ComparePlayer", "Side"]
 
@@ -39,7 +39,7 @@ class Side:
     """What the scene label says (design and M)."""
     design: HandDesign
     policy: str
-    """Policy reference for `studio.sim.policy.make_policy` (a file)."""
+    """Policy reference for `studio.policies.factory.make_policy` (a file)."""
     env: Any = None
     policy_obj: Any = None
     obs: np.ndarray | None = None
@@ -79,9 +79,9 @@ class ComparePlayer:
     def start(self, sides: list[Side], instance: ObjectInstance, force: float) -> None:
         """Build both envs and scenes (raises StudioError, e.g. a missing policy file), then
         play until `stop`."""
-        from studio.geometry.scene import scene_spec
-        from studio.sim.env import Task, TaskEnv
-        from studio.sim.policy import make_policy
+        from studio.model.scene import scene_spec
+        from studio.policies.factory import make_policy
+        from studio.task.env import Task, TaskEnv
         from studio.ui.mj_meshes import body_meshes
 
         self.stop()
@@ -205,7 +205,7 @@ class ComparePlayer:
                 break
 
     def _draw(self, sides: list[Side]) -> None:
-        from studio.sim.backend import STATE_SPEC
+        from studio.task.backend import STATE_SPEC
 
         with self._client.atomic():
             for side in sides:

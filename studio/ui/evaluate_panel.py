@@ -7,7 +7,6 @@ import queue
 import threading
 import time
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -15,7 +14,7 @@ import viser
 from viser import uplot
 
 from studio.design import HandDesign
-from studio.ui.policies import policy_choices
+from studio.ui.policy_menu import RunsSource, policy_choices
 
 __all__ = ["EvaluatePanel", "run_evaluation"]
 
@@ -27,9 +26,9 @@ def run_evaluation(design_json: dict[str, Any], policy_ref: str, goals: int,
     """Child process: the metric of one design; progress and the result go to `out`."""
     from studio.design import HandDesign
     from studio.errors import StudioError
-    from studio.sim.env import Task
-    from studio.sim.metric import evaluate
-    from studio.sim.policy import make_policy
+    from studio.policies.factory import make_policy
+    from studio.task.env import Task
+    from studio.task.metric import evaluate
 
     try:
         design = HandDesign.from_json(design_json)
@@ -55,9 +54,9 @@ class EvaluatePanel:
     _ctx = mp.get_context("spawn")
 
     def __init__(self, client: viser.ClientHandle, design: Callable[[], HandDesign],
-                 runs_dir: Path | None = None) -> None:
+                 runs: RunsSource | None = None) -> None:
         self._client = client
-        self._runs_dir = runs_dir
+        self._runs = runs
         self._design = design
         self._proc: Any = None
         self._lock = threading.Lock()
@@ -65,7 +64,7 @@ class EvaluatePanel:
         gui = client.gui
         with gui.add_folder("Evaluate (AUC of S(F))", order=503):
             start = design()
-            self._choices = policy_choices(start, runs_dir)
+            self._choices = policy_choices(start, runs)
             self.policy_menu = gui.add_dropdown("eval policy", tuple(self._choices),
                                                 initial_value=next(iter(self._choices)))
             self.goals = gui.add_dropdown("goals per level", GOALS, initial_value="8")
@@ -83,7 +82,7 @@ class EvaluatePanel:
         self.button.on_click(lambda _: self.start())
 
     def design_changed(self, design: HandDesign) -> None:
-        self._choices = policy_choices(design, self._runs_dir)
+        self._choices = policy_choices(design, self._runs)
         self.policy_menu.options = tuple(self._choices)
 
     def start(self) -> None:

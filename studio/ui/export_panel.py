@@ -32,7 +32,7 @@ EXPORTS: dict[str, tuple[str, str]] = {
 def export_bytes(design: HandDesign, kind: str) -> bytes:
     """The bytes of one export of `design`."""
     if kind == "mjcf":
-        from studio.geometry.mjcf import write_mjcf
+        from studio.model.mjcf import write_mjcf
 
         with tempfile.TemporaryDirectory() as tmp:
             files = write_mjcf(design, Path(tmp))

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
-from studio.ui.run_snapshot import Elite, RunSnapshot
+from studio.search.snapshot import Elite, RunSnapshot
 from studio.ui.thumbnails import THUMB_SIZE, design_hash
 
 __all__ = ["ACTIONS", "SHOW_TOP", "Gallery", "elite_markdown"]

@@ -8,17 +8,17 @@ from __future__ import annotations
 
 import threading
 import time
-from pathlib import Path
 
 import mujoco
 import numpy as np
 import viser
 
 from studio.design import FINGERS, HandDesign
-from studio.geometry.hand_model import FINGER_JOINTS
-from studio.geometry.objects import INSTANCES, ObjectInstance
-from studio.geometry.scene import scene_spec
+from studio.model.hand import FINGER_JOINTS
+from studio.model.objects import INSTANCES, ObjectInstance
+from studio.model.scene import scene_spec
 from studio.ui.mj_meshes import body_meshes
+from studio.ui.policy_menu import RunsSource
 from studio.ui.worker import LatestWorker
 
 __all__ = ["SIM_OFFSET", "SIM_ROOT", "PhysicsView", "instance_label"]
@@ -37,7 +37,7 @@ class PhysicsView:
     """Owns `/sim/...` for one tab: model, pose sliders, and a real-time stepping thread."""
 
     def __init__(self, client: viser.ClientHandle, design: HandDesign,
-                 runs_dir: Path | None = None) -> None:
+                 runs: RunsSource | None = None) -> None:
         self._client = client
         self._lock = threading.RLock()
         self.lock = self._lock
@@ -77,7 +77,7 @@ class PhysicsView:
             slider.on_update(lambda _: self._kick())
         from studio.ui.playback import Player
 
-        self.player = Player(client, self, design, runs_dir)
+        self.player = Player(client, self, design, runs)
         self._builder: LatestWorker[tuple[HandDesign, ObjectInstance]] = LatestWorker(
             self._build, "physics-build", delay=0.3)
         self._thread = threading.Thread(target=self._loop, name="physics-step", daemon=True)

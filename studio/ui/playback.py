@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import threading
-from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -12,8 +11,8 @@ import viser
 
 from studio.design import HandDesign
 from studio.errors import StudioError
-from studio.geometry.objects import ObjectInstance
-from studio.ui.policies import policy_choices
+from studio.model.objects import ObjectInstance
+from studio.ui.policy_menu import RunsSource, policy_choices
 
 __all__ = ["Player"]
 
@@ -25,9 +24,9 @@ class Player:
     """Runs a single-row TaskEnv with a policy; the preview draws its state."""
 
     def __init__(self, client: viser.ClientHandle, view: object, design: HandDesign,
-                 runs_dir: Path | None = None) -> None:
+                 runs: RunsSource | None = None) -> None:
         self._client = client
-        self._runs_dir = runs_dir
+        self._runs = runs
         self._view = view
         self._lock = threading.Lock()
         self.playing = False
@@ -41,7 +40,7 @@ class Player:
         self.object_travel = 0.0
         gui = client.gui
         with gui.add_folder("Play policy", order=502):
-            self._choices = policy_choices(design, runs_dir)
+            self._choices = policy_choices(design, runs)
             self.policy_menu = gui.add_dropdown("policy", tuple(self._choices),
                                                 initial_value=next(iter(self._choices)))
             self.force = gui.add_slider("force [N]", 0.0, 1.0, 0.05, 0.0,
@@ -54,7 +53,7 @@ class Player:
                                                 opacity=0.35, visible=False)
 
     def refresh_choices(self, design: HandDesign) -> None:
-        self._choices = policy_choices(design, self._runs_dir)
+        self._choices = policy_choices(design, self._runs)
         self.policy_menu.options = tuple(self._choices)
 
     def toggle(self) -> None:
@@ -87,8 +86,8 @@ class Player:
         self.stop()
 
     def _setup(self, design: HandDesign, instance: ObjectInstance) -> None:
-        from studio.sim.env import Task, TaskEnv
-        from studio.sim.policy import make_policy
+        from studio.policies.factory import make_policy
+        from studio.task.env import Task, TaskEnv
 
         task = Task.for_design(design, objects=[instance.name], scales=[instance.scale])
         policy = make_policy(self._choices[self.policy_menu.value], task)
@@ -149,7 +148,7 @@ class Player:
         self._pause = _PAUSE_S
 
     def _draw(self, env: object) -> None:
-        from studio.sim.backend import STATE_SPEC
+        from studio.task.backend import STATE_SPEC
 
         view = self._view
         model, data = view.model, view.data  # type: ignore[attr-defined]

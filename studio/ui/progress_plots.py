@@ -9,7 +9,7 @@ import numpy as np
 import viser
 from viser import uplot
 
-from studio.ui.run_snapshot import RunSnapshot
+from studio.search.snapshot import RunSnapshot
 
 __all__ = ["ProgressPlots"]
 

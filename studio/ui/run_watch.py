@@ -15,6 +15,7 @@ import threading
 import time
 from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 from typing import Protocol
 
@@ -22,14 +23,8 @@ import numpy as np
 
 from studio.errors import SearchError, StudioError
 from studio.search.config import SearchConfig
-from studio.search.store import STORE_FILE
-from studio.ui.run_snapshot import (
-    Elite,
-    RunSnapshot,
-    connect_readonly,
-    read_snapshot,
-    store_signature,
-)
+from studio.search.snapshot import Elite, RunSnapshot
+from studio.search.store import STORE_FILE, RunStore, sha256_file
 from studio.ui.thumbnails import design_hash, thumbnail
 
 __all__ = ["POLL_S", "RUN_NAME", "RunsListener", "RunsWatcher"]
@@ -56,10 +51,12 @@ class RunsWatcher:
         self.runs_dir = Path(runs_dir)
         self.period_s = period_s
         self._lock = threading.Lock()
+        self._poll_lock = threading.Lock()
         self._listeners: dict[int, RunsListener] = {}
         self._snapshots: dict[str, RunSnapshot] = {}
         self._signatures: dict[str, tuple[object, ...]] = {}
-        self._conns: dict[str, sqlite3.Connection] = {}
+        self._stores: dict[str, RunStore] = {}
+        self._hashes: dict[tuple[str, int, int], str] = {}
         self._procs: list[subprocess.Popen[bytes]] = []
         self._thumbs: OrderedDict[str, np.ndarray] = OrderedDict()
         self._rendering: set[str] = set()
@@ -100,9 +97,9 @@ class RunsWatcher:
         self._thread.join(timeout=5)
         self._renderer.shutdown(wait=False, cancel_futures=True)
         with self._lock:
-            for conn in self._conns.values():
-                conn.close()
-            self._conns.clear()
+            for store in self._stores.values():
+                store.close()
+            self._stores.clear()
         for proc in self._procs:
             proc.poll()  # reap a child that ended; a running one goes on by itself
 
@@ -123,7 +120,12 @@ class RunsWatcher:
         return {p.parent.name: p.parent for p in sorted(self.runs_dir.glob(f"*/{STORE_FILE}"))}
 
     def poll(self) -> set[str]:
-        """Read every run whose store changed; tell the listeners. Returns the changed names."""
+        """Read every run whose store changed; tell the listeners. Returns the changed names.
+        Safe to call from any thread (one poll at a time)."""
+        with self._poll_lock:
+            return self._poll()
+
+    def _poll(self) -> set[str]:
         t0 = time.perf_counter()
         self._procs = [p for p in self._procs if p.poll() is None]
         dirs = self.run_dirs()
@@ -140,9 +142,9 @@ class RunsWatcher:
             for name in set(self._snapshots) - set(dirs):
                 del self._snapshots[name]
                 self._signatures.pop(name, None)
-                conn = self._conns.pop(name, None)
-                if conn is not None:
-                    conn.close()
+                store = self._stores.pop(name, None)
+                if store is not None:
+                    store.close()
             self.polls += 1
             runs, listeners = dict(self._snapshots), list(self._listeners.values())
         if changed:
@@ -157,24 +159,38 @@ class RunsWatcher:
     def _read(self, name: str, folder: Path) -> RunSnapshot | None:
         """A new snapshot when the run's store changed since the last poll, else None."""
         try:
-            conn = self._conns.get(name)
-            if conn is None:
-                conn = self._conns[name] = connect_readonly(folder)
-            signature = store_signature(conn, folder)
+            store = self._stores.get(name)
+            if store is None:
+                store = self._stores[name] = RunStore.open(folder, readonly=True)
+            signature = store.signature()
             if signature == self._signatures.get(name):
                 return None
-            snap = read_snapshot(conn, folder, name)
+            snap = store.snapshot(name)
+            snap = replace(snap, verified=frozenset(
+                e.id for e in snap.elites if self._policy_ok(folder / e.policy, e.policy_sha256)))
             self._signatures[name] = signature
             return snap
         except (sqlite3.Error, StudioError, OSError, ValueError) as exc:
-            conn = self._conns.pop(name, None)
-            if conn is not None:
-                conn.close()
+            store = self._stores.pop(name, None)
+            if store is not None:
+                store.close()
             signature = ("unreadable", str(exc))
             if self._signatures.get(name) == signature:
                 return None
             self._signatures[name] = signature
             return RunSnapshot(name, folder, "unreadable", reason=str(exc))
+
+    def _policy_ok(self, path: Path, sha: str) -> bool:
+        """Whether a policy file exists and matches `sha` (hashed again only when it
+        changes: cached by path, mtime and size)."""
+        try:
+            st = path.stat()
+        except OSError:
+            return False
+        key = (str(path), st.st_mtime_ns, st.st_size)
+        if key not in self._hashes:
+            self._hashes[key] = sha256_file(path)
+        return self._hashes[key] == sha
 
     # ---- runs -----------------------------------------------------------------------------
     def run_dir(self, name: str) -> Path:

@@ -22,11 +22,11 @@ import viser
 from studio.design import HandDesign, save_design
 from studio.errors import SearchError, StudioError
 from studio.search.config import PoolEntry, SearchConfig, config_from_json
+from studio.search.snapshot import Elite, RunSnapshot
 from studio.ui.compare import Compare
 from studio.ui.export_panel import send_export
 from studio.ui.gallery import EXPORT_KINDS, Gallery
 from studio.ui.progress_plots import ProgressPlots
-from studio.ui.run_snapshot import Elite, RunSnapshot
 from studio.ui.run_watch import RunsWatcher
 
 __all__ = ["EDITOR_DESIGN_FILE", "PANEL_WIDTH", "RunsPanel", "runs_table"]
@@ -156,7 +156,7 @@ class RunsPanel:
             theta_M=self.theta.value, initial_pool=tuple(pool))
 
     def _editor_policy(self) -> Path:
-        from studio.sim.experts import nearest_seed_policy
+        from studio.policies.experts import nearest_seed_policy
 
         design = self._design()
         if self._loaded is not None and self._loaded[0] == design and \
@@ -165,7 +165,7 @@ class RunsPanel:
         near = nearest_seed_policy(design)
         if near is None:
             raise SearchError("the editor design has no expert to start from: no shipped "
-                              "expert in assets/policies; give its policy with pool JSON")
+                              "expert in studio/policies/experts; give its policy with pool JSON")
         return near
 
     def _launch(self) -> None:

@@ -1,0 +1,272 @@
+"""Train an expert policy for a design: budgets, checkpoints as it goes, resume, learning curve.
+
+A training lives in a folder `<out>.train/` beside the policy file `<out>`:
+`state.pt` (weights, normalizer, optimizer, counters, RNG; written atomically every few
+iterations), `config.json`, `curve.csv` and `curve.png` (the learning curve). The policy file
+is written when training ends and at every checkpoint, so a stopped training leaves a usable
+policy. `resume(folder)` continues where the last checkpoint stopped.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from studio.atomic import write_bytes_atomic
+from studio.design import HandDesign
+from studio.errors import SimError
+from studio.learn.budgets import BUDGETS, Budget
+from studio.learn.ppo import PPOConfig, TrainState, new_state, train
+from studio.policies.residual import DEFAULT_BASE
+
+__all__ = ["BUDGETS", "Budget", "ThresholdResult", "TrainResult", "resume", "train_design",
+           "train_to_threshold"]
+
+
+TRAIN_FORCE_MAX = 1.0
+"""Rows train under constant forces spread evenly over [0, TRAIN_FORCE_MAX] N (random
+direction per episode), the range the metric scores."""
+
+
+@dataclass
+class TrainResult:
+    """What a training produced."""
+
+    policy_path: Path
+    folder: Path
+    steps: int
+    wall_s: float
+    curve: list[dict[str, float]]
+
+
+def _folder(out: Path) -> Path:
+    return out.with_name(out.name + ".train")
+
+
+def _make_env(design: HandDesign, envs_per_instance: int, seed: int, base: str = "none",
+              task_config: Any = None):
+    """The task and the env PPO trains on: a TaskEnv, wrapped as a ResidualEnv for a base."""
+    from studio.policies.residual import ResidualEnv, base_policy, scale_vector
+    from studio.task.env import Task, TaskEnv
+
+    task = Task.for_design(design, task_config)
+    n_inst = len(task.scene.names)
+    rows = n_inst * envs_per_instance
+    instance = np.arange(rows) % n_inst
+    force = np.linspace(0.0, TRAIN_FORCE_MAX, rows)[np.random.default_rng(seed).permutation(rows)]
+    env: Any = TaskEnv(task, instance, force, seed=seed)
+    if base != "none":
+        env = ResidualEnv(env, base_policy(base, task), scale_vector(task.layout))
+    return task, env
+
+
+def _default_ppo(base: str) -> PPOConfig:
+    """PPO settings of a new training: a residual policy starts with less exploration noise."""
+    from studio.policies.residual import RESIDUAL_INIT_LOG_STD
+
+    return PPOConfig(init_log_std=RESIDUAL_INIT_LOG_STD) if base != "none" else PPOConfig()
+
+
+def _save(state: TrainState, folder: Path, out: Path, meta: dict[str, Any]) -> None:
+    from studio.policies.checkpoint import save_ppo_policy
+
+    buf = io.BytesIO()
+    torch.save({"model": state.model.state_dict(), "optimizer": state.optimizer.state_dict(),
+                "lr": state.lr, "iteration": state.iteration, "steps": state.steps,
+                "wall_s": state.wall_s, "curve": state.curve,
+                "torch_rng": torch.get_rng_state()}, buf)
+    write_bytes_atomic(folder / "state.pt", buf.getvalue())
+    write_curve(state.curve, folder)
+    save_ppo_policy(out, state.model, meta["layout"], design=meta["design"],
+                    training={"steps": state.steps, "wall_s": round(state.wall_s, 1),
+                              "budget": meta["budget"], "seed": meta["seed"],
+                              "init": meta.get("init")},
+                    base=meta.get("base", "none"), residual_scale=meta.get("residual_scale"))
+
+
+def write_curve(curve: list[dict[str, float]], folder: Path) -> None:
+    """The learning curve as CSV and PNG (success rate and return against steps)."""
+    import pandas as pd
+
+    if not curve:
+        return
+    df = pd.DataFrame(curve)
+    write_bytes_atomic(folder / "curve.csv", df.to_csv(index=False).encode())
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3.2))
+    ax[0].plot(df["global_step"], df["charts/success_rate"], color="tab:blue")
+    ax[0].set(xlabel="policy steps", ylabel="success rate (training rows)", ylim=(0, 1))
+    ax[1].plot(df["global_step"], df["charts/episodic_return"], color="tab:orange")
+    ax[1].set(xlabel="policy steps", ylabel="episodic return")
+    for a in ax:
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    write_bytes_atomic(folder / "curve.png", buf.getvalue())
+
+
+def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
+                 init: str | Path | None = None, seed: int = 0,
+                 progress_fn: Callable[[dict[str, float]], None] | None = None,
+                 should_stop: Callable[[], bool] | None = None,
+                 ppo: PPOConfig | None = None, base: str = DEFAULT_BASE,
+                 level: str = "grasp") -> TrainResult:
+    """Train (or fine-tune from `init`, a policy file) an expert for `design`.
+
+    `base` is the controller the policy is a residual of (`studio.policies.residual`): `scripted`
+    (default) or `none` (the network acts alone). A fine-tuning keeps the base of `init`.
+    `level` is the task level (`grasp` or `reorient`, `studio.task.definition.TaskConfig`).
+    """
+    from studio.policies.residual import RESIDUAL_SCALE, check_base
+    from studio.task.definition import TaskConfig
+
+    if budget not in BUDGETS:
+        raise SimError(f"budget {budget!r} is unknown; allowed: {', '.join(BUDGETS)}")
+    check_base(base)
+    if init is not None:
+        from studio.policies.checkpoint import checkpoint_base, load_checkpoint
+
+        base = checkpoint_base(load_checkpoint(init)[1])
+    out = Path(out)
+    folder = _folder(out)
+    b = BUDGETS[budget]
+    config = replace(ppo or _default_ppo(base), total_steps=b.total_steps, seed=seed)
+    meta = {"design": design.to_json(), "budget": budget, "seed": seed,
+            "init": None if init is None else str(init), "ppo": asdict(config),
+            "envs_per_instance": b.envs_per_instance, "checkpoint_every": b.checkpoint_every,
+            "base": base, "residual_scale": dict(RESIDUAL_SCALE) if base != "none" else None,
+            "level": TaskConfig(level=level).level}
+    task, env = _make_env(design, b.envs_per_instance, seed, base, TaskConfig(level=level))
+    meta["layout"] = task.layout.to_json()
+    init_model = None
+    if init is not None:
+        from studio.policies.checkpoint import load_ppo_model
+
+        init_model = load_ppo_model(init, task.layout, base)
+    folder.mkdir(parents=True, exist_ok=True)
+    write_bytes_atomic(folder / "config.json", (json.dumps(meta, indent=2) + "\n").encode())
+    state = new_state(task.layout.obs_dim, task.layout.act_dim, config, init_model)
+    return _run(env, config, state, folder, out, meta, b, progress_fn, should_stop)
+
+
+def resume(folder: str | Path, *, progress_fn: Callable[[dict[str, float]], None] | None = None,
+           should_stop: Callable[[], bool] | None = None) -> TrainResult:
+    """Continue a stopped training from its folder's last checkpoint."""
+    folder = Path(folder)
+    cfg_path, state_path = folder / "config.json", folder / "state.pt"
+    if not cfg_path.exists() or not state_path.exists():
+        raise SimError(f"{str(folder)!r} is not a training folder: it needs config.json and "
+                       f"state.pt (written by `studio train`)")
+    meta = json.loads(cfg_path.read_text())
+    design = HandDesign.from_json(meta["design"])
+    ppo = meta["ppo"]
+    config = PPOConfig(**{**ppo, "hidden": tuple(ppo["hidden"]),
+                          "lr_range": tuple(ppo["lr_range"])})
+    b = Budget(meta["envs_per_instance"], config.total_steps, meta["checkpoint_every"])
+    from studio.task.definition import TaskConfig
+
+    task, env = _make_env(design, b.envs_per_instance, meta["seed"], meta.get("base", "none"),
+                          TaskConfig(level=meta.get("level", "grasp")))
+    state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
+    try:
+        doc = torch.load(state_path, map_location="cpu", weights_only=False)
+        state.model.load_state_dict(doc["model"])
+        state.optimizer.load_state_dict(doc["optimizer"])
+    except Exception as exc:  # noqa: BLE001 - any unreadable state is one clear error
+        raise SimError(f"{str(state_path)!r} cannot be loaded: {exc}") from None
+    state.lr, state.iteration, state.steps = doc["lr"], doc["iteration"], doc["steps"]
+    state.wall_s, state.curve = doc["wall_s"], doc["curve"]
+    torch.set_rng_state(doc["torch_rng"])
+    # A resumed env starts fresh episodes from a seed advanced by the iteration count.
+    inner = getattr(env, "env", env)  # a ResidualEnv's TaskEnv
+    inner.seed = int(meta["seed"]) + 7919 * state.iteration
+    out = folder.with_name(folder.name.removesuffix(".train"))
+    return _run(env, config, state, folder, out, meta, b, progress_fn, should_stop)
+
+
+def _run(env, config, state, folder, out, meta, b, progress_fn, should_stop) -> TrainResult:
+    def on_iter(st: TrainState, metrics: dict[str, float]) -> None:
+        if st.iteration % b.checkpoint_every == 0:
+            _save(st, folder, out, meta)
+        if progress_fn is not None:
+            progress_fn(metrics)
+
+    state = train(env, config, state, progress_fn=on_iter, should_stop=should_stop)
+    _save(state, folder, out, meta)
+    env.close()
+    return TrainResult(out, folder, state.steps, state.wall_s, state.curve)
+
+
+@dataclass
+class ThresholdResult:
+    """What `train_to_threshold` measured."""
+
+    reached: bool
+    """Whether M reached q within the step limit."""
+    steps: int
+    """Training steps at the first evaluation with M >= q (else the steps trained)."""
+    wall_s: float
+    """Wall time, evaluations included [s]."""
+    history: list[dict[str, float]]
+    """Every evaluation: {"steps", "auc", "success_at_zero"}."""
+
+
+def train_to_threshold(design: HandDesign, q: float, *, check_every: int = 72_000,
+                       max_steps: int = 1_500_000, eval_goals: int = 4, seed: int = 0,
+                       envs_per_instance: int | None = None, base: str = DEFAULT_BASE,
+                       progress_fn: Callable[[dict[str, float]], None] | None = None
+                       ) -> ThresholdResult:
+    """Train a fresh policy for `design` until its M reaches `q` [%] (the transfer benchmark's
+    from-scratch side): PPO as in `train_design` with the `stone` budget's rows, scored by
+    `studio.task.metric.evaluate(goals=eval_goals, seed=seed)` before training and every
+    `check_every` steps, stopped at the first score >= q or after `max_steps`."""
+    import time
+
+    from studio.policies.checkpoint import PPOPolicy
+    from studio.policies.residual import RESIDUAL_SCALE
+    from studio.task.auc import passes_q
+    from studio.task.metric import evaluate
+
+    t0 = time.perf_counter()
+    rows = envs_per_instance or BUDGETS["stone"].envs_per_instance
+    config = replace(_default_ppo(base), total_steps=max_steps, seed=seed)
+    task, env = _make_env(design, rows, seed, base)
+    state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
+    doc = {"base": base, "residual_scale": dict(RESIDUAL_SCALE)}
+    history: list[dict[str, float]] = []
+
+    def score() -> bool:
+        ev = evaluate(task, PPOPolicy(task.layout, state.model, doc, task),
+                      goals=eval_goals, seed=seed)
+        history.append({"steps": float(state.steps), "auc": float(ev.auc),
+                        "success_at_zero": float(ev.success_at_zero)})
+        if progress_fn is not None:
+            progress_fn(history[-1])
+        return passes_q(ev.auc, q)
+
+    done = {"flag": score()}
+    last = {"steps": 0}
+
+    def on_iter(st: TrainState, _: dict[str, float]) -> None:
+        if st.steps - last["steps"] >= check_every or st.steps >= max_steps:
+            last["steps"] = st.steps
+            done["flag"] = score()
+
+    if not done["flag"]:
+        state = train(env, config, state, progress_fn=on_iter, should_stop=lambda: done["flag"])
+    env.close()
+    return ThresholdResult(done["flag"], int(history[-1]["steps"]),
+                           time.perf_counter() - t0, history)

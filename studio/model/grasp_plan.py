@@ -1,0 +1,178 @@
+"""Grasp poses for the scripted controller: a scissor pinch between two fingers, per design.
+
+Why a scissor (measured, DESIGN.md section 3): on a DASH hand the thumb stands on the palm
+face far behind the finger bases (72 mm on v5) and reaches further than the fingers, so
+thumb and finger pads face each other only across wide gaps. A planar search over 4e5
+random thumb and index flexions of v5 (any mount pitch, contacts on the flat part of a pad
+or tip end, pads tilted up by at most 40 deg, no link below the table) found no pad-to-pad
+pinch of a cylinder lying on the table below 36 mm diameter, and tip-end pinches of a 9-15
+mm pen in at most 2 of 1e5 samples. Two neighbouring fingers can: with the mount pitched
+90 deg (palm vertical, fingers straight down), MCP abduction is a scissor motion in the
+palm plane, the fingers' flat sides are vertical jaws that reach the table, and a contact
+at any height is a sideways squeeze.
+
+The plan, in the grasp frame (object at the origin, hand yaw 0): the chosen pair (index-
+middle for narrow objects, index-ring for wide ones) straddles the object at the contact
+height (`contact_height`), the idle fingers and the thumb are flexed or held out of the way,
+the fingertips end `TIP_CLEARANCE` above the table. `open` sets the pair's gap to the object
+width plus `OPEN_MARGIN` on each side, `closed` drives it `SQUEEZE` into the object: the
+abduction servos press with kp x the angle error.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from studio.design import FINGERS, HandDesign
+from studio.geometry import dimensions as L
+from studio.model.hand import FINGER_JOINTS, MM, PALM_DOWN
+from studio.model.objects import ObjectInstance
+
+__all__ = ["GraspPose", "contact_height", "grasp_width", "plan_grasp"]
+
+TIP_CLEARANCE = 0.002
+"""Fingertips above the table at the grasp pose [m]."""
+OPEN_MARGIN = 0.010
+"""Gap between each jaw and the object before closing [m]."""
+HOVER_CLEARANCE = 0.03
+"""Fingertips above the object's top while the hand moves over it [m]."""
+SQUEEZE = 0.010
+"""How far the jaws are driven into the object in total [m]."""
+PITCH = 0.5 * math.pi
+"""Mount pitch of the scissor grasp: palm vertical, fingers pointing down [rad]."""
+TILT = {"flat": 0.0, "wedge": 0.0, "rounded": math.radians(45.0)}
+"""Fingers tilted forward from vertical by fingertip shape [rad]: a dome's sides curve in
+over its last min(w, t)/2, so rounded tips lean until their flat sides reach low objects."""
+_ABD_LIMIT = math.radians(L.JOINT_RANGES["abd"][1]) - 0.01
+_IDLE = {"mcp": 0.5 * math.pi, "pip": 1.7, "dip": 1.0}  # folded, clear of its mount
+
+
+@dataclass(frozen=True)
+class GraspPose:
+    """The scripted grasp of one design on one object instance."""
+
+    mount: tuple[float, float, float, float]
+    """Palm centre x, y relative to the object in the grasp frame [m], palm centre height
+    above the table [m], mount pitch [rad]."""
+    open: tuple[float, ...]
+    """16 finger joint targets before closing (FINGERS x abd, mcp, pip, dip) [rad]."""
+    closed: tuple[float, ...]
+    """16 finger joint targets of the squeeze [rad]."""
+    yaw_offset: float
+    """Hand yaw minus object yaw [rad]."""
+    yaw_period: float
+    """Symmetry period of the hand yaw choice [rad]; 0: the hand yaw is always 0."""
+    pair: tuple[str, str]
+    """The two fingers that pinch: (upper jaw at larger palm x, lower jaw)."""
+    hover: float
+    """Palm centre height of the approach: fingertips `HOVER_CLEARANCE` above the object [m]."""
+
+
+def grasp_width(instance: ObjectInstance) -> float:
+    """Width of the object between the jaws [m] (grasp frame y: across the pinch)."""
+    d = dict(instance.dimensions)
+    return {"barbell": 2 * d.get("bar_radius", 0.0), "board": d.get("width", 0.0),
+            "cross3d": d.get("span", 0.0), "pen": 2 * d.get("radius", 0.0),
+            "ring": d.get("outer_diameter", 0.0),
+            "sphere": 2 * d.get("radius", 0.0)}[instance.name]
+
+
+def contact_height(instance: ObjectInstance) -> float:
+    """Height of the jaw contacts above the table: the object's widest section [m]."""
+    return instance.rest_height
+
+
+def _yaw_choice(instance: ObjectInstance) -> tuple[float, float]:
+    """(offset, period): long objects lie along the palm normal, the board's width and the
+    cross's arms across the jaws; ring and sphere need no yaw."""
+    if instance.name in ("pen", "barbell", "board"):
+        return 0.0, math.pi
+    if instance.name == "cross3d":
+        return 0.0, 0.5 * math.pi
+    return 0.0, 0.0
+
+
+def _abd_for(design: HandDesign, finger: str, jaw_s: float, lever: float, side: float) -> float:
+    """Abduction [rad] that puts `finger`'s jaw face at palm x = jaw_s, `lever` [mm] below
+    the MCP; `side` is +1 when the face looks toward +x (the finger is the lower jaw)."""
+    x0, _, yaw = design.finger_base(finger)
+    hw = 0.5 * design.finger_width
+    # Fingers straight in the (vertical) palm plane: a point `lever` along the finger lies at
+    # palm x = x0 - lever * sin(abd + yaw); positive abduction turns toward -x.
+    s = (x0 + side * hw - jaw_s) / lever
+    angle = math.asin(max(-1.0, min(1.0, s))) - math.radians(yaw)
+    return max(-_ABD_LIMIT, min(_ABD_LIMIT, angle))
+
+
+def _jaw_offset(design: HandDesign) -> float:
+    """Where the jaw faces near the tip are, toward the pad from the finger's midline [mm]:
+    a wedge's is its thin pad-side edge; flat and rounded tips are centred."""
+    return float(L.tip_point(design)[2]) if design.fingertip == "wedge" else 0.0
+
+
+def _rot_y(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _lowest(design: HandDesign, rot: np.ndarray, tip: np.ndarray) -> float:
+    """World height of the finger's lowest tip point relative to the tip reference point
+    `tip` (palm frame, mm) of a straight finger, for a hand rotation `rot` [mm]."""
+    ht, n = 0.5 * design.finger_thickness, L.tip_length(design)
+    y_dir, z_dir = rot[:, 1], rot[:, 2]  # finger Y' and Z' (palm y, z) in the world
+    end = rot @ tip
+    if design.fingertip == "rounded":
+        centre = end - n * y_dir
+        return float(centre[2] - math.hypot(n * y_dir[2], ht * z_dir[2]) - end[2])
+    zs = (ht - L.WEDGE_EDGE, ht) if design.fingertip == "wedge" else (-ht, ht)
+    ref = end - float(L.tip_point(design)[2]) * z_dir
+    return float(min((ref + z * z_dir)[2] for z in zs) - end[2])
+
+
+def plan_grasp(design: HandDesign, instance: ObjectInstance) -> GraspPose:
+    """The scissor pinch of `design` on `instance`."""
+    width = grasp_width(instance) / MM  # mm
+    hc = contact_height(instance) / MM
+    length = L.joint_offsets(design)["tip"]
+    gap_im = (design.index_x - design.middle_x) - design.finger_width
+    # Index-middle while the object fits with abduction to spare, else index-ring.
+    reach = gap_im + 2 * (length - hc) * math.sin(math.radians(12.0))
+    pair = ("index", "middle") if width + 2 * OPEN_MARGIN / MM <= reach else ("index", "ring")
+    upper, lower = pair
+    # Reference line: the pair's mean MCP, along palm +y, through the middle of the jaws
+    # near the tip (`_jaw_offset`); the object is centred on it.
+    frames = [L.finger_frame(design, f) for f in pair]
+    base = np.mean([fr.origin for fr in frames], axis=0)
+    base[2] += _jaw_offset(design)
+    y_dir = np.array([0.0, 1.0, 0.0])
+    centre = np.array([0.0, 0.5 * design.palm_height, 0.0])
+    pitch = PITCH - TILT[design.fingertip]
+    rot = _rot_y(pitch) @ PALM_DOWN
+    # World offsets from the palm centre (mm): the lowest tip point TIP_CLEARANCE above the
+    # table fixes the palm height; the jaw line crossing the contact height fixes the lever.
+    tip = rot @ (base + length * y_dir - centre)
+    palm_z = TIP_CLEARANCE / MM - (tip[2] + _lowest(design, rot, base + length * y_dir))
+    at0 = rot @ (base - centre)
+    lever = (hc - palm_z - at0[2]) / float((rot @ y_dir)[2])
+    contact = at0 + lever * (rot @ y_dir)
+    mount = (float(-contact[0] * MM), float(-contact[1] * MM), float(palm_z * MM), pitch)
+    centre_s = float(base[0])
+
+    def targets(gap: float) -> tuple[float, ...]:
+        q = {f"{f}_{k}": 0.0 for f in FINGERS for k in FINGER_JOINTS}
+        for f in FINGERS:
+            if f not in pair and f != "thumb":
+                for k, v in _IDLE.items():
+                    q[f"{f}_{k}"] = v
+        q[f"{upper}_abd"] = _abd_for(design, upper, centre_s + 0.5 * gap, lever, -1.0)
+        q[f"{lower}_abd"] = _abd_for(design, lower, centre_s - 0.5 * gap, lever, +1.0)
+        return tuple(q[f"{f}_{k}"] for f in FINGERS for k in FINGER_JOINTS)
+
+    offset_yaw, period = _yaw_choice(instance)
+    top = instance.rest_height + float(instance.extent[2])
+    hover = mount[2] + top + HOVER_CLEARANCE - TIP_CLEARANCE
+    return GraspPose(mount, targets(width + 2 * OPEN_MARGIN / MM),
+                     targets(width - SQUEEZE / MM), offset_yaw, period, pair, hover)

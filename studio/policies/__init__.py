@@ -1,0 +1,40 @@
+"""Controllers for the task: hold still, the scripted grasp, residual PPO policies, checkpoints.
+
+Shipped experts are package data in `studio/policies/experts/` (see `experts.shipped`).
+Everything here needs MuJoCo or torch, so names load on first access.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+__all__ = [
+    "POLICY_DIR",
+    "HoldStill",
+    "MLPPolicy",
+    "ResidualPolicy",
+    "ScriptedPolicy",
+    "load_policy",
+    "make_policy",
+    "nearest_seed_policy",
+    "shipped",
+]
+
+_LAZY = {
+    "HoldStill": "studio.policies.builtin",
+    "ScriptedPolicy": "studio.policies.builtin",
+    "make_policy": "studio.policies.factory",
+    "MLPPolicy": "studio.policies.checkpoint",
+    "load_policy": "studio.policies.checkpoint",
+    "ResidualPolicy": "studio.policies.residual",
+    "POLICY_DIR": "studio.policies.experts",
+    "nearest_seed_policy": "studio.policies.experts",
+    "shipped": "studio.policies.experts",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'studio.policies' has no attribute {name!r}")

@@ -1,0 +1,108 @@
+"""Built-in controllers: HoldStill and the scripted grasp as a Policy."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+
+from studio.design import FINGERS
+from studio.errors import SimError
+
+if TYPE_CHECKING:
+    from studio.task.env import Task
+
+__all__ = ["HoldStill", "ScriptedPolicy"]
+
+
+class HoldStill:
+    """Keeps the hand where it starts: mount targets unchanged, hand at its start targets."""
+
+    def __init__(self, hold_action: np.ndarray) -> None:
+        self.hold_action = np.asarray(hold_action, dtype=float)  # (act_dim,)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(self.hold_action, (obs.shape[0], self.hold_action.size)).copy()
+
+
+class ScriptedPolicy:
+    """The scripted grasp-and-lift (`studio.policies.scripted.ScriptedGrasp`) as a Policy.
+
+    The script is open loop from the object's start pose, so the adapter remembers each
+    row's object position and yaw (world frame) from the observation whose `time` is 0 (an
+    episode's first) and keeps them for the episode. Its timeline is scaled to the task's
+    episode. Mount targets become delta actions from the observed `mount_target` (saturating
+    at the task's mount speed); finger joint targets become absolute hand actions, the
+    tendon mode's PIP-DIP actuator taking the sum of the two joint targets.
+    """
+
+    def __init__(self, task: Task) -> None:
+        from dataclasses import fields, replace
+
+        from studio.model.objects import INSTANCES
+        from studio.policies.scripted import TIMELINE, ScriptedGrasp
+
+        if task.design is None:
+            raise SimError("the scripted controller needs a task built with Task.for_design")
+        if task.objects != tuple(i.key for i in INSTANCES):
+            raise SimError("the scripted controller needs the benchmark's one-hot object order")
+        self.task, lay, cfg = task, task.layout, task.config
+        k = cfg.episode_s / TIMELINE.end
+        times = {f.name: getattr(TIMELINE, f.name) * k for f in fields(TIMELINE)
+                 if f.name not in ("lift_height", "hover")}
+        self.script = ScriptedGrasp(task.design, replace(TIMELINE, **times))
+        scene = task.scene
+        self._nm = scene.n_mount_act
+        self._lo, self._hi = scene.ctrlrange[:, 0], scene.ctrlrange[:, 1]
+        self._rate = np.where(scene.mount_is_slide, cfg.mount_speed,
+                              cfg.mount_turn_rate) * cfg.control_dt
+        joints = [f"{f}_{j}" for f in FINGERS for j in ("abd", "mcp", "pip", "dip")]
+        self._hand = np.zeros((len(scene.actuators) - self._nm, 16))  # (hand acts, 16)
+        for i, name in enumerate(scene.actuators[self._nm:]):
+            joint = name.removesuffix("_act")
+            for part in (joint.replace("pipdip", "pip"), joint.replace("pipdip", "dip")):
+                if part in joints:
+                    self._hand[i, joints.index(part)] = 1.0
+        self._sl = {n: lay.obs_slice(n) for n in ("time", "object_id", "object_pos",
+                                                   "object_quat", "mount_qpos", "mount_target")}
+        self._model = scene.models[0]
+        self._data = mujoco.MjData(self._model)
+        self._site = self._model.site("palm_center").id
+        self._xy = np.zeros((0, 3))
+        self._yaw = np.zeros(0)
+
+    def _capture(self, rows: np.ndarray, obs: np.ndarray) -> None:
+        """World position and yaw of the object in `rows` (their episodes' first step)."""
+        m, d, s = self._model, self._data, self.task.scene
+        for r in rows.tolist():
+            d.qpos[:] = m.qpos0
+            d.qpos[s.mount_qadr] = obs[r, self._sl["mount_qpos"]]
+            mujoco.mj_kinematics(m, d)
+            rot = d.site_xmat[self._site].reshape(3, 3)
+            self._xy[r] = d.site_xpos[self._site] + rot @ obs[r, self._sl["object_pos"]]
+            q_world = np.zeros(4)
+            q_palm = np.zeros(4)
+            mujoco.mju_mat2Quat(q_palm, rot.ravel())
+            mujoco.mju_mulQuat(q_world, q_palm, obs[r, self._sl["object_quat"]])
+            x_axis = np.zeros(3)
+            mujoco.mju_rotVecQuat(x_axis, np.array([1.0, 0.0, 0.0]), q_world)
+            self._yaw[r] = np.arctan2(x_axis[1], x_axis[0])
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        n, cfg = obs.shape[0], self.task.config
+        if self._xy.shape[0] != n:
+            self._xy, self._yaw = np.zeros((n, 3)), np.zeros(n)
+        t = obs[:, self._sl["time"]][:, 0] * cfg.episode_s
+        first = np.flatnonzero(t == 0.0)
+        if first.size:
+            self._capture(first, obs)
+        index = obs[:, self._sl["object_id"]].argmax(axis=1)
+        mount, fingers = self.script.targets(index, self._xy, self._yaw, t + cfg.control_dt)
+        out = np.empty((n, self._lo.size))
+        nm = self._nm
+        out[:, :nm] = (mount - obs[:, self._sl["mount_target"]]) / self._rate
+        hand = fingers @ self._hand.T
+        lo, hi = self._lo[nm:], self._hi[nm:]
+        out[:, nm:] = 2.0 * (hand - lo) / (hi - lo) - 1.0
+        return np.clip(out, -1.0, 1.0)

@@ -1,0 +1,207 @@
+"""Policy checkpoints: a torch file with the TaskLayout it was trained on, checked before use.
+
+Format (a dict saved with `torch.save`, loaded with `weights_only=True`):
+
+    {"format": "dash-policy", "version": 1, "layout": TaskLayout.to_json(),
+     "kind": "mlp", "hidden": [256, 256], "state_dict": {...}}
+
+`kind = "mlp"` is a plain tanh MLP from observations to actions. `kind = "ppo"` is the
+trained actor-critic (`studio.policies.networks.ActorCritic`: running observation normalizer,
+Gaussian actor, critic) with `{"model": {"obs_dim", "act_dim", "hidden"}, "design": design
+JSON, "training": {...}, "base": "none" | "scripted", "residual_scale": {block: scale}}`; it
+runs as its deterministic mean, added to its base controller's action when the base is not
+`none` (`studio.policies.residual`). The layout check comes first, so a checkpoint for another
+action mode, level or observation layout fails with one clear error.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from studio.errors import SimError
+from studio.task.spaces import TaskLayout, check_layout
+
+__all__ = [
+    "CHECKPOINT_FORMAT",
+    "checkpoint_base",
+    "MLPPolicy",
+    "PPOPolicy",
+    "load_checkpoint",
+    "load_policy",
+    "load_ppo_model",
+    "save_checkpoint",
+    "save_ppo_policy",
+]
+
+CHECKPOINT_FORMAT = "dash-policy"
+"""Value of the `format` key of a policy checkpoint."""
+
+
+class MLPPolicy:
+    """A torch MLP `obs -> tanh(...) -> action`, run in float32 without gradients."""
+
+    def __init__(self, layout: TaskLayout, hidden: tuple[int, ...] = (256, 256),
+                 state_dict: dict[str, Any] | None = None, seed: int = 0) -> None:
+        import torch
+
+        self.layout, self.hidden = layout, tuple(int(h) for h in hidden)
+        layers: list[torch.nn.Module] = []
+        width = layout.obs_dim
+        with torch.random.fork_rng(devices=[]):  # seeded weights, global RNG untouched
+            torch.manual_seed(seed)
+            for h in self.hidden:
+                layers += [torch.nn.Linear(width, h), torch.nn.Tanh()]
+                width = h
+            layers.append(torch.nn.Linear(width, layout.act_dim))
+        self.net = torch.nn.Sequential(*layers)
+        if state_dict is not None:
+            try:
+                self.net.load_state_dict(state_dict)
+            except (RuntimeError, KeyError) as exc:
+                raise SimError(f"checkpoint weights do not fit an MLP {list(self.hidden)}: "
+                               f"{str(exc).splitlines()[0]}") from None
+        self.net.eval()
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        import torch
+
+        with torch.inference_mode():
+            x = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32))
+            return torch.clamp(self.net(x), -1.0, 1.0).numpy().astype(float)
+
+
+def save_checkpoint(path: str | os.PathLike[str], policy: MLPPolicy, **extra: Any) -> Path:
+    """Write an MLP policy checkpoint (atomically)."""
+    import io
+
+    import torch
+
+    from studio.atomic import write_bytes_atomic
+
+    doc = {"format": CHECKPOINT_FORMAT, "version": 1, "layout": policy.layout.to_json(),
+           "kind": "mlp", "hidden": list(policy.hidden),
+           "state_dict": policy.net.state_dict(), **extra}
+    buf = io.BytesIO()
+    torch.save(doc, buf)
+    return write_bytes_atomic(Path(path), buf.getvalue())
+
+
+def load_checkpoint(path: str | os.PathLike[str]) -> tuple[TaskLayout, dict[str, Any]]:
+    """Read a checkpoint; returns its layout and the whole document."""
+    import pickle
+
+    import torch
+
+    p = Path(path)
+    try:
+        doc = torch.load(p, map_location="cpu", weights_only=True)
+    except FileNotFoundError:
+        raise SimError(f"policy checkpoint {str(p)!r} does not exist") from None
+    except (OSError, RuntimeError, EOFError, pickle.UnpicklingError) as exc:
+        raise SimError(f"{str(p)!r} is not a readable torch checkpoint: "
+                       f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
+    if not isinstance(doc, dict) or "layout" not in doc:
+        raise SimError(f"{str(p)!r} is not a policy checkpoint: it has no 'layout' entry")
+    return TaskLayout.from_json(doc["layout"], source=str(p)), doc
+
+
+class PPOPolicy:
+    """A trained actor-critic run as its deterministic mean (normalizer included), on top of
+    its base controller when it is a residual policy."""
+
+    def __init__(self, layout: TaskLayout, model: Any, doc: dict[str, Any],
+                 task: Any = None) -> None:
+        from studio.policies.residual import ResidualPolicy, base_policy, scale_vector
+
+        self.layout, self.model = layout, model
+        self.design = doc.get("design")
+        """The design JSON the policy was trained on (None if not recorded)."""
+        self.training = doc.get("training", {})
+        self.base = checkpoint_base(doc)
+        """Base controller of a residual policy (`none`: the network acts alone)."""
+        self._residual = None
+        if self.base != "none":
+            if task is None:
+                raise SimError(f"policy base {self.base!r} needs the task it runs on")
+            self._residual = ResidualPolicy(base_policy(self.base, task), model,
+                                            scale_vector(layout, doc.get("residual_scale")))
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        if self._residual is not None:
+            return self._residual.act(obs)
+        return self.model.act(obs)
+
+
+def checkpoint_base(doc: dict[str, Any]) -> str:
+    """The base controller a checkpoint document declares (`none` when it declares none)."""
+    from studio.policies.residual import check_base
+
+    return check_base(str(doc.get("base", "none")))
+
+
+def save_ppo_policy(path: str | os.PathLike[str], model: Any, layout_json: dict[str, Any],
+                    **extra: Any) -> Path:
+    """Write a trained ActorCritic as a `kind = "ppo"` checkpoint (atomically)."""
+    import io
+
+    import torch
+
+    from studio.atomic import write_bytes_atomic
+
+    doc = {"format": CHECKPOINT_FORMAT, "version": 1, "layout": layout_json, "kind": "ppo",
+           "model": model.config(), "state_dict": model.state_dict(), **extra}
+    buf = io.BytesIO()
+    torch.save(doc, buf)
+    return write_bytes_atomic(Path(path), buf.getvalue())
+
+
+def load_ppo_model(path: str | os.PathLike[str], task_layout: TaskLayout,
+                   base: str | None = None) -> Any:
+    """The ActorCritic of a `ppo` checkpoint, layout (and base, if given) checked, for
+    fine-tuning from it."""
+    layout, doc = load_checkpoint(path)
+    check_layout(task_layout, layout, source=f"policy {str(path)!r}")
+    if base is not None and checkpoint_base(doc) != base:
+        raise SimError(f"policy {str(path)!r} is a residual of base {checkpoint_base(doc)!r}; "
+                       f"this training uses base {base!r}")
+    return _ppo_model(path, doc)
+
+
+def _ppo_model(path: str | os.PathLike[str], doc: dict[str, Any]) -> Any:
+    from studio.policies.networks import ActorCritic
+
+    if doc.get("kind") != "ppo":
+        raise SimError(f"policy {str(path)!r} has kind {doc.get('kind')!r}; fine-tuning needs a "
+                       f"ppo checkpoint (written by `studio train`)")
+    cfg = doc.get("model") or {}
+    try:
+        model = ActorCritic(int(cfg["obs_dim"]), int(cfg["act_dim"]), tuple(cfg["hidden"]))
+        model.load_state_dict(doc["state_dict"])
+    except (TypeError, KeyError, RuntimeError) as exc:
+        raise SimError(f"policy {str(path)!r}: its weights do not load: "
+                       f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
+                       ) from None
+    model.eval()
+    return model
+
+
+def load_policy(path: str | os.PathLike[str], task: Any) -> MLPPolicy | PPOPolicy:
+    """Load a checkpoint for `task` (a `studio.task.env.Task`, or only its TaskLayout for a
+    policy without a base controller), checking the layout before building the policy."""
+    task_layout = task if isinstance(task, TaskLayout) else task.layout
+    layout, doc = load_checkpoint(path)
+    check_layout(task_layout, layout, source=f"policy {str(path)!r}")
+    kind = doc.get("kind")
+    if kind == "ppo":
+        return PPOPolicy(layout, _ppo_model(path, doc), doc,
+                         None if isinstance(task, TaskLayout) else task)
+    if kind != "mlp":
+        raise SimError(f"policy {str(path)!r} has kind {kind!r}; this studio runs: mlp, ppo")
+    hidden = doc.get("hidden")
+    if not isinstance(hidden, (list, tuple)) or not all(isinstance(h, int) for h in hidden):
+        raise SimError(f"policy {str(path)!r}: 'hidden' must be a list of layer widths")
+    return MLPPolicy(layout, tuple(hidden), doc.get("state_dict"))

@@ -1,0 +1,106 @@
+"""Residual policies: a learned correction on top of the design's scripted grasp.
+
+Why (measured on v5, 2 cores, README "Expert policies"): PPO from a palm-down start had to
+discover a pitched two-finger scissor pinch on its own and reached no success in 1.4M steps
+(the ~5M-step budget of the issue is 35 min of physics here, per try). The scripted grasp
+(`studio.policies.scripted`) already finds the pinch for any design, but it is open loop: it
+reads the object's pose once at the start, so an object pushed by the external force, or
+one that rolls, escapes it. Residual policy learning (Silver et al. 2018, Johannink et al.
+2019) keeps the script as the base action and trains only the correction:
+
+    a = clip(a_base(s) + scale * a_net(s), -1, 1)
+
+`a_net` is the ActorCritic's Gaussian (training) or its mean (evaluation); it sees the whole
+observation (object pose and velocity, goal, one-hot object, time), so it can follow a moving
+object, squeeze harder or carry the object toward the goal. A freshly initialized network
+outputs about 0, so training starts from the script's score and PPO improves on it. The
+base is rebuilt from each design's own grasp plan, which is what makes a residual policy
+transferable between designs.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from studio.errors import SimError
+
+if TYPE_CHECKING:
+    from studio.task.env import StepResult, Task, TaskEnv
+
+__all__ = ["BASES", "DEFAULT_BASE", "RESIDUAL_INIT_LOG_STD", "RESIDUAL_SCALE", "ResidualEnv",
+           "ResidualPolicy", "base_policy", "check_base", "scale_vector"]
+
+BASES: tuple[str, ...] = ("none", "scripted")
+"""Base controllers a policy can be a residual of; `none`: the network acts alone."""
+DEFAULT_BASE = "scripted"
+"""Base of the experts `studio train` makes unless told otherwise."""
+RESIDUAL_SCALE: dict[str, float] = {"mount": 0.25, "hand": 0.1}
+"""Scale of the network's output added to the base action, by action block (actions lie in
+[-1, 1]). Mount: 0.25 of the mount speed follows an object pushed at up to ~12 cm/s. Hand:
+the scissor pinch is force-limited (0.9 N m abduction drives, kp 3 N m/rad), so 1 deg of
+abduction jitter changes the pinch by ~0.9 N against a 1.5 N object weight; measured on v5,
+white noise of 0.05 on the hand actions alone cut the script's success from 0.29 to 0.08,
+the same on the mount actions to 0.25. 0.1 lets the network add ~2 deg of squeeze."""
+
+
+def check_base(base: str) -> str:
+    """`base` if it is one of BASES, else one clear error."""
+    if base not in BASES:
+        raise SimError(f"policy base {base!r} is unknown; allowed: {', '.join(BASES)}")
+    return base
+
+
+def base_policy(base: str, task: Task) -> Any:
+    """The base controller `base` on `task`, or None for `none`."""
+    from studio.policies.builtin import ScriptedPolicy
+
+    return ScriptedPolicy(task) if check_base(base) == "scripted" else None
+
+
+def scale_vector(layout: Any, scale: dict[str, float] | None = None) -> np.ndarray:
+    """Per-action residual scale [act_dim] of a layout from per-block scales."""
+    scale = RESIDUAL_SCALE if scale is None else scale
+    missing = [name for name, _ in layout.act if name not in scale]
+    if missing:
+        raise SimError(f"residual scale has no entry for action block {missing[0]!r}")
+    return np.concatenate([np.full(k, float(scale[name])) for name, k in layout.act])
+
+
+RESIDUAL_INIT_LOG_STD = -1.0
+"""Initial log std of a residual policy's Gaussian (std 0.37, i.e. 0.09 of the mount speed and
+0.04 of the hand range after scaling); the network-alone policy starts at PPOConfig's -0.7."""
+
+
+class ResidualEnv:
+    """A TaskEnv whose actions are residuals on `base` (PPO trains through it)."""
+
+    def __init__(self, env: TaskEnv, base: Any, scale: np.ndarray) -> None:
+        self.env, self.base, self.scale = env, base, np.asarray(scale, dtype=float)
+        self._obs: np.ndarray | None = None
+
+    def reset(self) -> np.ndarray:
+        self._obs = self.env.reset()
+        return self._obs
+
+    def step(self, action: np.ndarray) -> StepResult:
+        if self._obs is None:
+            self.reset()
+        assert self._obs is not None
+        res = self.env.step(self.base.act(self._obs) + self.scale * np.asarray(action))
+        self._obs = res.obs
+        return res
+
+    def close(self) -> None:
+        self.env.close()
+
+
+class ResidualPolicy:
+    """A trained residual network run on top of its base, as a Policy (deterministic)."""
+
+    def __init__(self, base: Any, net: Any, scale: np.ndarray) -> None:
+        self.base, self.net, self.scale = base, net, np.asarray(scale, dtype=float)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return np.clip(self.base.act(obs) + self.scale * self.net.act(obs), -1.0, 1.0)

@@ -1,0 +1,72 @@
+"""Messages a search task sends back to the run process, which alone writes the store.
+
+Frozen, picklable dataclasses (they cross process queues and Ray's object store). Every task
+ends with exactly one `TaskDone`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from studio.search.transfer import StoneRecord
+
+__all__ = ["Message", "SeedScored", "StoneDone", "TaskDone"]
+
+
+@dataclass(frozen=True)
+class SeedScored:
+    """An initial-pool design scored with its expert."""
+
+    design_id: int
+    """designs.id of the seed."""
+    auc: float
+    """M [%]."""
+    success_at_zero: float
+    """S(0)."""
+    per_object: dict[str, float] = field(default_factory=dict)
+    """M per object [%]."""
+    curve: list[dict[str, float]] = field(default_factory=list)
+    """S(F) points."""
+    wall_s: float = 0.0
+    """Evaluation time [s]."""
+
+    def scores(self) -> dict[str, Any]:
+        """The store's score columns."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class StoneDone:
+    """One finished stepping stone of a candidate's chain."""
+
+    candidate_id: int
+    """candidates.id."""
+    stone: int
+    """Stone number along the whole chain (1 = first step from the source)."""
+    offset: int
+    """Stones recorded before this chain segment started."""
+    record: StoneRecord
+    """What happened at the stone."""
+    vector: list[float]
+    """The stone's normalized design vector."""
+    policy_sha256: str
+    """sha256 of the stone's policy file."""
+
+
+@dataclass(frozen=True)
+class TaskDone:
+    """The end of a task."""
+
+    key: str
+    """The task's key (`seed:<id>` or `chain:<id>`)."""
+    stopped: bool
+    """Whether the run was stopping when the task ended."""
+    error: str | None = None
+    """None on success, else a one-line description."""
+    crashed: bool = False
+    """A failure worth retrying (a dead worker, an unexpected exception), as opposed to a
+    StudioError, which would fail again."""
+
+
+Message = SeedScored | StoneDone | TaskDone

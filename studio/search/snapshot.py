@@ -1,0 +1,205 @@
+"""RunSnapshot: what the studio shows of a search run, built from rows of its store.
+
+Read one with `RunStore.open(DIR, readonly=True).snapshot()`; `RunStore.signature()` is the
+cheap poll that tells when a new snapshot is due. This module holds no SQL.
+"""
+
+from __future__ import annotations
+
+import bisect
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from studio.design import HandDesign
+from studio.search.lock import is_running
+
+__all__ = ["SNAPSHOT_COLUMNS", "Elite", "Progress", "RunSnapshot", "build_snapshot"]
+
+SNAPSHOT_COLUMNS = ("id", "key", "kind", "name", "candidate_id", "stone", "source_id", "lineage",
+                    "auc", "success_at_zero", "per_object", "env_steps", "fine_tuned", "in_pool",
+                    "parameters", "policy", "policy_sha256", "vector")
+"""Columns of `designs` a snapshot reads, in the order `build_snapshot` takes its rows."""
+
+
+@dataclass(frozen=True)
+class Elite:
+    """One design of a run's elite pool (an `in_pool` row of `designs`)."""
+
+    id: int
+    """Row id in the run's `designs` table."""
+    name: str
+    """Stored name: the preset of a seed, `c<candidate>s<stone>` of a stone."""
+    kind: str
+    """`seed` or `stone`."""
+    candidate_id: int | None
+    """The candidate whose chain produced it (None for seeds)."""
+    stone: int
+    """Stepping stones from its source design (0 for seeds)."""
+    source_id: int | None
+    """The pool design its chain started from (None for seeds)."""
+    lineage: tuple[int, ...]
+    """Designs whose policies it descends from, root first."""
+    auc: float | None
+    """M [%]; None for a seed not scored yet."""
+    success_at_zero: float | None
+    """S(0), success rate without external force."""
+    per_object: dict[str, float]
+    """M per object [%]."""
+    parameters: dict[str, Any]
+    """Every design parameter by name (`HandDesign.parameters()`)."""
+    policy: str
+    """Its expert policy file, relative to the run folder."""
+    env_steps: int
+    """Environment steps spent fine-tuning it."""
+    fine_tuned: bool
+    """Whether its policy was fine-tuned (False: it passed q with its source's policy)."""
+    policy_sha256: str = ""
+    """sha256 the run recorded for its policy file."""
+    vector: tuple[float, ...] = ()
+    """Its normalized design vector."""
+
+    def design(self, run: str = "") -> HandDesign:
+        """The design, named after the run and the row (`RUN-d<id>-<name>`)."""
+        label = f"{run}-d{self.id}-{self.name}" if run else f"d{self.id}-{self.name}"
+        return HandDesign.from_parameters(self.parameters, name=label[:64])
+
+    @property
+    def label(self) -> str:
+        """Short text naming it in menus: `#id name (M %)`."""
+        m = "unscored" if self.auc is None else f"M {self.auc:.1f} %"
+        return f"#{self.id} {self.name} ({m})"
+
+
+@dataclass(frozen=True)
+class Progress:
+    """The run's history, one entry per scored design in commit (id) order."""
+
+    evaluated: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Designs evaluated so far, 1..n (n,)."""
+    best: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Best M of every design scored so far [%] (n,)."""
+    median: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Median M of the scored elite pool so far [%] (n,)."""
+    pool: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Pool size so far (n,)."""
+    env_steps: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Environment steps spent so far (fine-tuning) (n,)."""
+
+
+@dataclass(frozen=True)
+class RunSnapshot:
+    """A run as the studio shows it."""
+
+    name: str
+    """The run folder's name (its key in the runs folder)."""
+    run_dir: Path
+    """The run folder."""
+    status: str
+    """running | stopped | finished | failed (a run whose process died reads as failed),
+    or `unreadable` when the store cannot be read (`reason` says why)."""
+    reason: str | None = None
+    """Why it is stopped or failed."""
+    N: int | None = None
+    """Candidates the run samples in all."""
+    candidates_done: int = 0
+    """Candidates whose chain ended (done, abandoned or failed)."""
+    candidates_running: int = 0
+    """Candidates whose chain is under way."""
+    designs_evaluated: int = 0
+    """Designs with a score, seeds included."""
+    pool_size: int = 0
+    """Designs in the elite pool."""
+    best_auc: float | None = None
+    """Best M so far [%]."""
+    env_steps: int = 0
+    """Environment steps spent fine-tuning, all designs."""
+    updated_at: float | None = None
+    """Last write of the run's meta [s since the epoch]."""
+    elites: tuple[Elite, ...] = ()
+    """The elite pool ranked by M, best first (ties: the earlier); unscored seeds last."""
+    progress: Progress = field(default_factory=Progress)
+    """History for the progress plots."""
+    events: tuple[str, ...] = ()
+    """The latest event messages, newest first."""
+    config: dict[str, Any] = field(default_factory=dict)
+    """The run's search config (SearchConfig JSON)."""
+    verified: frozenset[int] = frozenset()
+    """Elites whose policy file exists and matches its recorded sha256 (the runs watcher
+    checks them off the UI thread; only these are offered to play or evaluate)."""
+
+    @property
+    def fraction_done(self) -> float:
+        """Candidates ended / N, in [0, 1]."""
+        return min(1.0, self.candidates_done / self.N) if self.N else 0.0
+
+    def elite(self, design_id: int) -> Elite | None:
+        return next((e for e in self.elites if e.id == design_id), None)
+
+
+def build_snapshot(run_dir: Path, name: str | None, meta: dict[str, Any],
+                   rows: list[tuple[Any, ...]], by_status: dict[str, int],
+                   events: tuple[str, ...]) -> RunSnapshot:
+    """Everything the runs list, the gallery and the progress plots show of one run.
+
+    Args:
+      meta: the store's meta table, decoded.
+      rows: `designs` rows in id order, SNAPSHOT_COLUMNS (JSON columns still encoded).
+      by_status: candidates per status.
+      events: the latest event messages, newest first.
+    """
+    run_dir = Path(run_dir)
+    status, reason = meta.get("status", "stopped"), meta.get("reason")
+    if status == "running" and not is_running(run_dir):
+        status, reason = "failed", ("the run process ended without closing the run "
+                                    "(killed or crashed); resume continues it")
+    elites, scored_auc, scored_pool, scored_steps = [], [], [], []
+    steps_total = 0
+    for (rid, _key, kind, dname, cid, stone, source, lineage, auc, s0, per_object, steps,
+         tuned, in_pool, params, policy, sha, vector) in rows:
+        steps_total += int(steps or 0)
+        if auc is not None:
+            scored_auc.append(float(auc))
+            scored_pool.append(bool(in_pool))
+            scored_steps.append(steps_total)
+        if in_pool:
+            elites.append(Elite(
+                int(rid), str(dname), str(kind), None if cid is None else int(cid), int(stone),
+                None if source is None else int(source), tuple(json.loads(lineage)),
+                None if auc is None else float(auc), None if s0 is None else float(s0),
+                json.loads(per_object) if per_object else {}, json.loads(params), str(policy),
+                int(steps or 0), bool(tuned), str(sha or ""),
+                tuple(json.loads(vector)) if vector else ()))
+    elites.sort(key=lambda e: (e.auc is None, -(e.auc or 0.0), e.id))
+    config = meta.get("config") or {}
+    done = sum(int(by_status.get(k, 0)) for k in ("done", "abandoned", "failed"))
+    return RunSnapshot(
+        name=name or run_dir.name, run_dir=run_dir, status=status, reason=reason,
+        N=config.get("N"), candidates_done=done,
+        candidates_running=int(by_status.get("running", 0)),
+        designs_evaluated=len(scored_auc), pool_size=len(elites),
+        best_auc=max(scored_auc) if scored_auc else None, env_steps=steps_total,
+        updated_at=meta.get("updated_at"), elites=tuple(elites),
+        progress=_progress(scored_auc, scored_pool, scored_steps), events=events,
+        config=config)
+
+
+def _progress(auc: list[float], in_pool: list[bool], steps: list[int]) -> Progress:
+    """Running best, running median of the pool, pool size and steps per scored design."""
+    n = len(auc)
+    if n == 0:
+        return Progress()
+    median = np.empty(n)
+    pooled: list[float] = []
+    for k, (m, pooled_now) in enumerate(zip(auc, in_pool, strict=True)):
+        if pooled_now:
+            bisect.insort(pooled, m)
+        p = len(pooled)
+        median[k] = 0.5 * (pooled[(p - 1) // 2] + pooled[p // 2]) if p else np.nan
+    return Progress(evaluated=np.arange(1, n + 1, dtype=float),
+                    best=np.maximum.accumulate(np.asarray(auc, dtype=float)), median=median,
+                    pool=np.cumsum(np.asarray(in_pool, dtype=float)),
+                    env_steps=np.asarray(steps, dtype=float))

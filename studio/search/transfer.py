@@ -1,0 +1,161 @@
+"""Policy transfer by robot interpolation (the paper's stepping stones, REvolveR-style).
+
+From a source design and its policy to a target design: stones every `xi` of normalized
+distance along the straight segment (the last stone is the target itself); at each stone the
+policy of the previous stone is evaluated first and fine-tuned only when it scores below the
+threshold `q` (Meta-Evolve / REvolveR's "skip when it already passes"). Stop rules:
+
+- the chain reaches the target (every stone recorded);
+- `max_failed` consecutive stones stay below `q` even after fine-tuning: the target region
+  is judged bad and the chain is abandoned (its records are kept: they still say something);
+- `should_stop()` turns true (SIGTERM, a UI stop): the current stone finishes first.
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from studio.design import HandDesign
+from studio.errors import SimError
+from studio.task.auc import passes_q
+
+__all__ = ["StoneRecord", "TransferConfig", "stepping_stones", "transfer"]
+
+
+@dataclass(frozen=True)
+class TransferConfig:
+    """Interpolation, threshold and budgets of one transfer."""
+
+    xi: float = 0.1
+    """Stone spacing in the normalized design space (each parameter scaled by its range)."""
+    q: float = 20.0
+    """Pool threshold [%]: a stone passes, and joins the pool, when `passes_q(M, q)` (M >= q)."""
+    eps: float = 1e-6
+    """Distance at which a stone counts as the target."""
+    budget: str = "stone"
+    """Fine-tuning budget of a stone (`studio.learn.trainer.BUDGETS`)."""
+    eval_goals: int = 4
+    """Goals per instance and force level in a stone's evaluation."""
+    max_failed: int = 2
+    """Consecutive stones below q after fine-tuning that abandon the chain."""
+    seed: int = 0
+    """Seed of evaluations and fine-tuning (stone k fine-tunes with seed + index_offset + k)."""
+    index_offset: int = 0
+    """Stones of this chain done before (a resumed chain): keeps the fine-tuning seeds of a
+    resumed chain equal to those of an uninterrupted one."""
+
+    def __post_init__(self) -> None:
+        if not (0 < self.xi <= 1.0 * np.sqrt(19)):
+            raise SimError(f"xi = {self.xi!r}; must be a positive normalized distance")
+        if self.max_failed < 1:
+            raise SimError(f"max_failed = {self.max_failed!r}; must be >= 1")
+
+
+@dataclass(frozen=True)
+class StoneRecord:
+    """What happened at one stone."""
+
+    index: int
+    """Stone number along the chain, 1 = first step from the source."""
+    parameters: dict[str, Any]
+    """The stone's design parameters."""
+    distance_to_target: float
+    """Normalized distance left to the target."""
+    auc: float
+    """M of the stone's final policy [%]."""
+    success_at_zero: float
+    """S(0) of the stone's final policy."""
+    fine_tuned: bool
+    """Whether the inherited policy was fine-tuned (False: it already passed q)."""
+    passed: bool
+    """`passes_q(auc, q)`."""
+    env_steps: int
+    """Training steps spent at this stone."""
+    wall_s: float
+    """Wall time of the stone (evaluations included) [s]."""
+    policy: str
+    """Policy file of the stone."""
+    per_object: dict[str, float] = field(default_factory=dict)
+    """M of each object under the stone's final policy [%]."""
+    curve: list[dict[str, float]] = field(default_factory=list)
+    """S(F) of the stone's final policy: [{"force", "success"}]."""
+
+
+def stepping_stones(source: np.ndarray, target: np.ndarray, xi: float,
+                    eps: float = 1e-6) -> list[np.ndarray]:
+    """Normalized stones from `source` (excluded) to `target` (included), `xi` apart.
+
+    Algorithm 1's `theta += xi * (new - theta) / |new - theta|` while `|theta - new| > eps`,
+    with the last step shortened so that the last stone is the target itself.
+    """
+    theta, new = np.asarray(source, dtype=float).copy(), np.asarray(target, dtype=float)
+    out = []
+    while (dist := float(np.linalg.norm(new - theta))) > eps:
+        step = min(xi, dist)
+        theta = theta + step * (new - theta) / dist
+        if step == dist:
+            theta = new.copy()
+        out.append(theta.copy())
+    return out
+
+
+def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
+             out_dir: str | Path, config: TransferConfig | None = None, *,
+             progress_fn: Callable[[StoneRecord], None] | None = None,
+             should_stop: Callable[[], bool] | None = None) -> list[StoneRecord]:
+    """Transfer `source_policy` from `source` to `target`; one record per stone visited."""
+    from studio.learn.trainer import train_design
+    from studio.policies.checkpoint import load_policy
+    from studio.task.env import Task
+    from studio.task.metric import evaluate
+
+    config = config or TransferConfig()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    policy = Path(source_policy)
+    records: list[StoneRecord] = []
+    failed = 0
+    stones = stepping_stones(source.normalized(), target.normalized(), config.xi, config.eps)
+    for k, unit in enumerate(stones, start=1):
+        t0 = time.perf_counter()
+        design = HandDesign.from_normalized(unit, fingertip=target.fingertip, name=f"stone{k}")
+        task = Task.for_design(design)
+
+        def score(path: Path, task: Task = task) -> Any:
+            return evaluate(task, load_policy(path, task), goals=config.eval_goals,
+                            seed=config.seed)
+
+        ev, steps, tuned = score(policy), 0, False
+        stone_policy = out / f"stone_{k:02d}.pt"
+        if not passes_q(ev.auc, config.q):
+            result = train_design(design, stone_policy, config.budget, init=policy,
+                                  seed=config.seed + config.index_offset + k,
+                                  should_stop=should_stop)
+            steps, tuned = result.steps, True
+            ev = score(stone_policy)
+        else:
+            shutil.copyfile(policy, stone_policy)
+        policy = stone_policy
+        passed = passes_q(ev.auc, config.q)
+        failed = 0 if passed else failed + 1
+        rec = StoneRecord(k, design.parameters(), float(np.linalg.norm(target.normalized() - unit)),
+                          float(ev.auc), float(ev.success_at_zero), tuned, passed, int(steps),
+                          time.perf_counter() - t0, str(stone_policy),
+                          dict(ev.per_object), ev.to_json()["curve"])
+        records.append(rec)
+        if progress_fn is not None:
+            progress_fn(rec)
+        if failed >= config.max_failed or (should_stop is not None and should_stop()):
+            break
+    return records
+
+
+def records_json(records: list[StoneRecord]) -> list[dict[str, Any]]:
+    return [asdict(r) for r in records]

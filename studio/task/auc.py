@@ -1,0 +1,68 @@
+"""The robustness metric's maths: the force grid and M = (1/Fmax) * integral of S(F) dF."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from studio.errors import SimError
+
+__all__ = ["F_MAX", "auc", "check_force_grid", "force_grid", "passes_q"]
+
+F_MAX = 1.0
+"""Largest external force of the metric, the paper's Fmax [N]."""
+
+
+def force_grid(levels: int = 11, f_max: float = F_MAX) -> np.ndarray:
+    """`levels` evenly spaced force magnitudes from 0 to `f_max` [N], shape [levels]."""
+    if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)) or levels < 2:
+        raise SimError(f"force levels = {levels!r}; need an integer >= 2 (0 N and Fmax)")
+    if not np.isfinite(f_max) or f_max <= 0:
+        raise SimError(f"Fmax = {f_max!r} N; must be a positive number")
+    return np.linspace(0.0, float(f_max), int(levels))
+
+
+def check_force_grid(forces: Sequence[float] | np.ndarray) -> np.ndarray:
+    """Validate a force grid: finite, starting at 0 N, strictly increasing; returns it [N]."""
+    try:
+        f = np.asarray(forces, dtype=float)
+    except (TypeError, ValueError):
+        raise SimError(f"force grid {forces!r} is not a list of numbers [N]") from None
+    if f.ndim != 1 or f.size < 2:
+        raise SimError(f"force grid {f.tolist()} needs at least two levels, 0 N and Fmax")
+    if not np.all(np.isfinite(f)):
+        raise SimError(f"force grid {f.tolist()} has a value that is not finite")
+    if np.any(f < 0):
+        raise SimError(f"force grid {f.tolist()} has a negative force; forces are >= 0 N")
+    if np.any(np.diff(f) <= 0):
+        raise SimError(f"force grid {f.tolist()} is not strictly increasing")
+    if f[0] != 0.0:
+        raise SimError(f"force grid {f.tolist()} must start at 0 N (the integral is from 0)")
+    return f
+
+
+def auc(forces: Sequence[float] | np.ndarray, success: Sequence[float] | np.ndarray) -> float:
+    """M = (1/Fmax) * trapezoid integral of S over [0, Fmax], in [0, 1]; Fmax = forces[-1].
+
+    Args:
+      forces: strictly increasing force magnitudes from 0 N, [K].
+      success: success rates S(F) in [0, 1] at those forces, [K].
+    """
+    f = check_force_grid(forces)
+    s = np.asarray(success, dtype=float)
+    if s.shape != f.shape:
+        raise SimError(f"success rates have shape {s.shape}; the force grid has {f.shape}")
+    if np.any(~np.isfinite(s)) or np.any(s < 0) or np.any(s > 1):
+        raise SimError(f"success rates {s.tolist()} must lie in [0, 1]")
+    area = float(np.sum(0.5 * (s[1:] + s[:-1]) * np.diff(f)))
+    return area / float(f[-1])
+
+
+def passes_q(auc: float, q: float) -> bool:
+    """The threshold rule, one everywhere: M = `auc` [%] passes q [%] when it reaches it.
+
+    A stepping stone that passes is not fine-tuned (or its fine-tuning succeeded) and joins the
+    search's pool; `train_to_threshold` stops at the first score that passes.
+    """
+    return bool(auc >= q)

@@ -1,0 +1,270 @@
+"""TaskEnv: N episodes of the benchmark task stepped together (observations, actions, success).
+
+Observation blocks (all in the palm frame of the `palm_center` site unless noted; the order
+and sizes are `Task.layout.obs`):
+
+    finger_qpos [16], finger_qvel [16]  hand joints, FINGER_JOINTS order [rad, rad/s]
+    mount_qpos [6], mount_qvel [6]      mount joints (the arm), world frame [m, rad, /s]
+    mount_target [6]                    the mount's position targets (actions move them)
+    object_pos [3], object_quat [4]     object pose (quat w >= 0) [m]
+    object_linvel [3]                   object velocity relative to the palm [m/s]
+    goal_pos [3], goal_quat [4]         goal pose; goal_quat is identity at level grasp
+    tip_pos [12]                        fingertip sites, FINGERS order [m]
+    object_id [n_objects]               one-hot instance, `Task.objects` order
+    time [1]                            elapsed fraction of the episode, 0..1
+
+Actions lie in [-1, 1] (clipped): the first block moves the mount's position targets by
+`a * mount_speed * control_dt` (slides) or `a * mount_turn_rate * control_dt` (hinges), within
+the ctrlrange; the second sets the hand's actuator targets absolutely, -1..1 onto ctrlrange.
+Episodes are deterministic functions of `(seed, key, episode number)`, so rows that share a
+key (the same goal at several force levels) share start pose, goal and force direction.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from studio.design import HandDesign
+from studio.errors import SimError
+from studio.task.backend import BatchedSim
+from studio.task.definition import SuccessTerms, TaskConfig, reward, success_terms, task_layout
+from studio.task.instances import SceneModels, all_instance_names, benchmark_instances
+from studio.task.rotations import (
+    quat_from_axis_angle,
+    quat_mul,
+    random_quat,
+    random_unit_vectors,
+    symmetric_rotation_error,
+)
+
+__all__ = ["StepResult", "Task", "TaskEnv"]
+
+
+class Task:
+    """The task definition for one hand: config, compiled scenes, one-hot order and layout."""
+
+    def __init__(self, scene: SceneModels, config: TaskConfig | None = None,
+                 objects: tuple[str, ...] | None = None,
+                 design: HandDesign | None = None) -> None:
+        self.config = config or TaskConfig()
+        self.design = design
+        """The hand design the scenes were built from (None for hand-made scenes)."""
+        self.scene = scene
+        self.objects = tuple(objects) if objects is not None else scene.names
+        missing = [n for n in scene.names if n not in self.objects]
+        if missing:
+            raise SimError(f"instance {missing[0]!r} is not in the one-hot object order")
+        self.onehot_index = np.array([self.objects.index(n) for n in scene.names], dtype=int)
+        self.layout = task_layout(self.config, scene.n_mount_act, scene.actuators, self.objects)
+        dt = scene.models[0].opt.timestep
+        self.nstep = max(1, int(round(self.config.control_dt / dt)))
+        """Physics substeps per control step."""
+
+    @classmethod
+    def for_design(cls, design: HandDesign, config: TaskConfig | None = None, *,
+                   objects: Sequence[str] | None = None,
+                   scales: Sequence[float] | None = None) -> Task:
+        """The benchmark task of a hand: all 18 instances, or those of `objects` x `scales`."""
+        config = config or TaskConfig()
+        instances = benchmark_instances(design, config.actuation, objects, scales)
+        if not instances:
+            raise SimError("no object instance matches the requested objects and scales")
+        return cls(SceneModels(instances), config, all_instance_names(), design)
+
+    def hold_action(self) -> np.ndarray:
+        """The action that keeps the hand in its start pose, [act_dim]."""
+        lo, hi = self.scene.ctrlrange[:, 0], self.scene.ctrlrange[:, 1]
+        a = 2.0 * (self.scene.initial_ctrl[0] - lo) / (hi - lo) - 1.0
+        a[: self.scene.n_mount_act] = 0.0
+        return np.clip(a, -1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """What one control step of a TaskEnv returns."""
+
+    obs: np.ndarray
+    """Observations after the step, [N, obs_dim]; for rows that ended, of their next episode."""
+    reward: np.ndarray
+    """Shaped reward (task.py), [N]."""
+    done: np.ndarray
+    """Rows whose episode ended at this step (bool), [N]."""
+    success: np.ndarray
+    """Success test on the state after this step (bool), [N]; the score is its value at done."""
+
+
+class TaskEnv:
+    """`N` simulations of `task`, row `i` on instance `instance[i]` under force `force[i]`."""
+
+    def __init__(self, task: Task, instance: np.ndarray, force: np.ndarray | float = 0.0, *,
+                 seed: int = 0, keys: np.ndarray | None = None, nthread: int | None = None,
+                 auto_reset: bool = True) -> None:
+        self.task, self.config, self.scene = task, task.config, task.scene
+        self.instance = np.asarray(instance, dtype=int)  # (N,) index into scene
+        n = self.instance.size
+        self.force = np.broadcast_to(np.asarray(force, dtype=float), (n,)).copy()  # (N,) [N]
+        if np.any(self.force < 0) or not np.all(np.isfinite(self.force)):
+            raise SimError("external force magnitudes must be finite and >= 0 N")
+        self.keys = np.arange(n) if keys is None else np.asarray(keys, dtype=int)
+        self.seed, self.auto_reset = int(seed), auto_reset
+        self.sim = BatchedSim(self.scene.models, self.instance, task.nstep, nthread)
+        s = self.scene
+        self._onehot = np.eye(len(task.objects))[task.onehot_index[self.instance]]
+        self._rate = np.where(s.mount_is_slide, self.config.mount_speed,
+                              self.config.mount_turn_rate) * self.config.control_dt
+        self._lo, self._hi = s.ctrlrange[:, 0], s.ctrlrange[:, 1]
+        self.ctrl = np.zeros((n, len(s.actuators)))  # action order
+        self._sim_ctrl = np.zeros((n, len(s.actuators)))  # model order
+        self._xfrc = np.zeros((n, self.sim.nbody, 6))
+        self.goal_pos, self.goal_quat = np.zeros((n, 3)), np.tile([1.0, 0, 0, 0], (n, 1))
+        self.t = np.zeros(n, dtype=int)  # control steps into the episode
+        self.episode = np.full(n, -1, dtype=int)
+        self.diverged = np.zeros(n, dtype=bool)
+        """Rows whose physics blew up (non-finite state) this episode; they never succeed."""
+        self._scratch = [mujoco.MjData(m) for m in s.models]
+        self._dt = float(s.models[0].opt.timestep)
+        self._adr = {k: v for k, v in s.sensor_adr.items()}
+        self.reset()
+
+    @property
+    def size(self) -> int:
+        return int(self.instance.size)
+
+    # ---- episodes ------------------------------------------------------------------------
+    def reset(self, rows: np.ndarray | None = None) -> np.ndarray:
+        """Start the next episode of `rows` (all if None); returns all observations."""
+        rows = np.arange(self.size) if rows is None else np.asarray(rows, dtype=int)
+        c, s = self.config, self.scene
+        qo = s.offsets["qpos"] + s.object_qadr
+        for r in rows.tolist():
+            self.episode[r] += 1
+            rng = np.random.default_rng([self.seed, int(self.keys[r]), int(self.episode[r])])
+            k = int(self.instance[r])
+            state = s.initial_state[k].copy()
+            dx, dy = rng.uniform(-c.object_xy_range, c.object_xy_range, 2)
+            yaw = rng.uniform(-c.object_yaw_range, c.object_yaw_range)
+            state[qo] += dx
+            state[qo + 1] += dy
+            state[qo + 3: qo + 7] = quat_mul(quat_from_axis_angle(np.array([0, 0, 1.0]), yaw),
+                                             state[qo + 3: qo + 7])
+            span = np.asarray(c.goal_range)
+            self.goal_pos[r] = s.grasp_center[k] + rng.uniform(-span, span)
+            goal_q = random_quat(rng, 1)[0]
+            self.goal_quat[r] = goal_q if c.level == "reorient" else [1.0, 0, 0, 0]
+            self._xfrc[r] = 0.0
+            self._xfrc[r, s.object_body, :3] = self.force[r] * random_unit_vectors(rng, 1)[0]
+            self.sim.state[r, : state.size] = state
+            self.ctrl[r] = s.initial_ctrl[k]
+            self.t[r] = 0
+            self.diverged[r] = False
+            self._forward(r, k, state)
+        return self.observe()
+
+    def _forward(self, r: int, k: int, state: np.ndarray) -> None:
+        """Fill the sensor row of a freshly reset simulation (rollout fills it afterwards)."""
+        m, d = self.scene.models[k], self._scratch[k]
+        mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        mujoco.mj_forward(m, d)
+        self.sim.sensordata[r, : m.nsensordata] = d.sensordata
+
+    # ---- observation ---------------------------------------------------------------------
+    def _sens(self, name: str, size: int) -> np.ndarray:
+        a = self._adr[name]
+        return self.sim.sensordata[:, a: a + size]
+
+    def tips(self) -> np.ndarray:
+        """Fingertip positions in the palm frame, [N, 4, 3] [m]."""
+        a = self._adr["task_index_tip"]
+        return self.sim.sensordata[:, a: a + 12].reshape(-1, 4, 3)
+
+    def observe(self) -> np.ndarray:
+        """Observation of every row, [N, obs_dim] (module docstring)."""
+        s, st = self.scene, self.sim.state
+        qp, qv = s.offsets["qpos"], s.offsets["qvel"]
+        quat = self._sens("task_object_quat", 4)
+        quat = quat * np.where(quat[:, :1] < 0, -1.0, 1.0)
+        a = self._adr["task_index_tip"]
+        return np.concatenate([
+            st[:, qp + s.finger_qadr], st[:, qv + s.finger_vadr],
+            st[:, qp + s.mount_qadr], st[:, qv + s.mount_vadr], self.ctrl[:, : s.n_mount_act],
+            self._sens("task_object_pos", 3), quat, self._sens("task_object_linvel", 3),
+            self.goal_pos, self.goal_quat, self.sim.sensordata[:, a: a + 12], self._onehot,
+            (self.t / self.config.episode_steps)[:, None],
+        ], axis=1)
+
+    # ---- stepping ------------------------------------------------------------------------
+    def apply_action(self, action: np.ndarray) -> np.ndarray:
+        """Map actions [N, act_dim] in [-1, 1] onto targets (module docstring); returns them."""
+        a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+        if a.shape != self.ctrl.shape:
+            raise SimError(f"action has shape {a.shape}; the task expects {self.ctrl.shape}")
+        nm = self.scene.n_mount_act
+        mount = self.ctrl[:, :nm] + a[:, :nm] * self._rate
+        self.ctrl[:, :nm] = np.clip(mount, self._lo[:nm], self._hi[:nm])
+        lo, hi = self._lo[nm:], self._hi[nm:]
+        self.ctrl[:, nm:] = lo + 0.5 * (a[:, nm:] + 1.0) * (hi - lo)
+        return a
+
+    def step(self, action: np.ndarray) -> StepResult:
+        """One control step: set targets, advance physics, score, auto-reset finished rows."""
+        a = self.apply_action(action)
+        self._sim_ctrl[:, self.scene.actuator_order] = self.ctrl
+        delay = self.config.force_delay_steps
+        if delay and np.any(self.t < delay):
+            self.sim.step(self._sim_ctrl, self._xfrc * (self.t >= delay)[:, None, None])
+        else:
+            self.sim.step(self._sim_ctrl, self._xfrc)
+        self.t += 1
+        # Rollout stops a row at its first MuJoCo warning (its clock then lags); a row whose
+        # state is not finite is parked at the start. Either fails its episode.
+        bad = ~np.isfinite(self.sim.state).all(axis=1)
+        lag = self.sim.state[:, 0] < (self.t * self.task.nstep - 0.5) * self._dt
+        self.diverged |= bad | lag
+        if bad.any():
+            for r in np.flatnonzero(bad).tolist():
+                k = int(self.instance[r])
+                self.sim.state[r] = self.scene.initial_state[k]
+                self._forward(r, k, self.sim.state[r])
+        terms = self.terms()
+        ok = terms.success & ~self.diverged
+        obj = self._sens("task_object_pos", 3)
+        reach = np.linalg.norm(self.tips() - obj[:, None, :], axis=-1).mean(axis=1)
+        rew = reward(self.config, terms, reach, a)
+        done = self.t >= self.config.episode_steps
+        if self.auto_reset and done.any():
+            obs = self.reset(np.flatnonzero(done))
+        else:
+            obs = self.observe()
+        return StepResult(obs, rew, done, ok)
+
+    def terms(self) -> SuccessTerms:
+        """Success terms (task.success_terms) of the current state, each [N]."""
+        s = self.scene
+        obj = self._sens("task_object_pos", 3)
+        pos_err = np.linalg.norm(obj - self.goal_pos, axis=1)
+        lift = self.sim.state[:, s.offsets["qpos"] + s.object_qadr + 2] - np.asarray(
+            s.rest_z)[self.instance]
+        rot_err = np.zeros(self.size)
+        if self.config.level == "reorient":
+            quat = self._sens("task_object_quat", 4)
+            for k in np.unique(self.instance).tolist():
+                rows = self.instance == k
+                inst = s.instances[k]
+                if inst.full_symmetry:
+                    continue
+                rot_err[rows] = symmetric_rotation_error(quat[rows], self.goal_quat[rows],
+                                                         inst.symmetries, inst.axis)
+        return success_terms(self.config, pos_err, rot_err, lift)
+
+    def close(self) -> None:
+        self.sim.close()
+
+    def __enter__(self) -> TaskEnv:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

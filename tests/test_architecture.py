@@ -1,0 +1,130 @@
+"""The package tree's rules: one-way dependencies between packages, no import cycle between
+modules, no two modules with the same base name (docs/architecture.md)."""
+
+from __future__ import annotations
+
+import ast
+from collections import Counter
+from pathlib import Path
+
+import studio
+
+ROOT = Path(studio.__file__).parent
+
+# Lowest first: a module may import from its own layer and the layers below it only.
+LAYERS: list[tuple[str, ...]] = [
+    ("studio.errors", "studio.atomic"),
+    ("studio.design",),
+    ("studio.geometry",),
+    ("studio.model",),
+    ("studio.task",),
+    ("studio.policies",),
+    ("studio.learn",),
+    ("studio.search",),
+    ("studio.ui",),
+    ("studio.bench", "studio.commands", "studio.cli", "studio"),
+]
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(ROOT.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _modules() -> dict[str, Path]:
+    return {_module_name(p): p for p in sorted(ROOT.rglob("*.py"))}
+
+
+def _imports(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
+    """Studio modules `name` imports anywhere in its file (deferred imports included)."""
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            targets = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+        else:
+            continue
+        for t in targets:
+            if t in modules and t != name:
+                out.add(t)
+    return out
+
+
+def _graph() -> dict[str, set[str]]:
+    modules = _modules()
+    return {n: _imports(n, p, modules) for n, p in modules.items()}
+
+
+def _layer(module: str) -> int:
+    best = -1, 0
+    for i, prefixes in enumerate(LAYERS):
+        for p in prefixes:
+            if (module == p or module.startswith(p + ".")) and len(p) > best[1]:
+                best = i, len(p)
+    assert best[0] >= 0, f"{module} is in no layer of LAYERS; add its package there"
+    return best[0]
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(n: str) -> list[str] | None:
+        state[n] = 1
+        stack.append(n)
+        for m in sorted(graph.get(n, ())):
+            if state.get(m) == 1:
+                return stack[stack.index(m):] + [m]
+            if m not in state and (found := visit(m)):
+                return found
+        stack.pop()
+        state[n] = 2
+        return None
+
+    for n in sorted(graph):
+        if n not in state and (found := visit(n)):
+            return found
+    return None
+
+
+def _package(module: str) -> str:
+    return module if _modules()[module].name == "__init__.py" else module.rpartition(".")[0]
+
+
+def test_dependencies_point_down():
+    bad = [f"{a} imports {b}" for a, deps in _graph().items() for b in deps
+           if _layer(b) > _layer(a)]
+    assert not bad, "imports against the layer order:\n" + "\n".join(sorted(bad))
+
+
+def test_no_import_cycle_between_modules():
+    # A package's __init__ re-exports its modules, so edges into an __init__ are left out
+    # (they stand for the modules it re-exports, already in the graph).
+    modules = _modules()
+    graph = {a: {b for b in deps if modules[b].name != "__init__.py"}
+             for a, deps in _graph().items()}
+    assert _cycle(graph) is None, f"import cycle: {' -> '.join(_cycle(graph) or [])}"
+
+
+def test_no_import_cycle_between_packages():
+    graph: dict[str, set[str]] = {}
+    for a, deps in _graph().items():
+        pa = _package(a)
+        graph.setdefault(pa, set()).update(
+            p for p in map(_package, deps) if p != pa and not pa.startswith(p + "."))
+    graph = {a: {b for b in deps if not b.startswith(a + ".")} for a, deps in graph.items()}
+    assert _cycle(graph) is None, f"package cycle: {' -> '.join(_cycle(graph) or [])}"
+
+
+def test_cycle_finder_finds_cycles():
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert _cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_no_duplicate_module_base_names():
+    # Sub-command and benchmark files are named after their sub-command on purpose.
+    names = [p.stem for p in ROOT.rglob("*.py")
+             if p.stem != "__init__" and p.parent.name not in ("commands", "bench")]
+    dup = sorted(n for n, k in Counter(names).items() if k > 1)
+    assert not dup, f"module base names used twice: {dup}"
