@@ -1,4 +1,5 @@
-"""`studio` command line: serve | export | params | train | evaluate | search | runs | bench."""
+"""`studio` command line: serve | params | export | evaluate | train | transfer | search | runs |
+bench."""
 
 from __future__ import annotations
 
@@ -17,17 +18,12 @@ _COMMANDS: dict[str, str] = {
     "serve": "Serve the browser design studio (binds 127.0.0.1 unless told otherwise).",
     "params": "Print the design parameter spec and presets.",
     "export": "Export a design as STL / 3MF / GLB parts, MJCF, or a benchmark object mesh.",
-    "bench": "Run a benchmark (cad, env, ...) and print its figures.",
-}
-
-
-# Commands whose module may not be present in a partial checkout during development.
-_OPTIONAL: dict[str, str] = {
     "evaluate": "Score a design's policy on the benchmark (AUC of success vs external force).",
     "train": "Train, fine-tune or resume an expert policy for a design (PPO).",
     "transfer": "Transfer a policy to another design through stepping stones.",
     "search": "Run, resume or background a co-design search (GA + policy transfer).",
     "runs": "List, show, rank and export the designs of search runs.",
+    "bench": "Run a benchmark (cad, env, ui, gallery, transfer) and print its figures.",
 }
 
 
@@ -37,12 +33,6 @@ def _parser() -> argparse.ArgumentParser:
     sub.required = True
     for name, help_text in _COMMANDS.items():
         module = importlib.import_module(f"studio.commands.{name}")
-        module.add_parser(sub, help_text)
-    for name, help_text in _OPTIONAL.items():
-        try:
-            module = importlib.import_module(f"studio.commands.{name}")
-        except ModuleNotFoundError:
-            continue
         module.add_parser(sub, help_text)
     return parser
 

@@ -60,7 +60,7 @@ class ParameterSpec:
     searchable: bool = True
     """Whether the co-design search varies it (part of the design vector)."""
     source: Literal["paper", "ours"] = "paper"
-    """Where the range comes from: the paper's table, or our choice (DESIGN.md section 1)."""
+    """Where the range comes from: the paper's table, or our choice (docs/design-space.md)."""
 
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {"name": self.name, "unit": self.unit}
@@ -148,7 +148,7 @@ SEARCH_NAMES: tuple[str, ...] = tuple(p.name for p in PARAMETERS if p.searchable
 
 @dataclass(frozen=True)
 class HandDesign:
-    """A DASH hand design in the palm frame of DESIGN.md section 1 (mm, degrees)."""
+    """A DASH hand design in the palm frame of docs/design-space.md (mm, degrees)."""
 
     palm_width: float = 84.0
     """Palm plate extent along x [mm]."""
@@ -314,7 +314,7 @@ def denormalize(unit: np.ndarray) -> np.ndarray:
 
 
 PRESETS: dict[str, HandDesign] = {
-    # Thumb placements follow the paper's text (DESIGN.md section 1): v3 at the index-side
+    # Thumb placements follow the paper's text (docs/design-space.md): v3 at the index-side
     # bottom corner opposing the index finger, v5 the same rotated 22.5 deg toward the ring
     # finger, v6/v7 at the bottom middle of the palm.
     "v3": HandDesign(thumb_yaw=0.0, fingertip="wedge", name="v3"),

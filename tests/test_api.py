@@ -1,4 +1,4 @@
-"""Every name a package's __all__ exports exists (STYLE.md point 4)."""
+"""Every name a package's __all__ exports exists (docs/architecture.md)."""
 
 from __future__ import annotations
 

@@ -128,3 +128,13 @@ def test_no_duplicate_module_base_names():
              if p.stem != "__init__" and p.parent.name not in ("commands", "bench")]
     dup = sorted(n for n, k in Counter(names).items() if k > 1)
     assert not dup, f"module base names used twice: {dup}"
+
+
+def test_no_private_name_is_imported_across_modules():
+    bad = []
+    for name, path in _modules().items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("studio"):
+                bad += [f"{name} imports {node.module}.{a.name}" for a in node.names
+                        if a.name.startswith("_")]
+    assert not bad, "\n".join(bad)

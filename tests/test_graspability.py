@@ -1,5 +1,5 @@
-"""Every benchmark instance can be lifted by the DASH v5 hand in the model (DESIGN.md
-section 3): a scripted grasp lifts each of the 18 instances in at least one of a few tries."""
+"""Every benchmark instance can be lifted by the DASH v5 hand in the model (docs/task-and-metric.md,
+graspability): a scripted grasp lifts each of the 18 instances in at least one of a few tries."""
 
 from __future__ import annotations
 

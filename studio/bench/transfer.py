@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import statistics
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -113,8 +114,19 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "parameters": target.parameters(),
         })
     ratios = [r["step_ratio"] for r in rows if r["step_ratio"] is not None]
-    return {"source": args.source, "policy": str(policy), "q": q, "xi": args.xi,
+    return {"source": args.source, "policy": _portable(Path(policy)), "q": q, "xi": args.xi,
             "eval_goals": args.eval_goals, "stone_budget": args.budget,
             "floor_steps": floor, "check_every": args.check_every,
             "max_steps": args.max_steps, "targets": rows,
             "median_step_ratio": round(statistics.median(ratios), 2) if ratios else None}
+
+
+def _portable(path: Path) -> str:
+    """A shipped expert as `experts/<name>` (no machine path in the results), else the path
+    as given."""
+    from studio.policies.experts import POLICY_DIR
+
+    try:
+        return f"experts/{path.resolve().relative_to(POLICY_DIR.resolve())}"
+    except ValueError:
+        return str(path)

@@ -23,10 +23,7 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     for name, desc in BENCHES.items():
         q = names.add_parser(name, help=desc, description=desc)
         q.add_argument("--json", action="store_true", help="print the figures as JSON")
-        try:
-            module = importlib.import_module(f"studio.bench.{name}")
-        except ModuleNotFoundError:
-            continue
+        module = importlib.import_module(f"studio.bench.{name}")
         module.add_arguments(q)
         q.set_defaults(func=_runner(module))
 

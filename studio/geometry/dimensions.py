@@ -1,7 +1,7 @@
 """Where everything on the hand is: finger frames, joints, creases and tendon channels [mm].
 
 The CAD builders and the MuJoCo model read the same numbers from here, so the printed part
-and the simulated link agree by construction. Palm frame (DESIGN.md section 1): origin at the
+and the simulated link agree by construction. Palm frame (docs/design-space.md): origin at the
 middle of the wrist edge, +y toward the fingers, +x toward the index side, +z out of the palm
 face on the grasping (palmar) side. The palm plate spans z in [-PALM_THICKNESS, 0].
 
@@ -199,7 +199,7 @@ class Channel:
 
 
 def channels(design: HandDesign) -> tuple[Channel, ...]:
-    """The four tendon channels of a finger (DESIGN.md section 2).
+    """The four tendon channels of a finger (docs/model.md).
 
     The two abduction-adduction tendons run at the sides of the MCP neck and anchor in the
     proximal phalanx; the MCP flexion tendon runs on the pad side and anchors in the proximal

@@ -1,15 +1,9 @@
 """Grasp poses for the scripted controller: a scissor pinch between two fingers, per design.
 
-Why a scissor (measured, DESIGN.md section 3): on a DASH hand the thumb stands on the palm
-face far behind the finger bases (72 mm on v5) and reaches further than the fingers, so
-thumb and finger pads face each other only across wide gaps. A planar search over 4e5
-random thumb and index flexions of v5 (any mount pitch, contacts on the flat part of a pad
-or tip end, pads tilted up by at most 40 deg, no link below the table) found no pad-to-pad
-pinch of a cylinder lying on the table below 36 mm diameter, and tip-end pinches of a 9-15
-mm pen in at most 2 of 1e5 samples. Two neighbouring fingers can: with the mount pitched
-90 deg (palm vertical, fingers straight down), MCP abduction is a scissor motion in the
-palm plane, the fingers' flat sides are vertical jaws that reach the table, and a contact
-at any height is a sideways squeeze.
+With the mount pitched 90 deg (palm vertical, fingers straight down), MCP abduction of two
+neighbouring fingers is a scissor motion in the palm plane: the fingers' flat sides are
+vertical jaws that reach the table, and a contact at any height is a sideways squeeze. Why
+a scissor rather than a thumb opposition on today's hands: docs/policies.md.
 
 The plan, in the grasp frame (object at the origin, hand yaw 0): the chosen pair (index-
 middle for narrow objects, index-ring for wide ones) straddles the object at the contact

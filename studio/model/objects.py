@@ -6,7 +6,7 @@ the board's thin axis along z, the cross3d standing on one arm. Sizes are in met
 `object_mesh` returns the printable solid in millimetres. `INSTANCES` is the stable order of
 the one-hot object id: shapes alphabetically, each at scales 0.75, 1, 1.25.
 
-Sizes at scale 1 (ours: DESIGN.md section 3; sized for a DASH hand with ~100 mm fingers,
+Sizes at scale 1 (ours: docs/task-and-metric.md; sized for a DASH hand with ~100 mm fingers,
 19 x 16 mm sections and an 84 mm palm). Masses (ours): every print is ballasted (steel shot
 in a hollow print) to `BALLAST_MASS` x scale: 112 / 150 / 188 g at scales 0.75 / 1 / 1.25.
 The metric pushes objects with up to 1 N in any direction for the whole episode (the paper):

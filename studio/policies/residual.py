@@ -1,11 +1,8 @@
 """Residual policies: a learned correction on top of the design's scripted grasp.
 
-Why (measured on v5, 2 cores, README "Expert policies"): PPO from a palm-down start had to
-discover a pitched two-finger scissor pinch on its own and reached no success in 1.4M steps
-(the ~5M-step budget of the issue is 35 min of physics here, per try). The scripted grasp
-(`studio.policies.scripted`) already finds the pinch for any design, but it is open loop: it
-reads the object's pose once at the start, so an object pushed by the external force, or
-one that rolls, escapes it. Residual policy learning (Silver et al. 2018, Johannink et al.
+The scripted grasp (`studio.policies.scripted`) finds a pinch for any design but is open
+loop: it reads the object's pose once at the start, so an object pushed by the external
+force, or one that rolls, escapes it. Residual policy learning (Silver et al. 2018, Johannink et al.
 2019) keeps the script as the base action and trains only the correction:
 
     a = clip(a_base(s) + scale * a_net(s), -1, 1)
@@ -15,7 +12,7 @@ observation (object pose and velocity, goal, one-hot object, time), so it can fo
 object, squeeze harder or carry the object toward the goal. A freshly initialized network
 outputs about 0, so training starts from the script's score and PPO improves on it. The
 base is rebuilt from each design's own grasp plan, which is what makes a residual policy
-transferable between designs.
+transferable between designs. Why this design (what PPO alone reached): docs/policies.md.
 """
 
 from __future__ import annotations

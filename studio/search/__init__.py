@@ -1,4 +1,4 @@
-"""Co-design search (DESIGN.md section 4): GA + policy transfer, run store, runs, executors.
+"""Co-design search (docs/search.md): GA + policy transfer, run store, runs, executors.
 
 Start here: `run_search(DIR, SearchConfig.for_budget("quick"))` in this process, or
 `start_run(DIR, config)` for a detached run; read a run with `RunStore.open(DIR)`.

@@ -41,7 +41,7 @@ class PoolEntry:
 
 @dataclass(frozen=True)
 class SearchConfig:
-    """Algorithm 1 (DESIGN.md section 4) with our defaults; the `standard` budget."""
+    """Algorithm 1 (docs/search.md) with our defaults; the `standard` budget."""
 
     N: int = 40
     """Candidates to sample (Algorithm 1's loop count)."""

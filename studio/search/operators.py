@@ -1,7 +1,7 @@
 """Genetic operators of Algorithm 1 on normalized design vectors: crossover, mutation, clamp.
 
 Every operator works in the normalized design space `[0, 1]^D` of `studio.design.normalize`
-(each parameter scaled by its range, `SEARCH_NAMES` order) *(ours: DESIGN.md section 4)*.
+(each parameter scaled by its range, `SEARCH_NAMES` order) *(ours: docs/search.md)*.
 Normalization is affine and increasing per parameter, so clamping to `[0, 1]` is exactly the
 paper's `MAX(MIN(theta, theta_U), theta_L)` in design units, and a mutation range `theta_M`
 given as a fraction of each range equals `theta_M * (max - min)` in mm or degrees.

@@ -168,10 +168,6 @@ class RunStore:
             "ON CONFLICT(key) DO UPDATE SET value = excluded.value",
             [(k, json.dumps(v)) for k, v in {**values, "updated_at": time.time()}.items()])
 
-    def set_meta(self, **values: Any) -> None:
-        with self.transaction():
-            self._set(**values)
-
     def set_status(self, status: str, reason: str | None = None, **meta: Any) -> None:
         if status not in STATUSES:
             raise SearchError(f"run status {status!r}; allowed: {', '.join(STATUSES)}")
@@ -257,11 +253,6 @@ class RunStore:
     def pool(self) -> pd.DataFrame:
         """The elite pool D_e: seeds and every stone that scored above q, by id."""
         return self._frame("SELECT * FROM designs WHERE in_pool = 1 ORDER BY id")
-
-    def pool_policies(self) -> pd.DataFrame:
-        """The scored pool's id, auc, vector, policy and policy_sha256 only (cheap to read)."""
-        return self._frame("SELECT id, auc, vector, policy, policy_sha256 FROM designs "
-                           "WHERE in_pool = 1 AND auc IS NOT NULL ORDER BY id")
 
     def candidates(self) -> pd.DataFrame:
         return self._frame("SELECT * FROM candidates ORDER BY id")

@@ -1,6 +1,6 @@
 """BatchedSim: N MuJoCo simulations stepped together by `mujoco.rollout` on persistent threads.
 
-This is the one physics backend of the task (DESIGN.md section 6): a GPU backend (MuJoCo Warp,
+This is the one physics backend of the task (docs/architecture.md): a GPU backend (MuJoCo Warp,
 MJX) replaces this class behind the same four members: `state`, `sensordata`, `step`, `close`.
 Each simulation has a compiled model (one per object instance); the simulations of one model
 run in one rollout call on the pool's threads. Controls and the

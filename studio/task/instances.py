@@ -1,8 +1,8 @@
 """SceneModels: one compiled task model per object instance, with the task's sensors and indices.
 
 The thin adapter between the geometry package (`scene_spec`, `INSTANCES`) and the task. It
-reads the model only by the names the geometry package promises (DESIGN.md section 2,
-STYLE.md point 6): mount joints `mount_*` with actuators `mount_*`, finger joints
+reads the model only by the names the geometry package promises (docs/model.md,
+MuJoCo Menagerie conventions): mount joints `mount_*` with actuators `mount_*`, finger joints
 `<finger>_abd|_mcp|_pip|_dip`, a free body `object`, sites `<finger>_tip` and `palm_center`.
 It adds frame sensors measured in the palm frame (fingertips, object pose and velocity), so
 observations come out of the batched rollout without a Python loop over simulations.

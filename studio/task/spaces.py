@@ -79,10 +79,6 @@ class TaskLayout:
         """Where block `name` lies in the observation vector."""
         return _slice(self.obs, name, "observation")
 
-    def act_slice(self, name: str) -> slice:
-        """Where block `name` lies in the action vector."""
-        return _slice(self.act, name, "action")
-
     def to_json(self) -> dict[str, Any]:
         return {
             "version": self.version,

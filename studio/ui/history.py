@@ -54,13 +54,3 @@ class History:
             self._cursor = min(len(self._items) - 1, self._cursor + 1)
             self._last_key = None
             return self._items[self._cursor]
-
-    @property
-    def can_undo(self) -> bool:
-        with self._lock:
-            return self._cursor > 0
-
-    @property
-    def can_redo(self) -> bool:
-        with self._lock:
-            return self._cursor < len(self._items) - 1

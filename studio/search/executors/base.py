@@ -30,10 +30,6 @@ class Executor(ABC):
     def poll(self, sink: Sink, timeout: float) -> None:
         """Deliver the messages that arrive within `timeout` seconds."""
 
-    @abstractmethod
-    def busy(self) -> int:
-        """Tasks submitted and not done."""
-
     def close(self) -> None:
         """Release workers (after every task is done or the run stops)."""
 

@@ -31,9 +31,6 @@ class InlineExecutor(Executor):
             task = self._queue.popleft()
             sink(run_guarded(self._fn, task, sink, self._should_stop))
 
-    def busy(self) -> int:
-        return len(self._queue)
-
 
 def _local_main(worker_fn: WorkerFn, task: Task, out: Any, stop: Any) -> None:
     """Entry point of a local worker process."""
@@ -94,9 +91,6 @@ class LocalExecutor(Executor):
                     sink(TaskDone(key, self._stop.is_set(),
                                f"worker process exited with code {proc.exitcode}",
                                crashed=True))
-
-    def busy(self) -> int:
-        return len(self._running)
 
     def close(self) -> None:
         self._stop.set()

@@ -177,9 +177,6 @@ class RayExecutor(Executor):
             del self._gens[gen]
         sink(msg)
 
-    def busy(self) -> int:
-        return len(self._gens)
-
     def close(self) -> None:
         ray = self._ray
         if not ray.is_initialized():

@@ -1,0 +1,38 @@
+"""A non-editable install (the wheel in a fresh venv) finds the shipped experts."""
+
+from __future__ import annotations
+
+import json
+import os
+import site
+import subprocess
+import sys
+import venv
+
+from conftest import ROOT
+
+
+def test_the_wheel_in_a_fresh_venv_finds_the_shipped_expert(tmp_path):
+    wheels = tmp_path / "wheels"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps",
+                    "--no-build-isolation", "-w", str(wheels), str(ROOT)],
+                   check=True, capture_output=True, text=True, timeout=600)
+    (wheel,) = wheels.glob("dash_studio-*.whl")
+    env_dir = tmp_path / "venv"
+    venv.create(env_dir, with_pip=True)
+    python = env_dir / "bin" / "python"
+    subprocess.run([str(python), "-m", "pip", "install", "-q", "--no-deps", "--no-index",
+                    str(wheel)], check=True, capture_output=True, text=True, timeout=600)
+    # The dependencies come from this interpreter's site-packages on PYTHONPATH (not a site
+    # dir, so its editable-install hook is not read); `studio` itself only from the wheel.
+    deps = os.pathsep.join(site.getsitepackages())
+    env = {**os.environ, "PYTHONPATH": deps, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    run = subprocess.run([str(env_dir / "bin" / "studio"), "evaluate", "--design", "v5",
+                          "--goals", "1", "--object", "board", "--scale", "1", "--json"],
+                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600,
+                         check=False)
+    assert run.returncode == 0, run.stderr
+    doc = json.loads(run.stdout)
+    installed = str(env_dir.resolve())
+    assert doc["policy"].startswith(installed) and doc["policy"].endswith("experts/v5.pt")
+    assert str(ROOT) not in doc["policy"]
