@@ -123,7 +123,7 @@ def test_evaluate_is_deterministic_and_reports_progress(small_task: Task) -> Non
     calls: list[tuple[int, int]] = []
     policy = MLPPolicy(small_task.layout, hidden=(16,), seed=3)
     a = evaluate(small_task, policy, forces=[0.0, 1.0], goals=2, seed=5, nthread=2,
-                 progress=lambda d, t: calls.append((d, t)))
+                 progress_fn=lambda p: calls.append((p.done, p.total)))
     b = evaluate(small_task, policy, forces=[0.0, 1.0], goals=2, seed=5, nthread=1)
     assert a.curves.equals(b.curves)
     steps = small_task.config.episode_steps

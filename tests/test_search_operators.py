@@ -115,11 +115,12 @@ def test_stones_xi_apart_and_the_last_is_the_candidate():
 
 def test_config_defaults_budgets_and_json_round_trip(tmp_path):
     c = SearchConfig()
-    assert (c.N, c.xi, c.q, c.theta_M, c.epsilon) == (40, 0.1, 20.0, 0.05, 1e-6)
+    assert (c.N, c.transfer.xi, c.transfer.q, c.theta_M, c.transfer.epsilon) == (40, 0.1, 20.0,
+                                                                            0.05, 1e-6)
     assert [e.design for e in c.initial_pool] == ["v3", "v5"]
     tiny = SearchConfig.for_budget("tiny", q=-1.0)
-    assert (tiny.N, tiny.xi, tiny.stone_budget, tiny.eval_goals, tiny.q) == (2, 0.5, "tiny", 1,
-                                                                           -1.0)
+    t = tiny.transfer
+    assert (tiny.N, t.xi, t.stone_budget, t.eval_goals, t.q) == (2, 0.5, "tiny", 1, -1.0)
     per = SearchConfig(theta_M={"thumb_yaw": 0.2})
     r = per.mutation_range()
     assert r[SEARCH_NAMES.index("thumb_yaw")] == 0.2 and r.sum() == pytest.approx(0.2)
@@ -130,7 +131,7 @@ def test_config_defaults_budgets_and_json_round_trip(tmp_path):
     (tmp_path / "sub" / "c.json").write_text(json.dumps(
         {"N": 3, "initial_pool": ["v5", {"design": "d.json", "policy": "p.pt"}]}))
     loaded = load_config(tmp_path / "sub" / "c.json", base=tiny)
-    assert loaded.N == 3 and loaded.stone_budget == "tiny"
+    assert loaded.N == 3 and loaded.transfer.stone_budget == "tiny"
     assert loaded.initial_pool == (PoolEntry("v5"), PoolEntry(str(tmp_path / "sub" / "d.json"),
                                                               str(tmp_path / "sub" / "p.pt")))
 

@@ -20,6 +20,7 @@ import pytest
 from studio.cli import main
 from studio.design import PRESETS, HandDesign
 from studio.errors import SearchError
+from studio.progress import Progress
 from studio.search import (
     PoolEntry,
     RunStore,
@@ -62,22 +63,22 @@ def _fake_transfer(source, source_policy, target, out_dir, config, *, progress_f
     out, failed, records = Path(out_dir), 0, []
     out.mkdir(parents=True, exist_ok=True)
     assert Path(source_policy).is_file()
-    for k, x in enumerate(stepping_stones(source.normalized(), target.normalized(), config.xi,
-                                          config.eps), start=1):
+    stones = stepping_stones(source.normalized(), target.normalized(), config.xi, config.epsilon)
+    for k, x in enumerate(stones, start=1):
         design = HandDesign.from_normalized(x, fingertip=target.fingertip)
         auc = _fake_auc(design.normalized())
         policy = out / f"stone_{k:02d}.pt"
         policy.write_bytes(f"{out.name}/{k}".encode())
         passed = auc >= config.q
         failed = 0 if passed else failed + 1
-        steps = 0 if passed else BUDGETS[config.budget].total_steps
+        steps = 0 if passed else BUDGETS[config.stone_budget].total_steps
         if not passed and should_stop is not None and should_stop():
             steps //= 2  # fine-tuning cut short by a stop request
         rec = StoneRecord(k, design.parameters(), float(np.linalg.norm(target.normalized() - x)),
                           auc, 0.5, not passed, passed, steps, 0.0, str(policy))
         records.append(rec)
         if progress_fn is not None:
-            progress_fn(rec)
+            progress_fn(Progress(k, len(stones), "stones", result=rec))
         if failed >= config.max_failed or (should_stop is not None and should_stop()):
             break
     return records

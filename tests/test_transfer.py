@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from studio.design import PRESETS
-from studio.errors import SimError
+from studio.errors import SearchError
 from studio.search.transfer import TransferConfig, stepping_stones
 
 
@@ -34,7 +34,7 @@ def test_no_stones_for_the_same_design_and_one_for_a_short_hop():
 
 
 def test_bad_config():
-    with pytest.raises(SimError, match="xi = 0"):
+    with pytest.raises(SearchError, match="xi = 0"):
         TransferConfig(xi=0)
 
 
@@ -46,7 +46,7 @@ def test_tiny_transfer_chain(tmp_path):
     policy = train_design(src, tmp_path / "v5.pt", "tiny").policy_path
     target = src.from_normalized(np.clip(src.normalized() + 0.03, 0, 1), fingertip="flat")
     # q = 101 % cannot pass: every stone fine-tunes, and the chain stops after 2 failures.
-    cfg = TransferConfig(xi=0.1, q=101.0, budget="tiny", eval_goals=1, max_failed=2)
+    cfg = TransferConfig(xi=0.1, q=101.0, stone_budget="tiny", eval_goals=1, max_failed=2)
     recs = transfer(src, policy, target, tmp_path / "chain", cfg)
     assert [r.index for r in recs] == [1, 2]
     assert all(r.fine_tuned and not r.passed and r.env_steps == 5400 for r in recs)
@@ -56,7 +56,7 @@ def test_tiny_transfer_chain(tmp_path):
     assert recs[0].distance_to_target == pytest.approx(
         np.linalg.norm(target.normalized() - src.normalized()) - 0.1, abs=1e-9)
     # q = 0 always passes: no fine-tuning, the inherited policy is kept.
-    cfg = TransferConfig(xi=0.2, q=0.0, budget="tiny", eval_goals=1)
+    cfg = TransferConfig(xi=0.2, q=0.0, stone_budget="tiny", eval_goals=1)
     recs = transfer(src, policy, target, tmp_path / "chain0", cfg)
     assert all(r.passed and not r.fine_tuned and r.env_steps == 0 for r in recs)
     assert recs[-1].distance_to_target == pytest.approx(0.0, abs=1e-9)

@@ -156,6 +156,54 @@ def test_gallery_of_a_500_design_store_shows_the_best_and_follows_commits(big_ru
         studio.stop()
 
 
+@browser
+def test_a_slider_move_opens_no_store_and_hashes_no_file(tmp_path, monkeypatch):
+    """With 20 runs in the folder, moving a slider rebuilds the policy menus from the
+    watcher's snapshots: no store is opened and no policy file hashed on the UI's threads."""
+    import threading
+
+    from studio.search import store as store_mod
+    from studio.ui import run_watch
+    from studio.ui.app import Studio
+    from studio.ui.browser import headless_page, number_field
+
+    for k in range(20):
+        synthetic_run(tmp_path / f"run{k:02d}", 12)
+    calls: list[str] = []
+    real_open, real_sha = store_mod.RunStore.open.__func__, store_mod.sha256_file
+
+    def counted_open(cls, *args, **kwargs):
+        calls.append(f"open on {threading.current_thread().name}")
+        return real_open(cls, *args, **kwargs)
+
+    def counted_sha(path):
+        calls.append(f"sha256 on {threading.current_thread().name}")
+        return real_sha(path)
+
+    monkeypatch.setattr(store_mod.RunStore, "open", classmethod(counted_open))
+    monkeypatch.setattr(run_watch, "sha256_file", counted_sha)
+    studio = Studio(port=0, runs_dir=tmp_path)
+    try:
+        assert studio.runs is not None
+        wait_until(lambda: len(studio.runs.snapshots()) == 20, 60, "20 runs read")
+        with headless_page(f"http://127.0.0.1:{studio.port}") as page:
+            page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
+            (session,) = studio.sessions.values()
+            wait_until(lambda: session.cad.idle(0.1), 60, "the first CAD build")
+            watcher_calls = len(calls)
+            assert watcher_calls >= 20  # the watcher itself opened every store
+            field = number_field(page, "Phalanges", "proximal [mm]")
+            field.fill("50")
+            field.press("Enter")
+            wait_until(lambda: session.history.current.proximal_length == 50, 30,
+                       "the slider's design change")
+            page.wait_for_timeout(1500)  # the panels' design_changed callbacks have run
+        on_ui = [c for c in calls[watcher_calls:] if not c.endswith("runs-watch")]
+        assert on_ui == []
+    finally:
+        studio.stop()
+
+
 @pytest.fixture(scope="module")
 def tiny_policy(tmp_path_factory):
     """One tiny-trained expert (v5), used for both seeds of the runs below."""
@@ -423,51 +471,3 @@ def test_serve_refuses_a_runs_dir_that_is_a_file(cli, tmp_path):
     res = cli("serve", "--runs-dir", str(target), "--port", "1")
     assert res.returncode == 2
     assert f"--runs-dir {str(target)!r} is not a folder" in res.stderr
-
-
-@browser
-def test_a_slider_move_opens_no_store_and_hashes_no_file(tmp_path, monkeypatch):
-    """With 20 runs in the folder, moving a slider rebuilds the policy menus from the
-    watcher's snapshots: no store is opened and no policy file hashed on the UI's threads."""
-    import threading
-
-    from studio.search import store as store_mod
-    from studio.ui import run_watch
-    from studio.ui.app import Studio
-    from studio.ui.browser import headless_page, number_field
-
-    for k in range(20):
-        synthetic_run(tmp_path / f"run{k:02d}", 12)
-    calls: list[str] = []
-    real_open, real_sha = store_mod.RunStore.open.__func__, store_mod.sha256_file
-
-    def counted_open(cls, *args, **kwargs):
-        calls.append(f"open on {threading.current_thread().name}")
-        return real_open(cls, *args, **kwargs)
-
-    def counted_sha(path):
-        calls.append(f"sha256 on {threading.current_thread().name}")
-        return real_sha(path)
-
-    monkeypatch.setattr(store_mod.RunStore, "open", classmethod(counted_open))
-    monkeypatch.setattr(run_watch, "sha256_file", counted_sha)
-    studio = Studio(port=0, runs_dir=tmp_path)
-    try:
-        assert studio.runs is not None
-        wait_until(lambda: len(studio.runs.snapshots()) == 20, 60, "20 runs read")
-        with headless_page(f"http://127.0.0.1:{studio.port}") as page:
-            page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
-            (session,) = studio.sessions.values()
-            wait_until(lambda: session.cad.idle(0.1), 60, "the first CAD build")
-            watcher_calls = len(calls)
-            assert watcher_calls >= 20  # the watcher itself opened every store
-            field = number_field(page, "Phalanges", "proximal [mm]")
-            field.fill("50")
-            field.press("Enter")
-            wait_until(lambda: session.history.current.proximal_length == 50, 30,
-                       "the slider's design change")
-            page.wait_for_timeout(1500)  # the panels' design_changed callbacks have run
-        on_ui = [c for c in calls[watcher_calls:] if not c.endswith("runs-watch")]
-        assert on_ui == []
-    finally:
-        studio.stop()

@@ -80,7 +80,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     policy = args.policy or shipped().get(args.source)
     if policy is None:
         raise SimError(f"no shipped expert for {args.source!r}; pass --policy FILE")
-    q = SearchConfig().q if args.q is None else float(args.q)
+    q = SearchConfig().transfer.q if args.q is None else float(args.q)
     targets = [far_target(source) if t == "far" else resolve_design(t)
                for t in args.targets.split(",")]
     b = BUDGETS[args.budget]
@@ -90,7 +90,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     for target in tqdm(targets, desc="targets", unit="design"):
         dist = float(np.linalg.norm(target.normalized() - source.normalized()))
         t0 = time.perf_counter()
-        cfg = TransferConfig(xi=args.xi, q=q, budget=args.budget, eval_goals=args.eval_goals,
+        cfg = TransferConfig(xi=args.xi, q=q, stone_budget=args.budget, eval_goals=args.eval_goals,
                              seed=args.seed)
         recs = transfer(source, policy, target, out_root / target.name, cfg)
         t_wall = time.perf_counter() - t0

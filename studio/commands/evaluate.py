@@ -8,6 +8,7 @@ import sys
 
 from studio.errors import SimError
 from studio.model.actuation import ACTUATIONS
+from studio.progress import Progress
 from studio.task.spaces import LEVELS
 
 __all__ = ["add_parser", "parse_forces", "run"]
@@ -88,15 +89,15 @@ def run(args: argparse.Namespace) -> int:
         bar = tqdm(total=None, desc="evaluate", unit="step", file=sys.stderr, disable=None,
                    leave=False)
 
-        def progress(done: int, total: int) -> None:
-            if bar.total != total:
-                bar.reset(total=total)
-            bar.n = done
+        def progress(p: Progress) -> None:
+            if bar.total != p.total:
+                bar.reset(total=p.total)
+            bar.n = p.done
             bar.refresh()
 
     try:
         ev = evaluate(task, policy, forces=forces, goals=goals, seed=args.seed,
-                      nthread=args.threads, progress=progress)
+                      nthread=args.threads, progress_fn=progress)
     finally:
         if bar is not None:
             bar.close()

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from studio.errors import SearchError
+from studio.progress import Progress
 from studio.search.config import EXECUTORS, SEARCH_BUDGETS
 
 __all__ = ["add_parser", "run"]
@@ -86,19 +87,20 @@ class _Progress:
         self.bar: Any = None
         self.total = total
 
-    def update(self, p: Any) -> None:
+    def update(self, p: Progress) -> None:
+        pool = int(p.metrics.get("search/pool_size", 0))
+        best = p.metrics.get("search/best_auc")
         if not self.tty:
-            print(f"[{p.candidates_done}/{p.candidates_total}] {p.message}; pool "
-                  f"{p.pool_size}, best {_m(p.best_auc)}", file=sys.stderr, flush=True)
+            print(f"[{p.done}/{p.total}] {p.message}; pool {pool}, best {_m(best)}",
+                  file=sys.stderr, flush=True)
             return
         if self.bar is None:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=p.candidates_total, unit="cand", file=sys.stderr,
-                            dynamic_ncols=True)
-        self.bar.n = p.candidates_done
-        self.bar.set_postfix(evaluated=p.designs_evaluated, pool=p.pool_size,
-                             best=_m(p.best_auc), refresh=False)
+            self.bar = tqdm(total=p.total, unit="cand", file=sys.stderr, dynamic_ncols=True)
+        self.bar.n = p.done
+        self.bar.set_postfix(evaluated=int(p.metrics.get("search/designs_evaluated", 0)),
+                             pool=pool, best=_m(best), refresh=False)
         self.bar.set_description(p.message[:40], refresh=False)
         self.bar.refresh()
 

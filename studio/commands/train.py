@@ -11,6 +11,7 @@ from pathlib import Path
 from studio.errors import StudioError
 from studio.learn.budgets import BUDGETS
 from studio.policies.residual import BASES
+from studio.progress import Progress
 from studio.task.spaces import LEVELS
 
 
@@ -54,23 +55,22 @@ def run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGINT, _stop)
     bar = tqdm(total=None, unit="step", unit_scale=True, file=sys.stderr, dynamic_ncols=True)
 
-    def progress(m: dict[str, float]) -> None:
-        if bar.total is None:
-            bar.total = int(progress.total)  # type: ignore[attr-defined]
-        bar.n = int(m["global_step"])
+    def progress(p: Progress) -> None:
+        m = p.metrics
+        if bar.total != p.total:
+            bar.total = p.total
+        bar.n = p.done
         sr = m["charts/success_rate"]
         bar.set_postfix(success=f"{sr:.2f}" if math.isfinite(sr) else "-",
                         ret=f"{m['charts/episodic_return']:.2f}", refresh=False)
         bar.refresh()
 
     if args.resume is not None:
-        import json
 
         cfg = args.resume / "config.json"
         if not cfg.exists():
             raise StudioError(f"--resume {str(args.resume)!r} is not a training folder "
                               f"(no config.json)")
-        progress.total = json.loads(cfg.read_text())["ppo"]["total_steps"]  # type: ignore
         result = resume(args.resume, progress_fn=progress, should_stop=lambda: stop["flag"])
     else:
         if args.out is None:
@@ -79,7 +79,6 @@ def run(args: argparse.Namespace) -> int:
             raise StudioError(f"--budget {args.budget!r} is unknown; allowed: "
                               f"{', '.join(BUDGETS)}")
         design = resolve_design(args.design)
-        progress.total = BUDGETS[args.budget].total_steps  # type: ignore[attr-defined]
         result = train_design(design, args.out, args.budget, init=args.init, seed=args.seed,
                               progress_fn=progress, should_stop=lambda: stop["flag"],
                               base=args.base, level=args.level)

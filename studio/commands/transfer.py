@@ -10,6 +10,7 @@ from pathlib import Path
 
 from studio.errors import StudioError
 from studio.learn.budgets import BUDGETS
+from studio.progress import Progress
 
 
 def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
@@ -42,15 +43,16 @@ def run(args: argparse.Namespace) -> int:
             raise StudioError(f"no shipped expert for {args.source!r} in {POLICY_DIR}; "
                               f"give --policy FILE")
         policy = POLICY_DIR / f"{args.source}.pt"
-    config = TransferConfig(xi=args.xi, q=args.q, budget=args.budget, eval_goals=args.goals)
+    config = TransferConfig(xi=args.xi, q=args.q, stone_budget=args.budget, eval_goals=args.goals)
     stop = {"flag": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))
     signal.signal(signal.SIGINT, lambda *_: stop.update(flag=True))
 
-    def progress(rec) -> None:  # type: ignore[no-untyped-def]
+    def progress(p: Progress) -> None:
+        rec = p.result
         mark = "pass" if rec.passed else "fail"
         tuned = f"fine-tuned {rec.env_steps} steps" if rec.fine_tuned else "no fine-tuning"
-        print(f"stone {rec.index}: M {rec.auc:.1f} % ({mark}), {tuned}, "
+        print(f"stone {rec.index}/{p.total}: M {rec.auc:.1f} % ({mark}), {tuned}, "
               f"{rec.distance_to_target:.3f} to go, {rec.wall_s:.0f} s", file=sys.stderr)
 
     records = transfer(source, policy, target, args.out, config, progress_fn=progress,

@@ -4,7 +4,8 @@ GAE with the value bootstrapped where a rollout is cut; the task's episodes have
 and observe their elapsed time, so an episode's true end is terminal (no bootstrap) while a
 rollout cut mid-episode bootstraps from V(s_T). Clipped surrogate, clipped value loss,
 KL-adaptive learning rate, minibatch epochs. `train` is one function with a progress callback
-(brax's `progress_fn`) that serves the CLI, the tests, the transfer and the UI.
+(brax's `progress_fn`, `studio.progress`) that serves the CLI, the tests, the transfer and the
+UI.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 import torch
 
 from studio.policies.networks import ActorCritic
+from studio.progress import Progress, ProgressFn
 
 __all__ = ["PPOConfig", "TrainState", "VecEnv", "gae", "ppo_losses", "train"]
 
@@ -131,12 +133,14 @@ def new_state(obs_dim: int, act_dim: int, config: PPOConfig,
 
 
 def train(env: VecEnv, config: PPOConfig, state: TrainState, *,
-          progress_fn: Callable[[TrainState, dict[str, float]], None] | None = None,
+          progress_fn: ProgressFn | None = None,
+          on_iteration: Callable[[TrainState], None] | None = None,
           should_stop: Callable[[], bool] | None = None) -> TrainState:
     """Run PPO on `env` from `state` until `config.total_steps`; returns the state.
 
-    `progress_fn(state, metrics)` is called after every iteration with namespaced metrics
-    (`charts/success_rate`, `charts/episodic_return`, `losses/approx_kl`, ...).
+    After every iteration, `on_iteration(state)` (checkpoints, evaluations) and then
+    `progress_fn(Progress)` in policy steps, with namespaced metrics (`charts/success_rate`,
+    `charts/episodic_return`, `losses/approx_kl`, ...).
     `should_stop()` ends training early at an iteration boundary (SIGTERM, a UI stop).
     """
     model, opt = state.model, state.optimizer
@@ -230,6 +234,8 @@ def train(env: VecEnv, config: PPOConfig, state: TrainState, *,
             "time/wall_s": state.wall_s,
         }
         state.curve.append(metrics)
+        if on_iteration is not None:
+            on_iteration(state)
         if progress_fn is not None:
-            progress_fn(state, metrics)
+            progress_fn(Progress(state.steps, config.total_steps, "steps", metrics))
     return state

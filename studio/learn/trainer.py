@@ -25,6 +25,7 @@ from studio.errors import SimError
 from studio.learn.budgets import BUDGETS, Budget
 from studio.learn.ppo import PPOConfig, TrainState, new_state, train
 from studio.policies.residual import DEFAULT_BASE
+from studio.progress import Progress, ProgressFn
 
 __all__ = ["BUDGETS", "Budget", "ThresholdResult", "TrainResult", "resume", "train_design",
            "train_to_threshold"]
@@ -120,7 +121,7 @@ def write_curve(curve: list[dict[str, float]], folder: Path) -> None:
 
 def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
                  init: str | Path | None = None, seed: int = 0,
-                 progress_fn: Callable[[dict[str, float]], None] | None = None,
+                 progress_fn: ProgressFn | None = None,
                  should_stop: Callable[[], bool] | None = None,
                  ppo: PPOConfig | None = None, base: str = DEFAULT_BASE,
                  level: str = "grasp") -> TrainResult:
@@ -162,7 +163,7 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
     return _run(env, config, state, folder, out, meta, b, progress_fn, should_stop)
 
 
-def resume(folder: str | Path, *, progress_fn: Callable[[dict[str, float]], None] | None = None,
+def resume(folder: str | Path, *, progress_fn: ProgressFn | None = None,
            should_stop: Callable[[], bool] | None = None) -> TrainResult:
     """Continue a stopped training from its folder's last checkpoint."""
     folder = Path(folder)
@@ -198,13 +199,12 @@ def resume(folder: str | Path, *, progress_fn: Callable[[dict[str, float]], None
 
 
 def _run(env, config, state, folder, out, meta, b, progress_fn, should_stop) -> TrainResult:
-    def on_iter(st: TrainState, metrics: dict[str, float]) -> None:
+    def on_iter(st: TrainState) -> None:
         if st.iteration % b.checkpoint_every == 0:
             _save(st, folder, out, meta)
-        if progress_fn is not None:
-            progress_fn(metrics)
 
-    state = train(env, config, state, progress_fn=on_iter, should_stop=should_stop)
+    state = train(env, config, state, progress_fn=progress_fn, on_iteration=on_iter,
+                  should_stop=should_stop)
     _save(state, folder, out, meta)
     env.close()
     return TrainResult(out, folder, state.steps, state.wall_s, state.curve)
@@ -227,7 +227,7 @@ class ThresholdResult:
 def train_to_threshold(design: HandDesign, q: float, *, check_every: int = 72_000,
                        max_steps: int = 1_500_000, eval_goals: int = 4, seed: int = 0,
                        envs_per_instance: int | None = None, base: str = DEFAULT_BASE,
-                       progress_fn: Callable[[dict[str, float]], None] | None = None
+                       progress_fn: ProgressFn | None = None
                        ) -> ThresholdResult:
     """Train a fresh policy for `design` until its M reaches `q` [%] (the transfer benchmark's
     from-scratch side): PPO as in `train_design` with the `stone` budget's rows, scored by
@@ -254,19 +254,22 @@ def train_to_threshold(design: HandDesign, q: float, *, check_every: int = 72_00
         history.append({"steps": float(state.steps), "auc": float(ev.auc),
                         "success_at_zero": float(ev.success_at_zero)})
         if progress_fn is not None:
-            progress_fn(history[-1])
+            progress_fn(Progress(state.steps, max_steps, "steps",
+                                 {"threshold/auc": float(ev.auc),
+                                  "threshold/success_at_zero": float(ev.success_at_zero)},
+                                 f"M {ev.auc:.1f} % at {state.steps} steps (q {q:g} %)"))
         return passes_q(ev.auc, q)
 
     done = {"flag": score()}
     last = {"steps": 0}
 
-    def on_iter(st: TrainState, _: dict[str, float]) -> None:
+    def on_iter(st: TrainState) -> None:
         if st.steps - last["steps"] >= check_every or st.steps >= max_steps:
             last["steps"] = st.steps
             done["flag"] = score()
 
     if not done["flag"]:
-        state = train(env, config, state, progress_fn=on_iter, should_stop=lambda: done["flag"])
+        state = train(env, config, state, on_iteration=on_iter, should_stop=lambda: done["flag"])
     env.close()
     return ThresholdResult(done["flag"], int(history[-1]["steps"]),
                            time.perf_counter() - t0, history)

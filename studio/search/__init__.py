@@ -6,7 +6,7 @@ Start here: `run_search(DIR, SearchConfig.for_budget("quick"))` in this process,
 
 from __future__ import annotations
 
-from studio.search.algorithm import SearchProgress, run_search
+from studio.search.algorithm import run_search
 from studio.search.config import (
     EXECUTORS,
     SEARCH_BUDGETS,
@@ -38,7 +38,6 @@ __all__ = [
     "Proposal",
     "RunStore",
     "SearchConfig",
-    "SearchProgress",
     "clamp",
     "config_from_json",
     "create_run",

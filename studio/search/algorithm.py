@@ -26,7 +26,7 @@ import os
 import socket
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +35,7 @@ import pandas as pd
 
 from studio.design import Fingertip, HandDesign
 from studio.errors import SearchError
+from studio.progress import Progress, ProgressFn
 from studio.search.chain import ChainTask, SeedTask, Task, run_task
 from studio.search.config import SearchConfig, config_from_json
 from studio.search.executors import Executor, WorkerFn, make_executor
@@ -46,29 +47,11 @@ from studio.search.store import RunStore, sha256_file
 from studio.search.transfer import stepping_stones
 from studio.task.auc import passes_q
 
-__all__ = ["SearchProgress", "run_search"]
-
-
-@dataclass(frozen=True)
-class SearchProgress:
-    """Where a run stands, after each result it commits."""
-
-    candidates_done: int
-    """Candidates whose chain ended (done, abandoned or failed)."""
-    candidates_total: int
-    """N."""
-    designs_evaluated: int
-    """Designs with a score (seeds and stones)."""
-    pool_size: int
-    """Designs in the elite pool D_e."""
-    best_auc: float | None
-    """Best M so far [%]."""
-    message: str
-    """What just happened, one line."""
+__all__ = ["run_search"]
 
 
 def run_search(run_dir: str | Path, config: SearchConfig | None = None, *, resume: bool = False,
-               progress_fn: Callable[[SearchProgress], None] | None = None,
+               progress_fn: ProgressFn | None = None,
                should_stop: Callable[[], bool] | None = None, executor: str | None = None,
                workers: int | None = None, address: str | None = None,
                worker_fn: WorkerFn = run_task) -> dict[str, Any]:
@@ -78,7 +61,8 @@ def run_search(run_dir: str | Path, config: SearchConfig | None = None, *, resum
       run_dir: the run folder (`run.sqlite`, `policies/`, `config.json`).
       config: the search config of a new run (default: the standard budget).
       resume: continue the run in `run_dir` with its stored config, pool and generator.
-      progress_fn: called with a SearchProgress after every committed result.
+      progress_fn: called with a `Progress` in candidates after every committed result
+        (metrics `search/designs_evaluated`, `search/pool_size`, `search/best_auc`).
       should_stop: polled between results; True stops the run at a stone boundary.
       executor, workers, address: override the config's executor for this process only.
       worker_fn: what runs a task (tests pass a stand-in for the simulation).
@@ -118,7 +102,7 @@ class _Search:
     """The state of one run process: generator, tasks in flight, retries."""
 
     def __init__(self, store: RunStore, config: SearchConfig, should_stop: Callable[[], bool],
-                 progress_fn: Callable[[SearchProgress], None] | None) -> None:
+                 progress_fn: ProgressFn | None) -> None:
         self.store, self.config, self.should_stop = store, config, should_stop
         self.progress_fn, self.stopping = progress_fn, False
         self.rng = np.random.default_rng(config.seed)
@@ -138,7 +122,7 @@ class _Search:
             for row in designs[(designs.kind == "seed") & designs.auc.isna()].itertuples():
                 self.pending.append(SeedTask(int(row.id), design_json(row.parameters, row.name),
                                              self._abs(row.policy), row.policy_sha256,
-                                             self.config.eval_goals, self.config.seed))
+                                             self.config.transfer.eval_goals, self.config.seed))
         cands = self.store.candidates()
         for cid in cands.loc[cands.status == "running", "id"]:
             self._continue(int(cid))
@@ -180,7 +164,8 @@ class _Search:
         tip: Fingertip = self.config.fingertip or source.parameters["fingertip"]  # type: ignore[assignment]
         target = HandDesign.from_normalized(prop.vector, fingertip=tip, name=f"c{i}")
         x, s = target.normalized(), np.asarray(source.vector)
-        planned = len(stepping_stones(s, x, self.config.xi, self.config.epsilon))
+        t = self.config.transfer
+        planned = len(stepping_stones(s, x, t.xi, t.epsilon))
         self.store.add_candidate({
             "id": i, "parent_a": int(pool.iloc[prop.parents[0]].id),
             "parent_b": int(pool.iloc[prop.parents[1]].id), "source_id": int(source.id),
@@ -203,9 +188,9 @@ class _Search:
         if len(stones) >= int(cand["stones_planned"]):
             self.store.finish_candidate(cid, "done")
             return None
-        if trailing >= self.config.max_failed:
+        if trailing >= self.config.transfer.max_failed:
             self.store.finish_candidate(cid, "abandoned", f"{trailing} stones in a row "
-                                        f"scored below q = {self.config.q:g} %")
+                                        f"scored below q = {self.config.transfer.q:g} %")
             return None
         start = self._design_row(cand["source_id"]) if stones.empty else stones.iloc[-1]
         path = self._abs(start["policy"])
@@ -215,8 +200,9 @@ class _Search:
             start["policy_sha256"], design_json(cand["parameters"], f"c{cid}"), len(stones),
             str(self.store.run_dir.resolve() / "policies" / f"c{cid:04d}"
                 / f"from{len(stones):02d}"),
-            {**self.config.transfer_fields(), "max_failed": self.config.max_failed - trailing,
-             "index_offset": len(stones)})
+            asdict(replace(self.config.transfer,
+                           max_failed=self.config.transfer.max_failed - trailing,
+                           index_offset=len(stones))))
         if queue:
             self.pending.append(task)
         return task
@@ -236,7 +222,7 @@ class _Search:
         cand = self._candidate(cid)
         prev = (self._design_row(cand["source_id"]) if k == 1
                 else self.store.stones(cid).set_index("stone").loc[k - 1])
-        in_pool = passes_q(rec.auc, self.config.q)
+        in_pool = passes_q(rec.auc, self.config.transfer.q)
         rid, _ = self.store.add_design({
             "key": f"c{cid}:s{k}", "kind": "stone", "name": f"c{cid}s{k}", "candidate_id": cid,
             "stone": k, "source_id": int(cand["source_id"]), "parent_a": int(cand["parent_a"]),
@@ -289,10 +275,12 @@ class _Search:
             return
         s = self.store.summary()
         c = s["candidates"]
-        self.progress_fn(SearchProgress(c["done"] + c["abandoned"] + c["failed"],
-                                        self.config.N, s["designs_evaluated"], s["pool_size"],
-                                        None if s["best"] is None else s["best"]["auc"],
-                                        message))
+        metrics = {"search/designs_evaluated": float(s["designs_evaluated"]),
+                   "search/pool_size": float(s["pool_size"])}
+        if s["best"] is not None:
+            metrics["search/best_auc"] = float(s["best"]["auc"])
+        self.progress_fn(Progress(c["done"] + c["abandoned"] + c["failed"], self.config.N,
+                                  "candidates", metrics, message))
 
     def _candidate(self, cid: int) -> pd.Series:
         cands = self.store.candidates().set_index("id", drop=False)

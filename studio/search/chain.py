@@ -64,7 +64,7 @@ class ChainTask:
     out_dir: str
     """Folder for this chain segment's stone policies (absolute)."""
     transfer: dict[str, Any]
-    """TransferConfig fields (xi, q, eps, budget, eval_goals, max_failed, seed)."""
+    """TransferConfig fields (`dataclasses.asdict`)."""
 
     @property
     def key(self) -> str:
@@ -87,14 +87,16 @@ def run_task(task: Task, emit: Emit, should_stop: Callable[[], bool]) -> None:
 def _run_chain(task: ChainTask, emit: Emit, should_stop: Callable[[], bool]) -> None:
     from studio.design import HandDesign
     from studio.learn.budgets import BUDGETS
+    from studio.progress import Progress
     from studio.search.store import sha256_file
     from studio.search.transfer import StoneRecord, TransferConfig, transfer
 
     _check(task.start_policy, task.start_sha256)
     config = TransferConfig(**task.transfer)
-    total = BUDGETS[config.budget].total_steps
+    total = BUDGETS[config.stone_budget].total_steps
 
-    def on_stone(rec: StoneRecord) -> None:
+    def on_stone(p: Progress) -> None:
+        rec: StoneRecord = p.result
         if rec.fine_tuned and rec.env_steps < total:
             return  # fine-tuning stopped early: not a finished stone
         design = HandDesign.from_parameters(rec.parameters, name=f"c{task.candidate_id}")

@@ -9,9 +9,8 @@ fields applied first; a file's keys then replace them.
 from __future__ import annotations
 
 import json
-import math
 import os
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -19,10 +18,12 @@ import numpy as np
 
 from studio.design import FINGERTIPS, SEARCH_NAMES
 from studio.errors import SearchError
+from studio.search.checks import check_int, check_number
 from studio.search.executors import EXECUTORS, ExecutorName
+from studio.search.transfer import TransferConfig
 
-__all__ = ["EXECUTORS", "SEARCH_BUDGETS", "PoolEntry", "SearchConfig", "config_from_json",
-           "load_config", "save_config"]
+__all__ = ["EXECUTORS", "SEARCH_BUDGETS", "TRANSFER_FIELDS", "PoolEntry", "SearchConfig",
+           "config_from_json", "load_config", "save_config"]
 
 
 
@@ -41,28 +42,23 @@ class PoolEntry:
 
 @dataclass(frozen=True)
 class SearchConfig:
-    """Algorithm 1 (docs/search.md) with our defaults; the `standard` budget."""
+    """Algorithm 1 (docs/search.md) with our defaults; the `standard` budget.
+
+    Its JSON is flat: the stepping-stone fields of `transfer` (xi, q, epsilon, stone_budget,
+    eval_goals, max_failed) sit beside the others (`to_json`, `with_fields`).
+    """
 
     N: int = 40
     """Candidates to sample (Algorithm 1's loop count)."""
-    xi: float = 0.1
-    """Stepping-stone spacing, normalized distance (each parameter scaled by its range)."""
-    q: float = 20.0
-    """Pool threshold [%]: a stone with M >= q passes and joins the pool (below, it is
-    fine-tuned); `studio.task.auc.passes_q`."""
+    transfer: TransferConfig = field(default_factory=TransferConfig)
+    """How each candidate's chain transfers its policy: stone spacing xi, pool threshold q
+    (a stone with M >= q passes and joins the pool), epsilon, the stone budget, the goals of
+    a stone's evaluation, max_failed. Its seed is the search's `seed`."""
     theta_M: float | dict[str, float] = 0.05
     """Mutation range, a fraction of each parameter's range: one number for all, or
     {parameter: fraction} (parameters not named are not mutated)."""
-    epsilon: float = 1e-6
-    """Distance at which a stone counts as the candidate (normalized)."""
     initial_pool: tuple[PoolEntry, ...] = (PoolEntry("v3"), PoolEntry("v5"))
     """The designs with expert policies the search starts from."""
-    stone_budget: str = "stone"
-    """Fine-tuning budget of one stone (`studio.learn.trainer.BUDGETS`)."""
-    eval_goals: int = 4
-    """Episodes per instance and force level when scoring a stone (the metric's `goals`)."""
-    max_failed: int = 2
-    """Consecutive stones below q after fine-tuning that abandon a candidate's chain."""
     fingertip: str | None = None
     """Fingertip of every candidate; None: the candidate keeps its nearest source's (the
     fingertip is not optimized, as in the paper)."""
@@ -81,41 +77,34 @@ class SearchConfig:
     """Times a chain whose worker died is started again from its last recorded stone."""
 
     def __post_init__(self) -> None:
-        from studio.learn.budgets import BUDGETS
-
-        _int("N", self.N, 1)
-        diagonal = math.sqrt(len(SEARCH_NAMES))  # the normalized space's diagonal
-        _num("xi", self.xi, f"a normalized distance in (0, {diagonal:.3g}]", 0.0, diagonal,
-             low_open=True)
-        _num("q", self.q, "an AUC threshold in [-100, 100] %", -100.0, 100.0)
-        _num("epsilon", self.epsilon, "a normalized distance in (0, xi)", 0.0, self.xi,
-             low_open=True, high_open=True)
+        check_int("N", self.N, 1)
+        if not isinstance(self.transfer, TransferConfig):
+            raise SearchError("transfer must be a TransferConfig")
+        check_number("q", self.transfer.q, "an AUC threshold in [-100, 100] %", -100.0, 100.0)
+        check_int("seed", self.seed, 0)
+        if self.transfer.seed != self.seed:  # one seed: the search's
+            object.__setattr__(self, "transfer", replace(self.transfer, seed=self.seed))
         if isinstance(self.theta_M, dict):
             unknown = [k for k in self.theta_M if k not in SEARCH_NAMES]
             if unknown:
                 raise SearchError(f"theta_M names unknown parameter {unknown[0]!r}; allowed: "
                                   f"{', '.join(SEARCH_NAMES)}")
             for k, v in self.theta_M.items():
-                _num(f"theta_M[{k!r}]", v, "a fraction of the range in [0, 1]", 0.0, 1.0)
+                check_number(f"theta_M[{k!r}]", v, "a fraction of the range in [0, 1]", 0.0,
+                             1.0)
         else:
-            _num("theta_M", self.theta_M, "a fraction of the range in [0, 1]", 0.0, 1.0)
+            check_number("theta_M", self.theta_M, "a fraction of the range in [0, 1]", 0.0, 1.0)
         object.__setattr__(self, "initial_pool", tuple(self.initial_pool))
         if not self.initial_pool or not all(isinstance(e, PoolEntry) for e in self.initial_pool):
             raise SearchError("initial_pool must list at least one {design, policy} entry")
-        if self.stone_budget not in BUDGETS:
-            raise SearchError(f"stone_budget = {self.stone_budget!r} is unknown; allowed: "
-                              f"{', '.join(BUDGETS)}")
-        _int("eval_goals", self.eval_goals, 1)
-        _int("max_failed", self.max_failed, 1)
         if self.fingertip is not None and self.fingertip not in FINGERTIPS:
             raise SearchError(f"fingertip = {self.fingertip!r} is not allowed; allowed: "
                               f"{', '.join(FINGERTIPS)} or null (the nearest source's)")
         if self.executor not in EXECUTORS:
             raise SearchError(f"executor = {self.executor!r} is unknown; allowed: "
                               f"{', '.join(EXECUTORS)}")
-        _int("workers", self.workers, 1)
-        _int("retries", self.retries, 0)
-        _int("seed", self.seed, 0)
+        check_int("workers", self.workers, 1)
+        check_int("retries", self.retries, 0)
 
     def mutation_range(self) -> np.ndarray:
         """theta_M per element of the design vector, normalized, (D,)."""
@@ -123,25 +112,32 @@ class SearchConfig:
             return np.array([float(self.theta_M.get(n, 0.0)) for n in SEARCH_NAMES])
         return np.full(len(SEARCH_NAMES), float(self.theta_M))
 
-    def transfer_fields(self) -> dict[str, Any]:
-        """Keyword arguments of `studio.search.transfer.TransferConfig` for a chain."""
-        return {"xi": self.xi, "q": self.q, "eps": self.epsilon, "budget": self.stone_budget,
-                "eval_goals": self.eval_goals, "max_failed": self.max_failed,
-                "seed": self.seed}
+    def with_fields(self, **changes: Any) -> SearchConfig:
+        """A copy with `changes` applied, by their JSON names (the transfer's fields flat)."""
+        moved = {k: changes.pop(k) for k in TRANSFER_FIELDS if k in changes}
+        if "transfer" in changes:
+            raise SearchError("give the transfer's fields by name (xi, q, ...), not transfer")
+        transfer = replace(self.transfer, **moved) if moved else self.transfer
+        return replace(self, transfer=transfer, **changes)
 
     def to_json(self) -> dict[str, Any]:
         doc = asdict(self)
+        del doc["transfer"]
+        doc.update({k: getattr(self.transfer, k) for k in TRANSFER_FIELDS})
         doc["initial_pool"] = [e.to_json() for e in self.initial_pool]
         return doc
 
     @classmethod
     def for_budget(cls, budget: str = "standard", **changes: Any) -> SearchConfig:
-        """The config of a named budget with `changes` applied."""
+        """The config of a named budget with `changes` (JSON names) applied."""
         if budget not in SEARCH_BUDGETS:
             raise SearchError(f"budget {budget!r} is unknown; allowed: "
                               f"{', '.join(SEARCH_BUDGETS)}")
-        return replace(cls(), **{**SEARCH_BUDGETS[budget], **changes})
+        return cls().with_fields(**{**SEARCH_BUDGETS[budget], **changes})
 
+
+TRANSFER_FIELDS = ("xi", "q", "epsilon", "stone_budget", "eval_goals", "max_failed")
+"""TransferConfig fields a search config sets (by the same names, flat in its JSON)."""
 
 SEARCH_BUDGETS: dict[str, dict[str, Any]] = {
     # Smoke test: a few seconds of evaluations per stone, no useful training.
@@ -153,7 +149,7 @@ SEARCH_BUDGETS: dict[str, dict[str, Any]] = {
 }
 """Named sets of SearchConfig fields (`studio search --budget NAME`)."""
 
-_FIELDS = {f.name for f in fields(SearchConfig)}
+_FIELDS = {f.name for f in fields(SearchConfig)} - {"transfer"} | set(TRANSFER_FIELDS)
 
 
 def config_from_json(doc: object, source: str = "config",
@@ -172,7 +168,7 @@ def config_from_json(doc: object, source: str = "config",
     if isinstance(changes.get("theta_M"), dict):
         changes["theta_M"] = dict(changes["theta_M"])
     try:
-        return replace(base or SearchConfig(), **changes)
+        return (base or SearchConfig()).with_fields(**changes)
     except SearchError as exc:
         raise SearchError(f"{source}: {exc}") from None
     except TypeError as exc:
@@ -233,20 +229,3 @@ def save_config(config: SearchConfig, path: str | os.PathLike[str]) -> Path:
 
     return write_bytes_atomic(Path(path),
                               (json.dumps(config.to_json(), indent=2) + "\n").encode())
-
-
-def _int(name: str, value: object, low: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise SearchError(f"{name} = {value!r}; must be an integer >= {low}")
-
-
-def _num(name: str, value: object, what: str, low: float, high: float, *,
-         low_open: bool = False, high_open: bool = False) -> None:
-    ok = not isinstance(value, bool) and isinstance(value, (int, float)) and \
-        math.isfinite(value)
-    if ok:
-        v = float(value)  # type: ignore[arg-type]
-        ok = (v > low if low_open else v >= low) and (v < high if high_open else v <= high)
-    if not ok:
-        raise SearchError(f"{name} = {value!r}; must be {what}")
-

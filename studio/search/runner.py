@@ -14,13 +14,13 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 from types import FrameType
 from typing import Any
 
 from studio.errors import SearchError
-from studio.search.algorithm import SearchProgress, run_search
+from studio.progress import ProgressFn
+from studio.search.algorithm import run_search
 from studio.search.config import SearchConfig
 from studio.search.executors.ray_engine import require_ray
 from studio.search.lock import is_running
@@ -80,7 +80,7 @@ def stop_run(run_dir: str | Path, wait_s: float = 0.0) -> bool:
 
 def run_foreground(run_dir: str | Path, config: SearchConfig | None = None, *,
                    resume: bool = False,
-                   progress_fn: Callable[[SearchProgress], None] | None = None,
+                   progress_fn: ProgressFn | None = None,
                    **overrides: Any) -> dict[str, Any]:
     """Run the search in this process until it finishes or SIGTERM / SIGINT stop it."""
     _check_executor(Path(run_dir), config, resume, overrides.get("executor"))

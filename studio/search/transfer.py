@@ -13,6 +13,7 @@ threshold `q` (Meta-Evolve / REvolveR's "skip when it already passes"). Stop rul
 
 from __future__ import annotations
 
+import math
 import shutil
 import time
 from collections.abc import Callable
@@ -22,8 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from studio.design import HandDesign
-from studio.errors import SimError
+from studio.design import SEARCH_NAMES, HandDesign
+from studio.errors import SearchError
+from studio.progress import Progress, ProgressFn
+from studio.search.checks import check_int, check_number
 from studio.task.auc import passes_q
 
 __all__ = ["StoneRecord", "TransferConfig", "stepping_stones", "transfer"]
@@ -37,10 +40,10 @@ class TransferConfig:
     """Stone spacing in the normalized design space (each parameter scaled by its range)."""
     q: float = 20.0
     """Pool threshold [%]: a stone passes, and joins the pool, when `passes_q(M, q)` (M >= q)."""
-    eps: float = 1e-6
-    """Distance at which a stone counts as the target."""
-    budget: str = "stone"
-    """Fine-tuning budget of a stone (`studio.learn.trainer.BUDGETS`)."""
+    epsilon: float = 1e-6
+    """Distance at which a stone counts as the target (normalized, below xi)."""
+    stone_budget: str = "stone"
+    """Fine-tuning budget of a stone (`studio.learn.budgets.BUDGETS`)."""
     eval_goals: int = 4
     """Goals per instance and force level in a stone's evaluation."""
     max_failed: int = 2
@@ -52,10 +55,21 @@ class TransferConfig:
     resumed chain equal to those of an uninterrupted one."""
 
     def __post_init__(self) -> None:
-        if not (0 < self.xi <= 1.0 * np.sqrt(19)):
-            raise SimError(f"xi = {self.xi!r}; must be a positive normalized distance")
-        if self.max_failed < 1:
-            raise SimError(f"max_failed = {self.max_failed!r}; must be >= 1")
+        from studio.learn.budgets import BUDGETS
+
+        diagonal = math.sqrt(len(SEARCH_NAMES))  # the normalized space's diagonal
+        check_number("xi", self.xi, f"a normalized distance in (0, {diagonal:.3g}]", 0.0,
+                     diagonal, low_open=True)
+        check_number("q", self.q, "a finite AUC threshold [%]", -math.inf, math.inf)
+        check_number("epsilon", self.epsilon, "a normalized distance in (0, xi)", 0.0, self.xi,
+                     low_open=True, high_open=True)
+        if self.stone_budget not in BUDGETS:
+            raise SearchError(f"stone_budget = {self.stone_budget!r} is unknown; allowed: "
+                              f"{', '.join(BUDGETS)}")
+        check_int("eval_goals", self.eval_goals, 1)
+        check_int("max_failed", self.max_failed, 1)
+        check_int("seed", self.seed, 0)
+        check_int("index_offset", self.index_offset, 0)
 
 
 @dataclass(frozen=True)
@@ -108,7 +122,7 @@ def stepping_stones(source: np.ndarray, target: np.ndarray, xi: float,
 
 def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
              out_dir: str | Path, config: TransferConfig | None = None, *,
-             progress_fn: Callable[[StoneRecord], None] | None = None,
+             progress_fn: ProgressFn | None = None,
              should_stop: Callable[[], bool] | None = None) -> list[StoneRecord]:
     """Transfer `source_policy` from `source` to `target`; one record per stone visited."""
     from studio.learn.trainer import train_design
@@ -122,7 +136,7 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
     policy = Path(source_policy)
     records: list[StoneRecord] = []
     failed = 0
-    stones = stepping_stones(source.normalized(), target.normalized(), config.xi, config.eps)
+    stones = stepping_stones(source.normalized(), target.normalized(), config.xi, config.epsilon)
     for k, unit in enumerate(stones, start=1):
         t0 = time.perf_counter()
         design = HandDesign.from_normalized(unit, fingertip=target.fingertip, name=f"stone{k}")
@@ -135,7 +149,7 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
         ev, steps, tuned = score(policy), 0, False
         stone_policy = out / f"stone_{k:02d}.pt"
         if not passes_q(ev.auc, config.q):
-            result = train_design(design, stone_policy, config.budget, init=policy,
+            result = train_design(design, stone_policy, config.stone_budget, init=policy,
                                   seed=config.seed + config.index_offset + k,
                                   should_stop=should_stop)
             steps, tuned = result.steps, True
@@ -151,7 +165,10 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
                           dict(ev.per_object), ev.to_json()["curve"])
         records.append(rec)
         if progress_fn is not None:
-            progress_fn(rec)
+            progress_fn(Progress(k, len(stones), "stones",
+                                 {"transfer/auc": rec.auc, "transfer/success_at_zero":
+                                  rec.success_at_zero, "transfer/env_steps": rec.env_steps},
+                                 f"stone {k}/{len(stones)}: M {rec.auc:.1f} %", result=rec))
         if failed >= config.max_failed or (should_stop is not None and should_stop()):
             break
     return records

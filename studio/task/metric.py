@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from studio.errors import SimError
+from studio.progress import Progress, ProgressFn
 from studio.task.auc import auc, check_force_grid, force_grid
 from studio.task.env import Task, TaskEnv
 from studio.task.instances import InstanceSpec
@@ -32,7 +33,6 @@ DEFAULT_GOALS = 8
 """Episodes per instance and force level by default (the paper: 256); sized so one design's
 full evaluation (18 instances x 11 forces x 8 goals = 1584 episodes) fits a minute on 2 cores."""
 
-ProgressFn = Callable[[int, int], None]
 
 
 @dataclass(frozen=True)
@@ -97,7 +97,7 @@ class Evaluation:
 def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray | None = None,
              goals: int = DEFAULT_GOALS, instances: Sequence[str] | None = None, seed: int = 0,
              nthread: int | None = None, max_batch: int = 4096,
-             progress: ProgressFn | None = None) -> Evaluation:
+             progress_fn: ProgressFn | None = None) -> Evaluation:
     """Run `goals` episodes per instance and force level, and score them.
 
     Args:
@@ -109,7 +109,7 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
       seed: episode seed; the same seed gives the same scores.
       nthread: physics threads (default: all cores).
       max_batch: most simulations stepped together (bounds memory).
-      progress: called as `progress(done_steps, total_steps)` after every control step.
+      progress_fn: called with a `Progress` in control steps after every step.
     """
     t0 = time.perf_counter()
     grid = force_grid() if forces is None else check_force_grid(forces)
@@ -140,8 +140,8 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
                 out = env.step(policy.act(obs))
                 obs = out.obs
                 done += 1
-                if progress is not None:
-                    progress(done, total)
+                if progress_fn is not None:
+                    progress_fn(Progress(done, total, "steps"))
             success[rows] = out.success
             diverged += int(env.diverged.sum())
     curves, per_instance, per_object, m = score(task.scene.instances, grid, ii, ff, success)

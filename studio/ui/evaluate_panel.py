@@ -27,6 +27,7 @@ def run_evaluation(design_json: dict[str, Any], policy_ref: str, goals: int,
     from studio.design import HandDesign
     from studio.errors import StudioError
     from studio.policies.factory import make_policy
+    from studio.progress import Progress
     from studio.task.env import Task
     from studio.task.metric import evaluate
 
@@ -36,13 +37,13 @@ def run_evaluation(design_json: dict[str, Any], policy_ref: str, goals: int,
         policy = make_policy(policy_ref, task)
         last = [0.0]
 
-        def progress(done: int, total: int) -> None:
+        def progress(p: Progress) -> None:
             now = time.monotonic()
-            if now - last[0] > 0.25 or done == total:
+            if now - last[0] > 0.25 or p.done == p.total:
                 last[0] = now
-                out.put(("progress", done / max(total, 1)))
+                out.put(("progress", p.fraction))
 
-        result = evaluate(task, policy, goals=goals, progress=progress)
+        result = evaluate(task, policy, goals=goals, progress_fn=progress)
         out.put(("done", result.to_json()))
     except StudioError as exc:
         out.put(("error", str(exc)))

@@ -103,10 +103,10 @@ class RunsPanel:
             self.budget = gui.add_dropdown("budget", _BUDGETS, initial_value="quick")
             base = SearchConfig.for_budget("quick")
             self.N = gui.add_number("N", base.N, step=1, hint="candidates to sample")
-            self.xi = gui.add_number("xi", base.xi, step=0.01,
+            self.xi = gui.add_number("xi", base.transfer.xi, step=0.01,
                                      hint="stepping-stone spacing (normalized distance)")
-            self.q = gui.add_number("q [%]", base.q, step=0.5,
-                                    hint="a stone with M above q joins the elite pool")
+            self.q = gui.add_number("q [%]", base.transfer.q, step=0.5,
+                                    hint="a stone with M at or above q joins the elite pool")
             self.theta = gui.add_number("theta_M", float(base.theta_M), step=0.01,  # type: ignore[arg-type]
                                         hint="mutation range, a fraction of each range")
             self.pool_v3 = gui.add_checkbox("pool: v3", True, hint="v3 with its shipped expert")
@@ -129,7 +129,7 @@ class RunsPanel:
     def _budget_defaults(self, budget: str) -> None:
         base = SearchConfig.for_budget(budget)
         self.N.value = base.N
-        self.xi.value = base.xi
+        self.xi.value = base.transfer.xi
 
     def config(self, run_dir: Path) -> SearchConfig:
         """The search config the form describes (SearchError naming the bad field)."""
