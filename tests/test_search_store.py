@@ -106,7 +106,7 @@ def test_integrity_check(store):
     (run / "p0.pt").write_bytes(b"tampered")
     problems = store.integrity_check()
     assert "candidate 1 has 1 stones recorded but the last is 2" in problems
-    assert "policy file 'p0.pt' of design #1 does not match its recorded sha256" in problems
+    assert "policy file 'p0.pt' of design #1 does not match the sha256 recorded when it was written (changed or corrupted)" in problems
     (run / "p0.pt").unlink()
     assert "policy file 'p0.pt' of design #1 is missing" in store.integrity_check()
     assert store.integrity_check(check_files=False) == [

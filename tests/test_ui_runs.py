@@ -163,7 +163,6 @@ def test_a_slider_move_opens_no_store_and_hashes_no_file(tmp_path, monkeypatch):
     import threading
 
     from studio.search import store as store_mod
-    from studio.ui import run_watch
     from studio.ui.app import Studio
     from studio.ui.browser import headless_page, number_field
 
@@ -181,7 +180,7 @@ def test_a_slider_move_opens_no_store_and_hashes_no_file(tmp_path, monkeypatch):
         return real_sha(path)
 
     monkeypatch.setattr(store_mod.RunStore, "open", classmethod(counted_open))
-    monkeypatch.setattr(run_watch, "sha256_file", counted_sha)
+    monkeypatch.setattr(store_mod, "sha256_file", counted_sha)
     studio = Studio(port=0, runs_dir=tmp_path)
     try:
         assert studio.runs is not None

@@ -43,7 +43,7 @@ from studio.search.lock import run_lock
 from studio.search.messages import Message, SeedScored, StoneDone, TaskDone
 from studio.search.operators import propose
 from studio.search.pool import create_run, design_json
-from studio.search.store import RunStore, sha256_file
+from studio.search.store import RunStore, verify_policy_file
 from studio.search.transfer import stepping_stones
 from studio.task.auc import passes_q
 
@@ -291,13 +291,8 @@ class _Search:
         return designs.loc[int(design_id)]
 
     def _check_policy(self, path: str, row: pd.Series) -> None:
-        if not Path(path).is_file():
-            raise SearchError(f"policy file {path!r} of design #{row['id']} is missing; "
-                              f"restore it and resume, or start a new run")
-        if sha256_file(path) != row["policy_sha256"]:
-            raise SearchError(f"policy file {path!r} of design #{row['id']} does not match the "
-                              f"sha256 recorded when it was written (changed or corrupted); "
-                              f"it was not loaded")
+        verify_policy_file(path, row["policy_sha256"], name=f"{path}' of design #{row['id']}",
+                           hint="restore it and resume, or start a new run")
 
     def _abs(self, policy: str) -> str:
         return str((self.store.run_dir / policy).resolve())

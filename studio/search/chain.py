@@ -109,14 +109,9 @@ def _run_chain(task: ChainTask, emit: Emit, should_stop: Callable[[], bool]) -> 
 
 
 def _check(policy: str, sha: str) -> None:
-    from studio.errors import SearchError
-    from studio.search.store import sha256_file
+    from studio.search.store import verify_policy_file
 
-    if not Path(policy).is_file():
-        raise SearchError(f"policy file {policy!r} is missing; it cannot be a transfer source")
-    if sha256_file(policy) != sha:
-        raise SearchError(f"policy file {policy!r} does not match the sha256 recorded when it "
-                          f"was written (changed or corrupted); it was not loaded")
+    verify_policy_file(policy, sha, hint="it cannot be a transfer source")
 
 
 def _evaluate(design: dict[str, Any], policy: str, goals: int, seed: int) -> Any:

@@ -87,6 +87,28 @@ def sha256_file(path: str | os.PathLike[str]) -> str:
     return h.hexdigest()
 
 
+def policy_problem(path: str | os.PathLike[str], sha: str, name: str | None = None
+                   ) -> str | None:
+    """Why a policy file must not be loaded (missing, or not the file whose sha256 the run
+    recorded), else None. The one check every reader of a run's policies makes."""
+    label = f"policy file {name or str(path)!r}"
+    if not Path(path).is_file():
+        return f"{label} is missing"
+    if sha256_file(path) != sha:
+        return (f"{label} does not match the sha256 recorded when it was written (changed or "
+                f"corrupted)")
+    return None
+
+
+def verify_policy_file(path: str | os.PathLike[str], sha: str, *, name: str | None = None,
+                       hint: str = "") -> None:
+    """Raise SearchError (`policy_problem`, then `hint`) unless the file may be loaded."""
+    problem = policy_problem(path, sha, name)
+    if problem is not None:
+        tail = hint if problem.endswith("missing") else "it was not loaded"
+        raise SearchError(f"{problem}; {tail}" if tail else problem)
+
+
 class RunStore:
     """The SQLite store of one run folder; `create` a new run or `open` an existing one."""
 
@@ -355,12 +377,10 @@ class RunStore:
         if check_files:
             for rid, policy, sha in c.execute(
                     "SELECT id, policy, policy_sha256 FROM designs WHERE in_pool = 1"):
-                path = self.run_dir / policy
-                if not path.is_file():
-                    problems.append(f"policy file {policy!r} of design #{rid} is missing")
-                elif sha256_file(path) != sha:
-                    problems.append(f"policy file {policy!r} of design #{rid} does not match "
-                                    f"its recorded sha256")
+                problem = policy_problem(self.run_dir / policy, sha, f"{policy}")
+                if problem is not None:
+                    problems.append(problem.replace(f"{policy!r}", f"{policy!r} of design #{rid}",
+                                                    1))
         return problems
 
 

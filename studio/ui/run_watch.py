@@ -24,7 +24,7 @@ import numpy as np
 from studio.errors import SearchError, StudioError
 from studio.search.config import SearchConfig
 from studio.search.snapshot import Elite, RunSnapshot
-from studio.search.store import STORE_FILE, RunStore, sha256_file
+from studio.search.store import STORE_FILE, RunStore, policy_problem
 from studio.ui.thumbnails import design_hash, thumbnail
 
 __all__ = ["POLL_S", "RUN_NAME", "RunsListener", "RunsWatcher"]
@@ -56,7 +56,7 @@ class RunsWatcher:
         self._snapshots: dict[str, RunSnapshot] = {}
         self._signatures: dict[str, tuple[object, ...]] = {}
         self._stores: dict[str, RunStore] = {}
-        self._hashes: dict[tuple[str, int, int], str] = {}
+        self._verified: dict[tuple[str, int, int, str], bool] = {}
         self._procs: list[subprocess.Popen[bytes]] = []
         self._thumbs: OrderedDict[str, np.ndarray] = OrderedDict()
         self._rendering: set[str] = set()
@@ -181,16 +181,16 @@ class RunsWatcher:
             return RunSnapshot(name, folder, "unreadable", reason=str(exc))
 
     def _policy_ok(self, path: Path, sha: str) -> bool:
-        """Whether a policy file exists and matches `sha` (hashed again only when it
-        changes: cached by path, mtime and size)."""
+        """`policy_problem(path, sha)` is None, checked again only when the file changes
+        (cached by path, mtime and size)."""
         try:
             st = path.stat()
         except OSError:
             return False
-        key = (str(path), st.st_mtime_ns, st.st_size)
-        if key not in self._hashes:
-            self._hashes[key] = sha256_file(path)
-        return self._hashes[key] == sha
+        key = (str(path), st.st_mtime_ns, st.st_size, sha)
+        if key not in self._verified:
+            self._verified[key] = policy_problem(path, sha) is None
+        return self._verified[key]
 
     # ---- runs -----------------------------------------------------------------------------
     def run_dir(self, name: str) -> Path:
