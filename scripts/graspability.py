@@ -4,7 +4,7 @@
 
 Each try puts the object at a random pose within 3 cm of the table centre and tells the
 controller that pose with small errors (see `studio.policies.scripted.lift_rates`). An instance
-that no try lifts would make the metric meaningless for that design (DESIGN.md section 3).
+that no try lifts would make the metric meaningless for that design (docs/task-and-metric.md).
 """
 
 from __future__ import annotations

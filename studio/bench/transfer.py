@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from studio.design import HandDesign, resolve_design
+from studio.search.transfer import TransferConfig
 
 __all__ = ["add_arguments", "far_target", "run"]
 
@@ -46,7 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="scratch: training steps between evaluations")
     parser.add_argument("--max-steps", type=int, default=1_500_000,
                         help="scratch: step limit")
-    parser.add_argument("--budget", default="stone", help="fine-tuning budget of a stone")
+    parser.add_argument("--budget", default=TransferConfig().stone_budget,
+                        help="fine-tuning budget of a stone")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out-dir", default=None,
                         help="where stone policies go (default: a temporary folder)")
@@ -74,7 +76,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from studio.learn.trainer import BUDGETS, train_to_threshold
     from studio.policies.experts import shipped
     from studio.search.config import SearchConfig
-    from studio.search.transfer import TransferConfig, transfer
+    from studio.search.transfer import transfer
 
     source = resolve_design(args.source)
     policy = args.policy or shipped().get(args.source)

@@ -11,6 +11,7 @@ from pathlib import Path
 from studio.errors import StudioError
 from studio.learn.budgets import BUDGETS
 from studio.progress import Progress
+from studio.search.transfer import TransferConfig
 
 
 def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
@@ -20,11 +21,15 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     p.add_argument("--out", type=Path, required=True, help="folder for stone policies + records")
     p.add_argument("--policy", type=Path,
                    help="source policy (default: the shipped expert of a preset source)")
-    p.add_argument("--xi", type=float, default=0.1, help="normalized stone spacing (0.1)")
-    p.add_argument("--q", type=float, default=20.0, help="pass threshold, M in %% (20)")
-    p.add_argument("--budget", default="stone", choices=tuple(BUDGETS),
-                   help="fine-tuning budget per stone (default stone)")
-    p.add_argument("--goals", type=int, default=4, help="goals per level when scoring a stone")
+    d = TransferConfig()
+    p.add_argument("--xi", type=float, default=d.xi,
+                   help=f"normalized stone spacing (default {d.xi:g})")
+    p.add_argument("--q", type=float, default=d.q,
+                   help=f"pass threshold, M in %% (default {d.q:g})")
+    p.add_argument("--budget", default=d.stone_budget, choices=tuple(BUDGETS),
+                   help=f"fine-tuning budget per stone (default {d.stone_budget})")
+    p.add_argument("--goals", type=int, default=d.eval_goals,
+                   help=f"goals per level when scoring a stone (default {d.eval_goals})")
     p.set_defaults(func=run)
 
 
@@ -32,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from studio.atomic import write_bytes_atomic
     from studio.design import PRESETS, resolve_design
     from studio.policies.experts import POLICY_DIR
-    from studio.search.transfer import TransferConfig, records_json, transfer
+    from studio.search.transfer import records_json, transfer
 
     source, target = resolve_design(args.source), resolve_design(args.target)
     if args.budget not in BUDGETS:
