@@ -1,0 +1,109 @@
+"""One episode of the task played live: a single-row TaskEnv with a policy, stepped in real
+time (or faster), its state drawn through a preview model. Shared by the physics preview's
+player and the compare tab's two sides."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from studio.design import HandDesign
+from studio.model.objects import ObjectInstance
+
+__all__ = ["EpisodeResult", "LiveEpisode"]
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """How an episode ended."""
+
+    success: bool
+    """The task's success at the last step."""
+    lift: float
+    """Object height above its start [m]."""
+    goal_error: float
+    """Object centre to goal in the palm frame [m]."""
+
+
+class LiveEpisode:
+    """Steps one episode of `design` on `instance` under `force` [N] with `policy_ref`
+    (`studio.policies.factory.make_policy`). Construction builds everything that can fail
+    (StudioError), so nothing is shown for a policy that cannot load."""
+
+    def __init__(self, design: HandDesign, instance: ObjectInstance, policy_ref: str,
+                 force: float, seed: int = 0) -> None:
+        from studio.policies.factory import make_policy
+        from studio.task.env import Task, TaskEnv
+
+        task = Task.for_design(design, objects=[instance.name], scales=[instance.scale])
+        self.policy = make_policy(policy_ref, task)
+        self.env = TaskEnv(task, np.zeros(1, dtype=int), float(force), seed=seed, nthread=1,
+                           auto_reset=False)
+        self.obs = self.env.reset()
+        self._budget = 0.0
+        self.done = False
+        self._start = self.object_pos()
+
+    @property
+    def control_dt(self) -> float:
+        return float(self.env.config.control_dt)
+
+    def reset(self, seed: int, force: float | None = None) -> None:
+        """Start the next episode (the same `seed` gives the same start, goal and force
+        direction on every design)."""
+        if force is not None:
+            self.env.force[:] = float(force)
+        self.env.seed = seed
+        self.obs = self.env.reset()
+        self._budget, self.done = 0.0, False
+        self._start = self.object_pos()
+
+    def advance(self, dt: float) -> EpisodeResult | None:
+        """Step by `dt` of episode time; the result when the episode ends on this call."""
+        if self.done:
+            return None
+        self._budget += dt
+        while self._budget >= self.control_dt:
+            self._budget -= self.control_dt
+            res = self.env.step(self.policy.act(self.obs))
+            self.obs = res.obs
+            if res.done[0]:
+                self.done, self._budget = True, 0.0
+                terms = self.env.terms()
+                return EpisodeResult(bool(res.success[0]), float(terms.lift[0]),
+                                     float(terms.pos_err[0]))
+        return None
+
+    def object_pos(self) -> np.ndarray:
+        """Object position in the world [m] (3,)."""
+        s = self.env.scene
+        qo = s.offsets["qpos"] + s.object_qadr
+        return self.env.sim.state[0, qo: qo + 3].copy()
+
+    @property
+    def object_travel(self) -> float:
+        """How far the object moved since the episode started [m]."""
+        return float(np.linalg.norm(self.object_pos() - self._start))
+
+    def pose(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+        """Set `data` (a preview model of the same scene) to the episode's state and run
+        kinematics; returns the goal's world position [m] (3,)."""
+        from studio.task.backend import STATE_SPEC
+
+        size = mujoco.mj_stateSize(model, STATE_SPEC)
+        mujoco.mj_setState(model, data, self.env.sim.state[0, :size], STATE_SPEC)
+        mujoco.mj_kinematics(model, data)
+        site = model.site("palm_center").id
+        return data.site_xpos[site] + data.site_xmat[site].reshape(3, 3) @ self.env.goal_pos[0]
+
+    def close(self) -> None:
+        self.env.close()
+
+    def __enter__(self) -> LiveEpisode:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
