@@ -1,12 +1,29 @@
-"""Atomic file writes: a file appears whole or not at all."""
+"""Atomic file writes: a file (or a whole folder) appears whole or not at all.
+
+A write goes to a hidden temporary sibling `.NAME.<pid>.<random>.tmp` (a file, or a folder
+for `replace_folder`), is flushed to disk, and is renamed into place. A writer killed in
+between leaves only such a temporary; the next write into the same folder removes the
+temporaries of writers that are gone (`clean_stale`). Every OSError of a write becomes a
+`WriteError` (one line: which path, and why) after the temporary is removed.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
+import re
+import secrets
+import shutil
 import tempfile
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
-__all__ = ["write_bytes_atomic"]
+from studio.errors import WriteError
+
+__all__ = ["STALE_AFTER_S", "clean_stale", "copy_file_atomic", "replace_folder",
+           "write_bytes_atomic", "write_error"]
 
 
 def _umask() -> int:
@@ -16,16 +33,150 @@ def _umask() -> int:
 
 
 _MODE = 0o666 & ~_umask()
+_DIR_MODE = 0o777 & ~_umask()
+
+STALE_AFTER_S = 600.0
+"""A temporary of a writer that is no longer running is removed once it is this old [s]
+(a live writer on another machine sharing the folder is never that slow to rename)."""
+_STALE_ALIVE_S = 24 * 3600.0
+"""A temporary whose recorded pid is alive again (a reused pid) is removed after a day."""
+_CLEAN_EVERY_S = 60.0
+# Ours: `.NAME.<pid>.<8 random>.tmp`; older versions wrote `.NAME.<8 random>.tmp`, matched
+# only for the suffixes the studio writes, so a user's own hidden .tmp file is left alone.
+_TMP = re.compile(r"^\.(?P<name>.+)\.(?P<pid>\d+)\.[a-z0-9_]{8}\.tmp$")
+_OLD_TMP = re.compile(r"^\.(?P<name>.+\.(?:pt|stl|3mf|glb|zip|json|xml|csv|png|sqlite|log))"
+                      r"\.[a-z0-9_]{8}\.tmp$")
+_cleaned: dict[str, float] = {}
+
+
+def _prefix(path: Path) -> str:
+    return f".{path.name}.{os.getpid()}."
+
+
+def write_error(path: str | os.PathLike[str], exc: OSError) -> WriteError:
+    """The one-line WriteError of a failed write of `path`."""
+    path = Path(path)
+    code = exc.errno
+    if code in (errno.EEXIST, errno.ENOTDIR):
+        parent = next((p for p in path.parents if p.exists()), None)
+        if parent is not None and not parent.is_dir():
+            reason = f"{str(parent)!r} is a file, not a folder"
+        else:
+            reason = "a part of the path is not a folder"
+    elif code == errno.EISDIR:
+        reason = "it is an existing folder"
+    elif code == errno.ENOSPC:
+        reason = "no space left on the device"
+    elif code == errno.EDQUOT:
+        reason = "disk quota exceeded"
+    elif code in (errno.EACCES, errno.EPERM):
+        reason = "permission denied"
+    elif code == errno.EROFS:
+        reason = "read-only file system"
+    elif code == errno.ENOENT:
+        reason = ("this folder does not take new files" if path.parent.is_dir()
+                  else "its folder does not exist and cannot be created")
+    else:
+        reason = exc.strerror or str(exc) or type(exc).__name__
+    err = WriteError(f"cannot write {str(path)!r}: {reason}; nothing was written")
+    err.errno = code
+    return err
+
+
+def _is_tmp(name: str) -> bool:
+    return _TMP.match(name) is not None or _OLD_TMP.match(name) is not None
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def clean_stale(folder: str | os.PathLike[str], *, now: float | None = None,
+                force: bool = False) -> list[Path]:
+    """Remove the temporaries in `folder` left by writers that are gone; returns them.
+
+    A temporary is an entry named like ours (`.NAME.<pid>.<random>.tmp`, or `.NAME.<random>.tmp`
+    of older versions). It is stale when its writer's pid is not running and it is older than
+    `STALE_AFTER_S` (a name without a pid counts as a dead writer's), or when it is a day old.
+    Runs at most once a minute per folder per process unless `force`.
+    """
+    folder = Path(folder)
+    now = time.time() if now is None else now
+    key = str(folder.resolve()) if folder.exists() else str(folder)
+    if not force and now - _cleaned.get(key, -1e18) < _CLEAN_EVERY_S:
+        return []
+    _cleaned[key] = now
+    removed: list[Path] = []
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return removed
+    for entry in entries:
+        m = _TMP.match(entry.name) or _OLD_TMP.match(entry.name)
+        if m is None:
+            continue
+        try:
+            age = now - entry.stat(follow_symlinks=False).st_mtime
+        except OSError:
+            continue
+        pid = m.groupdict().get("pid")
+        alive = pid is not None and _pid_alive(int(pid))
+        if age < (_STALE_ALIVE_S if alive else STALE_AFTER_S):
+            continue
+        path = Path(entry.path)
+        try:
+            if entry.is_dir(follow_symlinks=False):
+                shutil.rmtree(path)
+            else:
+                path.unlink()
+        except OSError:
+            continue
+        removed.append(path)
+    return removed
+
+
+def _mkdirs(folder: Path, target: Path) -> None:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise write_error(target, exc) from None
 
 
 def write_bytes_atomic(path: Path, data: bytes) -> Path:
     """Write `data` to `path` through a temporary file in the same folder and a rename.
 
     The file gets the permissions a plain `open(path, "wb")` would give it (umask applied).
+    Any failure (full disk, a folder in the way, no permission) is a `WriteError` and leaves
+    `path` as it was.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    _mkdirs(path.parent, path)
+    clean_stale(path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=_prefix(path), suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise write_error(path, exc) from None
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
@@ -33,7 +184,126 @@ def write_bytes_atomic(path: Path, data: bytes) -> Path:
             os.fsync(fh.fileno())
         os.chmod(tmp, _MODE)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError) and not isinstance(exc, WriteError):
+            raise write_error(path, exc) from None
         raise
+    _fsync_dir(path.parent)
     return path
+
+
+def copy_file_atomic(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> Path:
+    """Copy `src` to `dst` atomically (temporary sibling, fsync, rename); returns `dst`."""
+    src, dst = Path(src), Path(dst)
+
+    def unreadable(exc: OSError) -> WriteError:
+        return WriteError(f"cannot copy {str(src)!r} to {str(dst)!r}: cannot read it: "
+                          f"{exc.strerror or exc}; nothing was written")
+
+    try:
+        fh = open(src, "rb")  # noqa: SIM115 - closed below, after the copy
+    except OSError as exc:
+        raise unreadable(exc) from None
+    with fh:
+        _mkdirs(dst.parent, dst)
+        clean_stale(dst.parent)
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=_prefix(dst), suffix=".tmp", dir=dst.parent)
+        except OSError as exc:
+            raise write_error(dst, exc) from None
+        try:
+            with os.fdopen(fd, "wb") as out:
+                while True:
+                    try:
+                        block = fh.read(1 << 20)
+                    except OSError as exc:
+                        raise unreadable(exc) from None
+                    if not block:
+                        break
+                    out.write(block)
+                out.flush()
+                os.fsync(out.fileno())
+            os.chmod(tmp, _MODE)
+            os.replace(tmp, dst)
+        except BaseException as exc:
+            Path(tmp).unlink(missing_ok=True)
+            if isinstance(exc, OSError) and not isinstance(exc, WriteError):
+                raise write_error(dst, exc) from None
+            raise
+    _fsync_dir(dst.parent)
+    return dst
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths in one step (Linux renameat2 RENAME_EXCHANGE); False if unsupported."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    rc = fn(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange)
+    if rc == 0:
+        return True
+    code = ctypes.get_errno()
+    if code in (errno.EINVAL, errno.ENOSYS, errno.EOPNOTSUPP):
+        return False
+    raise OSError(code, os.strerror(code), str(b))
+
+
+@contextlib.contextmanager
+def replace_folder(path: str | os.PathLike[str],
+                   replaceable: Callable[[Path], bool] | None = None) -> Iterator[Path]:
+    """Build a folder in a temporary sibling and put it in place of `path` whole.
+
+        with replace_folder(out) as tmp:
+            write_bytes_atomic(tmp / "a.stl", ...)
+
+    On success the temporary takes `path`'s name: an existing folder is swapped with it in
+    one step (or, where the file system cannot swap, renamed away first, so `path` is briefly
+    absent but never half-written) and then removed. On any failure the temporary is removed
+    and `path` is left as it was. An existing `path` must be a folder (not a link) whose every
+    entry `replaceable(entry)` accepts (default: any), else WriteError.
+    """
+    path = Path(path)
+    if path.is_symlink() or (path.exists() and not path.is_dir()):
+        raise WriteError(f"cannot write folder {str(path)!r}: it exists and is not a folder")
+    if replaceable is not None and path.is_dir():
+        try:
+            others = [e for e in path.iterdir()
+                      if not replaceable(e) and not _is_tmp(e.name)]
+        except OSError as exc:
+            raise write_error(path, exc) from None
+        if others:
+            raise WriteError(f"cannot write folder {str(path)!r}: it holds other files "
+                             f"(such as {others[0].name!r}) that replacing it would delete; "
+                             f"give a new or empty folder")
+    _mkdirs(path.parent, path)
+    clean_stale(path.parent)
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=_prefix(path), suffix=".tmp", dir=path.parent))
+    except OSError as exc:
+        raise write_error(path, exc) from None
+    try:
+        yield tmp
+        os.chmod(tmp, _DIR_MODE)
+        _fsync_dir(tmp)
+        if path.exists():
+            if _exchange(tmp, path):
+                shutil.rmtree(tmp, ignore_errors=True)
+            else:
+                old = path.parent / f"{_prefix(path)}{secrets.token_hex(4)}.tmp"
+                os.rename(path, old)
+                os.rename(tmp, path)
+                shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.rename(tmp, path)
+        _fsync_dir(path.parent)
+    except BaseException as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if isinstance(exc, OSError) and not isinstance(exc, WriteError):
+            raise write_error(path, exc) from None
+        raise

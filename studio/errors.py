@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["DesignError", "ExportError", "SearchError", "SimError", "StudioError"]
+__all__ = ["DesignError", "ExportError", "SearchError", "SimError", "StudioError", "WriteError"]
 
 
 class StudioError(Exception):
@@ -26,3 +26,9 @@ class SearchError(StudioError, ValueError):
     """A co-design search request, config, run store or run folder is invalid (bad config key
     or value, a run folder that is missing or already running, a policy file that is missing or
     does not match its recorded hash); the message names what and what is allowed."""
+
+
+class WriteError(StudioError, OSError):
+    """A file or folder could not be written (full disk, no permission, a folder or a file in
+    the way); the write was atomic, so nothing half-written is left under its name. It is an
+    OSError too (with the `errno` of the cause), for callers that catch those."""
