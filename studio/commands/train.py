@@ -6,7 +6,6 @@ import argparse
 import math
 import signal
 import sys
-from pathlib import Path
 
 from studio.errors import StudioError
 
@@ -19,11 +18,11 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
                "`studio train --resume OUT.train` continues.")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--design", help="preset (v3, v5, v6, v7) or design JSON file")
-    src.add_argument("--resume", type=Path, metavar="DIR", help="continue the training in DIR")
-    p.add_argument("--out", type=Path, help="policy file to write (e.g. policies/v5.pt)")
+    src.add_argument("--resume", metavar="DIR", help="continue the training in DIR")
+    p.add_argument("--out", help="policy file to write (e.g. policies/v5.pt)")
     p.add_argument("--budget", default="quick",
                    help="tiny, stone, quick (default, 1.5M steps) or standard (6M steps)")
-    p.add_argument("--init", type=Path, help="policy file to fine-tune from")
+    p.add_argument("--init", help="policy file to fine-tune from")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     p.add_argument("--base", default="scripted",
                    help="controller the policy learns a residual of: scripted (default; the "
@@ -35,6 +34,11 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from studio.commands.paths import path_arg
+
+    for flag in ("out", "resume", "init"):
+        setattr(args, flag, path_arg(getattr(args, flag), f"--{flag}"))
+
     from studio.design import resolve_design
     from studio.sim.train import BUDGETS, resume, train_design
 
@@ -45,11 +49,13 @@ def run(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
-    bar = tqdm(total=None, unit="step", unit_scale=True, file=sys.stderr, dynamic_ncols=True)
+    bars: list[tqdm] = []  # made at the first iteration: an early refusal prints one line
 
     def progress(m: dict[str, float]) -> None:
-        if bar.total is None:
-            bar.total = int(progress.total)  # type: ignore[attr-defined]
+        if not bars:
+            bars.append(tqdm(total=int(progress.total),  # type: ignore[attr-defined]
+                             unit="step", unit_scale=True, file=sys.stderr, dynamic_ncols=True))
+        bar = bars[0]
         bar.n = int(m["global_step"])
         sr = m["charts/success_rate"]
         bar.set_postfix(success=f"{sr:.2f}" if math.isfinite(sr) else "-",
@@ -57,13 +63,13 @@ def run(args: argparse.Namespace) -> int:
         bar.refresh()
 
     if args.resume is not None:
-        import json
+        from studio.sim.train import read_train_config
 
         cfg = args.resume / "config.json"
         if not cfg.exists():
             raise StudioError(f"--resume {str(args.resume)!r} is not a training folder "
                               f"(no config.json)")
-        progress.total = json.loads(cfg.read_text())["ppo"]["total_steps"]  # type: ignore
+        progress.total = read_train_config(args.resume)["ppo"]["total_steps"]  # type: ignore
         result = resume(args.resume, progress_fn=progress, should_stop=lambda: stop["flag"])
     else:
         if args.out is None:
@@ -76,7 +82,8 @@ def run(args: argparse.Namespace) -> int:
         result = train_design(design, args.out, args.budget, init=args.init, seed=args.seed,
                               progress_fn=progress, should_stop=lambda: stop["flag"],
                               base=args.base, level=args.level)
-    bar.close()
+    for bar in bars:
+        bar.close()
     state = "stopped" if stop["flag"] else "finished"
     print(f"{state} after {result.steps} steps in {result.wall_s:.0f} s; policy "
           f"{result.policy_path}; curve {result.folder / 'curve.png'}", file=sys.stderr)

@@ -61,7 +61,7 @@ class MLPPolicy:
         if state_dict is not None:
             try:
                 self.net.load_state_dict(state_dict)
-            except (RuntimeError, KeyError) as exc:
+            except (RuntimeError, KeyError, TypeError, ValueError, AttributeError) as exc:
                 raise SimError(f"checkpoint weights do not fit an MLP {list(self.hidden)}: "
                                f"{str(exc).splitlines()[0]}") from None
         self.net.eval()
@@ -92,8 +92,6 @@ def save_checkpoint(path: str | os.PathLike[str], policy: MLPPolicy, **extra: An
 
 def load_checkpoint(path: str | os.PathLike[str]) -> tuple[TaskLayout, dict[str, Any]]:
     """Read a checkpoint; returns its layout and the whole document."""
-    import pickle
-
     import torch
 
     p = Path(path)
@@ -101,12 +99,26 @@ def load_checkpoint(path: str | os.PathLike[str]) -> tuple[TaskLayout, dict[str,
         doc = torch.load(p, map_location="cpu", weights_only=True)
     except FileNotFoundError:
         raise SimError(f"policy checkpoint {str(p)!r} does not exist") from None
-    except (OSError, RuntimeError, EOFError, pickle.UnpicklingError) as exc:
+    except Exception as exc:  # noqa: BLE001 - any bytes that are not a checkpoint: one line
         raise SimError(f"{str(p)!r} is not a readable torch checkpoint: "
-                       f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
+                       f"{load_failure(exc)}") from None
     if not isinstance(doc, dict) or "layout" not in doc:
         raise SimError(f"{str(p)!r} is not a policy checkpoint: it has no 'layout' entry")
     return TaskLayout.from_json(doc["layout"], source=str(p)), doc
+
+
+def load_failure(exc: BaseException) -> str:
+    """Why torch.load(weights_only=True) refused a file, in our words (never torch's advice
+    to load it unsafely)."""
+    text = str(exc)
+    if "weights only load failed" in text.lower() and "unsupported global" in text.lower():
+        return "it holds objects other than tensors and plain values (refused unread)"
+    if isinstance(exc, OSError):
+        return exc.strerror or type(exc).__name__
+    first = text.splitlines()[0] if text else type(exc).__name__
+    if isinstance(exc, RuntimeError) and len(first) < 200 and "weights_only" not in first:
+        return first  # e.g. "PytorchStreamReader failed reading zip archive"
+    return "not a torch file of tensors and plain values"
 
 
 class PPOPolicy:
@@ -181,7 +193,7 @@ def _ppo_model(path: str | os.PathLike[str], doc: dict[str, Any]) -> Any:
     try:
         model = ActorCritic(int(cfg["obs_dim"]), int(cfg["act_dim"]), tuple(cfg["hidden"]))
         model.load_state_dict(doc["state_dict"])
-    except (TypeError, KeyError, RuntimeError) as exc:
+    except (TypeError, KeyError, RuntimeError, ValueError, AttributeError, IndexError) as exc:
         raise SimError(f"policy {str(path)!r}: its weights do not load: "
                        f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
                        ) from None

@@ -25,8 +25,8 @@ from studio.errors import SimError
 from studio.sim.ppo import PPOConfig, TrainState, new_state, train
 from studio.sim.residual import DEFAULT_BASE
 
-__all__ = ["BUDGETS", "Budget", "ThresholdResult", "TrainResult", "resume", "train_design",
-           "train_to_threshold"]
+__all__ = ["BUDGETS", "STATE_FORMAT", "Budget", "ThresholdResult", "TrainResult", "load_state",
+           "read_train_config", "resume", "train_design", "train_to_threshold"]
 
 
 @dataclass(frozen=True)
@@ -91,13 +91,66 @@ def _default_ppo(base: str) -> PPOConfig:
     return PPOConfig(init_log_std=RESIDUAL_INIT_LOG_STD) if base != "none" else PPOConfig()
 
 
+STATE_FORMAT = "dash-train-state"
+"""Value of the `format` key of a training folder's `state.pt`."""
+STATE_VERSION = 1
+_STATE_KEYS = ("model", "optimizer", "lr", "iteration", "steps", "wall_s", "curve", "torch_rng")
+
+
+def load_state(path: Path) -> dict[str, Any]:
+    """Read a `state.pt` safely (`weights_only=True`: tensors and plain values, never code)
+    and check its shape; anything else is one SimError that says to restart the training."""
+    restart = ("; it cannot be resumed: start the training again with `studio train "
+               "--design ...`")
+    try:
+        doc = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - whatever the bytes are, refuse them whole
+        from studio.sim.checkpoint import load_failure
+
+        raise SimError(f"training state {str(path)!r} is unreadable: {load_failure(exc)}"
+                       f"{restart}") from None
+    if not isinstance(doc, dict):
+        raise SimError(f"training state {str(path)!r} is not a training state (a "
+                       f"{type(doc).__name__}){restart}")
+    # Files of the first version carry no format key; their content is the same.
+    if doc.get("format", STATE_FORMAT) != STATE_FORMAT or \
+            doc.get("version", STATE_VERSION) != STATE_VERSION:
+        raise SimError(f"training state {str(path)!r} has format {doc.get('format')!r} "
+                       f"version {doc.get('version')!r}; this studio reads {STATE_FORMAT!r} "
+                       f"version {STATE_VERSION}{restart}")
+    missing = [k for k in _STATE_KEYS if k not in doc]
+    ok = not missing and isinstance(doc["model"], dict) and isinstance(doc["optimizer"], dict) \
+        and isinstance(doc["torch_rng"], torch.Tensor) and isinstance(doc["curve"], list) \
+        and all(isinstance(doc[k], (int, float)) and not isinstance(doc[k], bool)
+                for k in ("lr", "iteration", "steps", "wall_s"))
+    if not ok:
+        what = f"lacks {missing[0]!r}" if missing else "has entries of the wrong type"
+        raise SimError(f"training state {str(path)!r} {what}{restart}")
+    return doc
+
+
+def read_train_config(folder: Path) -> dict[str, Any]:
+    """A training folder's config.json (SimError if it is not one `studio train` wrote)."""
+    path = Path(folder) / "config.json"
+    try:
+        meta = json.loads(path.read_bytes())
+        int(meta["ppo"]["total_steps"])
+    except (OSError, ValueError, KeyError, TypeError, IndexError, RecursionError):
+        raise SimError(f"{str(path)!r} is not the config.json of a training written by "
+                       f"`studio train`") from None
+    return dict(meta)
+
+
 def _save(state: TrainState, folder: Path, out: Path, meta: dict[str, Any]) -> None:
     from studio.sim.checkpoint import save_ppo_policy
 
     buf = io.BytesIO()
-    torch.save({"model": state.model.state_dict(), "optimizer": state.optimizer.state_dict(),
-                "lr": state.lr, "iteration": state.iteration, "steps": state.steps,
-                "wall_s": state.wall_s, "curve": state.curve,
+    # Tensors and plain values only: read back with torch.load(weights_only=True).
+    torch.save({"format": STATE_FORMAT, "version": STATE_VERSION,
+                "model": state.model.state_dict(), "optimizer": state.optimizer.state_dict(),
+                "lr": float(state.lr), "iteration": int(state.iteration),
+                "steps": int(state.steps), "wall_s": float(state.wall_s),
+                "curve": [{k: float(v) for k, v in m.items()} for m in state.curve],
                 "torch_rng": torch.get_rng_state()}, buf)
     write_bytes_atomic(folder / "state.pt", buf.getvalue())
     write_curve(state.curve, folder)
@@ -187,26 +240,33 @@ def resume(folder: str | Path, *, progress_fn: Callable[[dict[str, float]], None
     if not cfg_path.exists() or not state_path.exists():
         raise SimError(f"{str(folder)!r} is not a training folder: it needs config.json and "
                        f"state.pt (written by `studio train`)")
-    meta = json.loads(cfg_path.read_text())
-    design = HandDesign.from_json(meta["design"])
-    ppo = meta["ppo"]
-    config = PPOConfig(**{**ppo, "hidden": tuple(ppo["hidden"]),
-                          "lr_range": tuple(ppo["lr_range"])})
-    b = Budget(meta["envs_per_instance"], config.total_steps, meta["checkpoint_every"])
+    meta = read_train_config(folder)
+    doc = load_state(state_path)  # before anything is built: a bad state is refused at once
+    try:
+        design = HandDesign.from_json(meta["design"])
+        ppo = meta["ppo"]
+        config = PPOConfig(**{**ppo, "hidden": tuple(ppo["hidden"]),
+                              "lr_range": tuple(ppo["lr_range"])})
+        b = Budget(int(meta["envs_per_instance"]), config.total_steps,
+                   int(meta["checkpoint_every"]))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise SimError(f"{str(cfg_path)!r} is not a training config written by `studio "
+                       f"train`: {type(exc).__name__} {exc}") from None
     from studio.sim.task import TaskConfig
 
     task, env = _make_env(design, b.envs_per_instance, meta["seed"], meta.get("base", "none"),
                           TaskConfig(level=meta.get("level", "grasp")))
     state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
     try:
-        doc = torch.load(state_path, map_location="cpu", weights_only=False)
         state.model.load_state_dict(doc["model"])
         state.optimizer.load_state_dict(doc["optimizer"])
-    except Exception as exc:  # noqa: BLE001 - any unreadable state is one clear error
-        raise SimError(f"{str(state_path)!r} cannot be loaded: {exc}") from None
+        torch.set_rng_state(doc["torch_rng"])
+    except Exception as exc:  # noqa: BLE001 - any state that does not fit is one clear error
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise SimError(f"training state {str(state_path)!r} does not fit this training: "
+                       f"{first}; start the training again") from None
     state.lr, state.iteration, state.steps = doc["lr"], doc["iteration"], doc["steps"]
     state.wall_s, state.curve = doc["wall_s"], doc["curve"]
-    torch.set_rng_state(doc["torch_rng"])
     # A resumed env starts fresh episodes from a seed advanced by the iteration count.
     inner = getattr(env, "env", env)  # a ResidualEnv's TaskEnv
     inner.seed = int(meta["seed"]) + 7919 * state.iteration
