@@ -18,6 +18,8 @@ from studio.errors import DesignError
 __all__ = [
     "FINGERS",
     "FINGERTIPS",
+    "MAX_DESIGN_BYTES",
+    "MAX_NAME_CHARS",
     "PARAMETERS",
     "PRESETS",
     "SCHEMA_VERSION",
@@ -28,11 +30,18 @@ __all__ = [
     "load_design",
     "resolve_design",
     "save_design",
+    "check_name",
     "spec_json",
 ]
 
 SCHEMA_VERSION = 1
 """Version of the design file format `{"schema_version", "name", "parameters"}`."""
+
+MAX_DESIGN_BYTES = 1 << 20
+"""Largest design file (or upload) read [bytes]: a design is under 1 kB; larger input is
+refused before it is read whole."""
+MAX_NAME_CHARS = 64
+"""Longest design name (and run name) [characters]."""
 
 Fingertip = Literal["rounded", "wedge", "flat"]
 FINGERTIPS: tuple[str, ...] = ("rounded", "wedge", "flat")
@@ -82,7 +91,7 @@ class ParameterSpec:
         if self.choices is not None:
             if not isinstance(value, str) or value not in self.choices:
                 raise DesignError(
-                    f"parameter '{self.name}' = {value!r} is not allowed; "
+                    f"parameter '{self.name}' = {_short(value)} is not allowed; "
                     f"allowed: {', '.join(self.choices)}"
                 )
             return value
@@ -91,9 +100,12 @@ class ParameterSpec:
         rng = f"allowed range [{_fmt(lo)}, {_fmt(hi)}] {self.unit}"
         if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
             raise DesignError(
-                f"parameter '{self.name}' = {value!r} is not a number; {rng}"
+                f"parameter '{self.name}' = {_short(value)} is not a number; {rng}"
             )
-        v = float(value)
+        try:
+            v = float(value)
+        except OverflowError:  # an integer too large for a float
+            raise DesignError(f"parameter '{self.name}' is a number too large; {rng}") from None
         if not math.isfinite(v):
             raise DesignError(f"parameter '{self.name}' = {value!r} is not finite; {rng}")
         # A tolerance of 1e-9 of the range keeps values that went through normalization exact.
@@ -197,8 +209,7 @@ class HandDesign:
         for spec in PARAMETERS:
             value = spec.check(getattr(self, spec.name))
             object.__setattr__(self, spec.name, value)
-        if not isinstance(self.name, str):
-            raise DesignError(f"design name {self.name!r} is not a string")
+        check_name(self.name)
 
     # ---- views ---------------------------------------------------------------------------
     def parameters(self) -> dict[str, float | str]:
@@ -226,11 +237,12 @@ class HandDesign:
                         *, partial: bool = False) -> HandDesign:
         """Build from a name -> value mapping; every parameter is required unless `partial`."""
         if not isinstance(params, Mapping):
-            raise DesignError(f"'parameters' must be an object of name: value, got {params!r}")
+            raise DesignError(f"'parameters' must be an object of name: value, got "
+                              f"{_short(params)}")
         unknown = [k for k in params if k not in _SPEC]
         if unknown:
             raise DesignError(
-                f"unknown parameter {unknown[0]!r}; allowed: {', '.join(_SPEC)}"
+                f"unknown parameter {_short(unknown[0])}; allowed: {', '.join(_SPEC)}"
             )
         for key, value in params.items():
             _SPEC[key].check(value)
@@ -278,20 +290,41 @@ class HandDesign:
         version = doc.get("schema_version")
         if version != SCHEMA_VERSION:
             raise DesignError(
-                f"{source}: schema_version = {version!r} is not supported; "
+                f"{source}: schema_version = {_short(version)} is not supported; "
                 f"allowed: {SCHEMA_VERSION}"
             )
         extra = sorted(set(doc) - {"schema_version", "name", "parameters"})
         if extra:
             raise DesignError(
-                f"{source}: unknown key {extra[0]!r}; allowed: schema_version, name, parameters"
+                f"{source}: unknown key {_short(extra[0])}; allowed: schema_version, name, "
+                f"parameters"
             )
         if "parameters" not in doc:
             raise DesignError(f"{source}: missing key 'parameters'")
         name = doc.get("name", "custom")
         if not isinstance(name, str) or not name:
-            raise DesignError(f"{source}: 'name' = {name!r} must be a non-empty string")
+            raise DesignError(f"{source}: 'name' = {_short(name)} must be a non-empty string")
+        try:
+            check_name(name)
+        except DesignError as exc:
+            raise DesignError(f"{source}: {exc}") from None
         return cls.from_parameters(doc["parameters"], name=name)
+
+
+def check_name(name: object) -> str:
+    """A design name: a string of at most MAX_NAME_CHARS characters (DesignError if not)."""
+    if not isinstance(name, str):
+        raise DesignError(f"design name {_short(name)} is not a string")
+    if len(name) > MAX_NAME_CHARS:
+        raise DesignError(f"design name {_short(name)} has {len(name)} characters; allowed: "
+                          f"at most {MAX_NAME_CHARS}")
+    return name
+
+
+def _short(value: object, limit: int = 40) -> str:
+    """repr of a value cut to `limit` characters, for error messages about huge input."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "..."
 
 
 def bounds() -> tuple[np.ndarray, np.ndarray]:
@@ -337,31 +370,61 @@ def spec_json() -> dict[str, Any]:
 
 
 def load_design(path: str | os.PathLike[str]) -> HandDesign:
-    """Read a design file; every failure is a DesignError naming the file."""
+    """Read a design file; every failure is a DesignError naming the file.
+
+    Files over MAX_DESIGN_BYTES are refused before they are read whole.
+    """
     p = Path(path)
+    too_big = (f"design file {str(p)!r} is larger than {MAX_DESIGN_BYTES} bytes; a design "
+               f"file is a small JSON document (allowed: at most {MAX_DESIGN_BYTES} bytes)")
     try:
-        text = p.read_text(encoding="utf-8")
+        with open(p, "rb") as fh:
+            if os.fstat(fh.fileno()).st_size > MAX_DESIGN_BYTES:
+                raise DesignError(too_big)
+            data = fh.read(MAX_DESIGN_BYTES + 1)
     except OSError as exc:
-        raise DesignError(f"cannot read design file {str(p)!r}: {exc.strerror}") from None
-    return parse_design(text, source=str(p))
+        raise DesignError(f"cannot read design file {str(p)!r}: "
+                          f"{exc.strerror or exc}") from None
+    if len(data) > MAX_DESIGN_BYTES:
+        raise DesignError(too_big)
+    return parse_design(data, source=str(p))
 
 
 def parse_design(text: str | bytes, source: str = "design") -> HandDesign:
-    """Parse design JSON text (strict: NaN and Infinity are rejected)."""
+    """Parse design JSON text (strict: NaN and Infinity are rejected; at most
+    MAX_DESIGN_BYTES; every failure is one DesignError naming `source`)."""
 
     def _no_const(tok: str) -> None:
         raise DesignError(
             f"{source}: {tok} is not allowed in a design file (numbers must be finite)"
         )
 
+    size = len(text)
+    if isinstance(text, str) and size <= MAX_DESIGN_BYTES < 4 * size:
+        size = len(text.encode("utf-8", "surrogatepass"))
+    if size > MAX_DESIGN_BYTES:
+        raise DesignError(f"{source}: larger than {MAX_DESIGN_BYTES} bytes; a design file is "
+                          f"a small JSON document (allowed: at most {MAX_DESIGN_BYTES} bytes)")
+    if isinstance(text, (bytes, bytearray)):
+        try:
+            text = bytes(text).decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise DesignError(f"{source}: not UTF-8 text (byte {exc.start}); a design file "
+                              f"is UTF-8 JSON") from None
     try:
         doc = json.loads(text, parse_constant=_no_const)
+    except DesignError:
+        raise
     except json.JSONDecodeError as exc:
         raise DesignError(
             f"{source}: malformed JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
         ) from None
-    except UnicodeDecodeError:
-        raise DesignError(f"{source}: not UTF-8 text") from None
+    except RecursionError:
+        raise DesignError(f"{source}: JSON nested too deeply; a design file is an object of "
+                          f"name: value parameters") from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        msg = str(exc).split(";")[0].split(":")[0]
+        raise DesignError(f"{source}: not a valid design file: {msg}") from None
     return HandDesign.from_json(doc, source=source)
 
 

@@ -27,7 +27,7 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     p.add_argument("--scale", type=float, default=1.0, help="object scale (0.75, 1, 1.25)")
     p.add_argument("--format", choices=FORMATS, default=None,
                    help="output format (default: from --out's suffix, else stl)")
-    p.add_argument("--out", type=Path, help="output file or folder")
+    p.add_argument("--out", help="output file or folder")
     p.add_argument("--report", action="store_true",
                    help="print volume, mass, bounding box, watertightness, crease walls")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
@@ -46,6 +46,9 @@ def _format(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from studio.commands.paths import path_arg
+
+    args.out = path_arg(args.out, "--out")
     if args.object:
         if args.out is None:
             raise ExportError("--object needs --out FILE.stl or FILE.3mf")

@@ -6,7 +6,6 @@ import argparse
 import json
 import signal
 import sys
-from pathlib import Path
 
 from studio.errors import StudioError
 
@@ -15,8 +14,8 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     p = sub.add_parser("transfer", help=help_text, description=help_text)
     p.add_argument("--from", dest="source", required=True, help="source preset or design JSON")
     p.add_argument("--to", dest="target", required=True, help="target preset or design JSON")
-    p.add_argument("--out", type=Path, required=True, help="folder for stone policies + records")
-    p.add_argument("--policy", type=Path,
+    p.add_argument("--out", required=True, help="folder for stone policies + records")
+    p.add_argument("--policy",
                    help="source policy (default: the shipped expert of a preset source)")
     p.add_argument("--xi", type=float, default=0.1, help="normalized stone spacing (0.1)")
     p.add_argument("--q", type=float, default=20.0, help="pass threshold, M in %% (20)")
@@ -27,6 +26,9 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from studio.atomic import write_bytes_atomic
+    from studio.commands.paths import path_arg
+
+    args.out, args.policy = path_arg(args.out, "--out"), path_arg(args.policy, "--policy")
     from studio.design import PRESETS, resolve_design
     from studio.sim.experts import POLICY_DIR
     from studio.sim.train import BUDGETS
