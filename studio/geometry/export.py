@@ -11,7 +11,7 @@ import numpy as np
 import trimesh
 from manifold3d import Manifold
 
-from studio.atomic import write_bytes_atomic
+from studio.atomic import replace_folder, write_bytes_atomic
 from studio.errors import ExportError
 from studio.geometry.mesh import to_trimesh
 from studio.geometry.parts import assembly
@@ -64,6 +64,15 @@ def assembly_bytes(parts: dict[str, Manifold], fmt: MeshFormat) -> bytes:
     return cast(bytes, scene.export(file_type="glb"))
 
 
+def _write_folder(out: Path, blobs: dict[str, bytes]) -> list[Path]:
+    """Write a per-part folder whole: `out` appears (or replaces a previous per-part export,
+    a folder of `.stl` files only) with every file, or stays as it was."""
+    with replace_folder(out, lambda entry: entry.is_file() and entry.suffix == ".stl") as tmp:
+        for fname, data in blobs.items():
+            write_bytes_atomic(tmp / fname, data)
+    return [out / fname for fname in blobs]
+
+
 def export_parts(assembled: dict[str, Manifold], printable: dict[str, Manifold],
                  fmt: MeshFormat, out: Path) -> list[Path]:
     """Write an export; returns the files written.
@@ -81,9 +90,10 @@ def export_parts(assembled: dict[str, Manifold], printable: dict[str, Manifold],
             return [write_bytes_atomic(out, parts_zip(printable))]
         if out.exists() and not out.is_dir():
             raise ExportError(f"--out {str(out)!r} exists and is not a folder")
-        # Build every file first, then write: a failure leaves nothing half-written.
+        # Build every file first, then write the folder whole: a failure or a kill leaves
+        # the folder as it was (a previous export is replaced in one step).
         blobs = {f"{name}.stl": _stl(solid) for name, solid in printable.items()}
-        return [write_bytes_atomic(out / fname, data) for fname, data in blobs.items()]
+        return _write_folder(out, blobs)
     if fmt == "3mf":
         if suffix != ".3mf":
             raise ExportError(f"--out {str(out)!r} must end in .3mf for --format 3mf")

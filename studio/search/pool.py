@@ -10,7 +10,7 @@ from typing import Any
 from studio.design import PRESETS, HandDesign, resolve_design
 from studio.errors import SearchError, StudioError
 from studio.search.config import PoolEntry, SearchConfig
-from studio.search.store import RunStore, sha256_file
+from studio.search.store import STORE_FILE, RunStore, sha256_file
 
 __all__ = ["create_run", "design_json", "entry_policy"]
 
@@ -45,7 +45,7 @@ def create_run(run_dir: str | Path, config: SearchConfig) -> RunStore:
     exists and is a readable policy checkpoint. The experts are copied (atomically) into
     `DIR/policies/seeds/`, so the run does not depend on files outside its folder.
     """
-    from studio.atomic import write_bytes_atomic
+    from studio.atomic import replace_folder
     from studio.sim.checkpoint import load_checkpoint
 
     folder = Path(run_dir)
@@ -62,20 +62,60 @@ def create_run(run_dir: str | Path, config: SearchConfig) -> RunStore:
             raise SearchError(f"initial pool entry {entry.design!r}: {exc}; it was not "
                               f"loaded") from None
         seeds.append((k, design, policy))
-    store = RunStore.create(folder, config.to_json())
-    write_bytes_atomic(folder / "config.json",
-                       (json.dumps(config.to_json(), indent=2) + "\n").encode())
-    for k, design, policy in seeds:
-        rel = Path("policies") / "seeds" / f"{k:02d}_{_safe(design.name)}.pt"
-        write_bytes_atomic(folder / rel, policy.read_bytes())
-        store.add_design({
-            "key": f"seed:{k}", "kind": "seed", "name": design.name, "stone": 0,
-            "lineage": [], "vector": design.normalized().tolist(),
-            "parameters": design.parameters(), "policy": str(rel),
-            "policy_sha256": sha256_file(folder / rel), "status": "seed", "in_pool": True,
-            "env_steps": 0, "fine_tuned": False,
-        }, event=f"seed {design.name} from {policy}")
+    if not folder.exists() or (folder.is_dir() and not any(folder.iterdir())):
+        # A new run folder appears whole (store, config, seed policies) or not at all.
+        with replace_folder(folder) as tmp:
+            _populate(tmp, config, seeds).close()
+        return RunStore.open(folder)
+    return _populate(folder, config, seeds)
+
+
+def _populate(folder: Path, config: SearchConfig, seeds: list[Any]) -> RunStore:
+    """Write the store, config.json and seed policies of a run into `folder`; on failure
+    remove what was written (a run is not left half-made)."""
+    from studio.atomic import copy_file_atomic, write_bytes_atomic
+
+    existed = (folder / STORE_FILE).exists()
+    try:
+        store = RunStore.create(folder, config.to_json())
+    except BaseException:
+        if not existed:
+            _remove_new_run(folder, [])
+        raise
+    written: list[Path] = []
+    try:
+        written.append(write_bytes_atomic(folder / "config.json",
+                                          (json.dumps(config.to_json(), indent=2) + "\n")
+                                          .encode()))
+        for k, design, policy in seeds:
+            rel = Path("policies") / "seeds" / f"{k:02d}_{_safe(design.name)}.pt"
+            written.append(copy_file_atomic(policy, folder / rel))
+            store.add_design({
+                "key": f"seed:{k}", "kind": "seed", "name": design.name, "stone": 0,
+                "lineage": [], "vector": design.normalized().tolist(),
+                "parameters": design.parameters(), "policy": str(rel),
+                "policy_sha256": sha256_file(folder / rel), "status": "seed", "in_pool": True,
+                "env_steps": 0, "fine_tuned": False,
+            }, event=f"seed {design.name} from {policy}")
+    except BaseException:
+        # A run that could not be created whole (a full disk) is not left half-made.
+        store.close()
+        _remove_new_run(folder, written)
+        raise
     return store
+
+
+def _remove_new_run(folder: Path, written: list[Path]) -> None:
+    for name in (STORE_FILE, f"{STORE_FILE}-wal", f"{STORE_FILE}-shm",
+                 f"{STORE_FILE}-journal"):
+        (folder / name).unlink(missing_ok=True)
+    for path in written:
+        path.unlink(missing_ok=True)
+    for empty in (folder / "policies" / "seeds", folder / "policies"):
+        try:
+            empty.rmdir()
+        except OSError:
+            pass
 
 
 def _safe(name: str) -> str:

@@ -13,7 +13,6 @@ threshold `q` (Meta-Evolve / REvolveR's "skip when it already passes"). Stop rul
 
 from __future__ import annotations
 
-import shutil
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -22,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from studio.atomic import copy_file_atomic
 from studio.design import HandDesign
 from studio.errors import SimError
 
@@ -140,7 +140,7 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
             steps, tuned = result.steps, True
             ev = score(stone_policy)
         else:
-            shutil.copyfile(policy, stone_policy)
+            copy_file_atomic(policy, stone_policy)  # whole or not at all
         policy = stone_policy
         passed = ev.auc >= config.q
         failed = 0 if passed else failed + 1
