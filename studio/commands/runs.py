@@ -22,29 +22,41 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     verbs = p.add_subparsers(dest="verb", metavar="VERB")
     verbs.required = True
     v = verbs.add_parser("list", help="the runs in a folder (or the run it is)")
-    v.add_argument("dir", type=Path, help="a run folder, or a folder of run folders")
+    v.add_argument("dir", help="a run folder, or a folder of run folders")
     v.add_argument("--json", action="store_true", help="print JSON")
     v = verbs.add_parser("show", help="status, counts and the best design of a run")
-    v.add_argument("dir", type=Path, help="the run folder")
+    v.add_argument("dir", help="the run folder")
     v.add_argument("--json", action="store_true", help="print JSON")
     v = verbs.add_parser("top", help="the best designs of a run, best first")
-    v.add_argument("dir", type=Path, help="the run folder")
+    v.add_argument("dir", help="the run folder")
     v.add_argument("-k", type=int, default=10, help="how many (default 10)")
     v.add_argument("--pool", action="store_true", help="only designs in the elite pool")
     v.add_argument("--json", action="store_true", help="print JSON")
     v = verbs.add_parser("export", help="export the best pool designs as parts or MJCF")
-    v.add_argument("dir", type=Path, help="the run folder")
+    v.add_argument("dir", help="the run folder")
     v.add_argument("--top", type=int, default=3, help="how many elites (default 3)")
     v.add_argument("--format", choices=FORMATS, default="stl", help="stl, 3mf or mjcf")
-    v.add_argument("--out", type=Path, required=True, help="folder to write into")
+    v.add_argument("--out", required=True, help="folder to write into")
     v = verbs.add_parser("stop", help="stop a running run at its next stone boundary (SIGTERM)")
-    v.add_argument("dir", type=Path, help="the run folder")
+    v.add_argument("dir", help="the run folder")
     v.add_argument("--wait", type=float, default=120.0,
                    help="seconds to wait for it to end (default 120)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from studio.commands.paths import path_arg
+    from studio.search.store import damaged_store_errors
+
+    args.dir = path_arg(args.dir, "DIR")
+    if getattr(args, "out", None) is not None:
+        args.out = path_arg(args.out, "--out")
+
+    with damaged_store_errors(args.dir):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from studio.search.store import RunStore
 
     if args.verb == "stop":
@@ -62,6 +74,9 @@ def run(args: argparse.Namespace) -> int:
         if args.json:
             print(json.dumps(rows, indent=2))
         for r in [] if args.json else rows:
+            if r["status"] == "unreadable":
+                print(f"{r['run_dir']}  unreadable: {r['reason']}")
+                continue
             print(f"{r['run_dir']}  {r['status']:<8}  candidates {r['candidates_done']}/"
                   f"{r['N']}  evaluated {r['designs_evaluated']}  pool {r['pool_size']}  "
                   f"best {_m(r['best_auc'])}  updated {_when(r['updated_at'])}")
@@ -112,12 +127,19 @@ def _run_dirs(folder: Path) -> list[Path]:
 
 
 def _list_row(folder: Path) -> dict[str, Any]:
-    from studio.search.store import RunStore
+    """One run's row; a store that cannot be read is listed as `unreadable` with the reason."""
+    from studio.errors import StudioError
+    from studio.search.store import RunStore, damaged_store_errors
 
-    with RunStore.open(folder) as store:
-        s = store.summary()
+    try:
+        with damaged_store_errors(folder), RunStore.open(folder) as store:
+            s = store.summary()
+    except StudioError as exc:
+        return {"run_dir": str(folder), "status": "unreadable", "reason": str(exc),
+                "candidates_done": None, "N": None, "designs_evaluated": None,
+                "pool_size": None, "best_auc": None, "updated_at": None}
     c = s["candidates"]
-    return {"run_dir": s["run_dir"], "status": s["status"],
+    return {"run_dir": s["run_dir"], "status": s["status"], "reason": s["reason"],
             "candidates_done": c["done"] + c["abandoned"] + c["failed"], "N": c["total"],
             "designs_evaluated": s["designs_evaluated"], "pool_size": s["pool_size"],
             "best_auc": None if s["best"] is None else s["best"]["auc"],
@@ -142,6 +164,7 @@ def _print_show(s: dict[str, Any], events: Any) -> None:
 
 
 def _export(store: Any, k: int, fmt: str, out: Path) -> None:
+    from studio.atomic import replace_folder
     from studio.design import HandDesign, save_design
 
     rows = store.top(k, pool_only=True).to_dict("records")
@@ -150,21 +173,27 @@ def _export(store: Any, k: int, fmt: str, out: Path) -> None:
     for rank, r in enumerate(rows, start=1):
         design = HandDesign.from_parameters(r["parameters"], name=f"run-design-{r['id']}")
         folder = out / f"rank{rank:02d}_design{r['id']}"
-        written = [save_design(design, folder / "design.json")]
-        if fmt == "mjcf":
-            from studio.geometry.mjcf import write_mjcf
+        with replace_folder(folder, lambda e: e.name in _EXPORT_NAMES) as tmp:
+            written = [save_design(design, tmp / "design.json")]
+            if fmt == "mjcf":
+                from studio.geometry.mjcf import write_mjcf
 
-            written += list(write_mjcf(design, folder))
-        else:
-            from studio.geometry.export import export_parts
-            from studio.geometry.parts import build_parts, print_orientation
+                written += list(write_mjcf(design, tmp))
+            else:
+                from studio.geometry.export import export_parts
+                from studio.geometry.parts import build_parts, print_orientation
 
-            parts = build_parts(design)
-            printable = {n: print_orientation(n, s, design) for n, s in parts.items()}
-            target = folder / ("hand.3mf" if fmt == "3mf" else "parts")
-            written += export_parts(parts, printable, fmt, target)  # type: ignore[arg-type]
+                parts = build_parts(design)
+                printable = {n: print_orientation(n, s, design) for n, s in parts.items()}
+                target = tmp / ("hand.3mf" if fmt == "3mf" else "parts")
+                written += export_parts(parts, printable, fmt, target)  # type: ignore[arg-type]
+        # Each design's folder appears whole (or replaces the previous export's) at once.
         for path in written:
-            print(f"wrote {path}", file=sys.stderr)
+            print(f"wrote {folder / path.relative_to(tmp)}", file=sys.stderr)
+
+
+# What a design folder of `runs export` holds (a previous export of it may be replaced).
+_EXPORT_NAMES = frozenset({"design.json", "parts", "hand.3mf", "hand.xml", "scene.xml"})
 
 
 def _int(v: Any) -> int | None:

@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 from typing import Any
 
 from studio.errors import SearchError
 
-__all__ = ["add_parser", "run"]
+__all__ = ["START_WAIT_S", "add_parser", "run"]
+
+START_WAIT_S = 300.0
+"""How long `--background` waits for the run process to take its run's lock [s]."""
 
 
 def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
@@ -20,8 +22,8 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
                "Ctrl+C or SIGTERM stops it at a stone boundary and marks it stopped; "
                "`studio search --run-dir DIR --resume` continues it. Watch it with "
                "`studio runs show DIR`.")
-    p.add_argument("--run-dir", type=Path, required=True, help="the run folder")
-    p.add_argument("--config", type=Path, help="search config JSON (SearchConfig fields)")
+    p.add_argument("--run-dir", required=True, help="the run folder")
+    p.add_argument("--config", help="search config JSON (SearchConfig fields)")
     p.add_argument("--budget", choices=("tiny", "quick", "standard"),
                    help="named config the --config file's keys apply to (default standard)")
     p.add_argument("--resume", action="store_true",
@@ -37,6 +39,17 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from studio.commands.paths import path_arg
+    from studio.search.store import damaged_store_errors
+
+    args.run_dir = path_arg(args.run_dir, "--run-dir")
+    args.config = path_arg(args.config, "--config")
+
+    with damaged_store_errors(args.run_dir):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from studio.search.config import SearchConfig, load_config
 
     if args.workers is not None and args.workers < 1:
@@ -54,7 +67,10 @@ def run(args: argparse.Namespace) -> int:
     if args.background:
         from studio.search.runner import LOG_FILE, start_run
 
-        proc = start_run(args.run_dir, config, resume=args.resume, **overrides)
+        # Wait until the run process holds the run's lock: a refused start (another process
+        # runs the folder) is reported here, not only in its log.
+        proc = start_run(args.run_dir, config, resume=args.resume, wait_s=START_WAIT_S,
+                         **overrides)
         print(f"run {args.run_dir} started as pid {proc.pid}; log {args.run_dir / LOG_FILE}",
               file=sys.stderr)
         return 0

@@ -33,8 +33,13 @@ LOG_FILE = "run.log"
 
 def start_run(run_dir: str | Path, config: SearchConfig | None = None, *, resume: bool = False,
               executor: str | None = None, workers: int | None = None,
-              address: str | None = None) -> subprocess.Popen[bytes]:
-    """Start (or resume) a run in a detached process; returns it (its pid is `.pid`)."""
+              address: str | None = None, wait_s: float = 0.0) -> subprocess.Popen[bytes]:
+    """Start (or resume) a run in a detached process; returns it (its pid is `.pid`).
+
+    With `wait_s`, wait up to that long until the process holds the run's lock (or has
+    ended): a process that was refused (another one runs the folder) or failed to start is a
+    SearchError with its error line, not a pid.
+    """
     from studio.search.pool import create_run
 
     folder = Path(run_dir)
@@ -54,8 +59,55 @@ def start_run(run_dir: str | Path, config: SearchConfig | None = None, *, resume
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
         [root, *filter(None, [os.environ.get("PYTHONPATH")])])}
     with open(folder / LOG_FILE, "ab") as log:
-        return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log,
+        offset = log.tell()
+        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log,
                                 env=env, start_new_session=True, close_fds=True)
+    if wait_s > 0:
+        _wait_started(folder, proc, offset, wait_s)
+    return proc
+
+
+def _wait_started(folder: Path, proc: subprocess.Popen[bytes], offset: int,
+                  wait_s: float) -> None:
+    """Return once `proc` holds the run (it recorded its pid under the lock) or ended well;
+    raise its error line if it ended without; return after `wait_s` while it still starts."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        rc = proc.poll()
+        if _holds_run(folder, proc.pid):
+            return
+        if rc is not None:
+            if rc == 0:
+                return
+            raise SearchError(_log_error(folder / LOG_FILE, offset) or
+                              f"run {str(folder)!r} did not start: its process exited with "
+                              f"status {rc}; see {str(folder / LOG_FILE)!r}")
+        if time.monotonic() > deadline:
+            return
+        time.sleep(0.1)
+
+
+def _holds_run(folder: Path, pid: int) -> bool:
+    if not is_running(folder):
+        return False
+    try:
+        with RunStore.open(folder) as store:
+            return bool(store.meta("pid") == pid)
+    except Exception:  # noqa: BLE001 - a store being written is read again next time
+        return False
+
+
+def _log_error(log: Path, offset: int) -> str | None:
+    """The last `studio search: error: ...` line written to the log after `offset`."""
+    prefix = "studio search: error: "
+    try:
+        with open(log, "rb") as fh:
+            fh.seek(offset)
+            text = fh.read(1 << 20).decode("utf-8", "replace")
+    except OSError:
+        return None
+    lines = [ln[len(prefix):] for ln in text.splitlines() if ln.startswith(prefix)]
+    return lines[-1] if lines else None
 
 
 def stop_run(run_dir: str | Path, wait_s: float = 0.0) -> bool:

@@ -37,7 +37,8 @@ import pandas as pd
 from studio.errors import SearchError
 from studio.search.lock import is_running
 
-__all__ = ["SCHEMA_VERSION", "STATUSES", "STORE_FILE", "RunStore", "sha256_file"]
+__all__ = ["SCHEMA_VERSION", "STATUSES", "STORE_FILE", "RunStore", "damaged_store_errors",
+           "sha256_file"]
 
 SCHEMA_VERSION = 1
 STORE_FILE = "run.sqlite"
@@ -84,6 +85,24 @@ def sha256_file(path: str | os.PathLike[str]) -> str:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
+
+
+@contextlib.contextmanager
+def damaged_store_errors(run_dir: str | os.PathLike[str]) -> Iterator[None]:
+    """Turn what a damaged store raises while it is read (SQLite's "database disk image is
+    malformed", pandas' wrapping of it, a garbled JSON value) into one SearchError; a full
+    disk under a write ("database or disk is full") too."""
+    path = Path(run_dir) / STORE_FILE
+    try:
+        yield
+    except (sqlite3.DatabaseError, pd.errors.DatabaseError, json.JSONDecodeError) as exc:
+        cause = exc.__cause__ if isinstance(exc.__cause__, sqlite3.Error) else exc
+        what = str(cause).splitlines()[0] if str(cause) else type(cause).__name__
+        if isinstance(cause, sqlite3.OperationalError) and "full" in what:
+            raise SearchError(f"run store {str(path)!r} cannot be written: no space left on "
+                              f"the device; it keeps its last committed state") from None
+        raise SearchError(f"run store {str(path)!r} is damaged and cannot be read ({what}); "
+                          f"its run cannot be shown or continued") from None
 
 
 class RunStore:
