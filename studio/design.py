@@ -406,8 +406,8 @@ def parse_design(text: str | bytes, source: str = "design") -> HandDesign:
         raise DesignError(f"{source}: larger than {MAX_DESIGN_BYTES} bytes; a design file is "
                           f"a small JSON document (allowed: at most {MAX_DESIGN_BYTES} bytes)")
     if isinstance(text, (bytes, bytearray)):
-        try:
-            text = bytes(text).decode("utf-8")
+        try:  # UTF-8 (or the UTF-16/32 with BOM that json.loads itself accepts for bytes)
+            text = bytes(text).decode(json.detect_encoding(text))
         except UnicodeDecodeError as exc:
             raise DesignError(f"{source}: not UTF-8 text (byte {exc.start}); a design file "
                               f"is UTF-8 JSON") from None
