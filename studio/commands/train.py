@@ -6,7 +6,6 @@ import argparse
 import math
 import signal
 import sys
-from pathlib import Path
 
 from studio.errors import StudioError
 from studio.learn.budgets import BUDGETS
@@ -23,13 +22,13 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
                "`studio train --resume OUT.train` continues.")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--design", help="preset (v3, v5, v6, v7) or design JSON file")
-    src.add_argument("--resume", type=Path, metavar="DIR", help="continue the training in DIR")
-    p.add_argument("--out", type=Path, help="policy file to write (e.g. policies/v5.pt)")
+    src.add_argument("--resume", metavar="DIR", help="continue the training in DIR")
+    p.add_argument("--out", help="policy file to write (e.g. policies/v5.pt)")
     p.add_argument("--budget", default="quick", choices=tuple(BUDGETS),
                    help="training budget (default quick: "
                         f"{BUDGETS['quick'].total_steps / 1e6:g}M steps; standard "
                         f"{BUDGETS['standard'].total_steps / 1e6:g}M)")
-    p.add_argument("--init", type=Path, help="policy file to fine-tune from")
+    p.add_argument("--init", help="policy file to fine-tune from")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     p.add_argument("--base", default="scripted",  # checked by check_base: one clear line
                    help=f"controller the policy learns a residual of ({', '.join(BASES)}): "
@@ -43,6 +42,11 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from studio.commands.paths import path_arg
+
+    for flag in ("out", "resume", "init"):
+        setattr(args, flag, path_arg(getattr(args, flag), f"--{flag}"))
+
     from studio.design import resolve_design
     from studio.learn.trainer import resume, train_design
 
@@ -53,12 +57,14 @@ def run(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
-    bar = tqdm(total=None, unit="step", unit_scale=True, file=sys.stderr, dynamic_ncols=True)
+    bars: list[tqdm] = []  # made at the first iteration: an early refusal prints one line
 
     def progress(p: Progress) -> None:
         m = p.metrics
-        if bar.total != p.total:
-            bar.total = p.total
+        if not bars:
+            bars.append(tqdm(total=p.total, unit="step", unit_scale=True, file=sys.stderr,
+                             dynamic_ncols=True))
+        bar = bars[0]
         bar.n = p.done
         sr = m["charts/success_rate"]
         bar.set_postfix(success=f"{sr:.2f}" if math.isfinite(sr) else "-",
@@ -66,11 +72,13 @@ def run(args: argparse.Namespace) -> int:
         bar.refresh()
 
     if args.resume is not None:
+        from studio.learn.trainer import read_train_config
 
         cfg = args.resume / "config.json"
         if not cfg.exists():
             raise StudioError(f"--resume {str(args.resume)!r} is not a training folder "
                               f"(no config.json)")
+        read_train_config(args.resume)  # a damaged config is one line, before anything runs
         result = resume(args.resume, progress_fn=progress, should_stop=lambda: stop["flag"])
     else:
         if args.out is None:
@@ -82,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
         result = train_design(design, args.out, args.budget, init=args.init, seed=args.seed,
                               progress_fn=progress, should_stop=lambda: stop["flag"],
                               base=args.base, level=args.level)
-    bar.close()
+    for bar in bars:
+        bar.close()
     state = "stopped" if stop["flag"] else "finished"
     print(f"{state} after {result.steps} steps in {result.wall_s:.0f} s; policy "
           f"{result.policy_path}; curve {result.folder / 'curve.png'}", file=sys.stderr)
