@@ -14,6 +14,7 @@ from studio.design import HandDesign
 from studio.errors import StudioError
 from studio.geometry.parts import DEFAULT_SEGMENTS, build_parts, print_orientation
 from studio.geometry.report import report
+from studio.ui.markup import md_escape
 from studio.ui.worker import LatestWorker
 
 __all__ = ["CAD_ROOT", "CadView", "PART_COLOURS"]
@@ -70,7 +71,7 @@ class CadView:
             parts = build_parts(design, DEFAULT_SEGMENTS)
             meshes = {n: p.to_mesh() for n, p in parts.items()}
         except StudioError as exc:  # a design the CAD refuses: say so, keep the last meshes
-            self._report_md.content = f"**CAD error:** {exc}"
+            self._report_md.content = f"**CAD error:** {md_escape(exc)}"
             return
         with self._client.atomic():
             for name, mesh in meshes.items():

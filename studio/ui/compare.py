@@ -13,6 +13,7 @@ from studio.design import PARAMETERS
 from studio.errors import StudioError
 from studio.geometry.objects import INSTANCES
 from studio.ui.compare_play import ComparePlayer, Side
+from studio.ui.markup import md_escape
 from studio.ui.physics_view import instance_label
 from studio.ui.run_snapshot import Elite, RunSnapshot, read_curve
 
@@ -40,7 +41,8 @@ def parameter_differences(a: Elite, b: Elite) -> tuple[str, str]:
                                         f"{float(vb):.1f} | {d:+.1f} |"))
     ma = "unscored" if a.auc is None else f"{a.auc:.1f} %"
     mb = "unscored" if b.auc is None else f"{b.auc:.1f} %"
-    head = (f"**A** #{a.id} `{a.name}` M {ma} · **B** #{b.id} `{b.name}` M {mb}; "
+    head = (f"**A** #{a.id} *{md_escape(a.name)}* M {ma} · **B** #{b.id} "
+            f"*{md_escape(b.name)}* M {mb}; "
             f"{len(rows)} of {len(_SPEC)} parameters differ (table below).")
     if not rows:
         return head, ""
@@ -182,7 +184,7 @@ class Compare:
         try:
             self.player.start(sides, instance, float(self.force.value))
         except StudioError as exc:
-            self.play_result.content = f"**Cannot play:** {exc}"
+            self.play_result.content = f"**Cannot play:** {md_escape(exc)}"
             return
         finally:
             self.play.disabled = False

@@ -13,6 +13,7 @@ import viser
 from studio.design import PARAMETERS, PRESETS, HandDesign, ParameterSpec, parse_design
 from studio.errors import StudioError
 from studio.ui.history import History
+from studio.ui.markup import md_escape
 from studio.ui.names import safe_filename
 
 __all__ = ["GROUPS", "MAX_UPLOAD_BYTES", "Editor"]
@@ -174,10 +175,10 @@ class Editor:
             self.show_error(str(exc))
             return
         self.set_design(design)
-        self.message.content = f"Loaded **{design.name}**."
+        self.message.content = f"Loaded **{md_escape(design.name)}**."
 
     def show_error(self, text: str) -> None:
-        self.message.content = f"**Not loaded:** {text}"
+        self.message.content = f"**Not loaded:** {md_escape(text)}"
         self._client.add_notification("Design not changed", text, color="red",
                                       auto_close_seconds=8.0)
 

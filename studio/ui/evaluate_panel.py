@@ -15,6 +15,7 @@ import viser
 from viser import uplot
 
 from studio.design import HandDesign
+from studio.ui.markup import md_escape
 from studio.ui.policies import policy_choices
 
 __all__ = ["EvaluatePanel", "run_evaluation"]
@@ -100,7 +101,8 @@ class EvaluatePanel:
         self.button.disabled = True
         self.progress.visible = True
         self.progress.value = 0.0  # type: ignore[misc]  # viser types it read-only
-        self.result.content = f"Evaluating **{design.name}** with {self.policy_menu.value}..."
+        self.result.content = (f"Evaluating **{md_escape(design.name)}** with "
+                               f"{md_escape(self.policy_menu.value)}...")
         threading.Thread(target=self._watch, args=(q, self._proc, design.name),
                          daemon=True).start()
 
@@ -118,7 +120,7 @@ class EvaluatePanel:
                 self.progress.value = 100.0 * float(payload)  # type: ignore[misc]
                 continue
             if kind == "error":
-                self.result.content = f"**Cannot evaluate:** {payload}"
+                self.result.content = f"**Cannot evaluate:** {md_escape(payload)}"
             else:
                 self.show(payload, name, time.perf_counter() - t0)
             break
@@ -133,7 +135,7 @@ class EvaluatePanel:
         self.plot.visible = True
         objects = " · ".join(f"{k} {v:.1f}" for k, v in doc["per_object"].items())
         self.result.content = (
-            f"**{name}: M = {doc['auc']:.1f} %**, S(0) = {doc['success_at_zero']:.2f}, "
+            f"**{md_escape(name)}: M = {doc['auc']:.1f} %**, S(0) = {doc['success_at_zero']:.2f}, "
             f"{doc['episodes']} episodes in {wall_s:.0f} s.\n\nPer object M [%]: {objects}\n\n"
             f"`{doc['metric_version']}`")
 

@@ -16,6 +16,7 @@ from studio.design import HandDesign
 from studio.errors import StudioError
 from studio.geometry.export import assembly_bytes, parts_3mf, parts_zip
 from studio.geometry.parts import build_parts, print_orientation
+from studio.ui.markup import md_escape
 from studio.ui.names import safe_filename
 
 __all__ = ["EXPORTS", "ExportPanel", "export_bytes"]
@@ -88,8 +89,8 @@ def send_export(client: viser.ClientHandle, design: HandDesign, kind: str, statu
     try:
         data = export_bytes(design, kind)
     except StudioError as exc:
-        status.content = f"**Export failed:** {exc}"
+        status.content = f"**Export failed:** {md_escape(exc)}"
         return
     filename = safe_filename(design.name, suffix)
     client.send_file_download(filename, data, save_immediately=True)
-    status.content = f"Sent {filename} ({len(data) / 1024:.0f} KiB)."
+    status.content = f"Sent {md_escape(filename)} ({len(data) / 1024:.0f} KiB)."

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
+from studio.ui.markup import md_escape
 from studio.ui.run_snapshot import Elite, RunSnapshot
 from studio.ui.thumbnails import THUMB_SIZE, design_hash
 
@@ -31,7 +32,7 @@ _PLACEHOLDER = np.full((THUMB_SIZE[1], THUMB_SIZE[0], 3), 232, dtype=np.uint8)
 def elite_markdown(rank: int, elite: Elite, names: dict[int, str]) -> str:
     """A card's text: rank, M, S(0), per-object M, lineage (source and stones)."""
     m = "not scored yet" if elite.auc is None else f"M {elite.auc:.1f} %"
-    head = f"**#{rank} · {m}** · design #{elite.id} `{elite.name}`"
+    head = f"**#{rank} · {m}** · design #{elite.id} *{md_escape(elite.name)}*"
     if elite.success_at_zero is not None:
         head += f" · S(0) {elite.success_at_zero:.2f}"
     objects = " · ".join(f"{k} {v:.0f}" for k, v in
@@ -40,7 +41,7 @@ def elite_markdown(rank: int, elite: Elite, names: dict[int, str]) -> str:
         origin = "seed design of the run"
     else:
         source = "" if elite.source_id is None else \
-            f"from #{elite.source_id} `{names.get(elite.source_id, '?')}`, "
+            f"from #{elite.source_id} *{md_escape(names.get(elite.source_id, '?'))}*, "
         stones = f"{elite.stone} stone{'s' if elite.stone != 1 else ''}"
         tuned = f"fine-tuned {elite.env_steps / 1e3:.1f}k steps" if elite.fine_tuned else \
             "source's policy passed"
@@ -108,7 +109,8 @@ class Gallery:
             else:
                 elites = snap.elites[:int(self.show_top.value)]
                 scored = sum(e.auc is not None for e in snap.elites)
-                header = (f"Run **{snap.name}** ({snap.status}): {snap.pool_size} elites, "
+                header = (f"Run **{md_escape(snap.name)}** ({snap.status}): "
+                          f"{snap.pool_size} elites, "
                           f"{scored} scored; the best {len(elites)} by M (AUC of S(F)).")
             if self.header.content != header:
                 self.header.content = header

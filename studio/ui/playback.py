@@ -13,6 +13,7 @@ import viser
 from studio.design import HandDesign
 from studio.errors import StudioError
 from studio.geometry.objects import ObjectInstance
+from studio.ui.markup import md_escape
 from studio.ui.policies import policy_choices
 
 __all__ = ["Player"]
@@ -69,7 +70,7 @@ class Player:
         try:
             self._setup(design, instance)
         except StudioError as exc:
-            self.result.content = f"**Cannot play:** {exc}"
+            self.result.content = f"**Cannot play:** {md_escape(exc)}"
             return
         self.playing = True
         self.button.label = "stop"

@@ -9,6 +9,7 @@ import numpy as np
 import viser
 from viser import uplot
 
+from studio.ui.markup import md_escape
 from studio.ui.run_snapshot import RunSnapshot
 
 __all__ = ["ProgressPlots"]
@@ -55,7 +56,7 @@ class ProgressPlots:
             self.points = n
             best = "-" if snap.best_auc is None else f"{snap.best_auc:.1f} %"
             self.summary.content = (
-                f"Run **{snap.name}** ({snap.status}): {snap.designs_evaluated} designs "
+                f"Run **{md_escape(snap.name)}** ({snap.status}): {snap.designs_evaluated} designs "
                 f"evaluated, pool {snap.pool_size}, best M {best}, "
                 f"{snap.env_steps / 1e6:.2f} M env steps.")
             if n == 0:

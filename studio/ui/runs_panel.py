@@ -25,6 +25,7 @@ from studio.search.config import PoolEntry, SearchConfig, config_from_json
 from studio.ui.compare import Compare
 from studio.ui.export_panel import send_export
 from studio.ui.gallery import EXPORT_KINDS, Gallery
+from studio.ui.markup import md_escape
 from studio.ui.progress_plots import ProgressPlots
 from studio.ui.run_snapshot import Elite, RunSnapshot
 from studio.ui.run_watch import RunsWatcher
@@ -55,7 +56,7 @@ def runs_table(runs: dict[str, RunSnapshot], runs_dir: Path) -> str:
     for snap in sorted(runs.values(), key=lambda s: -(s.updated_at or 0.0)):
         best = "-" if snap.best_auc is None else f"{snap.best_auc:.1f} %"
         n = "?" if snap.N is None else snap.N
-        rows.append(f"| {snap.name} | {_status(snap)} | {snap.candidates_done}/{n} | "
+        rows.append(f"| {md_escape(snap.name)} | {_status(snap)} | {snap.candidates_done}/{n} | "
                     f"{snap.designs_evaluated} | {snap.pool_size} | {best} |")
     return "\n".join(rows)
 
@@ -177,7 +178,8 @@ class RunsPanel:
             self._error("Search not launched", str(exc))
             return
         self.launch.disabled = True
-        self.message.content = f"Starting run **{name}** (checking the initial pool)..."
+        self.message.content = (f"Starting run **{md_escape(name)}** (checking the initial "
+                                f"pool)...")
         design = self._design() if self.pool_editor.value else None
         self._pool.submit(self._start, name, folder, config, design)
 
@@ -200,7 +202,7 @@ class RunsPanel:
             return
         finally:
             self.launch.disabled = False
-        self.message.content = (f"Run **{name}** started (process {proc.pid}, log "
+        self.message.content = (f"Run **{md_escape(name)}** started (process {proc.pid}, log "
                                 f"`{folder / 'run.log'}`). It goes on when this tab or the "
                                 f"server closes.")
         self.name.value = _new_name()
@@ -215,22 +217,23 @@ class RunsPanel:
         try:
             if action == "stop run":
                 if self._watcher.stop(name):
-                    self.state.content = (f"Stop requested: **{name}** ends at its next stone "
-                                          f"boundary; resume continues it.")
+                    self.state.content = (f"Stop requested: **{md_escape(name)}** ends at its next "
+                                          f"stone boundary; resume continues it.")
                 else:
-                    self.state.content = f"**{name}** is not running."
+                    self.state.content = f"**{md_escape(name)}** is not running."
             else:
                 snap = self._runs.get(name)
                 if snap is not None and snap.status in ("running", "finished"):
-                    self.state.content = f"**{name}** is {snap.status}; nothing to resume."
+                    self.state.content = (f"**{md_escape(name)}** is {snap.status}; nothing to "
+                                          f"resume.")
                     return
                 proc = self._watcher.resume(name)
-                self.state.content = f"Resuming **{name}** (process {proc.pid})."
+                self.state.content = f"Resuming **{md_escape(name)}** (process {proc.pid})."
         except StudioError as exc:
             self._error(f"Cannot {action.split(maxsplit=1)[0]} {name}", str(exc))
 
     def _error(self, title: str, text: str) -> None:
-        self.message.content = f"**{title}:** {text}"
+        self.message.content = f"**{md_escape(title)}:** {md_escape(text)}"
         self._client.add_notification(title, text, color="red", auto_close_seconds=8.0)
 
     # ---- following the runs ---------------------------------------------------------------
@@ -267,12 +270,13 @@ class RunsPanel:
             self.state.content = ""
             return
         self.bar.value = 100.0 * snap.fraction_done  # type: ignore[misc]
-        lines = [f"**{snap.name}**: {_status(snap)}"
-                 + (f" ({snap.reason})" if snap.reason and _status(snap) != "starting" else "")
+        lines = [f"**{md_escape(snap.name)}**: {_status(snap)}"
+                 + (f" ({md_escape(snap.reason)})"
+                    if snap.reason and _status(snap) != "starting" else "")
                  + f"; {snap.candidates_done}/{'?' if snap.N is None else snap.N} "
                    f"candidates ended, "
                    f"{snap.candidates_running} running."]
-        lines += [f"- {m}" for m in snap.events[:4]]
+        lines += [f"- {md_escape(m)}" for m in snap.events[:4]]
         self.state.content = "\n".join(lines)
 
     def thumbnail_ready(self, key: str) -> None:
@@ -289,7 +293,7 @@ class RunsPanel:
                 self._loaded = (design, snap.run_dir / elite.policy)
             self._load(design)
             self.gallery_message.content = (
-                f"Loaded design #{elite.id} into the editor as **{design.name}**. Tick "
+                f"Loaded design #{elite.id} into the editor as **{md_escape(design.name)}**. Tick "
                 f"'pool: editor design' in the Runs tab to seed a new run with it.")
         elif action in ("A", "B"):
             self.compare.pick(action, elite)
