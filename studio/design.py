@@ -93,7 +93,10 @@ class ParameterSpec:
             raise DesignError(
                 f"parameter '{self.name}' = {value!r} is not a number; {rng}"
             )
-        v = float(value)
+        try:
+            v = float(value)
+        except OverflowError:  # an integer beyond float range (hundreds of digits)
+            raise DesignError(f"parameter '{self.name}' is a number too large; {rng}") from None
         if not math.isfinite(v):
             raise DesignError(f"parameter '{self.name}' = {value!r} is not finite; {rng}")
         # A tolerance of 1e-9 of the range keeps values that went through normalization exact.
@@ -362,6 +365,13 @@ def parse_design(text: str | bytes, source: str = "design") -> HandDesign:
         ) from None
     except UnicodeDecodeError:
         raise DesignError(f"{source}: not UTF-8 text") from None
+    except DesignError:
+        raise
+    except RecursionError:  # e.g. "[[[[..." thousands deep
+        raise DesignError(f"{source}: JSON nested too deeply; a design file is one flat "
+                          f"object") from None
+    except ValueError as exc:  # e.g. an integer of more digits than Python converts
+        raise DesignError(f"{source}: unreadable JSON: {str(exc).split(':')[0]}") from None
     return HandDesign.from_json(doc, source=source)
 
 

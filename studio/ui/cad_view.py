@@ -14,6 +14,7 @@ from studio.design import HandDesign
 from studio.errors import StudioError
 from studio.geometry.parts import DEFAULT_SEGMENTS, build_parts, print_orientation
 from studio.geometry.report import report
+from studio.ui.actions import guarded
 from studio.ui.markup import md_escape
 from studio.ui.worker import LatestWorker
 
@@ -43,10 +44,12 @@ class CadView:
         self._handles: dict[str, viser.MeshHandle] = {}
         self.stats = CadStats()
         self._lock = threading.Lock()
-        self._worker: LatestWorker[HandDesign] = LatestWorker(self._rebuild, "cad-rebuild")
+        self._worker: LatestWorker[HandDesign] = LatestWorker(
+            guarded(client, "CAD not rebuilt", self._rebuild, report_md), "cad-rebuild")
         # The print report (trimesh checks, slicing) waits for the slider to rest.
         self._reporter: LatestWorker[tuple[HandDesign, dict[str, Manifold]]] = LatestWorker(
-            self._report, "cad-report", delay=0.3)
+            guarded(client, "No print report", self._report, report_md), "cad-report",
+            delay=0.3)
         self.last_vertices: dict[str, np.ndarray] = {}
 
     def request(self, design: HandDesign) -> None:

@@ -12,6 +12,7 @@ from viser import uplot
 from studio.design import PARAMETERS
 from studio.errors import StudioError
 from studio.geometry.objects import INSTANCES
+from studio.ui.actions import guarded
 from studio.ui.compare_play import ComparePlayer, Side
 from studio.ui.markup import md_escape
 from studio.ui.physics_view import instance_label
@@ -82,11 +83,13 @@ class Compare:
             self.play = gui.add_button("play A and B together", icon=viser.Icon.PLAYER_PLAY)
             self.play_result = gui.add_markdown("")
             self.player = ComparePlayer(client, self._played)
+            toggle = guarded(client, "Cannot play", self._toggle, self.play_result)
             self.play.on_click(lambda _: threading.Thread(
-                target=self._toggle, name="compare-start", daemon=True).start())
+                target=toggle, name="compare-start", daemon=True).start())
         self.diff = gui.add_markdown("")
-        self.a.on_update(lambda _: self._update())
-        self.b.on_update(lambda _: self._update())
+        update = guarded(client, "Compare not updated", lambda _: self._update(), self.summary)
+        self.a.on_update(update)
+        self.b.on_update(update)
 
     # ---- selection ------------------------------------------------------------------------
     def show(self, snap: RunSnapshot | None) -> None:

@@ -19,6 +19,7 @@ import viser
 
 from studio.design import HandDesign
 from studio.geometry.objects import ObjectInstance
+from studio.ui.actions import error_line, log
 from studio.ui.markup import md_escape
 
 __all__ = ["COMPARE_ROOT", "ComparePlayer", "Side"]
@@ -163,7 +164,8 @@ class ComparePlayer:
         try:
             self._play()
         except Exception as exc:  # noqa: BLE001  # say why it stopped rather than freeze
-            self._on_result(f"**Playback stopped:** {type(exc).__name__}: {md_escape(exc)}")
+            log.exception("compare playback stopped")
+            self._on_result(f"**Playback stopped:** {md_escape(error_line(exc))}")
 
     def _play(self) -> None:
         period, pause = 1.0 / _FPS, 0.0

@@ -16,6 +16,7 @@ from studio.design import HandDesign
 from studio.errors import StudioError
 from studio.geometry.export import assembly_bytes, parts_3mf, parts_zip
 from studio.geometry.parts import build_parts, print_orientation
+from studio.ui.actions import guarded
 from studio.ui.markup import md_escape
 from studio.ui.names import safe_filename
 
@@ -65,16 +66,18 @@ class ExportPanel:
                              "the assembled hand.")
             self.buttons = {}
             for kind, (label, _) in EXPORTS.items():
-                button = gui.add_button(label, icon=viser.Icon.DOWNLOAD)
-                button.on_click(self._click(kind))
-                self.buttons[kind] = button
+                self.buttons[kind] = gui.add_button(label, icon=viser.Icon.DOWNLOAD)
             self.status = gui.add_markdown("")
+        for kind, button in self.buttons.items():
+            button.on_click(self._click(kind))
 
     def _click(self, kind: str) -> Callable[[object], None]:
-        def handler(_: object) -> None:
-            self._pool.submit(self._send, kind)
+        send = guarded(self._client, "Export failed", self._send, self.status)
 
-        return handler
+        def handler(_: object) -> None:
+            self._pool.submit(send, kind)
+
+        return guarded(self._client, "Export failed", handler, self.status)
 
     def _send(self, kind: str) -> None:
         send_export(self._client, self._design(), kind, self.status)

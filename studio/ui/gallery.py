@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
+from studio.ui.actions import guarded
 from studio.ui.markup import md_escape
 from studio.ui.run_snapshot import Elite, RunSnapshot
 from studio.ui.thumbnails import THUMB_SIZE, design_hash
@@ -78,7 +79,8 @@ class Gallery:
         gui = client.gui
         self.header = gui.add_markdown("No run selected: start one in the Runs tab.")
         self.show_top = gui.add_dropdown("show top", SHOW_TOP, initial_value=SHOW_TOP[0])
-        self.show_top.on_update(lambda _: self._redraw())
+        self.show_top.on_update(guarded(client, "Gallery not redrawn", lambda _: self._redraw(),
+                                        self.header))
         self._box = gui.add_folder(None)  # the cards, added later from other threads
 
     @property
@@ -138,7 +140,7 @@ class Gallery:
         def click(event: viser.GuiEvent[viser.GuiButtonGroupHandle]) -> None:
             self._click(card, event.target.value)
 
-        card.actions.on_click(click)
+        card.actions.on_click(guarded(self._client, "Design action failed", click))
         return card
 
     def _fill(self, card: _Card, rank: int, elite: Elite, snap: RunSnapshot,

@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -18,6 +20,7 @@ from studio.design import FINGERS, HandDesign
 from studio.geometry.hand_model import FINGER_JOINTS
 from studio.geometry.objects import INSTANCES, ObjectInstance
 from studio.geometry.scene import scene_spec
+from studio.ui.actions import guarded
 from studio.ui.mj_meshes import body_meshes
 from studio.ui.worker import LatestWorker
 
@@ -68,19 +71,25 @@ class PhysicsView:
             for f in FINGERS:
                 for k in FINGER_JOINTS:
                     self.joints[f"{f}_{k}"] = gui.add_slider(f"{f} {k}", -90.0, 90.0, 1.0, 0.0)
-        self.show.on_update(lambda _: setattr(self.root, "visible", self.show.value))
-        self.object.on_update(lambda _: self._pick_object(self.object.value))
-        self.close_amount.on_update(lambda _: self._synergy())
-        self.spread.on_update(lambda _: self._synergy())
-        self.lift.on_update(lambda _: self._kick())
+        def safe(fn: Callable[[Any], None]) -> Any:
+            return guarded(client, "Physics preview not changed", fn, self.status)
+
+        self.show.on_update(safe(lambda _: setattr(self.root, "visible", self.show.value)))
+        self.object.on_update(safe(lambda _: self._pick_object(self.object.value)))
+        self.close_amount.on_update(safe(lambda _: self._synergy()))
+        self.spread.on_update(safe(lambda _: self._synergy()))
+        self.lift.on_update(safe(lambda _: self._kick()))
         for slider in self.joints.values():
-            slider.on_update(lambda _: self._kick())
+            slider.on_update(safe(lambda _: self._kick()))
         from studio.ui.playback import Player
 
         self.player = Player(client, self, design, runs_dir)
         self._builder: LatestWorker[tuple[HandDesign, ObjectInstance]] = LatestWorker(
-            self._build, "physics-build", delay=0.3)
-        self._thread = threading.Thread(target=self._loop, name="physics-step", daemon=True)
+            guarded(client, "Physics preview not built", self._build, self.status),
+            "physics-build", delay=0.3)
+        self._thread = threading.Thread(
+            target=guarded(client, "Physics preview stopped", self._loop, self.status),
+            name="physics-step", daemon=True)
         self._thread.start()
         self.design_changed(design)
 

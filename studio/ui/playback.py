@@ -13,6 +13,7 @@ import viser
 from studio.design import HandDesign
 from studio.errors import StudioError
 from studio.geometry.objects import ObjectInstance
+from studio.ui.actions import guarded
 from studio.ui.markup import md_escape
 from studio.ui.policies import policy_choices
 
@@ -50,7 +51,7 @@ class Player:
             self.speed = gui.add_dropdown("speed", tuple(SPEEDS), initial_value="1x")
             self.button = gui.add_button("play", icon=viser.Icon.PLAYER_PLAY)
             self.result = gui.add_markdown("")
-        self.button.on_click(lambda _: self.toggle())
+        self.button.on_click(guarded(client, "Cannot play", lambda _: self.toggle(), self.result))
         self._goal = client.scene.add_icosphere("/sim/goal", radius=0.02, color=(40, 180, 90),
                                                 opacity=0.35, visible=False)
 
