@@ -193,6 +193,11 @@ def launched(runs_dir, tiny_policy):
         _stop_once(studio)
 
 
+def unescaped(markdown: str) -> str:
+    """Panel markdown without md_escape's backslashes (the text the page shows)."""
+    return markdown.replace("\\", "")
+
+
 def _stop_once(studio):
     if not getattr(studio, "_test_stopped", False):
         studio._test_stopped = True
@@ -207,20 +212,20 @@ def test_bad_search_config_shows_one_error_and_launches_nothing(launched, runs_d
     page.get_by_text("launch search", exact=True).click()
     page.get_by_text("Search not launched", exact=False).first.wait_for(timeout=5000)
     panel = runs_panel(studio)
-    assert "xi = 0" in panel.message.content
-    assert "must be a normalized distance in (0, 4.36]" in panel.message.content
+    assert "xi = 0" in unescaped(panel.message.content)
+    assert "must be a normalized distance in (0, 4.36]" in unescaped(panel.message.content)
     set_field(page, "xi", 0.5)
     set_field(page, "pool JSON", '[{"design": "v5", "policy": 3}]')
     page.get_by_text("launch search", exact=True).click()
     page.wait_for_timeout(500)
-    assert "initial_pool[0].policy = 3; expected a file path or null" in panel.message.content
+    assert "initial_pool[0].policy = 3; expected a file path or null" in unescaped(panel.message.content)
     set_field(page, "pool JSON", f'[{{"design": "v5", "policy": "{runs_dir}/none.pt"}}]')
     page.get_by_text("launch search", exact=True).click()
     page.get_by_text("does not exist", exact=False).first.wait_for(timeout=10000)
     set_field(page, "run name", "../escape")
     page.get_by_text("launch search", exact=True).click()
     page.wait_for_timeout(500)
-    assert "run name '../escape' is not allowed" in panel.message.content
+    assert "run name '../escape' is not allowed" in unescaped(panel.message.content)
     assert list(runs_dir.iterdir()) == []  # nothing was created
 
 

@@ -12,7 +12,9 @@ from studio.errors import StudioError
 def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     p = sub.add_parser("serve", help=help_text, description=help_text)
     p.add_argument("--host", default="127.0.0.1",
-                   help="interface to bind (default 127.0.0.1: this machine only)")
+                   help="interface to bind (default 127.0.0.1: this machine only); any other "
+                        "address requires the access token printed at start "
+                        "(docs/security.md)")
     p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
     p.add_argument("--open", action="store_true", help="open a browser tab")
     p.add_argument("--design", default="v5", help="design each new tab starts from")

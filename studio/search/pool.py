@@ -4,6 +4,8 @@ the run folder, and record them as the seed designs of the store."""
 from __future__ import annotations
 
 import json
+import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -12,7 +14,7 @@ from studio.errors import SearchError, StudioError
 from studio.search.config import PoolEntry, SearchConfig
 from studio.search.store import RunStore, sha256_file
 
-__all__ = ["create_run", "design_json", "entry_policy"]
+__all__ = ["confine_entry", "create_run", "design_json", "entry_policy"]
 
 
 def entry_policy(entry: PoolEntry) -> Path:
@@ -31,6 +33,29 @@ def entry_policy(entry: PoolEntry) -> Path:
                           f"shipped expert {str(shipped)!r}; give one as "
                           f"{{\"design\": {entry.design!r}, \"policy\": FILE}}")
     return shipped
+
+
+def confine_entry(entry: PoolEntry, roots: Sequence[Path], source: str) -> PoolEntry:
+    """`entry` with its files as absolute paths, refused unless they lie under `roots`.
+
+    For pool entries from the browser (the CLI user's own files are not confined): a preset
+    name stays as it is; any other design, and the policy, must resolve (symlinks followed,
+    relative paths from the current folder, as `resolve_design` reads them) inside one of
+    `roots`. The refusal reads the same whether or not the file exists.
+    """
+    allowed = [Path(os.path.abspath(r)).resolve() for r in roots]
+
+    def inside(ref: str, what: str) -> str:
+        path = Path(os.path.abspath(ref)).resolve()
+        if any(path.is_relative_to(root) for root in allowed):
+            return str(path)
+        raise SearchError(f"{source}: {what} {ref!r} is not allowed; allowed: a preset "
+                          f"({', '.join(PRESETS)}) or a file under "
+                          f"{' or '.join(repr(str(r)) for r in roots)}")
+
+    design = entry.design if entry.design in PRESETS else inside(entry.design, "design")
+    policy = None if entry.policy is None else inside(entry.policy, "policy")
+    return PoolEntry(design, policy)
 
 
 def design_json(parameters: dict[str, Any], name: str) -> dict[str, Any]:
@@ -60,6 +85,10 @@ def create_run(run_dir: str | Path, config: SearchConfig) -> RunStore:
             load_checkpoint(policy)
         except StudioError as exc:
             raise SearchError(f"initial pool entry {entry.design!r}: {exc}; it was not "
+                              f"loaded") from None
+        except Exception as exc:  # noqa: BLE001  # torch raises anything on a non-checkpoint
+            raise SearchError(f"initial pool entry {entry.design!r}: {str(policy)!r} is not a "
+                              f"policy checkpoint ({type(exc).__name__}); it was not "
                               f"loaded") from None
         seeds.append((k, design, policy))
     store = RunStore.create(folder, config.to_json())

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import threading
 import webbrowser
 from dataclasses import dataclass, field
@@ -10,10 +11,13 @@ from pathlib import Path
 import viser
 
 from studio.design import PRESETS, HandDesign
+from studio.errors import StudioError
+from studio.ui.actions import guarded
 from studio.ui.cad_view import CadView
 from studio.ui.editor import Editor
 from studio.ui.export_panel import ExportPanel
 from studio.ui.history import History
+from studio.ui.origin import AccessPolicy, guarded_websocket_server
 from studio.ui.run_watch import RunsWatcher
 
 __all__ = ["Session", "Studio", "serve"]
@@ -43,12 +47,21 @@ class Studio:
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8080,
                  initial: HandDesign | None = None, physics: bool = True,
-                 runs_dir: str | Path | None = "runs") -> None:
+                 runs_dir: str | Path | None = "runs", token: str | None = None) -> None:
         """`runs_dir`: the folder of search runs the runs panel lists and starts runs in
-        (None: no runs panel)."""
+        (None: no runs panel). `token`: the access token a non-loopback `host` requires
+        (None: a new one; see `url`); a loopback host needs none (studio.ui.origin)."""
         self.physics = physics
+        self.host = host
+        self.access = AccessPolicy.for_host(host, token)
+        with guarded_websocket_server(self.access):
+            self.server = viser.ViserServer(host=host, port=port, label="DASH Studio",
+                                            verbose=False)
+        if not self.access.installed:  # fail closed: never serve without the checks
+            self.server.stop()
+            raise StudioError("cannot install the studio's Origin check in this viser "
+                              "version; not serving")
         self.runs = None if runs_dir is None else RunsWatcher(runs_dir)
-        self.server = viser.ViserServer(host=host, port=port, label="DASH Studio", verbose=False)
         self.initial = initial or PRESETS["v5"]
         self.sessions: dict[int, Session] = {}
         self._lock = threading.Lock()
@@ -63,6 +76,18 @@ class Studio:
     @property
     def port(self) -> int:
         return int(self.server.get_port())
+
+    @property
+    def token(self) -> str | None:
+        return self.access.token
+
+    @property
+    def url(self) -> str:
+        """The page's URL, with the token when one is required."""
+        host = "127.0.0.1" if self.host in ("0.0.0.0", "::", "") else self.host
+        host = f"[{host}]" if ":" in host else host
+        query = "" if self.token is None else f"?token={self.token}"
+        return f"http://{host}:{self.port}/{query}"
 
     def _connect(self, client: viser.ClientHandle) -> None:
         client.camera.position = (0.42, -0.16, 0.3)
@@ -83,7 +108,8 @@ class Studio:
 
             runs = RunsPanel(client, self.runs, lambda: history.current, load,
                              physics=self.physics)
-        housing.on_update(lambda _: cad.set_housing_visible(housing.value))
+        housing.on_update(guarded(client, "Housing not toggled",
+                                  lambda _: cad.set_housing_visible(housing.value)))
 
         def on_change(design: HandDesign) -> None:
             cad.request(design)
@@ -131,7 +157,12 @@ def serve(host: str = "127.0.0.1", port: int = 8080, open_browser: bool = False,
           initial: HandDesign | None = None, runs_dir: str | Path = "runs") -> None:
     """Run the studio until interrupted."""
     studio = Studio(host, port, initial, runs_dir=runs_dir)
-    url = f"http://{'127.0.0.1' if host in ('0.0.0.0', '::') else host}:{studio.port}"
+    url = studio.url
+    if studio.token is not None:
+        print(f"WARNING: serving on {host}, reachable from other machines. Anyone with the "
+              f"URL below (it holds the access token) can drive the studio and start runs "
+              f"in its runs folder; the connection is not encrypted. Prefer the default "
+              f"127.0.0.1 with an SSH tunnel.", file=sys.stderr, flush=True)
     print(f"DASH Studio at {url}  (Ctrl+C to stop)", flush=True)
     if open_browser:
         webbrowser.open(url)

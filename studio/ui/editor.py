@@ -12,14 +12,18 @@ import viser
 
 from studio.design import PARAMETERS, PRESETS, HandDesign, ParameterSpec, parse_design
 from studio.errors import StudioError
+from studio.ui.actions import guarded
 from studio.ui.history import History
 from studio.ui.markup import md_escape
 from studio.ui.names import safe_filename
+from studio.ui.uploads import cap_uploads
 
 __all__ = ["GROUPS", "MAX_UPLOAD_BYTES", "Editor"]
 
-MAX_UPLOAD_BYTES = 64 * 1024
-"""Largest design file accepted by the upload button [bytes]."""
+MAX_UPLOAD_BYTES = 1_000_000
+"""Largest design file accepted by the upload button [bytes]; refused when the upload is
+announced, before it is sent. The same value as `MAX_DESIGN_BYTES` that another branch adds
+to studio/design.py (to be unified at the merge)."""
 
 GROUPS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("Palm", ("palm_width", "palm_height")),
@@ -80,14 +84,18 @@ class Editor:
                                                 mime_type="application/json")
             self.message = gui.add_markdown("")
 
+        def safe(fn: Callable[[Any], None], title: str = "Design not changed") -> Any:
+            return guarded(client, title, fn, self.message)
+
         for n, slider in self.sliders.items():
-            slider.on_update(self._slider_cb(n))
-        self.tip.on_update(lambda _: self._edit("fingertip", self.tip.value))
-        self.name.on_update(lambda _: self._rename(self.name.value))
-        self.preset.on_update(lambda _: self._load_preset(self.preset.value))
-        row.on_click(lambda event: self._history_action(event.target.value))
-        self.download.on_click(lambda _: self._download())
-        self.upload.on_upload(lambda _: self._upload())
+            slider.on_update(safe(self._slider_cb(n)))
+        self.tip.on_update(safe(lambda _: self._edit("fingertip", self.tip.value)))
+        self.name.on_update(safe(lambda _: self._rename(self.name.value)))
+        self.preset.on_update(safe(lambda _: self._load_preset(self.preset.value)))
+        row.on_click(safe(lambda event: self._history_action(event.target.value)))
+        self.download.on_click(safe(lambda _: self._download(), "Design not downloaded"))
+        self.upload.on_upload(safe(lambda _: self._upload(), "Design not loaded"))
+        cap_uploads(client, MAX_UPLOAD_BYTES, self._too_large)
 
     # ---- edits -------------------------------------------------------------------------
     @property
@@ -163,11 +171,14 @@ class Editor:
         self._client.send_file_download(safe_filename(self.design.name, ".json"), data,
                                          save_immediately=True)
 
+    def _too_large(self, filename: str, size: int) -> None:
+        self.show_error(f"{safe_filename(filename, '', 'upload')}: {size} bytes is too large "
+                        f"for a design file; allowed: at most {MAX_UPLOAD_BYTES} bytes")
+
     def _upload(self) -> None:
         file = self.upload.value
         if len(file.content) > MAX_UPLOAD_BYTES:
-            self.show_error(f"{file.name}: {len(file.content)} bytes is too large for a design "
-                            f"file; allowed: at most {MAX_UPLOAD_BYTES} bytes")
+            self._too_large(file.name, len(file.content))
             return
         try:
             design = parse_design(file.content, source=safe_filename(file.name, "", "upload"))

@@ -22,6 +22,8 @@ import viser
 from studio.design import HandDesign, save_design
 from studio.errors import SearchError, StudioError
 from studio.search.config import PoolEntry, SearchConfig, config_from_json
+from studio.search.pool import confine_entry
+from studio.ui.actions import guarded
 from studio.ui.compare import Compare
 from studio.ui.export_panel import send_export
 from studio.ui.gallery import EXPORT_KINDS, Gallery
@@ -121,11 +123,16 @@ class RunsPanel:
                 hint='optional, replaces v3/v5: [{"design": "v5", "policy": "FILE.pt"}, ...]')
             self.launch = gui.add_button("launch search", icon=viser.Icon.PLAYER_PLAY)
             self.message = gui.add_markdown("")
-        self.run.on_update(lambda _: self._select(self.run.value))
-        self.budget.on_update(lambda _: self._budget_defaults(self.budget.value))
-        self.launch.on_click(lambda _: self._launch())
-        self.actions.on_click(lambda event: self._pool.submit(
-            self._run_action, event.target.value, self.selected))
+        client = self._client
+        self.run.on_update(guarded(client, "Run not shown", lambda _: self._select(
+            self.run.value), self.state))
+        self.budget.on_update(guarded(client, "Budget not applied", lambda _: (
+            self._budget_defaults(self.budget.value)), self.message))
+        self.launch.on_click(guarded(client, "Search not launched", lambda _: self._launch(),
+                                     self.message))
+        run_action = guarded(client, "Run action failed", self._run_action, self.state)
+        self.actions.on_click(guarded(client, "Run action failed", lambda event: (
+            self._pool.submit(run_action, event.target.value, self.selected)), self.state))
 
     def _budget_defaults(self, budget: str) -> None:
         base = SearchConfig.for_budget(budget)
@@ -142,7 +149,13 @@ class RunsPanel:
             except json.JSONDecodeError as exc:
                 raise SearchError(f"pool JSON: malformed JSON at column {exc.colno}: "
                                   f"{exc.msg}") from None
-            pool += config_from_json({"initial_pool": doc}, "pool JSON").initial_pool
+            except RecursionError:
+                raise SearchError("pool JSON: nested too deeply; give a list of "
+                                  "{\"design\": ..., \"policy\": ...} objects") from None
+            except ValueError as exc:  # an integer of more digits than Python converts
+                raise SearchError(f"pool JSON: unreadable: {str(exc).split(':')[0]}") from None
+            pool += [confine_entry(e, self._pool_roots(), "pool JSON")
+                     for e in config_from_json({"initial_pool": doc}, "pool JSON").initial_pool]
         else:
             pool += [PoolEntry(p) for p, box in (("v3", self.pool_v3), ("v5", self.pool_v5))
                      if box.value]
@@ -155,6 +168,12 @@ class RunsPanel:
         return SearchConfig.for_budget(
             self.budget.value, N=_integral(self.N.value), xi=self.xi.value, q=self.q.value,
             theta_M=self.theta.value, initial_pool=tuple(pool))
+
+    def _pool_roots(self) -> tuple[Path, ...]:
+        """Where pool JSON from the browser may point: the runs folder, the shipped experts."""
+        from studio.sim.experts import POLICY_DIR
+
+        return (self._watcher.runs_dir, POLICY_DIR)
 
     def _editor_policy(self) -> Path:
         from studio.sim.experts import nearest_seed_policy
@@ -181,7 +200,8 @@ class RunsPanel:
         self.message.content = (f"Starting run **{md_escape(name)}** (checking the initial "
                                 f"pool)...")
         design = self._design() if self.pool_editor.value else None
-        self._pool.submit(self._start, name, folder, config, design)
+        self._pool.submit(guarded(self._client, "Search not launched", self._start, self.message),
+                          name, folder, config, design)
 
     def _start(self, name: str, folder: Path, config: SearchConfig,
                design: HandDesign | None) -> None:
@@ -193,11 +213,13 @@ class RunsPanel:
                                       f"name")
                 written = save_design(design, folder / EDITOR_DESIGN_FILE)
             proc = self._watcher.launch(name, config)
-        except StudioError as exc:
+        except Exception as exc:
             if written is not None and not (folder / "run.sqlite").exists():
                 written.unlink(missing_ok=True)
                 if folder.is_dir() and not any(folder.iterdir()):
                     folder.rmdir()
+            if not isinstance(exc, StudioError):
+                raise  # guarded: "internal error: ..." and the traceback in the log
             self._error("Search not launched", str(exc))
             return
         finally:
@@ -299,7 +321,8 @@ class RunsPanel:
             self.compare.pick(action, elite)
             self.gallery_message.content = f"Design #{elite.id} is {action} in the Compare tab."
         else:
-            self._pool.submit(self._export, snap, elite, EXPORT_KINDS[action])
+            self._pool.submit(guarded(self._client, "Export failed", self._export,
+                                      self.gallery_message), snap, elite, EXPORT_KINDS[action])
 
     def _export(self, snap: RunSnapshot, elite: Elite, kind: str) -> None:
         send_export(self._client, elite.design(snap.name), kind, self.gallery_message,
