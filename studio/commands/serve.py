@@ -21,6 +21,9 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     p.add_argument("--runs-dir", type=Path, default=Path("runs"),
                    help="folder of co-design search runs the runs panel lists and starts "
                         "runs in (default ./runs)")
+    p.add_argument("--eval-slots", type=int, default=None, metavar="N",
+                   help="evaluations the server runs at once, all tabs together; the others "
+                        "wait in a queue (default: one per CPU core)")
     p.set_defaults(func=run)
 
 
@@ -32,5 +35,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.runs_dir.exists() and not args.runs_dir.is_dir():
         raise StudioError(f"--runs-dir {str(args.runs_dir)!r} is not a folder")
-    serve(args.host, args.port, args.open, design, runs_dir=args.runs_dir)
+    if args.eval_slots is not None and args.eval_slots < 1:
+        raise StudioError(f"--eval-slots {args.eval_slots} is not allowed; allowed: 1 or more")
+    serve(args.host, args.port, args.open, design, runs_dir=args.runs_dir,
+          eval_slots=args.eval_slots)
     return 0

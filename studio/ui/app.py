@@ -17,6 +17,7 @@ from studio.ui.cad_view import CadView
 from studio.ui.editor import Editor
 from studio.ui.export_panel import ExportPanel
 from studio.ui.history import History
+from studio.ui.job_queue import JobQueue
 from studio.ui.origin import AccessPolicy, guarded_websocket_server
 from studio.ui.run_watch import RunsWatcher
 
@@ -47,10 +48,13 @@ class Studio:
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8080,
                  initial: HandDesign | None = None, physics: bool = True,
-                 runs_dir: str | Path | None = "runs", token: str | None = None) -> None:
+                 runs_dir: str | Path | None = "runs", token: str | None = None,
+                 eval_slots: int | None = None) -> None:
         """`runs_dir`: the folder of search runs the runs panel lists and starts runs in
         (None: no runs panel). `token`: the access token a non-loopback `host` requires
-        (None: a new one; see `url`); a loopback host needs none (studio.ui.origin)."""
+        (None: a new one; see `url`); a loopback host needs none (studio.ui.origin).
+        `eval_slots`: evaluations the server runs at once, all tabs together (None: one per
+        core); the others wait in a queue whose place each tab shows."""
         self.physics = physics
         self.host = host
         self.access = AccessPolicy.for_host(host, token)
@@ -62,6 +66,7 @@ class Studio:
             raise StudioError("cannot install the studio's Origin check in this viser "
                               "version; not serving")
         self.runs = None if runs_dir is None else RunsWatcher(runs_dir)
+        self.jobs = JobQueue(eval_slots)
         self.initial = initial or PRESETS["v5"]
         self.sessions: dict[int, Session] = {}
         self._lock = threading.Lock()
@@ -131,7 +136,7 @@ class Studio:
             runs_dir = None if self.runs is None else self.runs.runs_dir
             session.extras["physics"] = PhysicsView(client, history.current, runs_dir)
             session.extras["evaluate"] = EvaluatePanel(client, lambda: history.current,
-                                                       runs_dir)
+                                                       runs_dir, jobs=self.jobs)
         with self._lock:
             self.sessions[client.client_id] = session
         cad.request(history.current)
@@ -154,9 +159,10 @@ class Studio:
 
 
 def serve(host: str = "127.0.0.1", port: int = 8080, open_browser: bool = False,
-          initial: HandDesign | None = None, runs_dir: str | Path = "runs") -> None:
+          initial: HandDesign | None = None, runs_dir: str | Path = "runs",
+          eval_slots: int | None = None) -> None:
     """Run the studio until interrupted."""
-    studio = Studio(host, port, initial, runs_dir=runs_dir)
+    studio = Studio(host, port, initial, runs_dir=runs_dir, eval_slots=eval_slots)
     url = studio.url
     if studio.token is not None:
         print(f"WARNING: serving on {host}, reachable from other machines. Anyone with the "

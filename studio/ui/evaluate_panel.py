@@ -15,6 +15,8 @@ import viser
 from viser import uplot
 
 from studio.design import HandDesign
+from studio.ui.actions import guarded
+from studio.ui.job_queue import Job, JobQueue, ordinal
 from studio.ui.markup import md_escape
 from studio.ui.policies import policy_choices
 
@@ -48,6 +50,24 @@ def run_evaluation(design_json: dict[str, Any], policy_ref: str, goals: int,
         out.put(("done", result.to_json()))
     except StudioError as exc:
         out.put(("error", str(exc)))
+    except Exception as exc:  # noqa: BLE001  # one line to the tab, the traceback to stderr
+        import traceback
+
+        from studio.ui.actions import error_line
+
+        traceback.print_exc()
+        out.put(("error", error_line(exc)))
+
+
+_SHARED: list[JobQueue] = []
+_SHARED_LOCK = threading.Lock()
+
+
+def _shared_queue() -> JobQueue:
+    with _SHARED_LOCK:
+        if not _SHARED:
+            _SHARED.append(JobQueue())
+        return _SHARED[0]
 
 
 class EvaluatePanel:
@@ -56,8 +76,13 @@ class EvaluatePanel:
     _ctx = mp.get_context("spawn")
 
     def __init__(self, client: viser.ClientHandle, design: Callable[[], HandDesign],
-                 runs_dir: Path | None = None) -> None:
+                 runs_dir: Path | None = None, jobs: JobQueue | None = None) -> None:
+        """`jobs`: the server's evaluation queue (None: one shared by every panel of this
+        process, one slot per core)."""
         self._client = client
+        self._jobs = jobs if jobs is not None else _shared_queue()
+        self._job: Job | None = None
+        self._closed = False
         self._runs_dir = runs_dir
         self._design = design
         self._proc: Any = None
@@ -81,30 +106,52 @@ class EvaluatePanel:
                 scales={"x": uplot.Scale(time=False, range=(0.0, 1.0)),
                         "y": uplot.Scale(range=(0.0, 1.0))},
                 title="success rate vs external force", aspect=1.6, visible=False)
-        self.button.on_click(lambda _: self.start())
+        self.button.on_click(guarded(client, "Evaluation not started", lambda _: self.start(),
+                                     self.result))
 
     def design_changed(self, design: HandDesign) -> None:
         self._choices = policy_choices(design, self._runs_dir)
         self.policy_menu.options = tuple(self._choices)
 
     def start(self) -> None:
+        """Queue an evaluation of the current design (a second click while one is queued or
+        running does nothing); it runs when the server's evaluation queue has a slot."""
         with self._lock:
-            if self._proc is not None and self._proc.is_alive():
+            if self._job is not None and self._job.state in ("queued", "running"):
                 return
-            q = self._ctx.Queue()
             design = self._design()
-            ref = self._choices[self.policy_menu.value]
-            self._proc = self._ctx.Process(
-                target=run_evaluation, args=(design.to_json(), ref, int(self.goals.value), q),
-                daemon=True)
-            self._proc.start()
-        self.button.disabled = True
-        self.progress.visible = True
-        self.progress.value = 0.0  # type: ignore[misc]  # viser types it read-only
-        self.result.content = (f"Evaluating **{md_escape(design.name)}** with "
-                               f"{md_escape(self.policy_menu.value)}...")
-        threading.Thread(target=self._watch, args=(q, self._proc, design.name),
-                         daemon=True).start()
+            label = self.policy_menu.value
+            args = (design.to_json(), self._choices[label], int(self.goals.value))
+            self.button.disabled = True
+            self.result.content = (f"Queued **{md_escape(design.name)}** with "
+                                   f"{md_escape(label)}...")
+            run = guarded(self._client, "Evaluation failed", self._run, self.result)
+            self._job = self._jobs.submit(lambda: run(args, design.name, label),
+                                          self._queued)
+
+    def _queued(self, place: int, waiting: int) -> None:
+        self.result.content = (f"queued: {ordinal(place)} of {waiting} (the server runs "
+                               f"{self._jobs.slots} evaluation"
+                               f"{'s' if self._jobs.slots != 1 else ''} at once)")
+
+    def _run(self, args: tuple[Any, ...], name: str, label: str) -> None:
+        """On the queue's thread: the child process, followed until it ends."""
+        try:
+            with self._lock:
+                if self._closed:
+                    return
+                q = self._ctx.Queue()
+                self._proc = proc = self._ctx.Process(target=run_evaluation, args=(*args, q),
+                                                      daemon=True)
+                proc.start()
+            self.progress.value = 0.0  # type: ignore[misc]  # viser types it read-only
+            self.progress.visible = True
+            self.result.content = (f"Evaluating **{md_escape(name)}** with "
+                                   f"{md_escape(label)}...")
+            self._watch(q, proc, name)
+        finally:
+            self.button.disabled = False
+            self.progress.visible = False
 
     def _watch(self, q: Any, proc: Any, name: str) -> None:
         t0 = time.perf_counter()
@@ -124,8 +171,7 @@ class EvaluatePanel:
             else:
                 self.show(payload, name, time.perf_counter() - t0)
             break
-        self.button.disabled = False
-        self.progress.visible = False
+        proc.join(timeout=5)
 
     def show(self, doc: dict[str, Any], name: str, wall_s: float) -> None:
         self.last = doc
@@ -140,6 +186,10 @@ class EvaluatePanel:
             f"`{doc['metric_version']}`")
 
     def close(self) -> None:
+        """The tab closed: its queued evaluation leaves the queue, a running one ends."""
         with self._lock:
+            self._closed = True
+            if self._job is not None:
+                self._jobs.cancel(self._job)
             if self._proc is not None and self._proc.is_alive():
                 self._proc.terminate()
