@@ -41,6 +41,10 @@ def cap_uploads(client: viser.ClientHandle, max_bytes: int,
         conn.queue_message(_messages.FileTransferPartAck(
             source_component_uuid=message.source_component_uuid,
             transfer_uuid=message.transfer_uuid, transferred_bytes=total, total_bytes=total))
+        # ... and take down its toast, which would otherwise say "File uploaded successfully"
+        # (viser's client names it "upload-<transfer uuid>").
+        conn.queue_message(_messages.RemoveNotificationMessage(
+            uuid=f"upload-{message.transfer_uuid}"))
         threading.Thread(target=refused, args=(str(message.filename)[:200], size),
                          name="upload-refused", daemon=True).start()
 
