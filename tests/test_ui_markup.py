@@ -43,6 +43,15 @@ def test_md_escape_renders_exactly_the_text(text):
     assert out == f"<p>{html.escape(' '.join(text.split(chr(10))), quote=False)}</p>\n"
 
 
+@pytest.mark.parametrize("text", [*HOSTILE, "`", "``a`", " lead", "trail ", "a```b"])
+def test_md_escape_code_is_a_code_span_of_exactly_the_text(text):
+    import html
+
+    out = _render(md_escape(text, code=True))
+    flat = " ".join(text.split(chr(10)))
+    assert out == f"<p><code>{html.escape(flat, quote=False)}</code></p>\n"
+
+
 def test_md_escape_is_one_line_and_drops_control_characters():
     assert md_escape("a\nb\r\nc\x00d\x1b") == "a b  cd"
     assert md_escape(3.5) == "3\\.5"
@@ -64,8 +73,8 @@ def test_gallery_card_escapes_names():
     text = elite_markdown(1, _elite(EVIL), {7: "<iframe src=x>"})
     out = _render(text)
     assert "<img" not in out and "<iframe" not in out
-    assert "&lt;img src=x onerror=alert(1)&gt;`x`" in out
-    assert "&lt;iframe src=x&gt;" in out
+    assert "<code>&lt;img src=x onerror=alert(1)&gt;`x`</code>" in out
+    assert "<code>&lt;iframe src=x&gt;</code>" in out
 
 
 def test_compare_header_escapes_names():

@@ -238,8 +238,11 @@ def test_launch_a_run_see_its_elites_live_load_and_export_one(launched, runs_dir
     select_option(page, "budget", "tiny")
     set_field(page, "N", 12)  # long enough to outlive the tab that starts it
     set_field(page, "q [%]", -1)  # every stone joins the pool
-    set_field(page, "pool JSON", json.dumps([{"design": "v3", "policy": str(policy)},
-                                             {"design": "v5", "policy": str(policy)}]))
+    # Pool JSON from the browser may name files in the runs folder (or assets/policies) only.
+    inside = runs_dir / "t1-seed.pt"
+    inside.write_bytes(policy.read_bytes())
+    set_field(page, "pool JSON", json.dumps([{"design": "v3", "policy": str(inside)},
+                                             {"design": "v5", "policy": str(inside)}]))
     page.get_by_text("launch search", exact=True).click()
     page.get_by_text("Run t1 started", exact=False).first.wait_for(timeout=30000)
     folder = runs_dir / "t1"

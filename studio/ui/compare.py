@@ -42,8 +42,8 @@ def parameter_differences(a: Elite, b: Elite) -> tuple[str, str]:
                                         f"{float(vb):.1f} | {d:+.1f} |"))
     ma = "unscored" if a.auc is None else f"{a.auc:.1f} %"
     mb = "unscored" if b.auc is None else f"{b.auc:.1f} %"
-    head = (f"**A** #{a.id} *{md_escape(a.name)}* M {ma} · **B** #{b.id} "
-            f"*{md_escape(b.name)}* M {mb}; "
+    head = (f"**A** #{a.id} {md_escape(a.name, code=True)} M {ma} · **B** #{b.id} "
+            f"{md_escape(b.name, code=True)} M {mb}; "
             f"{len(rows)} of {len(_SPEC)} parameters differ (table below).")
     if not rows:
         return head, ""

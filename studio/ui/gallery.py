@@ -33,7 +33,7 @@ _PLACEHOLDER = np.full((THUMB_SIZE[1], THUMB_SIZE[0], 3), 232, dtype=np.uint8)
 def elite_markdown(rank: int, elite: Elite, names: dict[int, str]) -> str:
     """A card's text: rank, M, S(0), per-object M, lineage (source and stones)."""
     m = "not scored yet" if elite.auc is None else f"M {elite.auc:.1f} %"
-    head = f"**#{rank} · {m}** · design #{elite.id} *{md_escape(elite.name)}*"
+    head = f"**#{rank} · {m}** · design #{elite.id} {md_escape(elite.name, code=True)}"
     if elite.success_at_zero is not None:
         head += f" · S(0) {elite.success_at_zero:.2f}"
     objects = " · ".join(f"{k} {v:.0f}" for k, v in
@@ -42,7 +42,7 @@ def elite_markdown(rank: int, elite: Elite, names: dict[int, str]) -> str:
         origin = "seed design of the run"
     else:
         source = "" if elite.source_id is None else \
-            f"from #{elite.source_id} *{md_escape(names.get(elite.source_id, '?'))}*, "
+            f"from #{elite.source_id} {md_escape(names.get(elite.source_id, '?'), code=True)}, "
         stones = f"{elite.stone} stone{'s' if elite.stone != 1 else ''}"
         tuned = f"fine-tuned {elite.env_steps / 1e3:.1f}k steps" if elite.fine_tuned else \
             "source's policy passed"
