@@ -44,11 +44,16 @@ def test_at_most_slots_run_and_the_rest_wait_in_order():
         return run
 
     handles = [jobs.submit(job(k)) for k in range(5)]
-    wait_for(lambda: jobs.status() == (2, 3))
+    wait_for(lambda: jobs.status() == (2, 3) and len(order) == 2)
+    assert sorted(order) == [0, 1]
+    for k in range(3):  # each job that ends lets the next waiting one start, in order
+        gates[k].set()
+        wait_for(lambda k=k: len(order) == k + 3)
+        assert order[-1] == k + 2
     for gate in gates:
         gate.set()
     wait_for(lambda: all(h.state == "done" for h in handles))
-    assert most[0] == 2 and order == [0, 1, 2, 3, 4]
+    assert most[0] == 2
 
 
 def test_waiting_jobs_see_their_place_and_a_cancelled_one_leaves():

@@ -120,6 +120,10 @@ def test_check_rules():
     two = ws_headers("127.0.0.1:8080", "http://127.0.0.1:8080")
     two["Origin"] = "http://evil.example.com"
     assert local.check("/", two, 8080) == "more than one Origin header"
+    # Not only on an upgrade spelled as viser expects it.
+    odd = Headers(Host="127.0.0.1:8080", Upgrade="WebSocket", Origin="http://evil.example.com")
+    assert local.check("/", odd, 8080)
+    assert local.check("/", Headers(Host="127.0.0.1:8080", Origin="null"), 8080)
     assert is_loopback("127.0.0.2") and is_loopback("::1") and is_loopback("localhost")
     assert not is_loopback("0.0.0.0") and not is_loopback("") and not is_loopback("10.0.0.1")
     assert AccessPolicy.for_host("0.0.0.0").token  # any other binding gets a token

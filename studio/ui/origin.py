@@ -11,11 +11,12 @@ Rules (docs/security.md says them for users):
 * Host: on a loopback binding the `Host` header must name this machine (localhost,
   127.0.0.1, [::1]; any port, so an SSH tunnel `-L 9000:localhost:8080` works). A DNS
   rebinding page (`Host: evil.example.com`) is refused.
-* Origin (WebSocket handshakes): absent, or exactly the page's own scheme://host:port, i.e.
-  the `Host` it connects to. `null` and every other origin are refused with 403 before the
-  socket opens. An absent Origin is accepted: browsers always send one on WebSocket
-  handshakes (RFC 6455 section 4.1), so a request without one is not a web page but a
-  local program, which could read the files it would ask for anyway.
+* Origin (every request that has one, WebSocket handshakes above all): absent, or exactly
+  the page's own scheme://host:port, i.e. the `Host` it connects to. `null` and every
+  other origin are refused with 403 before the socket opens. An absent Origin is
+  accepted: browsers always send one on WebSocket handshakes (RFC 6455 section 4.1), so a
+  request without one is not a web page but a local program, which could read the files
+  it would ask for anyway.
 * Token: required on both the page and the WebSocket when the server binds anything other
   than loopback. It comes as `?token=` on the page (the URL `studio serve` prints); the page
   then gets it as an HttpOnly, SameSite=Strict cookie, which the browser sends on the
@@ -102,13 +103,14 @@ class AccessPolicy:
         host = hosts[0]
         if self.loopback and not is_loopback(_host_name(host)):
             return f"Host {host!r} is not this machine (this server is for local use)"
-        if headers.get("Upgrade", "").lower() == "websocket":
-            origins = headers.get_all("Origin")
-            if len(origins) > 1:
-                return "more than one Origin header"
-            if origins and not _same_origin(origins[0], host):
-                return (f"Origin {origins[0]!r} is not this studio's page "
-                        f"(http://{host}); cross-site connections are refused")
+        # Checked on every request that has one, so nothing hinges on spotting the
+        # WebSocket upgrade (browsers send Origin on every WebSocket handshake).
+        origins = headers.get_all("Origin")
+        if len(origins) > 1:
+            return "more than one Origin header"
+        if origins and not _same_origin(origins[0], host):
+            return (f"Origin {origins[0]!r} is not this studio's page "
+                    f"(http://{host}); cross-site connections are refused")
         if self.token is not None and not self._token_ok(path, headers, port):
             return "a valid token is required: open the URL `studio serve` printed"
         return None
@@ -140,7 +142,7 @@ class AccessPolicy:
             reason = self.check(request.path, request.headers, port)
             if reason is not None:
                 log.warning("refused %s %s from %s: %s",
-                            "WebSocket" if request.headers.get("Upgrade") else "HTTP",
+                            "WebSocket" if request.headers.get_all("Upgrade") else "HTTP",
                             request.path.split("?")[0], connection.remote_address, reason)
                 return connection.respond(http.HTTPStatus.FORBIDDEN, f"Forbidden: {reason}\n")
             response = inner(connection, request) if inner is not None else None
