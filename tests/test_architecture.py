@@ -138,3 +138,16 @@ def test_no_private_name_is_imported_across_modules():
                 bad += [f"{name} imports {node.module}.{a.name}" for a in node.names
                         if a.name.startswith("_")]
     assert not bad, "\n".join(bad)
+
+
+def test_the_architecture_doc_lists_every_module():
+    doc = (ROOT.parent / "docs" / "architecture.md").read_text()
+    tree = doc.split("```text", 1)[1].split("```", 1)[0]
+    listed = set()
+    for line in tree.splitlines():
+        listed.update(w.rstrip("/") for w in line.split()[:1])
+        listed.update(w.rstrip(",()") for w in line.split() if w.endswith((".py", ".py,", ".py)")))
+    missing = sorted(p.relative_to(ROOT).as_posix() for p in ROOT.rglob("*.py")
+                     if p.stem != "__init__" and p.parent.name not in ("commands", "bench")
+                     and p.name not in listed)
+    assert not missing, f"docs/architecture.md does not list: {missing}"

@@ -209,6 +209,11 @@ class RunStore:
             "ON CONFLICT(key) DO UPDATE SET value = excluded.value",
             [(k, json.dumps(v)) for k, v in {**values, "updated_at": time.time()}.items()])
 
+    def set_meta(self, **values: Any) -> None:
+        """Set meta values (JSON) in one transaction."""
+        with self.transaction():
+            self._set(**values)
+
     def set_status(self, status: str, reason: str | None = None, **meta: Any) -> None:
         if status not in STATUSES:
             raise SearchError(f"run status {status!r}; allowed: {', '.join(STATUSES)}")

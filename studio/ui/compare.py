@@ -14,7 +14,9 @@ from studio.errors import StudioError
 from studio.model.objects import INSTANCES
 from studio.search.snapshot import Elite, RunSnapshot
 from studio.search.store import RunStore
+from studio.ui.actions import guarded
 from studio.ui.compare_play import ComparePlayer, Side
+from studio.ui.markup import md_escape
 from studio.ui.physics_view import instance_label
 
 __all__ = ["Compare", "parameter_differences"]
@@ -41,7 +43,8 @@ def parameter_differences(a: Elite, b: Elite) -> tuple[str, str]:
                                         f"{float(vb):.1f} | {d:+.1f} |"))
     ma = "unscored" if a.auc is None else f"{a.auc:.1f} %"
     mb = "unscored" if b.auc is None else f"{b.auc:.1f} %"
-    head = (f"**A** #{a.id} `{a.name}` M {ma} · **B** #{b.id} `{b.name}` M {mb}; "
+    head = (f"**A** #{a.id} {md_escape(a.name, code=True)} M {ma} · **B** #{b.id} "
+            f"{md_escape(b.name, code=True)} M {mb}; "
             f"{len(rows)} of {len(_SPEC)} parameters differ (table below).")
     if not rows:
         return head, ""
@@ -81,11 +84,13 @@ class Compare:
             self.play = gui.add_button("play A and B together", icon=viser.Icon.PLAYER_PLAY)
             self.play_result = gui.add_markdown("")
             self.player = ComparePlayer(client, self._played)
+            toggle = guarded(client, "Cannot play", self._toggle, self.play_result)
             self.play.on_click(lambda _: threading.Thread(
-                target=self._toggle, name="compare-start", daemon=True).start())
+                target=toggle, name="compare-start", daemon=True).start())
         self.diff = gui.add_markdown("")
-        self.a.on_update(lambda _: self._update())
-        self.b.on_update(lambda _: self._update())
+        update = guarded(client, "Compare not updated", lambda _: self._update(), self.summary)
+        self.a.on_update(update)
+        self.b.on_update(update)
 
     # ---- selection ------------------------------------------------------------------------
     def show(self, snap: RunSnapshot | None) -> None:
@@ -184,7 +189,7 @@ class Compare:
         try:
             self.player.start(sides, instance, float(self.force.value))
         except StudioError as exc:
-            self.play_result.content = f"**Cannot play:** {exc}"
+            self.play_result.content = f"**Cannot play:** {md_escape(exc)}"
             return
         finally:
             self.play.disabled = False

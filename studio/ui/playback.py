@@ -12,6 +12,8 @@ import viser
 from studio.design import HandDesign
 from studio.errors import StudioError
 from studio.model.objects import ObjectInstance
+from studio.ui.actions import guarded
+from studio.ui.markup import md_escape
 from studio.ui.policy_menu import RunsSource, policy_choices
 
 __all__ = ["Player"]
@@ -48,7 +50,7 @@ class Player:
             self.speed = gui.add_dropdown("speed", tuple(SPEEDS), initial_value="1x")
             self.button = gui.add_button("play", icon=viser.Icon.PLAYER_PLAY)
             self.result = gui.add_markdown("")
-        self.button.on_click(lambda _: self.toggle())
+        self.button.on_click(guarded(client, "Cannot play", lambda _: self.toggle(), self.result))
         self._goal = client.scene.add_icosphere("/sim/goal", radius=0.02, color=(40, 180, 90),
                                                 opacity=0.35, visible=False)
 
@@ -68,7 +70,7 @@ class Player:
         try:
             self._setup(design, instance)
         except StudioError as exc:
-            self.result.content = f"**Cannot play:** {exc}"
+            self.result.content = f"**Cannot play:** {md_escape(exc)}"
             return
         self.playing = True
         self.button.label = "stop"

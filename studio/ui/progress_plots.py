@@ -10,6 +10,7 @@ import viser
 from viser import uplot
 
 from studio.search.snapshot import RunSnapshot
+from studio.ui.markup import md_escape
 
 __all__ = ["ProgressPlots"]
 
@@ -55,7 +56,7 @@ class ProgressPlots:
             self.points = n
             best = "-" if snap.best_auc is None else f"{snap.best_auc:.1f} %"
             self.summary.content = (
-                f"Run **{snap.name}** ({snap.status}): {snap.designs_evaluated} designs "
+                f"Run **{md_escape(snap.name)}** ({snap.status}): {snap.designs_evaluated} designs "
                 f"evaluated, pool {snap.pool_size}, best M {best}, "
                 f"{snap.env_steps / 1e6:.2f} M env steps.")
             if n == 0:

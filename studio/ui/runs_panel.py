@@ -22,10 +22,13 @@ import viser
 from studio.design import HandDesign, save_design
 from studio.errors import SearchError, StudioError
 from studio.search.config import PoolEntry, SearchConfig, config_from_json
+from studio.search.pool import confine_entry
 from studio.search.snapshot import Elite, RunSnapshot
+from studio.ui.actions import guarded
 from studio.ui.compare import Compare
 from studio.ui.export_panel import send_export
 from studio.ui.gallery import EXPORT_KINDS, Gallery
+from studio.ui.markup import md_escape
 from studio.ui.progress_plots import ProgressPlots
 from studio.ui.run_watch import RunsWatcher
 
@@ -55,7 +58,7 @@ def runs_table(runs: dict[str, RunSnapshot], runs_dir: Path) -> str:
     for snap in sorted(runs.values(), key=lambda s: -(s.updated_at or 0.0)):
         best = "-" if snap.best_auc is None else f"{snap.best_auc:.1f} %"
         n = "?" if snap.N is None else snap.N
-        rows.append(f"| {snap.name} | {_status(snap)} | {snap.candidates_done}/{n} | "
+        rows.append(f"| {md_escape(snap.name)} | {_status(snap)} | {snap.candidates_done}/{n} | "
                     f"{snap.designs_evaluated} | {snap.pool_size} | {best} |")
     return "\n".join(rows)
 
@@ -120,11 +123,16 @@ class RunsPanel:
                 hint='optional, replaces v3/v5: [{"design": "v5", "policy": "FILE.pt"}, ...]')
             self.launch = gui.add_button("launch search", icon=viser.Icon.PLAYER_PLAY)
             self.message = gui.add_markdown("")
-        self.run.on_update(lambda _: self._select(self.run.value))
-        self.budget.on_update(lambda _: self._budget_defaults(self.budget.value))
-        self.launch.on_click(lambda _: self._launch())
-        self.actions.on_click(lambda event: self._pool.submit(
-            self._run_action, event.target.value, self.selected))
+        client = self._client
+        self.run.on_update(guarded(client, "Run not shown", lambda _: self._select(
+            self.run.value), self.state))
+        self.budget.on_update(guarded(client, "Budget not applied", lambda _: (
+            self._budget_defaults(self.budget.value)), self.message))
+        self.launch.on_click(guarded(client, "Search not launched", lambda _: self._launch(),
+                                     self.message))
+        run_action = guarded(client, "Run action failed", self._run_action, self.state)
+        self.actions.on_click(guarded(client, "Run action failed", lambda event: (
+            self._pool.submit(run_action, event.target.value, self.selected)), self.state))
 
     def _budget_defaults(self, budget: str) -> None:
         base = SearchConfig.for_budget(budget)
@@ -141,7 +149,13 @@ class RunsPanel:
             except json.JSONDecodeError as exc:
                 raise SearchError(f"pool JSON: malformed JSON at column {exc.colno}: "
                                   f"{exc.msg}") from None
-            pool += config_from_json({"initial_pool": doc}, "pool JSON").initial_pool
+            except RecursionError:
+                raise SearchError("pool JSON: nested too deeply; give a list of "
+                                  "{\"design\": ..., \"policy\": ...} objects") from None
+            except ValueError as exc:  # an integer of more digits than Python converts
+                raise SearchError(f"pool JSON: unreadable: {str(exc).split(':')[0]}") from None
+            pool += [confine_entry(e, self._pool_roots(), "pool JSON")
+                     for e in config_from_json({"initial_pool": doc}, "pool JSON").initial_pool]
         else:
             pool += [PoolEntry(p) for p, box in (("v3", self.pool_v3), ("v5", self.pool_v5))
                      if box.value]
@@ -154,6 +168,12 @@ class RunsPanel:
         return SearchConfig.for_budget(
             self.budget.value, N=_integral(self.N.value), xi=self.xi.value, q=self.q.value,
             theta_M=self.theta.value, initial_pool=tuple(pool))
+
+    def _pool_roots(self) -> tuple[Path, ...]:
+        """Where pool JSON from the browser may point: the runs folder, the shipped experts."""
+        from studio.policies.experts import POLICY_DIR
+
+        return (self._watcher.runs_dir, POLICY_DIR)
 
     def _editor_policy(self) -> Path:
         from studio.policies.experts import nearest_seed_policy
@@ -177,9 +197,11 @@ class RunsPanel:
             self._error("Search not launched", str(exc))
             return
         self.launch.disabled = True
-        self.message.content = f"Starting run **{name}** (checking the initial pool)..."
+        self.message.content = (f"Starting run **{md_escape(name)}** (checking the initial "
+                                f"pool)...")
         design = self._design() if self.pool_editor.value else None
-        self._pool.submit(self._start, name, folder, config, design)
+        self._pool.submit(guarded(self._client, "Search not launched", self._start, self.message),
+                          name, folder, config, design)
 
     def _start(self, name: str, folder: Path, config: SearchConfig,
                design: HandDesign | None) -> None:
@@ -191,16 +213,18 @@ class RunsPanel:
                                       f"name")
                 written = save_design(design, folder / EDITOR_DESIGN_FILE)
             proc = self._watcher.launch(name, config)
-        except StudioError as exc:
+        except Exception as exc:
             if written is not None and not (folder / "run.sqlite").exists():
                 written.unlink(missing_ok=True)
                 if folder.is_dir() and not any(folder.iterdir()):
                     folder.rmdir()
+            if not isinstance(exc, StudioError):
+                raise  # guarded: "internal error: ..." and the traceback in the log
             self._error("Search not launched", str(exc))
             return
         finally:
             self.launch.disabled = False
-        self.message.content = (f"Run **{name}** started (process {proc.pid}, log "
+        self.message.content = (f"Run **{md_escape(name)}** started (process {proc.pid}, log "
                                 f"`{folder / 'run.log'}`). It goes on when this tab or the "
                                 f"server closes.")
         self.name.value = _new_name()
@@ -215,22 +239,23 @@ class RunsPanel:
         try:
             if action == "stop run":
                 if self._watcher.stop(name):
-                    self.state.content = (f"Stop requested: **{name}** ends at its next stone "
-                                          f"boundary; resume continues it.")
+                    self.state.content = (f"Stop requested: **{md_escape(name)}** ends at its next "
+                                          f"stone boundary; resume continues it.")
                 else:
-                    self.state.content = f"**{name}** is not running."
+                    self.state.content = f"**{md_escape(name)}** is not running."
             else:
                 snap = self._runs.get(name)
                 if snap is not None and snap.status in ("running", "finished"):
-                    self.state.content = f"**{name}** is {snap.status}; nothing to resume."
+                    self.state.content = (f"**{md_escape(name)}** is {snap.status}; nothing to "
+                                          f"resume.")
                     return
                 proc = self._watcher.resume(name)
-                self.state.content = f"Resuming **{name}** (process {proc.pid})."
+                self.state.content = f"Resuming **{md_escape(name)}** (process {proc.pid})."
         except StudioError as exc:
             self._error(f"Cannot {action.split(maxsplit=1)[0]} {name}", str(exc))
 
     def _error(self, title: str, text: str) -> None:
-        self.message.content = f"**{title}:** {text}"
+        self.message.content = f"**{md_escape(title)}:** {md_escape(text)}"
         self._client.add_notification(title, text, color="red", auto_close_seconds=8.0)
 
     # ---- following the runs ---------------------------------------------------------------
@@ -267,12 +292,13 @@ class RunsPanel:
             self.state.content = ""
             return
         self.bar.value = 100.0 * snap.fraction_done  # type: ignore[misc]
-        lines = [f"**{snap.name}**: {_status(snap)}"
-                 + (f" ({snap.reason})" if snap.reason and _status(snap) != "starting" else "")
+        lines = [f"**{md_escape(snap.name)}**: {_status(snap)}"
+                 + (f" ({md_escape(snap.reason)})"
+                    if snap.reason and _status(snap) != "starting" else "")
                  + f"; {snap.candidates_done}/{'?' if snap.N is None else snap.N} "
                    f"candidates ended, "
                    f"{snap.candidates_running} running."]
-        lines += [f"- {m}" for m in snap.events[:4]]
+        lines += [f"- {md_escape(m)}" for m in snap.events[:4]]
         self.state.content = "\n".join(lines)
 
     def thumbnail_ready(self, key: str) -> None:
@@ -289,13 +315,14 @@ class RunsPanel:
                 self._loaded = (design, snap.run_dir / elite.policy)
             self._load(design)
             self.gallery_message.content = (
-                f"Loaded design #{elite.id} into the editor as **{design.name}**. Tick "
+                f"Loaded design #{elite.id} into the editor as **{md_escape(design.name)}**. Tick "
                 f"'pool: editor design' in the Runs tab to seed a new run with it.")
         elif action in ("A", "B"):
             self.compare.pick(action, elite)
             self.gallery_message.content = f"Design #{elite.id} is {action} in the Compare tab."
         else:
-            self._pool.submit(self._export, snap, elite, EXPORT_KINDS[action])
+            self._pool.submit(guarded(self._client, "Export failed", self._export,
+                                      self.gallery_message), snap, elite, EXPORT_KINDS[action])
 
     def _export(self, snap: RunSnapshot, elite: Elite, kind: str) -> None:
         send_export(self._client, elite.design(snap.name), kind, self.gallery_message,
