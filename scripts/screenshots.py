@@ -94,9 +94,9 @@ def runs_views(out: Path, runs_dir: Path) -> None:
             page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
             _wait(lambda: len(studio.sessions) == 1, 60)
             (s,) = studio.sessions.values()
-            runs = s.extras["runs"]
+            runs = s.runs
             close_notifications(page)
-            s.extras["physics"].show.value = False
+            s.physics.show.value = False
             # 1. The gallery, its best design loaded into the editor's CAD.
             page.get_by_text("Gallery", exact=True).first.click()
             _wait(lambda: len(runs.gallery.shown) >= 3)
@@ -134,8 +134,8 @@ def editor_views(out: Path) -> None:
             page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
             _wait(lambda: len(studio.sessions) == 1, 60)
             (s,) = studio.sessions.values()
-            physics, evaluate = s.extras["physics"], s.extras["evaluate"]
-            s.extras["runs"].window.minimize()  # these views are about the editor
+            physics, evaluate = s.physics, s.evaluate
+            s.runs.window.minimize()  # these views are about the editor
             close_notifications(page)
             # 1. Editor with the printable CAD of v7 and its print report.
             select_option(page, "preset", "v7")

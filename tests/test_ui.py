@@ -182,7 +182,7 @@ def test_tabs_have_their_own_editor(page, studio):
 
 def test_physics_preview_poses_follow_the_grasp_slider(page, studio):
     s = session(studio)
-    physics = s.extras["physics"]
+    physics = s.physics
     assert physics.idle(30)
     model, data = physics.model, physics.data
     tip = model.site("index_tip").id
@@ -199,7 +199,7 @@ def test_physics_preview_poses_follow_the_grasp_slider(page, studio):
 
 def test_play_moves_the_object_and_reports_the_episode(page, studio):
     s = session(studio)
-    physics = s.extras["physics"]
+    physics = s.physics
     open_folder(page, "Physics preview")
     select_option(page, "object", "board x1")
     assert physics.idle(30)
@@ -218,7 +218,7 @@ def test_play_moves_the_object_and_reports_the_episode(page, studio):
 
 def test_evaluate_in_background_plots_s_of_f(page, studio):
     s = session(studio)
-    panel = s.extras["evaluate"]
+    panel = s.evaluate
     open_folder(page, "Evaluate (AUC of S(F))")
     select_option(page, "eval policy", "scripted grasp")
     select_option(page, "goals per level", "2")

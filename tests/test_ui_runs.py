@@ -108,7 +108,7 @@ def tab(page, name):
 def runs_panel(studio, k=0):
     """The runs panel of the k-th tab (once the tab's session is registered)."""
     wait_until(lambda: len(studio.sessions) > k, 30, f"tab {k}")
-    return list(studio.sessions.values())[k].extras["runs"]
+    return list(studio.sessions.values())[k].runs
 
 
 def run_status(folder):

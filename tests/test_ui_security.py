@@ -286,7 +286,7 @@ def test_a_non_checkpoint_policy_is_a_search_error(tmp_path):
 
 def test_runs_panel_refuses_outside_pool_paths_and_never_hangs(studio, monkeypatch):
     with ws(studio.port) as conn:
-        panel = _session(studio, conn).extras["runs"]
+        panel = _session(studio, conn).runs
         panel.pool_json.value = json.dumps([{"design": "v5", "policy": "/etc/passwd"}])
         panel._launch()
         msg = plain(panel.message.content)

@@ -5,8 +5,9 @@ from __future__ import annotations
 import sys
 import threading
 import webbrowser
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Protocol
 
 import viser
 
@@ -21,7 +22,22 @@ from studio.ui.job_queue import JobQueue
 from studio.ui.origin import AccessPolicy, guarded_websocket_server
 from studio.ui.run_watch import RunsWatcher
 
-__all__ = ["Session", "Studio", "serve"]
+if TYPE_CHECKING:
+    from studio.ui.evaluate_panel import EvaluatePanel
+    from studio.ui.physics_view import PhysicsView
+    from studio.ui.runs_panel import RunsPanel
+
+__all__ = ["Panel", "Session", "Studio", "serve"]
+
+
+class Panel(Protocol):
+    """A part of a tab that follows the editor's design and is closed with the tab."""
+
+    def design_changed(self, design: HandDesign) -> None:
+        """The editor's design is now `design` (called on a UI thread: enqueue, don't build)."""
+
+    def close(self) -> None:
+        """Release threads, processes and scene nodes."""
 
 
 @dataclass
@@ -33,14 +49,24 @@ class Session:
     editor: Editor
     cad: CadView
     export: ExportPanel
-    extras: dict[str, object] = field(default_factory=dict)
+    physics: PhysicsView | None = None
+    """The MuJoCo preview with its player (None when the studio runs without physics)."""
+    evaluate: EvaluatePanel | None = None
+    """The background evaluation panel (None without physics)."""
+    runs: RunsPanel | None = None
+    """Runs, gallery, compare and progress (None without a runs folder)."""
+
+    def panels(self) -> list[Panel]:
+        """The panels that follow the design, in the order they are told of a change."""
+        return [p for p in (self.cad, self.physics, self.evaluate, self.runs) if p is not None]
+
+    def design_changed(self, design: HandDesign) -> None:
+        for panel in self.panels():
+            panel.design_changed(design)
 
     def close(self) -> None:
-        self.cad.close()
-        for extra in self.extras.values():
-            close = getattr(extra, "close", None)
-            if close is not None:
-                close()
+        for panel in self.panels():
+            panel.close()
 
 
 class Studio:
@@ -117,26 +143,20 @@ class Studio:
                                   lambda _: cad.set_housing_visible(housing.value)))
 
         def on_change(design: HandDesign) -> None:
-            cad.request(design)
-            for extra in session_box["s"].extras.values():
-                hook = getattr(extra, "design_changed", None)
-                if hook is not None:
-                    hook(design)
+            session_box["s"].design_changed(design)
 
         editor = Editor(client, history, on_change)
         export = ExportPanel(client, lambda: history.current)
-        session = Session(client, history, editor, cad, export)
+        session = Session(client, history, editor, cad, export, runs=runs)
         session_box["s"] = session
-        if runs is not None:
-            session.extras["runs"] = runs
         if self.physics:
             from studio.ui.evaluate_panel import EvaluatePanel
             from studio.ui.physics_view import PhysicsView
 
             snapshots = None if self.runs is None else self.runs.snapshots
-            session.extras["physics"] = PhysicsView(client, history.current, snapshots)
-            session.extras["evaluate"] = EvaluatePanel(client, lambda: history.current,
-                                                       snapshots, jobs=self.jobs)
+            session.physics = PhysicsView(client, history.current, snapshots)
+            session.evaluate = EvaluatePanel(client, lambda: history.current, snapshots,
+                                             jobs=self.jobs)
         with self._lock:
             self.sessions[client.client_id] = session
         cad.request(history.current)

@@ -59,6 +59,9 @@ class CadView:
     def idle(self, timeout: float = 10.0) -> bool:
         return self._worker.idle(timeout) and self._reporter.idle(timeout)
 
+    def design_changed(self, design: HandDesign) -> None:
+        self.request(design)
+
     def close(self) -> None:
         self._worker.close()
         self._reporter.close()

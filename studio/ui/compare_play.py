@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import mujoco
@@ -20,7 +20,9 @@ import viser
 from studio.design import HandDesign
 from studio.model.objects import ObjectInstance
 from studio.ui.actions import error_line, log
+from studio.ui.episode import LiveEpisode
 from studio.ui.markup import md_escape
+from studio.ui.scene_mirror import SceneMirror
 
 __all__ = ["COMPARE_ROOT", "ComparePlayer", "Side"]
 
@@ -42,13 +44,10 @@ class Side:
     design: HandDesign
     policy: str
     """Policy reference for `studio.policies.factory.make_policy` (a file)."""
-    env: Any = None
-    policy_obj: Any = None
-    obs: np.ndarray | None = None
+    episode: LiveEpisode | None = None
     model: Any = None
     data: Any = None
-    frames: dict[int, viser.FrameHandle] = field(default_factory=dict)
-    budget: float = 0.0
+    mirror: SceneMirror | None = None
     done: bool = False
     episodes: int = 0
     successes: int = 0
@@ -79,28 +78,20 @@ class ComparePlayer:
             return list(self._sides)
 
     def start(self, sides: list[Side], instance: ObjectInstance, force: float) -> None:
-        """Build both envs and scenes (raises StudioError, e.g. a missing policy file), then
-        play until `stop`."""
+        """Build both episodes and scenes (raises StudioError, e.g. a missing policy file),
+        then play until `stop`."""
         from studio.model.scene import scene_spec
-        from studio.policies.factory import make_policy
-        from studio.task.env import Task, TaskEnv
-        from studio.ui.mj_meshes import body_meshes
 
         self.stop()
         try:
             for side in sides:  # everything that can fail, before anything is shown
-                task = Task.for_design(side.design, objects=[instance.name],
-                                       scales=[instance.scale])
-                side.policy_obj = make_policy(side.policy, task)
-                side.env = TaskEnv(task, np.zeros(1, dtype=int), force, seed=0, nthread=1,
-                                   auto_reset=False)
+                side.episode = LiveEpisode(side.design, instance, side.policy, force, seed=0)
                 side.model = scene_spec(side.design, instance).compile()
                 side.data = mujoco.MjData(side.model)
-                side.obs = side.env.reset()
         except BaseException:
             for side in sides:
-                if side.env is not None:
-                    side.env.close()
+                if side.episode is not None:
+                    side.episode.close()
             raise
         scene = self._client.scene
         with self._client.atomic():
@@ -111,14 +102,7 @@ class ComparePlayer:
                 scene.add_label(f"{root}/title", f"{side.label}: {side.title}",
                                 position=(0.0, 0.0, 0.32))
                 mujoco.mj_forward(side.model, side.data)
-                for body, items in body_meshes(side.model, world_extent=0.16).items():
-                    side.frames[body] = scene.add_frame(
-                        f"{root}/b{body}", show_axes=False, position=side.data.xpos[body],
-                        wxyz=side.data.xquat[body])
-                    for k, (mesh, rgb) in enumerate(items):
-                        scene.add_mesh_simple(f"{root}/b{body}/g{k}",
-                                              mesh.vertices.astype(np.float32),
-                                              mesh.faces.astype(np.uint32), color=rgb)
+                side.mirror = SceneMirror(self._client, root, side.model, side.data)
         with self._lock:
             self._sides = sides
         self.force = float(force)
@@ -135,8 +119,8 @@ class ComparePlayer:
         with self._lock:
             sides, self._sides = self._sides, []
         for side in sides:
-            if side.env is not None:
-                side.env.close()
+            if side.episode is not None:
+                side.episode.close()
         if sides:
             self._client.scene.remove_by_name(COMPARE_ROOT)
 
@@ -177,9 +161,9 @@ class ComparePlayer:
             if pause > 0:
                 pause -= period
                 if pause <= 0:
-                    for side in sides:
-                        side.env.seed = side.episodes  # the same episode seed on both sides
-                        side.obs = side.env.reset()
+                    for side in sides:  # the same episode seed on both sides
+                        assert side.episode is not None
+                        side.episode.reset(side.episodes)
                         side.done = False
                 continue
             for side in sides:
@@ -190,35 +174,20 @@ class ComparePlayer:
                 pause = _PAUSE_S
 
     def _tick(self, side: Side, dt: float) -> None:
-        if side.done:
+        if side.done or side.episode is None:
             return
-        env = side.env
-        side.budget += dt
-        while side.budget >= env.config.control_dt:
-            side.budget -= env.config.control_dt
-            res = env.step(side.policy_obj.act(side.obs))
-            side.obs = res.obs
-            if res.done[0]:
-                ok = bool(res.success[0])
-                side.episodes += 1
-                side.successes += int(ok)
-                side.last = "success" if ok else "failure"
-                side.done = True
-                side.budget = 0.0
-                break
+        res = side.episode.advance(dt)
+        if res is not None:
+            side.episodes += 1
+            side.successes += int(res.success)
+            side.last = "success" if res.success else "failure"
+            side.done = True
 
     def _draw(self, sides: list[Side]) -> None:
-        from studio.task.backend import STATE_SPEC
-
-        with self._client.atomic():
-            for side in sides:
-                size = mujoco.mj_stateSize(side.model, STATE_SPEC)
-                mujoco.mj_setState(side.model, side.data, side.env.sim.state[0, :size],
-                                   STATE_SPEC)
-                mujoco.mj_kinematics(side.model, side.data)
-                for body, frame in side.frames.items():
-                    frame.position = side.data.xpos[body]
-                    frame.wxyz = side.data.xquat[body]
+        for side in sides:
+            if side.episode is not None and side.mirror is not None:
+                side.episode.pose(side.model, side.data)
+                side.mirror.update(side.data)
         self.frames_sent += 1
 
     def summary(self, sides: list[Side] | None = None) -> str:

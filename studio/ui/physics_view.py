@@ -20,8 +20,8 @@ from studio.model.hand import FINGER_JOINTS
 from studio.model.objects import INSTANCES, ObjectInstance
 from studio.model.scene import scene_spec
 from studio.ui.actions import guarded
-from studio.ui.mj_meshes import body_meshes
 from studio.ui.policy_menu import RunsSource
+from studio.ui.scene_mirror import SceneMirror
 from studio.ui.worker import LatestWorker
 
 __all__ = ["SIM_OFFSET", "SIM_ROOT", "PhysicsView", "instance_label"]
@@ -47,7 +47,7 @@ class PhysicsView:
         """Held while the model or data change (the player writes the data too)."""
         self.model: mujoco.MjModel | None = None
         self.data: mujoco.MjData | None = None
-        self._frames: dict[int, viser.FrameHandle] = {}
+        self.mirror: SceneMirror | None = None
         self._design = design
         self._instance = INSTANCES[0]
         self._settle_until = 0.0
@@ -158,20 +158,10 @@ class PhysicsView:
         model = scene_spec(design, instance).compile()
         data = mujoco.MjData(model)
         mujoco.mj_forward(model, data)
-        meshes = body_meshes(model, world_extent=0.16)
-        with self._lock, self._client.atomic():
-            for frame in self._frames.values():
-                frame.remove()
-            self._frames = {}
-            for body, items in meshes.items():
-                frame = self._client.scene.add_frame(f"{SIM_ROOT}/b{body}", show_axes=False,
-                                                     position=data.xpos[body],
-                                                     wxyz=data.xquat[body])
-                for k, (mesh, rgb) in enumerate(items):
-                    self._client.scene.add_mesh_simple(
-                        f"{SIM_ROOT}/b{body}/g{k}", mesh.vertices.astype(np.float32),
-                        mesh.faces.astype(np.uint32), color=rgb)
-                self._frames[body] = frame
+        with self._lock:
+            if self.mirror is not None:
+                self.mirror.remove()
+            self.mirror = SceneMirror(self._client, SIM_ROOT, model, data)
             self.model, self.data = model, data
         self.status.content = (f"{model.nbody} bodies, {model.njnt} joints, {model.nu} "
                                f"actuators; object **{instance_label(instance)}** "
@@ -180,12 +170,9 @@ class PhysicsView:
 
     def push_poses(self) -> None:
         with self._lock:
-            if self.data is None:
+            if self.data is None or self.mirror is None:
                 return
-            with self._client.atomic():
-                for body, frame in self._frames.items():
-                    frame.position = self.data.xpos[body]
-                    frame.wxyz = self.data.xquat[body]
+            self.mirror.update(self.data)
         self.frames_sent += 1
 
     def _loop(self) -> None:

@@ -3,42 +3,55 @@
 from __future__ import annotations
 
 import threading
-from typing import Any
+from typing import Protocol
 
 import mujoco
-import numpy as np
 import viser
 
 from studio.design import HandDesign
 from studio.errors import StudioError
 from studio.model.objects import ObjectInstance
 from studio.ui.actions import guarded
+from studio.ui.episode import EpisodeResult, LiveEpisode
 from studio.ui.markup import md_escape
 from studio.ui.policy_menu import RunsSource, policy_choices
 
-__all__ = ["Player"]
+__all__ = ["SPEEDS", "Player", "PreviewModel"]
 
 SPEEDS = {"1x": 1.0, "2x": 2.0, "4x": 4.0, "0.5x": 0.5}
 _PAUSE_S = 1.0  # pause on the last frame of an episode before the next one [s]
 
 
-class Player:
-    """Runs a single-row TaskEnv with a policy; the preview draws its state."""
+class PreviewModel(Protocol):
+    """What the player needs of the physics preview it plays in."""
 
-    def __init__(self, client: viser.ClientHandle, view: object, design: HandDesign,
+    @property
+    def design(self) -> HandDesign: ...
+
+    @property
+    def instance(self) -> ObjectInstance: ...
+
+    model: mujoco.MjModel | None
+    data: mujoco.MjData | None
+    lock: threading.RLock
+
+
+class Player:
+    """Plays a policy on the preview's design and object; the preview draws its state.
+
+    Success counts are kept per (object, force, policy), so changing any of them starts a
+    new count."""
+
+    def __init__(self, client: viser.ClientHandle, view: PreviewModel, design: HandDesign,
                  runs: RunsSource | None = None) -> None:
-        self._client = client
-        self._runs = runs
-        self._view = view
+        self._client, self._view, self._runs = client, view, runs
         self._lock = threading.Lock()
         self.playing = False
-        self.env: Any = None
-        self.policy: Any = None
-        self.obs: np.ndarray | None = None
-        self._budget = 0.0
+        self.episode: LiveEpisode | None = None
         self._pause = 0.0
         self.episodes = 0
-        self.successes = 0
+        """Episodes played since the tab opened (seeds the next episode)."""
+        self._counts: dict[tuple[str, float, str], list[int]] = {}
         self.object_travel = 0.0
         gui = client.gui
         with gui.add_folder("Play policy", order=502):
@@ -66,102 +79,73 @@ class Player:
 
     def start(self) -> None:
         view = self._view
-        design, instance = view.design, view.instance  # type: ignore[attr-defined]
         try:
-            self._setup(design, instance)
+            episode = LiveEpisode(view.design, view.instance,
+                                  self._choices[self.policy_menu.value],
+                                  float(self.force.value), seed=self.episodes)
         except StudioError as exc:
             self.result.content = f"**Cannot play:** {md_escape(exc)}"
             return
+        with self._lock:
+            if self.episode is not None:
+                self.episode.close()
+            self.episode, self._pause = episode, 0.0
         self.playing = True
         self.button.label = "stop"
+        self.button.icon = viser.Icon.PLAYER_STOP
         self._goal.visible = True
 
     def stop(self) -> None:
         self.playing = False
         self.button.label = "play"
+        self.button.icon = viser.Icon.PLAYER_PLAY
         with self._lock:
-            if self.env is not None:
-                self.env.close()
-            self.env = None
+            if self.episode is not None:
+                self.episode.close()
+            self.episode = None
 
     def close(self) -> None:
         self.stop()
 
-    def _setup(self, design: HandDesign, instance: ObjectInstance) -> None:
-        from studio.policies.factory import make_policy
-        from studio.task.env import Task, TaskEnv
-
-        task = Task.for_design(design, objects=[instance.name], scales=[instance.scale])
-        policy = make_policy(self._choices[self.policy_menu.value], task)
-        with self._lock:
-            if self.env is not None:
-                self.env.close()
-            self.env = TaskEnv(task, np.zeros(1, dtype=int), float(self.force.value),
-                               seed=self.episodes, nthread=1, auto_reset=False)
-            self.policy = policy
-            self.obs = self.env.reset()
-            self._budget, self._pause = 0.0, 0.0
-            self._start_pos = self._object_pos()
-
-    def _object_pos(self) -> np.ndarray:
-        env = self.env
-        assert env is not None
-        s = env.scene
-        qo = s.offsets["qpos"] + s.object_qadr
-        return env.sim.state[0, qo: qo + 3].copy()
+    def _key(self) -> tuple[str, float, str]:
+        inst = self._view.instance
+        return (f"{inst.name} x{inst.scale:g}", round(float(self.force.value), 3),
+                str(self.policy_menu.value))
 
     def tick(self, dt: float) -> bool:
         """Advance by `dt` of wall time; returns whether the preview state changed."""
         with self._lock:
-            env = self.env
-            if env is None or self.policy is None or self.obs is None:
+            ep = self.episode
+            if ep is None:
                 return False
             if self._pause > 0:
                 self._pause -= dt
                 if self._pause <= 0:
-                    env.force[:] = float(self.force.value)
-                    env.seed = self.episodes
-                    self.obs = env.reset()
-                    self._start_pos = self._object_pos()
+                    ep.reset(self.episodes, float(self.force.value))
                 return True
-            self._budget += dt * SPEEDS[self.speed.value]
-            cdt = env.config.control_dt
-            while self._budget >= cdt:
-                self._budget -= cdt
-                res = env.step(self.policy.act(self.obs))
-                self.obs = res.obs
-                if res.done[0]:
-                    self._finish(bool(res.success[0]), env)
-                    break
-            self.object_travel = float(np.linalg.norm(self._object_pos() - self._start_pos))
-            self._draw(env)
+            result = ep.advance(dt * SPEEDS[self.speed.value])
+            if result is not None:
+                self._finish(result)
+            self.object_travel = ep.object_travel
+            self._draw(ep)
             return True
 
-    def _finish(self, ok: bool, env: object) -> None:
+    def _finish(self, res: EpisodeResult) -> None:
         self.episodes += 1
-        self.successes += int(ok)
-        terms = env.terms()  # type: ignore[attr-defined]
-        lift, err = float(terms.lift[0]), float(terms.pos_err[0])
-        verdict = "**success**" if ok else "**failure**"
+        count = self._counts.setdefault(self._key(), [0, 0])
+        count[0] += int(res.success)
+        count[1] += 1
+        verdict = "**success**" if res.success else "**failure**"
+        name, force, policy = self._key()
         self.result.content = (
-            f"Episode {self.episodes}: {verdict} (goal error {err * 100:.1f} cm, lift "
-            f"{lift * 100:.1f} cm). {self.successes}/{self.episodes} succeeded at "
-            f"{float(self.force.value):.2f} N.")
+            f"Episode {self.episodes}: {verdict} (goal error {res.goal_error * 100:.1f} cm, "
+            f"lift {res.lift * 100:.1f} cm). {count[0]}/{count[1]} succeeded at {force:.2f} N "
+            f"on {md_escape(name)} with {md_escape(policy)}.")
         self._pause = _PAUSE_S
 
-    def _draw(self, env: object) -> None:
-        from studio.task.backend import STATE_SPEC
-
+    def _draw(self, ep: LiveEpisode) -> None:
         view = self._view
-        model, data = view.model, view.data  # type: ignore[attr-defined]
-        if model is None or data is None:
-            return
-        state = env.sim.state[0]  # type: ignore[attr-defined]
-        size = mujoco.mj_stateSize(model, STATE_SPEC)
-        with view.lock:  # type: ignore[attr-defined]
-            mujoco.mj_setState(model, data, state[:size], STATE_SPEC)
-            mujoco.mj_kinematics(model, data)
-            site = model.site("palm_center").id
-            goal = data.site_xpos[site] + data.site_xmat[site].reshape(3, 3) @ \
-                env.goal_pos[0]  # type: ignore[attr-defined]
-        self._goal.position = goal
+        with view.lock:
+            if view.model is None or view.data is None:
+                return
+            self._goal.position = ep.pose(view.model, view.data)

@@ -328,6 +328,9 @@ class RunsPanel:
         send_export(self._client, elite.design(snap.name), kind, self.gallery_message,
                     f" of design #{elite.id}")
 
+    def design_changed(self, design: HandDesign) -> None:
+        """Nothing here follows the editor's design live (launch reads it when clicked)."""
+
     def close(self) -> None:
         self._watcher.unsubscribe(self)
         self.compare.close()
