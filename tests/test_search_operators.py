@@ -172,3 +172,15 @@ def test_candidate_designs_are_valid_hands():
         prop = propose(pool, 0.3, rng)
         d = HandDesign.from_normalized(prop.vector)
         assert np.allclose(d.normalized(), prop.vector)
+
+
+@pytest.mark.parametrize("text,words", [
+    (b"[" * 100_000, "JSON nested too deeply"),
+    (b'{"N": ' + b"9" * 5000 + b"}", "not a valid search config"),
+    (b'{"N": "\xff"}', "not UTF-8 text"),
+])
+def test_a_hostile_config_file_is_one_clear_error(tmp_path, text, words):
+    path = tmp_path / "c.json"
+    path.write_bytes(text)
+    with pytest.raises(SearchError, match=words):
+        load_config(path)

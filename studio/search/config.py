@@ -136,6 +136,8 @@ class SearchConfig:
         return cls().with_fields(**{**SEARCH_BUDGETS[budget], **changes})
 
 
+MAX_CONFIG_BYTES = 1 << 20
+"""Largest search config file read [bytes]."""
 TRANSFER_FIELDS = ("xi", "q", "epsilon", "stone_budget", "eval_goals", "max_failed")
 """TransferConfig fields a search config sets (by the same names, flat in its JSON)."""
 
@@ -200,14 +202,25 @@ def load_config(path: str | os.PathLike[str], base: SearchConfig | None = None
     """Read a config file; relative design and policy paths are taken from its folder."""
     p = Path(path)
     try:
+        if p.stat().st_size > MAX_CONFIG_BYTES:
+            raise SearchError(f"search config {str(p)!r} is larger than {MAX_CONFIG_BYTES} "
+                              f"bytes; a config is a small JSON object")
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise SearchError(f"cannot read search config {str(p)!r}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise SearchError(f"{p}: not UTF-8 text; a search config is UTF-8 JSON") from None
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise SearchError(f"{p}: malformed JSON at line {exc.lineno} column {exc.colno}: "
                           f"{exc.msg}") from None
+    except RecursionError:
+        raise SearchError(f"{p}: JSON nested too deeply; a search config is one object of "
+                          f"fields") from None
+    except ValueError as exc:  # e.g. an integer of more digits than Python converts
+        raise SearchError(f"{p}: not a valid search config: "
+                          f"{str(exc).split(';')[0].split(':')[0]}") from None
     config = config_from_json(doc, str(p), base)
     return replace(config, initial_pool=tuple(
         PoolEntry(_rel(e.design, p.parent, is_design=True),

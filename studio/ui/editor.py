@@ -10,7 +10,14 @@ from typing import Any
 
 import viser
 
-from studio.design import PARAMETERS, PRESETS, HandDesign, ParameterSpec, parse_design
+from studio.design import (
+    MAX_DESIGN_BYTES,
+    PARAMETERS,
+    PRESETS,
+    HandDesign,
+    ParameterSpec,
+    parse_design,
+)
 from studio.errors import StudioError
 from studio.ui.actions import guarded
 from studio.ui.history import History
@@ -20,10 +27,9 @@ from studio.ui.uploads import cap_uploads
 
 __all__ = ["GROUPS", "MAX_UPLOAD_BYTES", "Editor"]
 
-MAX_UPLOAD_BYTES = 1_000_000
-"""Largest design file accepted by the upload button [bytes]; refused when the upload is
-announced, before it is sent. The same value as `MAX_DESIGN_BYTES` that another branch adds
-to studio/design.py (to be unified at the merge)."""
+MAX_UPLOAD_BYTES = MAX_DESIGN_BYTES
+"""Largest design upload [bytes]: the design-file cap, checked when the upload is announced,
+before it is sent."""
 
 GROUPS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("Palm", ("palm_width", "palm_height")),

@@ -25,6 +25,7 @@ from studio.errors import SearchError, StudioError
 from studio.search.config import SearchConfig
 from studio.search.snapshot import Elite, RunSnapshot
 from studio.search.store import STORE_FILE, RunStore, policy_problem
+from studio.ui.actions import log
 from studio.ui.thumbnails import design_hash, thumbnail
 
 __all__ = ["POLL_S", "RUN_NAME", "RunsListener", "RunsWatcher"]
@@ -108,8 +109,8 @@ class RunsWatcher:
         while not self._closed.is_set():
             try:
                 self.poll()
-            except Exception as exc:  # noqa: BLE001  # a bad poll must not end the thread
-                print(f"runs watcher: {type(exc).__name__}: {exc}", flush=True)
+            except Exception:  # noqa: BLE001  # a bad poll must not end the thread
+                log.exception("runs watcher: a poll failed")
             self._wake.wait(self.period_s)
             self._wake.clear()
 
@@ -151,8 +152,8 @@ class RunsWatcher:
             for listener in listeners:
                 try:
                     listener.runs_changed(runs, changed)
-                except Exception as exc:  # noqa: BLE001  # one tab's failure spares the rest
-                    print(f"runs watcher: a tab failed to update: {exc!r}", flush=True)
+                except Exception:  # noqa: BLE001  # one tab's failure spares the rest
+                    log.exception("runs watcher: a tab failed to update")
             self.refresh_ms.append((time.perf_counter() - t0) * 1e3)
         return changed
 
@@ -254,7 +255,7 @@ class RunsWatcher:
         try:
             image = thumbnail(run_dir, elite.parameters, elite.name)
         except (StudioError, OSError) as exc:
-            print(f"thumbnail of design #{elite.id}: {exc}", flush=True)
+            log.warning("thumbnail of design #%s: %s", elite.id, exc)
             image = None
         with self._lock:
             self._rendering.discard(key)
@@ -276,5 +277,5 @@ class RunsWatcher:
         for listener in listeners:
             try:
                 listener.thumbnail_ready(key)
-            except Exception as exc:  # noqa: BLE001
-                print(f"runs watcher: a tab failed to show a thumbnail: {exc!r}", flush=True)
+            except Exception:  # noqa: BLE001
+                log.exception("runs watcher: a tab failed to show a thumbnail")
