@@ -17,7 +17,7 @@ try:
 except Exception:  # noqa: BLE001
     pytest.skip("Debian chromium is not installed", allow_module_level=True)
 
-EVIL = "<img src=x id=pwn onerror=alert(1)><a id=pwn2 href=javascript:alert(1)>a</a>"
+EVIL = "<img src=x id=pwn onerror=1><a id=pwn2 href=javascript:0>a</a>"  # <= 64 characters
 
 
 def wait_for(predicate, timeout: float = 30.0) -> None:
