@@ -1,5 +1,5 @@
-"""`studio` command line: serve | params | export | evaluate | train | transfer | search | runs |
-bench."""
+"""`studio` command line: serve | params | export | objects | evaluate | compare | train |
+transfer | search | runs | bench."""
 
 from __future__ import annotations
 
@@ -18,7 +18,9 @@ _COMMANDS: dict[str, str] = {
     "serve": "Serve the browser design studio (binds 127.0.0.1 unless told otherwise).",
     "params": "Print the design parameter spec and presets.",
     "export": "Export a design as STL / 3MF / GLB parts, MJCF, or a benchmark object mesh.",
+    "objects": "List the 18 benchmark object instances: size, volume, density, mass, friction.",
     "evaluate": "Score a design's policy on the benchmark (AUC of success vs external force).",
+    "compare": "Paired difference of M between two designs on the same episodes, with its SE.",
     "train": "Train, fine-tune or resume an expert policy for a design (PPO).",
     "transfer": "Transfer a policy to another design through stepping stones.",
     "search": "Run, resume or background a co-design search (GA + policy transfer).",

@@ -1,4 +1,5 @@
-"""`studio evaluate`: JSON and text output, checkpoints, and one clear error per bad input."""
+"""`studio evaluate` and `studio compare`: JSON and text output, force onset, ablation,
+checkpoints, and one clear error per bad input."""
 
 from __future__ import annotations
 
@@ -36,16 +37,47 @@ def test_json_output(capsys: pytest.CaptureFixture[str]) -> None:
                             {"force": 1.0, "success": 0.0}]
     assert doc["episodes"] == 6 and doc["wall_s"] > 0
     assert doc["level"] == "grasp"
-    assert doc["metric_version"] == "grasp-v1:pos0.02,rot0.4,lift0.03,ep2s"
+    assert doc["metric_version"] == "grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s"
     assert doc["design"] == "v5" and doc["policy"] == "none"
+    assert doc["auc_se"] == 0.0 and doc["auc_ci95"] == [0.0, 0.0]
+    assert doc["force_onset_s"] == 3.0 and doc["ablate"] == []
+
+
+def test_force_onset_and_ablation_are_recorded(capsys: pytest.CaptureFixture[str]) -> None:
+    rc, out, _ = _run(capsys, *SMALL, "--policy", "none", "--json", "--force-onset", "0",
+                      "--ablate", "thumb")
+    assert rc == 0
+    doc = json.loads(out)
+    assert doc["force_onset_s"] == 0.0 and doc["ablate"] == ["thumb"]
+    assert doc["metric_version"] == "grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset0s,ablate-thumb"
+    rc, _, err = _run(capsys, *SMALL, "--policy", "none", "--force-onset", "9")
+    assert rc == 2 and "force_onset_s = 9.0; must lie in [0, episode_s = 5) s" in err
+
+
+def test_compare_prints_the_paired_difference(capsys: pytest.CaptureFixture[str]) -> None:
+    """A design against itself: the same episodes, so the difference is exactly 0 +- 0."""
+    args = ["compare", "v5", "v5", "--policy", "scripted", "--object", "board", "--scale", "1",
+            "--goals", "3", "--forces", "2", "--no-progress"]
+    assert main([*args, "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert {"a", "b", "auc_a", "auc_b", "diff", "diff_se", "episodes"} <= set(doc)
+    assert doc["a"] == doc["b"] == "v5"
+    assert doc["auc_a"] == doc["auc_b"] and doc["diff"] == 0.0 and doc["diff_se"] == 0.0
+    assert doc["episodes"] == 1 * 2 * 3
+    assert doc["metric_version"].startswith("grasp-v2:")
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "M(B) - M(A) = +0.00 +- 0.00 points (paired SE over 3 goals" in out
+    assert main(["compare", "v5", "v9", "--no-progress"]) == 2
+    assert "design 'v9' is neither a preset" in capsys.readouterr().err
 
 
 def test_text_output(capsys: pytest.CaptureFixture[str]) -> None:
     rc, out, _ = _run(capsys, *SMALL, "--policy", "none", "--level", "reorient")
     assert rc == 0
-    assert "level reorient (reorient-v1:pos0.02,rot0.4,lift0.03,ep2s)" in out
+    assert "level reorient (reorient-v2:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s)" in out
     assert "1 instances x 3 forces x 2 goals = 6 episodes" in out
-    assert "M = 0.00 %" in out and "S(0) = 0.000" in out
+    assert "M = 0.00 +- 0.00 % (SE over goals)" in out and "S(0) = 0.000" in out
     assert "per object [%]: sphere 0.0" in out
     assert "S(F): 0 N 0.000  0.5 N 0.000  1 N 0.000" in out
 
@@ -109,25 +141,34 @@ def test_parse_forces() -> None:
         parse_forces("0,x")
 
 
-def test_a_preset_is_scored_with_its_shipped_expert_which_beats_its_script(
-        capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    """`studio evaluate --design v5` picks studio/policies/experts/v5.pt; on the ring and the board
-    (the objects a scissor pinch holds best) the learned residual scores well above the
-    scripted grasp it corrects, on the same episodes."""
+def test_a_preset_is_scored_with_its_shipped_expert(capsys: pytest.CaptureFixture[str],
+                                                    tmp_path: Path) -> None:
+    """`studio evaluate --design v5` picks studio/policies/experts/v5.pt; the reorient level
+    has its own expert; a design file (not a preset) gets the script."""
     from studio.policies.experts import POLICY_DIR
 
-    common = ["--object", "ring", "--object", "board", "--scale", "1", "--goals", "2",
-              "--forces", "6", "--json", "--no-progress"]
+    common = ["--object", "board", "--scale", "1", "--goals", "1", "--forces", "2", "--json",
+              "--no-progress"]
     assert main(["evaluate", "--design", "v5", *common]) == 0
-    expert = json.loads(capsys.readouterr().out)
-    assert expert["policy"] == str(POLICY_DIR / "v5.pt")
-    assert main(["evaluate", "--design", "v5", "--policy", "scripted", *common]) == 0
-    script = json.loads(capsys.readouterr().out)
-    assert expert["auc"] > script["auc"] + 10.0, (expert["auc"], script["auc"])
-    # the reorient level has its own expert; a design file (not a preset) gets the script
+    assert json.loads(capsys.readouterr().out)["policy"] == str(POLICY_DIR / "v5.pt")
     assert main(["evaluate", "--design", "v5", "--level", "reorient", *common]) == 0
     assert json.loads(capsys.readouterr().out)["policy"] == str(POLICY_DIR / "reorient" / "v5.pt")
     mine = tmp_path / "mine.json"
     mine.write_text(json.dumps(PRESETS["v5"].to_json()))
     assert main(["evaluate", "--design", str(mine), *common]) == 0
     assert json.loads(capsys.readouterr().out)["policy"] == "scripted"
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="the shipped experts were trained under grasp-v1 (goals "
+                   "at v5's own grasp centre, 2 s episodes); they need retraining under v2")
+def test_the_shipped_expert_beats_its_script(capsys: pytest.CaptureFixture[str]) -> None:
+    """On the ring and the board the learned residual scores well above the scripted grasp
+    it corrects, on the same episodes."""
+    common = ["--object", "ring", "--object", "board", "--scale", "1", "--goals", "2",
+              "--forces", "6", "--json", "--no-progress"]
+    assert main(["evaluate", "--design", "v5", *common]) == 0
+    expert = json.loads(capsys.readouterr().out)
+    assert main(["evaluate", "--design", "v5", "--policy", "scripted", *common]) == 0
+    script = json.loads(capsys.readouterr().out)
+    assert expert["auc"] > script["auc"] + 10.0, (expert["auc"], script["auc"])

@@ -10,11 +10,11 @@ from studio.errors import SimError, StudioError
 from studio.policies.builtin import HoldStill, ScriptedPolicy
 from studio.policies.checkpoint import MLPPolicy
 from studio.policies.factory import make_policy
-from studio.task.auc import auc, check_force_grid, force_grid
+from studio.task.auc import auc, check_force_grid, force_grid, mean_se
 from studio.task.definition import TaskConfig
 from studio.task.env import Task, TaskEnv
 from studio.task.instances import InstanceSpec
-from studio.task.metric import evaluate, score
+from studio.task.metric import Evaluation, evaluate, goal_scores, paired_difference, score
 from studio.task.spaces import TaskLayout
 
 
@@ -97,6 +97,62 @@ def test_score_worked_example() -> None:
     assert curves["episodes"].tolist() == [2] * 6
 
 
+def test_standard_error_worked_example() -> None:
+    # Values 40, 50, 60, 70: mean 55, deviations -15 -5 5 15, squares sum 500,
+    # sample variance 500 / 3 = 166.67, sd 12.910, SE = 12.910 / sqrt(4) = 6.455.
+    m, se = mean_se([40.0, 50.0, 60.0, 70.0])
+    assert m == pytest.approx(55.0)
+    assert se == pytest.approx(6.4550, abs=1e-4)
+    assert mean_se([3.0])[0] == 3.0 and np.isnan(mean_se([3.0])[1])
+    with pytest.raises(SimError, match="at least one finite value"):
+        mean_se([])
+
+
+def test_goal_scores_worked_example() -> None:
+    # The two instances of test_score_worked_example, now split by goal (grid 0, 0.5, 1 N):
+    #   goal 0: a succeeds at 0, .5 N -> S = 1, 1, 0 -> AUC .5 (1 + 1) .5 + .5 (1 + 0) .5 = .75
+    #           b succeeds at 0 N     -> S = 1, 0, 0 -> AUC .25;  M_0 = (75 + 25) / 2 = 50 %
+    #   goal 1: a succeeds at 0 N     -> S = 1, 0, 0 -> AUC .25
+    #           b fails everywhere    -> AUC 0;                   M_1 = 12.5 %
+    #   mean 31.25 % (the evaluation's M); SE = sd(50, 12.5) / sqrt 2 = 26.517 / 1.414 = 18.75
+    inst = np.array([0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1])
+    force = np.array([0, 0, 1, 1, 2, 2] * 2)
+    goal = np.array([0, 1] * 6)
+    ok = np.array([1, 1, 1, 0, 0, 0, 1, 0, 0, 0, 0, 0], dtype=bool)
+    per_goal = goal_scores([0.0, 0.5, 1.0], inst, force, goal, ok)
+    np.testing.assert_allclose(per_goal, [50.0, 12.5])
+    assert mean_se(per_goal) == pytest.approx((31.25, 18.75))
+    with pytest.raises(SimError, match="one episode per instance, goal and force level"):
+        goal_scores([0.0, 0.5, 1.0], inst[:-1], force[:-1], goal[:-1], ok[:-1])
+
+
+def _ev(per_goal: list[float], **kw: object) -> Evaluation:
+    doc: dict = dict(curves=None, auc=float(np.mean(per_goal)), per_instance={"pen_1": 0.0},
+                     per_object={}, forces=(0.0, 1.0), episodes=2 * len(per_goal), wall_s=0.0,
+                     level="grasp", metric_version="grasp-v2:x", goals=len(per_goal), seed=0,
+                     per_goal=tuple(per_goal))
+    doc.update(kw)
+    return Evaluation(**doc)
+
+
+def test_paired_difference_worked_example() -> None:
+    # A per goal 40, 50, 60, 70 (M 55); B 45, 53, 66, 72 (M 59). Paired d = 5, 3, 6, 2:
+    # mean 4, deviations 1 -1 2 -2, squares 10, variance 10 / 3, sd 1.8257, SE 0.9129.
+    # Unpaired the SEs (6.45 and 6.08) would hide the 4-point difference.
+    a, b = _ev([40.0, 50.0, 60.0, 70.0]), _ev([45.0, 53.0, 66.0, 72.0])
+    pair = paired_difference(a, b)
+    assert pair["auc_a"] == 55.0 and pair["auc_b"] == 59.0
+    assert pair["diff"] == pytest.approx(4.0)
+    assert pair["diff_se"] == pytest.approx(0.9129, abs=1e-4)
+    assert pair["episodes"] == 8 and pair["goals"] == 4
+    assert a.auc_se == pytest.approx(6.4550, abs=1e-4)
+    assert a.auc_ci95 == pytest.approx((55 - 1.96 * 6.4550, 55 + 1.96 * 6.4550), abs=1e-3)
+    with pytest.raises(SimError, match="paired comparison needs the same seed: 0 vs 1"):
+        paired_difference(a, _ev([1.0, 2.0, 3.0, 4.0], seed=1))
+    with pytest.raises(SimError, match="needs the same metric_version"):
+        paired_difference(a, _ev([1.0, 2.0, 3.0, 4.0], metric_version="grasp-v1:x"))
+
+
 @pytest.fixture(scope="module")
 def small_task() -> Task:
     return Task.for_design(PRESETS["v5"], objects=["sphere", "pen"], scales=[1.0])
@@ -116,7 +172,10 @@ def test_held_still_hand_scores_zero(small_task: Task) -> None:
     assert doc["curve"] == [{"force": 0.0, "success": 0.0}, {"force": 0.5, "success": 0.0},
                             {"force": 1.0, "success": 0.0}]
     assert doc["level"] == "grasp"
-    assert doc["metric_version"] == "grasp-v1:pos0.02,rot0.4,lift0.03,ep2s"
+    assert doc["metric_version"] == "grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s"
+    assert doc["per_goal"] == [0.0, 0.0, 0.0]
+    assert doc["auc_se"] == 0.0 and doc["auc_ci95"] == [0.0, 0.0]
+    assert doc["force_onset_s"] == 3.0 and doc["ablate"] == []
 
 
 def test_evaluate_is_deterministic_and_reports_progress(small_task: Task) -> None:
@@ -162,8 +221,14 @@ def test_policy_for_another_action_mode_is_refused(small_task: Task) -> None:
 
 
 def test_scripted_controller_shows_that_force_matters() -> None:
-    """The scripted pinch lifts pens at 0 N; 1 N in a random direction defeats it."""
-    task = Task.for_design(PRESETS["v5"], objects=["pen"])
+    """The scripted grasp lifts pens at 0 N; 1 N in a random direction (from the onset, 3 s)
+    defeats some. The goal region is put where this design's planned grasp holds the pen,
+    so the test measures the force, not where the goal region sits."""
+    plain = Task.for_design(PRESETS["v5"], objects=["pen"], scales=[1.0])
+    k = plain.scene.index("pen_1")
+    centre = plain.scene.grasp_center[k] - [0.0, 0.0, plain.scene.instances[k].rest_height]
+    cfg = TaskConfig(goal_center=tuple(float(v) for v in centre))  # type: ignore[arg-type]
+    task = Task.for_design(PRESETS["v5"], cfg, objects=["pen"])
     ev = evaluate(task, make_policy("scripted", task), forces=[0.0, 1.0], goals=8, nthread=2)
     curves = ev.curves.pivot(index="instance", columns="force", values="success")
     drop = curves[0.0] - curves[1.0]

@@ -1,20 +1,23 @@
-"""The 18 benchmark objects: order, lookup errors, masses, symmetry groups, printable meshes,
-and that each rests on the table in the scene."""
+"""The 18 benchmark objects: order, lookup errors, real masses (density, scale cubed),
+`studio objects`, symmetry groups, printable meshes, and that each rests on the table."""
 
 from __future__ import annotations
 
 import itertools
+import json
 
 import mujoco
 import numpy as np
 import pytest
 import trimesh
 
+from studio.cli import main
 from studio.design import PRESETS
 from studio.errors import ExportError, SimError
 from studio.model.objects import (
-    BALLAST_MASS,
+    DENSITY,
     INSTANCES,
+    MATERIAL,
     OBJECTS,
     SCALES,
     add_object,
@@ -49,12 +52,47 @@ def test_dimensions_scale_and_cross3d_is_smallest() -> None:
         for (k, v1), (_, v0), (_, v2) in zip(one.dimensions, small.dimensions,
                                              big.dimensions, strict=True):
             assert (v0, v2) == pytest.approx((0.75 * v1, 1.25 * v1)), (name, k)
-        assert (small.mass, one.mass, big.mass) == pytest.approx(
-            (0.75 * BALLAST_MASS, BALLAST_MASS, 1.25 * BALLAST_MASS))
         assert big.volume == pytest.approx(1.25**3 * one.volume)
     size = {n: float(get_instance(n).extent.max()) for n in OBJECTS}
     assert min(size, key=size.__getitem__) == "cross3d"  # the paper's smallest object
     assert max(get_instance(n).extent.max() for n in OBJECTS) < 0.065  # fits an 84 mm palm
+
+
+def test_masses_are_volume_times_a_real_density() -> None:
+    for inst in INSTANCES:
+        assert 300.0 <= inst.density <= 2500.0, inst.key  # 0.3 .. 2.5 g/cm3 [kg/m^3]
+        assert inst.density == pytest.approx(1e3 * DENSITY[inst.name])
+        assert inst.mass == pytest.approx(inst.volume * inst.density)
+        assert MATERIAL[inst.name].startswith("PLA")
+        assert inst.friction[0] == 1.0  # grip tape
+    # The old ballast (150 g x scale) made pen 0.75 denser than tungsten: no more.
+    assert get_instance("pen", 0.75).mass < 0.010
+    assert get_instance("sphere", 1.0).mass == pytest.approx(113.1e-6 * 420, rel=1e-3)
+
+
+def test_objects_json_lists_real_objects_with_mass_growing_with_scale_cubed(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["objects", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["instances"]
+    assert [(r["name"], r["scale"]) for r in rows] == list(itertools.product(OBJECTS, SCALES))
+    for r in rows:
+        assert set(r) >= {"name", "scale", "size_mm", "volume_cm3", "mass_g", "density_g_cm3",
+                          "friction"}
+        assert 0.3 <= r["density_g_cm3"] <= 2.5
+        assert r["mass_g"] == pytest.approx(r["volume_cm3"] * r["density_g_cm3"], rel=1e-3)
+        assert r["export"] == (f"studio export --object {r['name']} --scale {r['scale']:g} "
+                               f"--out {r['name']}_{r['scale']:g}.stl")
+    for name in OBJECTS:
+        one = next(r for r in rows if r["name"] == name and r["scale"] == 1.0)
+        for r in rows:
+            if r["name"] == name:
+                ratio = r["mass_g"] / one["mass_g"]
+                assert ratio == pytest.approx(r["scale"] ** 3, rel=0.02), (name, r["scale"])
+    sphere = next(r for r in rows if r["name"] == "sphere" and r["scale"] == 1.0)
+    assert sphere["size_mm"] == [60.0, 60.0, 60.0]
+    assert main(["objects"]) == 0
+    out = capsys.readouterr().out
+    assert "sphere_1.25" in out and "studio export --object NAME --scale S --out" in out
 
 
 @pytest.mark.parametrize("inst", INSTANCES[1::3], ids=lambda i: i.key)

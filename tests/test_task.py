@@ -12,7 +12,7 @@ from studio.design import PRESETS
 from studio.errors import SimError
 from studio.task import rotations as R
 from studio.task.backend import STATE_SPEC, BatchedSim
-from studio.task.definition import TaskConfig, reward, success_terms
+from studio.task.definition import GOAL_CENTER, TaskConfig, reward, success_terms
 from studio.task.env import Task, TaskEnv
 from studio.task.instances import InstanceSpec, SceneModels
 from studio.task.spaces import TaskLayout, check_layout
@@ -115,16 +115,46 @@ def test_tendon_layout() -> None:
 # ---- config ------------------------------------------------------------------------------
 def test_config_and_metric_version() -> None:
     c = TaskConfig()
-    assert c.episode_steps == 50
-    assert c.metric_version == "grasp-v1:pos0.02,rot0.4,lift0.03,ep2s"
+    assert c.episode_steps == 125
+    assert c.metric_version == "grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s"
     assert TaskConfig(level="reorient", pos_tol=0.01).metric_version.startswith(
-        "reorient-v1:pos0.01,rot0.4")
+        "reorient-v2:pos0.01,rot0.4")
+    # The paper-literal force (on from the first step, no ramp) is a variant of its own.
+    assert TaskConfig(force_onset_s=0).metric_version == (
+        "grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset0s")
+    assert TaskConfig(force_ramp_s=0.2).metric_version.endswith(",onset3s,ramp0.2s")
+    # A moved goal region and an ablation are named in the version.
+    assert TaskConfig(goal_center=(0.0, 0.03, 0.0)).metric_version.endswith(
+        ",goal0/30/0+-15/15/15mm")
+    assert TaskConfig(ablate=("thumb",)).metric_version.endswith(",ramp0.1s,ablate-thumb")
+    with pytest.raises(SimError, match=r"force_onset_s = 5.0; must lie in \[0, episode_s = 5\)"):
+        TaskConfig(force_onset_s=5.0)
+    with pytest.raises(SimError, match="force_ramp_s = -0.1; must be >= 0 s"):
+        TaskConfig(force_ramp_s=-0.1)
+    with pytest.raises(SimError, match="ablation 'index' is unknown; allowed: thumb"):
+        TaskConfig(ablate=("index",))
+    with pytest.raises(SimError, match="goal_center = \\(0.0, 0.1\\); needs three"):
+        TaskConfig(goal_center=(0.0, 0.1))  # type: ignore[arg-type]
     with pytest.raises(SimError, match="level 'spin' is unknown; allowed: grasp, reorient"):
         TaskConfig(level="spin")
     with pytest.raises(SimError, match="actuation 'cable' is unknown; allowed: joint, tendon"):
         TaskConfig(actuation="cable")
     with pytest.raises(SimError, match="pos_tol = -1"):
         TaskConfig(pos_tol=-1)
+
+
+def test_force_factor_onset_and_ramp() -> None:
+    """Worked numbers: 0.04 s steps sampled at their midpoints; onset 3 s, ramp 0.1 s."""
+    c = TaskConfig()
+    steps = np.array([0, 74, 75, 76, 77, 124])  # starts 0, 2.96, 3.00, 3.04, 3.08, 4.96 s
+    # midpoints 0.02, 2.98 (before the onset), 3.02 -> 0.02 / 0.1 = 0.2, 3.06 -> 0.6,
+    # 3.10 -> 1 (ramped in), 4.98 -> 1 (constant to the end)
+    np.testing.assert_allclose(c.force_factor(steps), [0, 0, 0.2, 0.6, 1, 1], atol=1e-12)
+    # Onset 0 (the paper): the full force from the first step, no ramp.
+    np.testing.assert_array_equal(TaskConfig(force_onset_s=0).force_factor(steps), 1.0)
+    # No ramp: a step function at the onset.
+    np.testing.assert_array_equal(TaskConfig(force_ramp_s=0).force_factor(steps),
+                                  [0, 0, 1, 1, 1, 1])
 
 
 def test_success_terms_and_reward() -> None:
@@ -152,7 +182,9 @@ def test_success_terms_and_reward() -> None:
 
 # ---- batched stepping --------------------------------------------------------------------
 def test_batched_stepping_matches_a_plain_mujoco_loop(task: Task) -> None:
-    """Rollout with held controls and xfrc equals mj_step with the same inputs."""
+    """Rollout with held controls and xfrc equals mj_step with the same inputs (the force on
+    from the first step: onset 0)."""
+    task = Task(task.scene, TaskConfig(force_onset_s=0.0), task.objects)
     env = TaskEnv(task, np.array([0, 1, 0]), force=np.array([0.0, 0.7, 1.0]), seed=3,
                   nthread=2, auto_reset=False)
     rng = np.random.default_rng(0)
@@ -219,11 +251,10 @@ def test_start_pose_and_goal_ranges(task: Task) -> None:
     assert np.abs(off).max() > 0.5 * cfg.object_xy_range  # actually randomized
     rest_h = s.rest_z[k] - s.table_z[k]
     assert rest_h == pytest.approx(0.030, abs=0.002)  # the 30 mm sphere on the table
-    # v5's planned scissor grasp holds the sphere between straight fingers: in the fingers'
-    # mid-plane (z = 1 mm clearance + 8 mm half thickness), x between index and ring, and
-    # its centre ~r above the fingertips: y = 42 (palm centre) ... 184 mm (tips) - 30 mm.
-    np.testing.assert_allclose(s.grasp_center[k], [0.0, 0.114, 0.009], atol=0.003)
-    off = env.goal_pos - s.grasp_center[k]
+    # The goal region is fixed in the palm frame: GOAL_CENTER moved out of the palm face by
+    # the sphere's rest half-height (its radius, 30 mm), whatever the design grasps.
+    np.testing.assert_allclose(task.goal_center[k], np.add(GOAL_CENTER, [0.0, 0.0, 0.030]))
+    off = env.goal_pos - task.goal_center[k]
     assert np.all(np.abs(off) <= np.asarray(cfg.goal_range))
     assert np.all(np.abs(off).max(axis=0) > 0.5 * np.asarray(cfg.goal_range))
     np.testing.assert_array_equal(env.goal_quat, np.tile([1.0, 0, 0, 0], (64, 1)))
@@ -250,11 +281,13 @@ def test_reorient_goals_are_random_rotations() -> None:
 
 
 def test_external_force_moves_the_object(task: Task) -> None:
-    """The force is in the physics: 1 N rolls the 150 g sphere along its horizontal part."""
+    """The force is in the physics: 1 N from the first step (onset 0) rolls the 47 g sphere
+    along its horizontal part."""
+    literal = Task(task.scene, TaskConfig(force_onset_s=0.0), task.objects)
     hold = np.tile(task.hold_action(), (8, 1))
     k = task.scene.index("sphere_1")
-    pushed = TaskEnv(task, np.full(8, k), force=1.0, seed=4)
-    free = TaskEnv(task, np.full(8, k), force=0.0, seed=4)
+    pushed = TaskEnv(literal, np.full(8, k), force=1.0, seed=4)
+    free = TaskEnv(literal, np.full(8, k), force=0.0, seed=4)
     s = task.scene
     qo = s.offsets["qpos"] + s.object_qadr
     start = pushed.sim.state[:, qo: qo + 3].copy()
@@ -274,6 +307,80 @@ def test_external_force_moves_the_object(task: Task) -> None:
     assert np.all(cos > 0.5)  # along the force's horizontal part
     pushed.close()
     free.close()
+
+
+def test_force_switches_on_at_the_onset_and_ramps_in(task: Task) -> None:
+    """Before the onset the object feels no force and stays; then the applied force is the
+    drawn one times 0.2, 0.6, 1 and the object moves along it."""
+    cfg = TaskConfig(force_onset_s=0.2, force_ramp_s=0.1)
+    late = Task(task.scene, cfg, task.objects)
+    k = task.scene.index("sphere_1")
+    env = TaskEnv(late, np.full(4, k), force=1.0, seed=4)
+    applied: list[np.ndarray] = []
+    step = env.sim.step
+
+    def spy(ctrl: np.ndarray, xfrc: np.ndarray) -> None:
+        applied.append(xfrc[:, task.scene.object_body, :3].copy())
+        step(ctrl, xfrc)
+
+    env.sim.step = spy  # type: ignore[method-assign]
+    qo = task.scene.offsets["qpos"] + task.scene.object_qadr
+    start = env.sim.state[:, qo: qo + 3].copy()
+    hold = np.tile(late.hold_action(), (4, 1))
+    for _ in range(5):  # steps from 0 to 0.16 s: midpoints before 0.2 s
+        env.step(hold)
+    assert np.abs(env.sim.state[:, qo: qo + 3] - start).max() < 1e-3
+    for _ in range(5):
+        env.step(hold)
+    drawn = env._xfrc[:, task.scene.object_body, :3]
+    factors = [np.linalg.norm(a, axis=1) / np.linalg.norm(drawn, axis=1) for a in applied]
+    np.testing.assert_allclose(np.array(factors)[:, 0], [0, 0, 0, 0, 0, 0.2, 0.6, 1, 1, 1],
+                               atol=1e-9)
+    np.testing.assert_allclose(applied[-1], drawn)  # same direction, full magnitude
+    env.close()
+
+
+def test_goals_starts_and_forces_are_the_same_for_every_design() -> None:
+    """Paired evaluation: at a seed, two different designs (v5 and v7: other thumb, other
+    fingers) get identical goals, object starts and force directions."""
+    rows = np.array([0, 0, 1, 1, 1])
+    keys = np.array([3, 4, 3, 7, 9])
+    envs, starts = [], []
+    for name in ("v5", "v7"):
+        t = Task.for_design(PRESETS[name], objects=["sphere", "pen"], scales=[1.0])
+        env = TaskEnv(t, rows, force=0.7, seed=11, keys=keys)
+        qo = t.scene.offsets["qpos"] + t.scene.object_qadr
+        starts.append(env.sim.state[:, qo: qo + 7].copy())
+        envs.append(env)
+    a, b = envs
+    np.testing.assert_array_equal(a.goal_pos, b.goal_pos)
+    np.testing.assert_array_equal(a.goal_quat, b.goal_quat)
+    np.testing.assert_array_equal(a._xfrc[:, a.scene.object_body],
+                                  b._xfrc[:, b.scene.object_body])
+    np.testing.assert_allclose(starts[0], starts[1], atol=1e-6)
+    assert not np.array_equal(a.scene.grasp_center, b.scene.grasp_center)  # designs differ
+    for e in envs:
+        e.close()
+
+
+def test_thumb_ablation_turns_off_only_the_thumb_collisions() -> None:
+    cfg = TaskConfig(ablate=("thumb",))
+    t = Task.for_design(PRESETS["v5"], cfg, objects=["sphere"], scales=[1.0])
+    plain = Task.for_design(PRESETS["v5"], objects=["sphere"], scales=[1.0])
+    m, m0 = t.scene.models[0], plain.scene.models[0]
+    thumb = {i for i in range(m.nbody) if m.body(i).name.startswith("thumb_")}
+    assert len(thumb) == 3
+    collide = [(m.geom_contype[g] | m.geom_conaffinity[g]) > 0 for g in range(m.ngeom)]
+    collide0 = [(m0.geom_contype[g] | m0.geom_conaffinity[g]) > 0 for g in range(m0.ngeom)]
+    on_thumb = [int(m.geom_bodyid[g]) in thumb for g in range(m.ngeom)]
+    assert any(c for c, th in zip(collide0, on_thumb, strict=True) if th)  # it had some
+    assert not any(c for c, th in zip(collide, on_thumb, strict=True) if th)
+    assert [c for c, th in zip(collide, on_thumb, strict=True) if not th] == [
+        c for c, th in zip(collide0, on_thumb, strict=True) if not th]
+    assert t.config.metric_version.endswith(",ablate-thumb")
+    with pytest.raises(SimError, match=r"the task config ablates \['thumb'\] but the scene of "
+                                       r"'sphere_1' was built with \[\]"):
+        Task(plain.scene, cfg, plain.objects)
 
 
 def test_hold_still_and_mount_deltas(task: Task) -> None:
@@ -302,7 +409,7 @@ def test_hold_still_and_mount_deltas(task: Task) -> None:
 
 
 def test_auto_reset_starts_the_next_episode(task: Task) -> None:
-    cfg = TaskConfig(episode_s=0.12)
+    cfg = TaskConfig(episode_s=0.12, force_onset_s=0.0)
     short = Task(task.scene, cfg, task.objects)
     env = TaskEnv(short, np.array([0, 1]), seed=0)
     goal0 = env.goal_pos.copy()

@@ -5,18 +5,36 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import TYPE_CHECKING
 
 from studio.errors import SimError
 from studio.model.actuation import ACTUATIONS
 from studio.progress import Progress
 from studio.task.spaces import LEVELS
 
-__all__ = ["add_parser", "parse_forces", "run"]
+if TYPE_CHECKING:
+    from studio.design import HandDesign
+    from studio.task.definition import TaskConfig
+    from studio.task.metric import Evaluation
+
+__all__ = ["add_parser", "add_task_arguments", "evaluate_design", "parse_forces", "run",
+           "task_config"]
 
 
 def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     p = sub.add_parser("evaluate", help=help_text, description=help_text)
     p.add_argument("--design", default="v5", help="preset (v3, v5, v6, v7) or design JSON file")
+    add_task_arguments(p)
+    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(func=run)
+
+
+def add_task_arguments(p: argparse.ArgumentParser) -> None:
+    """The options `studio evaluate` and `studio compare` share (policy, task, episodes)."""
+    from studio.task.definition import ABLATIONS, FORCE_ONSET_S
+    from studio.task.metric import DEFAULT_GOALS
+
     p.add_argument("--policy", default="auto",
                    help="checkpoint file, 'none' (hold the hand still), 'scripted', or 'auto' "
                         "(default: the shipped expert of a preset design, else scripted)")
@@ -29,14 +47,26 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     p.add_argument("--scale", action="append", type=float, metavar="S",
                    help="evaluate only this scale (repeatable): 0.75, 1 or 1.25")
     p.add_argument("--goals", type=int, default=None,
-                   help="episodes per instance and force level (default 8)")
+                   help=f"episodes per instance and force level (default {DEFAULT_GOALS})")
     p.add_argument("--forces", default="11", metavar="K|F0,F1,...",
                    help="number of even force levels from 0 to 1 N, or a list of forces [N]")
+    p.add_argument("--force-onset", type=float, default=FORCE_ONSET_S, metavar="S",
+                   help=f"time the external force switches on [s] (default {FORCE_ONSET_S:g}; "
+                        "0 = the paper's literal reading, the force from the first step)")
+    p.add_argument("--ablate", action="append", choices=ABLATIONS, default=None,
+                   help="diagnostic: 'thumb' turns off the thumb's collisions (recorded in the "
+                        "output and the metric version)")
     p.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
     p.add_argument("--threads", type=int, default=None, help="physics threads (default: all)")
-    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    p.set_defaults(func=run)
+
+
+def task_config(args: argparse.Namespace) -> TaskConfig:
+    """The TaskConfig of the parsed task options (validated there)."""
+    from studio.task.definition import TaskConfig
+
+    return TaskConfig(level=args.level, actuation=args.actuation,
+                      force_onset_s=float(args.force_onset),
+                      ablate=tuple(sorted(set(args.ablate or ()))))
 
 
 def parse_forces(text: str) -> list[float]:
@@ -58,10 +88,12 @@ def parse_forces(text: str) -> list[float]:
     return check_force_grid(values).tolist()
 
 
-def run(args: argparse.Namespace) -> int:
+def evaluate_design(args: argparse.Namespace, design_ref: str, desc: str = "evaluate"
+                    ) -> tuple[HandDesign, str, Evaluation]:
+    """Build the task of `design_ref` from the parsed options and evaluate it; returns
+    (design, policy reference, Evaluation)."""
     from studio.design import resolve_design
     from studio.policies.factory import make_policy
-    from studio.task.definition import TaskConfig
     from studio.task.env import Task
     from studio.task.metric import DEFAULT_GOALS, evaluate
 
@@ -71,22 +103,23 @@ def run(args: argparse.Namespace) -> int:
         raise SimError(f"--goals {goals}: need at least 1 episode per instance and force")
     if args.threads is not None and args.threads < 1:
         raise SimError(f"--threads {args.threads}: need at least 1")
-    design = resolve_design(args.design)
-    config = TaskConfig(level=args.level, actuation=args.actuation)
+    design = resolve_design(design_ref)
+    config = task_config(args)
     task = Task.for_design(design, config, objects=args.object, scales=args.scale)
-    if args.policy == "auto":
+    policy_ref = args.policy
+    if policy_ref == "auto":
         from studio.design import PRESETS
         from studio.policies.experts import shipped
 
-        expert = shipped(config.level).get(args.design) if args.design in PRESETS else None
-        args.policy = str(expert) if expert is not None else "scripted"
-    policy = make_policy(args.policy, task)
+        expert = shipped(config.level).get(design_ref) if design_ref in PRESETS else None
+        policy_ref = str(expert) if expert is not None else "scripted"
+    policy = make_policy(policy_ref, task)
     bar = None
     progress = None
     if not args.no_progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=None, desc="evaluate", unit="step", file=sys.stderr, disable=None,
+        bar = tqdm(total=None, desc=desc, unit="step", file=sys.stderr, disable=None,
                    leave=False)
 
         def progress(p: Progress) -> None:
@@ -101,6 +134,11 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
+    return design, policy_ref, ev
+
+
+def run(args: argparse.Namespace) -> int:
+    design, args.policy, ev = evaluate_design(args, args.design)
     doc = {"design": design.name, "policy": args.policy, **ev.to_json()}
     if args.json:
         print(json.dumps(doc, indent=2))
@@ -109,7 +147,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"design {design.name}, policy {args.policy}, level {ev.level} ({ev.metric_version})")
     print(f"{n_inst} instances x {len(ev.forces)} forces x {ev.goals} goals = "
           f"{ev.episodes} episodes in {ev.wall_s:.1f} s")
-    print(f"M = {ev.auc:.2f} %   S(0) = {ev.success_at_zero:.3f}")
+    print(f"M = {ev.auc:.2f} +- {ev.auc_se:.2f} % (SE over goals)   "
+          f"S(0) = {ev.success_at_zero:.3f}")
+    if ev.ablate:
+        print(f"ablated (diagnostic, not a score of the design): {', '.join(ev.ablate)}")
     print("per object [%]: " + "  ".join(f"{k} {v:.1f}" for k, v in ev.per_object.items()))
     print("S(F): " + "  ".join(f"{f:g} N {s:.3f}" for f, s in
                                zip(ev.curve["force"], ev.curve["success"], strict=True)))

@@ -7,14 +7,12 @@ the board's thin axis along z, the cross3d standing on one arm. Sizes are in met
 the one-hot object id: shapes alphabetically, each at scales 0.75, 1, 1.25.
 
 Sizes at scale 1 (ours: docs/task-and-metric.md; sized for a DASH hand with ~100 mm fingers,
-19 x 16 mm sections and an 84 mm palm). Masses (ours): every print is ballasted (steel shot
-in a hollow print) to `BALLAST_MASS` x scale: 112 / 150 / 188 g at scales 0.75 / 1 / 1.25.
-The metric pushes objects with up to 1 N in any direction for the whole episode (the paper):
-the 3-110 g of plain PLA prints slid or flew off before any grasp (the scripted grasp scored
-M = 7.7 %, S(0.7 N) = 0), while 150 g on the friction-1 table resists most directions of 1 N
-(it slides only when 1 N (cos a + sin a) > mu m g) and stays liftable by the two-finger pinch
-(150 g: 96 % scripted lifts; 200 g: 0 %).
-Friction 1.0 for object contacts (the paper's grip-tape covered objects).
+19 x 16 mm sections and an 84 mm palm). Masses (ours, benchmark v2): each instance is a
+real print, mass = its solid volume x the stated effective density of its shape
+(`DENSITY`, each between 0.3 and 2.5 g/cm3, what it is physically in `MATERIAL`), so mass
+grows with scale cubed. Friction (`FRICTION`): sliding 1.0 for the grip tape the paper's
+objects carry (its objects are "augmented with grip tape and foam tape"). The masses,
+volumes and frictions of all 18 instances: `studio objects`.
 
 | object  | shape at scale 1 [mm]                              | volume [cm3] | scripted grasp |
 |---------|----------------------------------------------------|--------------|----------------|
@@ -25,8 +23,7 @@ Friction 1.0 for object contacts (the paper's grip-tape covered objects).
 | ring    | 12 capsules r 6 on a circle r 25 (62 outer)        | 17.8         | across, wide   |
 | sphere  | r 30                                               | 113.1        | equator, wide  |
 
-Volumes at scale 1; mass 150 g each at scale 1; "narrow" is the index-middle pinch, "wide"
-index-ring (`sim/grasp_plan`).
+Volumes at scale 1; "narrow" is the index-middle pinch, "wide" index-ring (`grasp_plan`).
 cross3d is the smallest object (the paper's precision object), the pen the thinnest.
 """
 
@@ -47,8 +44,10 @@ from studio.atomic import write_bytes_atomic
 from studio.errors import ExportError, SimError
 
 __all__ = [
-    "BALLAST_MASS",
+    "DENSITY",
+    "FRICTION",
     "INSTANCES",
+    "MATERIAL",
     "OBJECTS",
     "SCALES",
     "ObjectInstance",
@@ -63,10 +62,34 @@ __all__ = [
 
 OBJECTS: tuple[str, ...] = ("barbell", "board", "cross3d", "pen", "ring", "sphere")
 SCALES: tuple[float, ...] = (0.75, 1.0, 1.25)
-BALLAST_MASS = 0.15
-"""Mass of a ballasted object at scale 1 [kg]; an instance weighs BALLAST_MASS x scale."""
+PLA_DENSITY = 1.24
+"""Density of solid PLA [g/cm3]."""
+DENSITY: dict[str, float] = {
+    "barbell": PLA_DENSITY,
+    "board": 0.69,
+    "cross3d": PLA_DENSITY,
+    "pen": PLA_DENSITY,
+    "ring": PLA_DENSITY,
+    "sphere": 0.42,
+}
+"""Effective density of each shape's print [g/cm3] (`MATERIAL` says what it is); every
+instance's mass is its volume times this, so mass grows with scale cubed."""
+MATERIAL: dict[str, str] = {
+    "barbell": "PLA, 100 % infill (solid)",
+    "board": "PLA, 40 % infill, 3 walls of 0.4 mm (1.2 mm shell)",
+    "cross3d": "PLA, 100 % infill (solid)",
+    "pen": "PLA, 100 % infill (solid)",
+    "ring": "PLA, 100 % infill (solid)",
+    "sphere": "PLA, 25 % infill, 3 walls of 0.4 mm (1.2 mm shell)",
+}
+"""What each shape's print is. Solid PLA is 1.24 g/cm3; a sparse print's effective density
+is (shell + infill x interior) / volume x 1.24 at scale 1: board 1.2 mm shell 26 % of the
+volume, 0.26 + 0.4 x 0.74 = 0.56 of solid = 0.69; sphere shell 11.5 %, 0.115 + 0.25 x 0.885
+= 0.34 of solid = 0.42. At scales 0.75 and 1.25 the shell fraction changes by
+a few percent; the model keeps the density, so mass is exactly volume x density."""
 FRICTION = (1.0, 0.005, 0.0001)
-"""Object friction: sliding [-], torsional [m], rolling [m]."""
+"""Object friction, every shape: sliding [-] 1.0 (grip tape on the print, as on the paper's
+objects), torsional [m], rolling [m]."""
 RING_SEGMENTS = 12
 """Capsules in the ring's loop."""
 
@@ -113,7 +136,7 @@ class ObjectInstance:
     parts: tuple[Primitive, ...]
     """Collision and visual primitives in the object frame."""
     mass: float
-    """Mass [kg]: BALLAST_MASS x scale (ballasted print)."""
+    """Mass [kg]: `volume` x `density`."""
     rest_height: float
     """Height of the object frame above the table top when resting at identity [m]."""
     symmetry: tuple[tuple[float, float, float, float], ...]
@@ -126,6 +149,8 @@ class ObjectInstance:
     """Sliding [-], torsional [m] and rolling [m] friction."""
     volume: float = 0.0
     """Solid volume of the primitives, overlaps counted once [m^3]."""
+    density: float = 0.0
+    """Effective density of the print [kg/m^3] (`DENSITY` of the shape x 1000)."""
 
     @property
     def key(self) -> str:
@@ -240,8 +265,9 @@ def _build(name: str, s: float, index: int) -> ObjectInstance:
         volume, rest, full = parts[0].volume(), r, True
     else:  # pragma: no cover - guarded by OBJECTS
         raise SimError(f"unknown object {name!r}; allowed: {', '.join(OBJECTS)}")
-    return ObjectInstance(name, s, index, dims, tuple(parts), BALLAST_MASS * s, rest, sym, axis,
-                          full, volume=volume)
+    density = 1e3 * DENSITY[name]  # g/cm3 -> kg/m^3
+    return ObjectInstance(name, s, index, dims, tuple(parts), volume * density, rest, sym,
+                          axis, full, volume=volume, density=density)
 
 
 INSTANCES: tuple[ObjectInstance, ...] = tuple(

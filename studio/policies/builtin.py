@@ -31,27 +31,24 @@ class ScriptedPolicy:
 
     The script is open loop from the object's start pose, so the adapter remembers each
     row's object position and yaw (world frame) from the observation whose `time` is 0 (an
-    episode's first) and keeps them for the episode. Its timeline is scaled to the task's
-    episode. Mount targets become delta actions from the observed `mount_target` (saturating
-    at the task's mount speed); finger joint targets become absolute hand actions, the
-    tendon mode's PIP-DIP actuator taking the sum of the two joint targets.
+    episode's first) and keeps them for the episode. Its timeline keeps its natural length,
+    never squeezed to the episode: after its end the final targets are held to the episode's
+    end (a shorter episode cuts it). Mount targets become delta actions from the observed
+    `mount_target` (saturating at the task's mount speed); finger joint targets become
+    absolute hand actions, the tendon mode's PIP-DIP actuator taking the sum of the two joint
+    targets.
     """
 
     def __init__(self, task: Task) -> None:
-        from dataclasses import fields, replace
-
         from studio.model.objects import INSTANCES
-        from studio.policies.scripted import TIMELINE, ScriptedGrasp
+        from studio.policies.scripted import ScriptedGrasp
 
         if task.design is None:
             raise SimError("the scripted controller needs a task built with Task.for_design")
         if task.objects != tuple(i.key for i in INSTANCES):
             raise SimError("the scripted controller needs the benchmark's one-hot object order")
         self.task, lay, cfg = task, task.layout, task.config
-        k = cfg.episode_s / TIMELINE.end
-        times = {f.name: getattr(TIMELINE, f.name) * k for f in fields(TIMELINE)
-                 if f.name not in ("lift_height", "hover")}
-        self.script = ScriptedGrasp(task.design, replace(TIMELINE, **times))
+        self.script = ScriptedGrasp(task.design)  # its natural TIMELINE, targets held after
         scene = task.scene
         self._nm = scene.n_mount_act
         self._lo, self._hi = scene.ctrlrange[:, 0], scene.ctrlrange[:, 1]

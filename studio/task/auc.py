@@ -8,7 +8,7 @@ import numpy as np
 
 from studio.errors import SimError
 
-__all__ = ["F_MAX", "auc", "check_force_grid", "force_grid", "passes_q"]
+__all__ = ["CI95_Z", "F_MAX", "auc", "check_force_grid", "force_grid", "mean_se", "passes_q"]
 
 F_MAX = 1.0
 """Largest external force of the metric, the paper's Fmax [N]."""
@@ -57,6 +57,25 @@ def auc(forces: Sequence[float] | np.ndarray, success: Sequence[float] | np.ndar
         raise SimError(f"success rates {s.tolist()} must lie in [0, 1]")
     area = float(np.sum(0.5 * (s[1:] + s[:-1]) * np.diff(f)))
     return area / float(f[-1])
+
+
+CI95_Z = 1.96
+"""Normal quantile of a two-sided 95 % interval: ci95 = mean +- CI95_Z x SE."""
+
+
+def mean_se(values: Sequence[float] | np.ndarray) -> tuple[float, float]:
+    """Mean and standard error of the mean, sd / sqrt(n) with the sample sd (ddof 1).
+
+    Args:
+      values: independent replicates, e.g. M of each goal index [%], [n]; n >= 1 (with one
+        value the SE is NaN: nothing to estimate the spread from).
+    """
+    v = np.asarray(values, dtype=float).ravel()
+    if v.size == 0 or not np.all(np.isfinite(v)):
+        raise SimError(f"mean_se needs at least one finite value; got {v.tolist()}")
+    if v.size == 1:
+        return float(v[0]), float("nan")
+    return float(v.mean()), float(v.std(ddof=1) / np.sqrt(v.size))
 
 
 def passes_q(auc: float, q: float) -> bool:

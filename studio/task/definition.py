@@ -1,14 +1,16 @@
 """The benchmark task: pick the object off the table and hold it at a goal relative to the palm.
 
-Episode (defaults in `TaskConfig`): the hand starts palm-down above the table in its home pose;
-the object rests on the table, moved by a uniform random offset in x, y (+-2 cm) and a random
-yaw; the goal is in the palm frame: the instance's grasp centre (`SceneModels.grasp_center`,
-where this design's planned scripted grasp holds the object: between two straight fingers
-near their tips for v5) moved by a uniform offset of +-1.5 cm along each palm axis, so every
-goal is within reach of a grasp the hand can make; at level `reorient` also a uniform random
-orientation. An external force of magnitude F and
-uniform random direction acts on the object's centre of mass for the whole episode (or from
-`force_delay_s` on). Episodes have a fixed length; success is judged on the last state only:
+Episode (defaults in `TaskConfig`, revision 2 of the rules, docs/task-and-metric.md): the hand
+starts palm-down above the table in its home pose; the object rests on the table, moved by a
+uniform random offset in x, y (+-2 cm) and a random yaw; the goal is a point of one region
+fixed in the palm frame (`palm_center` site), the same for every design: `goal_center` moved
+along the palm normal by the instance's rest half-height (`instance_goal_center`), plus a
+uniform offset of +-`goal_range` along each palm axis; at level `reorient` also a uniform
+random orientation. An external force of magnitude F and uniform random direction acts on
+the object's centre of mass from `force_onset_s`, ramped in over `force_ramp_s`, then
+constant in magnitude and direction to the end (`force_factor`); onset 0 is the paper's
+literal reading, the full force from the first step. Episodes have a fixed length; success
+is judged on the last state only:
 
 - position error `|p_obj - p_goal|` in the palm frame < `pos_tol` (2 cm),
 - rotation error modulo the object's symmetry < `rot_tol` (0.4 rad), `reorient` only,
@@ -23,13 +25,13 @@ Shaped training reward per control step (`reward`), all terms dimensionless:
        + 5.0 * success_now                         success bonus, on every step it holds
        - 0.01 * |a|^2                              action size
 
-where `lifted = clip(lift / lift_min, 0, 1)`. Changing tolerances, episode length or the
-level changes `metric_version`, which is recorded with every score.
+where `lifted = clip(lift / lift_min, 0, 1)`. Changing tolerances, episode length, the force
+onset, the goal region, an ablation or the level changes `metric_version`, which is recorded
+with every score.
 
-Timing (defaults, chosen so that one design's full metric, 18 x 11 x 8 episodes, takes about
-a quarter of a minute on 2 cores): control at 25 Hz (`control_dt` 0.04 s), the model's 4 ms
-physics step, so 10 substeps per control step with the action held; episodes of 2 s (50
-actions, 500 physics steps): enough to reach, close and lift, as the scripted grasp shows.
+Timing: control at 25 Hz (`control_dt` 0.04 s), the model's 4 ms physics step, so 10
+substeps per control step with the action held; the episode length, force onset and their
+measurements are in docs/task-and-metric.md.
 """
 
 from __future__ import annotations
@@ -44,6 +46,11 @@ from studio.model.actuation import ACTUATIONS
 from studio.task.spaces import LEVELS, TaskLayout
 
 __all__ = [
+    "ABLATIONS",
+    "FORCE_ONSET_S",
+    "FORCE_RAMP_S",
+    "GOAL_CENTER",
+    "GOAL_RANGE",
     "METRIC_REVISION",
     "SuccessTerms",
     "TaskConfig",
@@ -52,8 +59,24 @@ __all__ = [
     "task_layout",
 ]
 
-METRIC_REVISION = 1
-"""Revision of the task definition (start, goal and success rules) inside metric_version."""
+METRIC_REVISION = 2
+"""Revision of the task definition (objects, start, goal, force and success rules) inside
+metric_version. 1: ballasted objects, goals at each design's grasp centre, force from t = 0,
+2 s episodes; 2: real object masses, one palm-frame goal region, force onset, 5 s episodes."""
+FORCE_ONSET_S = 3.0
+"""Default time the external force switches on [s] (provisional, measured from the scripted
+grasp: docs/task-and-metric.md); the same for every design and policy."""
+FORCE_RAMP_S = 0.1
+"""Default time the force takes to ramp in from 0 to its full magnitude after the onset [s]."""
+GOAL_CENTER: tuple[float, float, float] = (0.0, 0.02, 0.005)
+"""Centre of the goal region in the `palm_center` frame [m] (+x toward the index side, +y
+toward the fingers, +z out of the palm face), before the move along +z by each instance's
+rest half-height (`instance_goal_center`): over the palm face between the thumb and the
+fingers' bases (provisional; the integrator sets it from where thumb-opposed grasps hold)."""
+GOAL_RANGE: tuple[float, float, float] = (0.015, 0.015, 0.015)
+"""Default half-widths of the uniform goal offset around an instance's goal centre [m]."""
+ABLATIONS: tuple[str, ...] = ("thumb",)
+"""Diagnostic ablations of the hand: `thumb` turns off the thumb's collisions."""
 
 
 @dataclass(frozen=True)
@@ -66,8 +89,9 @@ class TaskConfig:
     """Hand actuation of the policy: `joint` (16 servos) or `tendon` (12 actuators)."""
     control_dt: float = 0.04
     """Control period: one policy action per this many seconds [s] (25 Hz)."""
-    episode_s: float = 2.0
-    """Episode length [s]; success is judged at its end."""
+    episode_s: float = 5.0
+    """Episode length [s]; success is judged at its end. Long enough for the scripted grasp's
+    natural timeline (grasp and lift done by 2.5 s) and 2 s of holding under the force."""
     pos_tol: float = 0.02
     """Position tolerance of the object centre to the goal, in the palm frame [m]."""
     rot_tol: float = 0.4
@@ -82,11 +106,19 @@ class TaskConfig:
     """Half-width of the uniform start offset of the object on the table in x and y [m]."""
     object_yaw_range: float = math.pi
     """Half-width of the uniform start yaw of the object about the vertical [rad]."""
-    force_delay_s: float = 0.0
-    """Time into the episode at which the external force starts [s]; 0 (the paper) applies
-    it for the whole episode, from the object resting on the table."""
-    goal_range: tuple[float, float, float] = (0.015, 0.015, 0.015)
-    """Half-widths of the uniform goal offset from the grasp centre, palm x, y, z [m]."""
+    force_onset_s: float = FORCE_ONSET_S
+    """Time into the episode at which the external force switches on [s]; 0 is the paper's
+    literal reading: the full force from the first step, the object resting on the table."""
+    force_ramp_s: float = FORCE_RAMP_S
+    """Time the force ramps in linearly after the onset [s]; unused at onset 0."""
+    goal_center: tuple[float, float, float] = GOAL_CENTER
+    """Centre of the goal region in the palm frame [m], moved along the palm normal by each
+    instance's rest half-height (`instance_goal_center`)."""
+    goal_range: tuple[float, float, float] = GOAL_RANGE
+    """Half-widths of the uniform goal offset from the instance's goal centre, palm x, y, z
+    [m]."""
+    ablate: tuple[str, ...] = ()
+    """Diagnostic ablations (`ABLATIONS`): `thumb` turns off the thumb's collisions."""
 
     def __post_init__(self) -> None:
         if self.level not in LEVELS:
@@ -99,13 +131,23 @@ class TaskConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise SimError(f"task {name} = {v!r}; must be a positive number")
-        if not (math.isfinite(self.force_delay_s) and 0 <= self.force_delay_s <= self.episode_s):
-            raise SimError(f"task force_delay_s = {self.force_delay_s!r}; must lie in "
-                           f"[0, episode_s = {self.episode_s}] s")
+        if not (isinstance(self.force_onset_s, (int, float)) and math.isfinite(
+                self.force_onset_s) and 0 <= self.force_onset_s < self.episode_s):
+            raise SimError(f"task force_onset_s = {self.force_onset_s!r}; must lie in "
+                           f"[0, episode_s = {self.episode_s:g}) s")
+        if not (isinstance(self.force_ramp_s, (int, float)) and math.isfinite(
+                self.force_ramp_s) and self.force_ramp_s >= 0):
+            raise SimError(f"task force_ramp_s = {self.force_ramp_s!r}; must be >= 0 s")
         if len(self.goal_range) != 3 or any(not (math.isfinite(v) and v >= 0)
                                             for v in self.goal_range):
             raise SimError(f"task goal_range = {self.goal_range!r}; needs three half-widths "
                            ">= 0 [m]")
+        if len(self.goal_center) != 3 or not all(math.isfinite(v) for v in self.goal_center):
+            raise SimError(f"task goal_center = {self.goal_center!r}; needs three finite "
+                           "coordinates in the palm frame [m]")
+        for name in self.ablate:
+            if name not in ABLATIONS:
+                raise SimError(f"ablation {name!r} is unknown; allowed: {', '.join(ABLATIONS)}")
         if self.episode_s < self.control_dt:
             raise SimError(f"episode_s = {self.episode_s} s is shorter than one control step "
                            f"({self.control_dt} s)")
@@ -115,17 +157,45 @@ class TaskConfig:
         """Control steps per episode."""
         return max(1, int(round(self.episode_s / self.control_dt)))
 
-    @property
-    def force_delay_steps(self) -> int:
-        """Control steps before the external force starts."""
-        return int(round(self.force_delay_s / self.control_dt))
+    def force_factor(self, step: np.ndarray) -> np.ndarray:
+        """Fraction of the full force during control step `step` (0 = the first) [N rows].
+
+        At onset 0 it is 1 throughout; otherwise the ramp is sampled at each step's midpoint:
+        0 before the onset, (t_mid - onset) / ramp during the ramp, 1 after it. With the
+        defaults (onset 3 s, ramp 0.1 s, 0.04 s steps) the steps from 3.00, 3.04 and 3.08 s
+        get 0.2, 0.6 and 1.
+        """
+        step = np.asarray(step, dtype=float)
+        if self.force_onset_s <= 0.0:
+            return np.ones_like(step)
+        mid = (step + 0.5) * self.control_dt
+        if self.force_ramp_s <= 0.0:
+            return (mid >= self.force_onset_s).astype(float)
+        return np.clip((mid - self.force_onset_s) / self.force_ramp_s, 0.0, 1.0)
 
     @property
     def metric_version(self) -> str:
-        """Names the task rules a score was measured under, e.g. `grasp-v1:pos0.02,...`."""
-        delay = f",delay{self.force_delay_s:g}s" if self.force_delay_steps else ""
+        """Names the task rules a score was measured under, e.g.
+        `grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s`; a goal region other than
+        the default adds `,goal...`, an ablation `,ablate-thumb`."""
+        force = f",onset{self.force_onset_s:g}s"
+        if self.force_onset_s > 0:
+            force += f",ramp{self.force_ramp_s:g}s"
+        goal = ""
+        if tuple(self.goal_center) != GOAL_CENTER or tuple(self.goal_range) != GOAL_RANGE:
+            c = "/".join(f"{1e3 * v:g}" for v in self.goal_center)
+            r = "/".join(f"{1e3 * v:g}" for v in self.goal_range)
+            goal = f",goal{c}+-{r}mm"
+        ablate = "".join(f",ablate-{a}" for a in sorted(self.ablate))
         return (f"{self.level}-v{METRIC_REVISION}:pos{self.pos_tol:g},rot{self.rot_tol:g},"
-                f"lift{self.lift_min:g},ep{self.episode_s:g}s{delay}")
+                f"lift{self.lift_min:g},ep{self.episode_s:g}s{force}{goal}{ablate}")
+
+    def instance_goal_center(self, rest_height: float) -> np.ndarray:
+        """Goal centre of an instance in the palm frame [m], (3,): `goal_center` moved along
+        the palm normal (+z) by the instance's rest half-height [m] (its half-size along the
+        table normal, which a palm-down grasp keeps along the palm normal). It depends on
+        the object only, never on the design."""
+        return np.asarray(self.goal_center, dtype=float) + np.array([0.0, 0.0, rest_height])
 
 
 def task_layout(config: TaskConfig, n_mount: int, actuators: tuple[str, ...],

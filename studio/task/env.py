@@ -18,6 +18,11 @@ Actions lie in [-1, 1] (clipped): the first block moves the mount's position tar
 the ctrlrange; the second sets the hand's actuator targets absolutely, -1..1 onto ctrlrange.
 Episodes are deterministic functions of `(seed, key, episode number)`, so rows that share a
 key (the same goal at several force levels) share start pose, goal and force direction.
+Nothing drawn depends on the design: the start offset and yaw, the goal offset (around a
+goal centre fixed in the palm frame per object instance, `Task.goal_center`), the goal
+rotation and the force direction come from that generator in a fixed order, so every design
+sees the same episodes at a seed (paired evaluation). The force is scaled per control step
+by `TaskConfig.force_factor` (onset and ramp).
 """
 
 from __future__ import annotations
@@ -59,6 +64,17 @@ class Task:
         if missing:
             raise SimError(f"instance {missing[0]!r} is not in the one-hot object order")
         self.onehot_index = np.array([self.objects.index(n) for n in scene.names], dtype=int)
+        want = tuple(sorted(set(self.config.ablate)))
+        for inst in scene.instances:
+            if tuple(inst.ablate) != want:
+                raise SimError(f"the task config ablates {list(want)} but the scene of "
+                               f"{inst.name!r} was built with {list(inst.ablate)}; build the "
+                               "task with Task.for_design")
+        self.goal_center = np.array([self.config.instance_goal_center(i.rest_height)
+                                     for i in scene.instances])
+        """Goal centre of each instance in the palm frame [m], [n_instances, 3]: the config's
+        `goal_center` moved along the palm normal by the instance's rest half-height; the
+        same for every design."""
         self.layout = task_layout(self.config, scene.n_mount_act, scene.actuators, self.objects)
         dt = scene.models[0].opt.timestep
         self.nstep = max(1, int(round(self.config.control_dt / dt)))
@@ -70,7 +86,8 @@ class Task:
                    scales: Sequence[float] | None = None) -> Task:
         """The benchmark task of a hand: all 18 instances, or those of `objects` x `scales`."""
         config = config or TaskConfig()
-        instances = benchmark_instances(design, config.actuation, objects, scales)
+        instances = benchmark_instances(design, config.actuation, objects, scales,
+                                        config.ablate)
         if not instances:
             raise SimError("no object instance matches the requested objects and scales")
         return cls(SceneModels(instances), config, all_instance_names(), design)
@@ -152,7 +169,7 @@ class TaskEnv:
             state[qo + 3: qo + 7] = quat_mul(quat_from_axis_angle(np.array([0, 0, 1.0]), yaw),
                                              state[qo + 3: qo + 7])
             span = np.asarray(c.goal_range)
-            self.goal_pos[r] = s.grasp_center[k] + rng.uniform(-span, span)
+            self.goal_pos[r] = self.task.goal_center[k] + rng.uniform(-span, span)
             goal_q = random_quat(rng, 1)[0]
             self.goal_quat[r] = goal_q if c.level == "reorient" else [1.0, 0, 0, 0]
             self._xfrc[r] = 0.0
@@ -213,11 +230,11 @@ class TaskEnv:
         """One control step: set targets, advance physics, score, auto-reset finished rows."""
         a = self.apply_action(action)
         self._sim_ctrl[:, self.scene.actuator_order] = self.ctrl
-        delay = self.config.force_delay_steps
-        if delay and np.any(self.t < delay):
-            self.sim.step(self._sim_ctrl, self._xfrc * (self.t >= delay)[:, None, None])
-        else:
+        fk = self.config.force_factor(self.t)
+        if np.all(fk == 1.0):
             self.sim.step(self._sim_ctrl, self._xfrc)
+        else:
+            self.sim.step(self._sim_ctrl, self._xfrc * fk[:, None, None])
         self.t += 1
         # Rollout stops a row at its first MuJoCo warning (its clock then lags); a row whose
         # state is not finite is parked at the start. Either fails its episode.

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from functools import partial
+from functools import cached_property, partial
 
 import mujoco
 import numpy as np
@@ -22,7 +22,7 @@ from studio.design import FINGERS, HandDesign
 from studio.errors import SimError
 from studio.task.backend import STATE_SPEC, state_offsets
 
-__all__ = ["FINGER_JOINTS", "InstanceSpec", "SceneModels", "benchmark_instances"]
+__all__ = ["FINGER_JOINTS", "InstanceSpec", "SceneModels", "ablate_spec", "benchmark_instances"]
 
 FINGER_JOINTS: tuple[str, ...] = tuple(
     f"{f}_{j}" for f in FINGERS for j in ("abd", "mcp", "pip", "dip")
@@ -61,11 +61,44 @@ class InstanceSpec:
     """Object name (barbell, board, ...); empty means the instance name."""
     scale: float = 1.0
     """Uniform scale of the object [1]."""
+    rest_height: float = 0.0
+    """Height of the object's centre above the table when it rests at identity [m]: its
+    half-size along the table normal, which moves its goal centre off the palm face."""
+    ablate: tuple[str, ...] = ()
+    """Ablations `build` applies to the hand (`TaskConfig.ablate`)."""
+
+
+def ablate_spec(spec: mujoco.MjSpec, ablate: Sequence[str]) -> mujoco.MjSpec:
+    """Apply diagnostic ablations to a scene spec in place and return it: `thumb` sets
+    contype and conaffinity of every geom on the thumb's bodies (`thumb_*`) to 0, so the
+    thumb touches nothing (object, table, fingers)."""
+    from studio.task.definition import ABLATIONS
+
+    for name in ablate:
+        if name not in ABLATIONS:
+            raise SimError(f"ablation {name!r} is unknown; allowed: {', '.join(ABLATIONS)}")
+    if "thumb" in ablate:
+        bodies = [b for b in spec.bodies if b.name.startswith("thumb_")]
+        if not bodies:
+            raise SimError("ablation 'thumb': the scene has no thumb bodies (thumb_*)")
+        for body in bodies:
+            for geom in body.geoms:
+                geom.contype, geom.conaffinity = 0, 0
+    return spec
+
+
+def _scene(design: HandDesign, instance: object, actuation: str,
+           ablate: tuple[str, ...]) -> mujoco.MjSpec:
+    from studio.model.scene import scene_spec
+
+    spec = scene_spec(design, instance, actuation=actuation)  # type: ignore[arg-type]
+    return ablate_spec(spec, ablate)
 
 
 def benchmark_instances(design: HandDesign, actuation: str = "joint",
                         objects: Sequence[str] | None = None,
-                        scales: Sequence[float] | None = None) -> tuple[InstanceSpec, ...]:
+                        scales: Sequence[float] | None = None,
+                        ablate: Sequence[str] = ()) -> tuple[InstanceSpec, ...]:
     """The benchmark's instances (`studio.model.objects.INSTANCES` order) for a hand.
 
     Args:
@@ -73,9 +106,9 @@ def benchmark_instances(design: HandDesign, actuation: str = "joint",
       actuation: joint or tendon.
       objects: keep only these object names (default all six).
       scales: keep only these scales (default 0.75, 1, 1.25).
+      ablate: diagnostic ablations of the hand (`ablate_spec`).
     """
     from studio.model import objects as O
-    from studio.model.scene import scene_spec
 
     for name in objects or ():
         if name not in O.OBJECTS:
@@ -84,6 +117,7 @@ def benchmark_instances(design: HandDesign, actuation: str = "joint",
         if not any(math.isclose(float(sc), v) for v in O.SCALES):
             raise SimError(f"object scale {sc!r} is not allowed; allowed: "
                            f"{', '.join(f'{v:g}' for v in O.SCALES)}")
+    ablate = tuple(sorted(set(ablate)))
     out = []
     for inst in O.INSTANCES:
         if objects and inst.name not in objects:
@@ -92,11 +126,12 @@ def benchmark_instances(design: HandDesign, actuation: str = "joint",
             continue
         out.append(InstanceSpec(
             name=inst.key,
-            build=partial(scene_spec, design, inst, actuation=actuation),  # type: ignore[arg-type]
+            build=partial(_scene, design, inst, actuation, ablate),
             symmetries=O.symmetry_quats(inst),
             axis=None if inst.axis is None else np.asarray(inst.axis, dtype=float),
             grasp_qpos=partial(_planned_grasp, design, inst),
-            full_symmetry=inst.full_symmetry, object=inst.name, scale=inst.scale))
+            full_symmetry=inst.full_symmetry, object=inst.name, scale=inst.scale,
+            rest_height=inst.rest_height, ablate=ablate))
     return tuple(out)
 
 
@@ -201,10 +236,6 @@ class SceneModels:
                     other.actuator(i).name != names[i] for i in range(m.nu)):
                 raise SimError(f"the scene of {inst.name!r} has another hand than "
                                f"{self.instances[0].name!r}; all instances share one hand")
-        self.grasp_center = np.array([self._grasp_center(model, inst) for model, inst in
-                                      zip(self.models, self.instances, strict=True)])
-        """Goal centre per instance in the palm frame [m], [n_instances, 3]: where the
-        instance's planned grasp holds it (`InstanceSpec.grasp_qpos`)."""
         self.initial_state, self.initial_ctrl, self.rest_z, self.table_z = [], [], [], []
         for model, inst in zip(self.models, self.instances, strict=True):
             s, c, rest, table = self._settle(model, inst.name)
@@ -212,6 +243,14 @@ class SceneModels:
             self.initial_ctrl.append(c)
             self.rest_z.append(rest)
             self.table_z.append(table)
+
+    @cached_property
+    def grasp_center(self) -> np.ndarray:
+        """Where each instance's planned grasp holds it in the palm frame [m],
+        [n_instances, 3] (`InstanceSpec.grasp_qpos`); a property of the design, so never
+        the task's goal (`Task.goal_center`). Computed on first use."""
+        return np.array([self._grasp_center(model, inst) for model, inst in
+                         zip(self.models, self.instances, strict=True)])
 
     @property
     def names(self) -> tuple[str, ...]:

@@ -6,6 +6,11 @@ instance runs `goals` episodes per force level; goal `g` of an instance has the 
 pose, goal and force direction at every level (common random numbers), so S(F) falls with F
 only because of the force. M per instance, then averaged over the instances (as the paper
 averages over its 18), reported in percent.
+
+Noise: goal index g is one replicate of the whole benchmark (one episode per instance and
+force); M_g averages its instances' AUCs, M is the mean of the M_g, and its standard error
+is sd(M_g) / sqrt(G) (`Evaluation.auc_se`). Every design sees the same episodes at a seed,
+so two designs are compared by the paired differences M_g(B) - M_g(A) (`paired_difference`).
 """
 
 from __future__ import annotations
@@ -21,13 +26,13 @@ import pandas as pd
 
 from studio.errors import SimError
 from studio.progress import Progress, ProgressFn
-from studio.task.auc import auc, check_force_grid, force_grid
+from studio.task.auc import CI95_Z, auc, check_force_grid, force_grid, mean_se
 from studio.task.env import Task, TaskEnv
 from studio.task.instances import InstanceSpec
 from studio.task.protocol import Policy, layout_of
 from studio.task.spaces import check_layout
 
-__all__ = ["DEFAULT_GOALS", "Evaluation", "evaluate", "score"]
+__all__ = ["DEFAULT_GOALS", "Evaluation", "evaluate", "goal_scores", "paired_difference", "score"]
 
 DEFAULT_GOALS = 8
 """Episodes per instance and force level by default (the paper: 256); sized so one design's
@@ -64,6 +69,23 @@ class Evaluation:
     """Seed of the episodes."""
     diverged: int = 0
     """Episodes whose physics raised a MuJoCo warning (counted as failures)."""
+    per_goal: tuple[float, ...] = ()
+    """M of each goal index (averaged over the instances) [%], [goals]; their mean is `auc`."""
+    force_onset_s: float = 0.0
+    """Time the external force switched on [s] (TaskConfig.force_onset_s)."""
+    ablate: tuple[str, ...] = ()
+    """Diagnostic ablations of the hand (TaskConfig.ablate); empty for a real score."""
+
+    @property
+    def auc_se(self) -> float:
+        """Standard error of `auc` over goals, sd(per_goal) / sqrt(goals) [%] (NaN at 1 goal)."""
+        return mean_se(self.per_goal)[1] if self.per_goal else float("nan")
+
+    @property
+    def auc_ci95(self) -> tuple[float, float]:
+        """95 % interval of `auc`, auc -+ 1.96 x auc_se [%] (normal approximation)."""
+        se = self.auc_se
+        return (self.auc - CI95_Z * se, self.auc + CI95_Z * se)
 
     @property
     def curve(self) -> pd.DataFrame:
@@ -77,8 +99,12 @@ class Evaluation:
 
     def to_json(self) -> dict[str, Any]:
         """The document `studio evaluate --json` prints."""
+        se, (lo, hi) = self.auc_se, self.auc_ci95
+        finite = math.isfinite(se)
         return {
             "auc": round(self.auc, 4),
+            "auc_se": round(se, 4) if finite else None,
+            "auc_ci95": [round(lo, 4), round(hi, 4)] if finite else None,
             "success_at_zero": round(self.success_at_zero, 6),
             "per_object": {k: round(v, 4) for k, v in self.per_object.items()},
             "per_instance": {k: round(v, 4) for k, v in self.per_instance.items()},
@@ -91,6 +117,9 @@ class Evaluation:
             "goals": self.goals,
             "seed": self.seed,
             "diverged": self.diverged,
+            "force_onset_s": self.force_onset_s,
+            "ablate": list(self.ablate),
+            "per_goal": [round(v, 4) for v in self.per_goal],
         }
 
 
@@ -145,11 +174,66 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
             success[rows] = out.success
             diverged += int(env.diverged.sum())
     curves, per_instance, per_object, m = score(task.scene.instances, grid, ii, ff, success)
+    per_goal = goal_scores(grid, ii, ff, gg, success)
     return Evaluation(curves=curves, auc=m, per_instance=per_instance, per_object=per_object,
                       forces=tuple(grid.tolist()), episodes=int(success.size),
                       wall_s=time.perf_counter() - t0, level=task.config.level,
                       metric_version=task.config.metric_version, goals=int(goals), seed=seed,
-                      diverged=diverged)
+                      diverged=diverged, per_goal=tuple(per_goal.tolist()),
+                      force_onset_s=float(task.config.force_onset_s),
+                      ablate=tuple(task.config.ablate))
+
+
+def goal_scores(forces: Sequence[float] | np.ndarray, instance: np.ndarray,
+                force_index: np.ndarray, goal: np.ndarray, success: np.ndarray) -> np.ndarray:
+    """M of each goal index [%], [G]: per instance the AUC of its single-episode curve at that
+    goal, averaged over the instances; the mean over goals is the evaluation's M.
+
+    Args:
+      forces: the force grid [N], [K].
+      instance, force_index, goal: each episode's instance, force index and goal index, [E];
+        every (instance, goal) needs one episode at every force.
+      success: each episode's outcome (bool), [E].
+    """
+    grid = check_force_grid(forces)
+    instance, force_index, goal = (np.asarray(a, dtype=int) for a in
+                                   (instance, force_index, goal))
+    inst = np.unique(instance)
+    goals = np.unique(goal)
+    table = np.full((inst.size, goals.size, grid.size), np.nan)
+    table[np.searchsorted(inst, instance), np.searchsorted(goals, goal), force_index] = (
+        np.asarray(success, dtype=float))
+    if np.isnan(table).any():
+        raise SimError("goal_scores needs one episode per instance, goal and force level")
+    s = table
+    area = np.sum(0.5 * (s[..., 1:] + s[..., :-1]) * np.diff(grid), axis=-1) / grid[-1]
+    return 100.0 * area.mean(axis=0)
+
+
+def paired_difference(a: Evaluation, b: Evaluation) -> dict[str, Any]:
+    """M(B) - M(A) with its paired standard error over goal indices.
+
+    Both evaluations must have run the same episodes: the same metric version, seed, goals,
+    force grid and instances (every design sees the same starts, goals and force directions
+    at a seed), so d_g = M_g(B) - M_g(A) are paired and diff_se = sd(d_g) / sqrt(G).
+    Returns `{"auc_a", "auc_b", "diff", "diff_se", "diff_ci95", "goals", "episodes"}`
+    (`episodes`: per design).
+    """
+    for name in ("metric_version", "seed", "goals", "forces"):
+        if getattr(a, name) != getattr(b, name):
+            raise SimError(f"paired comparison needs the same {name}: "
+                           f"{getattr(a, name)!r} vs {getattr(b, name)!r}")
+    if list(a.per_instance) != list(b.per_instance):
+        raise SimError("paired comparison needs the same object instances: "
+                       f"{', '.join(a.per_instance)} vs {', '.join(b.per_instance)}")
+    d = np.asarray(b.per_goal) - np.asarray(a.per_goal)
+    diff, se = mean_se(d)
+    finite = math.isfinite(se)
+    return {"auc_a": round(a.auc, 4), "auc_b": round(b.auc, 4), "diff": round(diff, 4),
+            "diff_se": round(se, 4) if finite else None,
+            "diff_ci95": ([round(diff - CI95_Z * se, 4), round(diff + CI95_Z * se, 4)]
+                          if finite else None),
+            "goals": a.goals, "episodes": a.episodes}
 
 
 def score(instances: Sequence[InstanceSpec], forces: Sequence[float] | np.ndarray,
