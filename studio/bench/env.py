@@ -8,7 +8,9 @@ what the task adds (observations, action mapping, rewards, the MLP). Rounds alte
 busy shared machine slows both sides alike; `ratio` is the median over rounds of
 raw time / policy time (1.0: the policy loop costs nothing on top of the physics).
 `eval_wall_s` is one design's full metric evaluation (18 instances x 11 forces x
-DEFAULT_GOALS) with the same MLP.
+DEFAULT_GOALS, the default task) with `--eval-policy` (default the scripted grasp, whose
+grasps and holds are the contacts a real score pays for; `mlp` is the same MLP), with its M
+and `auc_se`.
 """
 
 from __future__ import annotations
@@ -38,11 +40,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="MLP hidden widths (default 256 256, a PPO policy's size)")
     parser.add_argument("--skip-eval", action="store_true",
                         help="do not time the full metric evaluation")
+    parser.add_argument("--eval-policy", choices=("scripted", "mlp"), default="scripted",
+                        help="policy of the timed full metric (default scripted)")
 
 
 def measure(design_ref: str = "v5", envs: int = 576, rounds: int = 5, steps: int = 10,
             threads: int = 2, torch_threads: int = 1, hidden: tuple[int, ...] = (256, 256),
-            skip_eval: bool = False) -> dict[str, Any]:
+            skip_eval: bool = False, eval_policy: str = "scripted") -> dict[str, Any]:
     """The figures `studio bench env --json` prints."""
     import torch
 
@@ -96,10 +100,18 @@ def measure(design_ref: str = "v5", envs: int = 576, rounds: int = 5, steps: int
         "replay_max_diff": diff,
     }
     if not skip_eval:
-        ev = evaluate(task, policy, nthread=threads)
+        if eval_policy == "scripted":
+            from studio.policies.builtin import ScriptedPolicy
+
+            ev = evaluate(task, ScriptedPolicy(task), nthread=threads)
+        else:
+            ev = evaluate(task, policy, nthread=threads)
+        doc["eval_policy"] = eval_policy
         doc["eval_wall_s"] = round(ev.wall_s, 2)
         doc["eval_episodes"] = ev.episodes
         doc["eval_goals"] = DEFAULT_GOALS
+        doc["eval_auc"] = round(ev.auc, 4)
+        doc["eval_auc_se"] = round(ev.auc_se, 4)
     doc.update({
         "design": design.name, "envs": envs, "threads": threads, "torch_threads": torch_threads,
         "hidden": list(hidden), "obs_dim": task.layout.obs_dim, "act_dim": task.layout.act_dim,
@@ -113,4 +125,4 @@ def measure(design_ref: str = "v5", envs: int = 576, rounds: int = 5, steps: int
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     return measure(args.design, args.envs, args.rounds, args.steps, args.threads,
-                   args.torch_threads, tuple(args.hidden), args.skip_eval)
+                   args.torch_threads, tuple(args.hidden), args.skip_eval, args.eval_policy)

@@ -34,10 +34,10 @@ from studio.task.spaces import check_layout
 
 __all__ = ["DEFAULT_GOALS", "Evaluation", "evaluate", "goal_scores", "paired_difference", "score"]
 
-DEFAULT_GOALS = 8
-"""Episodes per instance and force level by default (the paper: 256); sized so one design's
-full evaluation (18 instances x 11 forces x 8 goals = 1584 episodes) fits a minute on 2 cores."""
-
+DEFAULT_GOALS = 16
+"""Episodes per instance and force level by default (the paper: 256): 18 x 11 x 16 = 3,168
+episodes of 5 s. The sizing (auc_se against wall time on 2 cores, and why 1.0 point needs
+more) is in docs/task-and-metric.md#noise-standard-error-and-paired-comparison."""
 
 
 @dataclass(frozen=True)

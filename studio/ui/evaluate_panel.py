@@ -132,8 +132,9 @@ class EvaluatePanel:
         self.plot.data = (forces, success)
         self.plot.visible = True
         objects = " · ".join(f"{k} {v:.1f}" for k, v in doc["per_object"].items())
+        se = f" ± {doc['auc_se']:.1f}" if doc.get("auc_se") is not None else ""
         self.result.content = (
-            f"**{name}: M = {doc['auc']:.1f} %**, S(0) = {doc['success_at_zero']:.2f}, "
+            f"**{name}: M = {doc['auc']:.1f}{se} %**, S(0) = {doc['success_at_zero']:.2f}, "
             f"{doc['episodes']} episodes in {wall_s:.0f} s.\n\nPer object M [%]: {objects}\n\n"
             f"`{doc['metric_version']}`")
 
