@@ -64,7 +64,12 @@ def measure(design_ref: str = "v5", envs: int = 576, rounds: int = 5, steps: int
     inst = np.repeat(np.arange(n_inst), -(-envs // n_inst))[:envs]  # contiguous per instance
     force = np.random.default_rng(0).uniform(0.0, 1.0, envs)
     policy = MLPPolicy(task.layout, tuple(hidden), seed=0)
-    env = TaskEnv(task, inst, force, seed=0, nthread=threads, auto_reset=False)
+    # The stepping rounds hold the force on from the first step (onset 0), so the raw replay
+    # applies exactly the env's force; the timed full metric below uses the default task.
+    from studio.task.definition import TaskConfig
+
+    stepping = Task(task.scene, TaskConfig(force_onset_s=0.0), task.objects, design)
+    env = TaskEnv(stepping, inst, force, seed=0, nthread=threads, auto_reset=False)
     raw = BatchedSim(task.scene.models, inst, task.nstep, threads)
     obs = env.observe()
     for _ in range(2):  # warm-up: thread pools, torch kernels
