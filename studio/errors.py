@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-__all__ = ["DesignError", "ExportError", "SearchError", "SimError", "StudioError"]
+__all__ = ["DesignError", "ExportError", "InfeasibleDesignError", "SearchError", "SimError",
+           "StudioError"]
 
 
 class StudioError(Exception):
@@ -11,6 +12,11 @@ class StudioError(Exception):
 
 class DesignError(StudioError, ValueError):
     """A design parameter or design file is invalid; the message names what and what is allowed."""
+
+
+class InfeasibleDesignError(DesignError):
+    """A design whose fingers overlap each other (studio.geometry.interference); the message
+    names the two fingers, the pose and the shared volume."""
 
 
 class ExportError(StudioError):

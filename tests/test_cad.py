@@ -193,3 +193,39 @@ def test_fingertip_shapes_differ_and_end_at_length(tip):
 def test_print_parts_sit_on_the_bed():
     for name, solid in print_parts(PRESETS["v7"]).items():
         assert solid.bounding_box()[2] == pytest.approx(0.0, abs=1e-9), name
+
+
+# ---- the rounded look (docs/cad.md): phalanx edges and the palm face's edge --------------
+
+
+@pytest.mark.parametrize("preset", ["v5", "v6"])
+def test_phalanx_section_is_rounded_and_keeps_its_size(preset):
+    from studio.geometry.finger import finger
+
+    d = PRESETS[preset]
+    r, w, t = L.PHALANX_EDGE_RADIUS, d.finger_width, d.finger_thickness
+    upright = finger(d).rotate((90.0, 0.0, 0.0))  # Y' -> z
+    for at in (0.5 * d.proximal_length, d.proximal_length + 0.5 * d.middle_length):
+        section = upright.slice(at)
+        x0, y0, x1, y1 = section.bounds()
+        assert (x1 - x0, y1 - y0) == pytest.approx((w, t), abs=1e-6)
+        outer = max(section.decompose(), key=lambda s: s.area())  # bores are holes in it
+        full = abs(outer.hull().area())
+        # w x t less the four corners a radius r takes off; the polygon of each quarter
+        # circle (4 edges at 32 segments) takes 0.08 mm^2 more
+        assert full == pytest.approx(w * t - (4.0 - math.pi) * r * r, abs=0.4)
+
+
+def test_palm_face_edge_is_rounded_and_the_back_face_is_not():
+    from studio.geometry.palm import plate
+
+    d = PRESETS["v5"]
+    mesh = to_trimesh(plate(d))
+    hw, h, re = 0.5 * d.palm_width, d.palm_height, L.PALM_EDGE_RADIUS
+    face = mesh.vertices[np.abs(mesh.vertices[:, 2]) < 1e-6]  # the palm face, z = 0
+    assert face[:, 0].max() == pytest.approx(hw - re, abs=1e-6)
+    assert face[:, 1].min() == pytest.approx(re, abs=1e-6)
+    assert face[:, 1].max() == pytest.approx(h - re, abs=1e-6)
+    back = mesh.vertices[np.abs(mesh.vertices[:, 2] + L.PALM_THICKNESS) < 1e-6]
+    assert back[:, 0].max() == pytest.approx(hw, abs=1e-6)
+    assert mesh.is_watertight

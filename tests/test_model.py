@@ -142,3 +142,84 @@ def test_write_mjcf_loads_with_plain_mujoco(tmp_path) -> None:
     assert names == [built.body(i).name for i in range(built.nbody)]
     assert loaded.body_mass == pytest.approx(built.body_mass, rel=1e-5)  # 6-digit XML
     assert loaded.geom_size == pytest.approx(built.geom_size, abs=1e-7)
+
+
+# ---- collision shapes against the CAD, by cross-sections ----------------------------------
+def _outer_contour(solid, at: float) -> np.ndarray:
+    """Outer contour (N, 2) of the section of `solid` by the plane y = at, as (x, -z)."""
+    polys = solid.rotate((90.0, 0.0, 0.0)).slice(at).to_polygons()  # Rx(90): y -> z, z -> -y
+
+    def area(p: np.ndarray) -> float:
+        x, y = p[:, 0], p[:, 1]
+        return 0.5 * abs(float(np.dot(x, np.roll(y, 1)) - np.dot(y, np.roll(x, 1))))
+
+    return max((np.asarray(p, dtype=float) for p in polys), key=area)
+
+
+def _to_outline(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Distance of each point (N, 2) to the closed polyline `poly` (M, 2) [mm]."""
+    a, b = poly, np.roll(poly, -1, axis=0)
+    ab = b - a  # (M, 2)
+    t = np.clip(((points[:, None, :] - a) * ab).sum(-1) / (ab * ab).sum(-1), 0.0, 1.0)
+    near = a + t[..., None] * ab  # (N, M, 2)
+    return np.linalg.norm(points[:, None, :] - near, axis=-1).min(axis=1)
+
+
+def _dense(poly: np.ndarray, step: float = 0.05) -> np.ndarray:
+    out = []
+    for a, b in zip(poly, np.roll(poly, -1, axis=0), strict=True):
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
+        out.append(a + (b - a) * np.linspace(0.0, 1.0, n, endpoint=False)[:, None])
+    return np.vstack(out)
+
+
+def _hausdorff(poly: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+    """Two-sided Hausdorff distance between a closed polygon and a rectangle's outline [mm]."""
+    rect = np.array([lo, [hi[0], lo[1]], hi, [lo[0], hi[1]]])
+    return float(max(_to_outline(_dense(poly), rect).max(),
+                     _to_outline(_dense(rect), poly).max()))
+
+
+SECTION_DESIGNS = list(PRESETS.values()) + RANDOM[:9]
+
+
+@pytest.mark.parametrize("design", SECTION_DESIGNS, ids=[d.name for d in SECTION_DESIGNS])
+def test_phalanx_collision_boxes_follow_the_rounded_cad_within_1mm(design: HandDesign) -> None:
+    from studio.geometry.finger import finger
+
+    model = hand_spec(design, mount=False).compile()
+    solid = finger(design)  # finger frame: Y' along the finger, Z' toward the pad
+    off = L.joint_offsets(design)
+    body_y = {"proximal": 0.0, "middle": off["pip"], "distal": off["dip"]}
+    corner = (np.sqrt(2.0) - 1.0) * L.PHALANX_EDGE_RADIUS  # box corner to the rounded edge
+    for link, y0 in body_y.items():
+        geom = model.geom(f"index_{link}")
+        centre, half = geom.pos / MM, geom.size / MM
+        assert geom.quat == pytest.approx([1.0, 0.0, 0.0, 0.0])
+        at = y0 + centre[1]  # the middle of the box along the finger
+        lo = np.array([centre[0] - half[0], -(centre[2] + half[2])])
+        hi = np.array([centre[0] + half[0], -(centre[2] - half[2])])
+        dist = _hausdorff(_outer_contour(solid, at), lo, hi)
+        assert dist <= 1.0, (link, dist)
+        assert dist == pytest.approx(corner, abs=0.01), link  # the CAD section is rounded
+
+
+@pytest.mark.parametrize("preset", ["v5", "v6"])
+def test_palm_plate_collision_box_follows_the_cad_within_1mm(preset: str) -> None:
+    from studio.geometry.palm import plate
+
+    design = PRESETS[preset]
+    model = hand_spec(design, mount=False).compile()
+    geom = model.geom("palm_plate")
+    centre, half = geom.pos / MM, geom.size / MM
+    solid = plate(design)
+    corner = (np.sqrt(2.0) - 1.0) * L.PALM_EDGE_RADIUS  # only the palm face's edge is rounded
+    # across the plate at mid height (section in x, -z) and along it at mid width (y, -z)
+    across = _outer_contour(solid, centre[1])
+    dist = _hausdorff(across, np.array([centre[0] - half[0], -(centre[2] + half[2])]),
+                      np.array([centre[0] + half[0], -(centre[2] - half[2])]))
+    assert dist == pytest.approx(corner, abs=0.01) and dist <= 1.0
+    along = _outer_contour(solid.rotate((0.0, 0.0, -90.0)), -centre[0])  # x -> -y, y -> x
+    dist = _hausdorff(along, np.array([centre[1] - half[1], -(centre[2] + half[2])]),
+                      np.array([centre[1] + half[1], -(centre[2] - half[2])]))
+    assert dist == pytest.approx(corner, abs=0.01) and dist <= 1.0

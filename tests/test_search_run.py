@@ -84,7 +84,7 @@ def _fake_transfer(source, source_policy, target, out_dir, config, *, progress_f
     return records
 
 
-CRASH = {"chain:2": 0}
+CRASH = {"chain:3": 0}
 """Candidates whose first try raises (an unexpected error, like a dead worker)."""
 
 
@@ -139,9 +139,10 @@ def test_algorithm_1_with_a_stand_in_simulation(tmp_path, seed_policies):
         _no_duplicates_and_sound(store)
         designs, cands = store.designs().set_index("id", drop=False), store.candidates()
         stones = designs[designs.kind == "stone"]
-        assert len(cands) == 6 and set(cands.status) <= {"done", "abandoned"}
+        assert len(cands) == 6 and set(cands.status) <= {"done", "abandoned", "infeasible"}
         # every stone with M > q joins the pool; bad ones are kept with their scores
         assert (stones.in_pool == (stones.auc >= FAKE["q"])).all()
+        cands = cands[cands.status != "infeasible"]  # never run (test_infeasible_candidates...)
         assert 0 < stones.in_pool.sum() < len(stones)
         assert summary["pool_size"] == 2 + stones.in_pool.sum()
         for c in cands.itertuples():
@@ -167,6 +168,47 @@ def test_algorithm_1_with_a_stand_in_simulation(tmp_path, seed_policies):
             else:
                 assert (chain.status.iloc[-2:] == "failed").all()  # 2 failures in a row
         assert summary["best"]["auc"] == pytest.approx(designs.auc.max())
+
+
+def test_infeasible_candidates_are_recorded_and_never_pooled(tmp_path, seed_policies):
+    from studio.geometry.interference import Interference, Overlap, interference
+
+    # Near v3/v5, fingers whose yaws turn toward each other overlap: with FAKE's seed some
+    # candidates are infeasible by the real check.
+    summary = run_search(tmp_path / "run", _config(seed_policies, **FAKE), worker_fn=fake_worker)
+    with RunStore.open(tmp_path / "run") as store:
+        _no_duplicates_and_sound(store)
+        cands, designs = store.candidates(), store.designs()
+        bad = cands[cands.status == "infeasible"]
+        assert 0 < len(bad) < len(cands)
+        assert summary["candidates"]["infeasible"] == len(bad)
+        for c in bad.itertuples():
+            check = interference(HandDesign.from_parameters(c.parameters))
+            assert not check.feasible and c.error == check.describe()
+            assert c.error.startswith("fingers ") and " overlap by " in c.error
+            assert store.stones(c.id).empty  # no chain was run for it
+        for c in cands[cands.status != "infeasible"].itertuples():
+            assert interference(HandDesign.from_parameters(c.parameters)).feasible
+        for d in designs[designs.in_pool == 1].itertuples():
+            assert interference(HandDesign.from_parameters(d.parameters)).feasible
+
+    # A stone on the way whose fingers overlap is kept with its score but never pooled, even
+    # when it scores above q (a stand-in check passes candidates, named c<i>, and fails
+    # every stone, named c<i>s<k>).
+    def check(design):
+        if "s" not in design.name:
+            return interference(design)
+        return Interference((Overlap("index", "middle", 100.0, 0.0),))
+
+    with mock.patch("studio.search.algorithm.interference", check):
+        run_search(tmp_path / "run2", _config(seed_policies, **FAKE), worker_fn=fake_worker)
+    with RunStore.open(tmp_path / "run2") as store:
+        designs = store.designs()
+        stones = designs[designs.kind == "stone"]
+        assert len(stones) and (stones.auc >= FAKE["q"]).any()
+        assert not stones.in_pool.any()
+        assert store.summary()["pool_size"] == 2  # the seeds only
+        assert "fingers overlap: not pooled" in " ".join(store.events().message)
 
 
 def test_stop_and_resume_give_the_uninterrupted_run(tmp_path, seed_policies):
@@ -200,13 +242,13 @@ def test_stop_and_resume_give_the_uninterrupted_run(tmp_path, seed_policies):
 
 
 def test_a_crashed_chain_is_retried_from_its_last_stone(tmp_path, seed_policies):
-    CRASH["chain:2"] = 1
+    CRASH["chain:3"] = 1
     s = run_search(tmp_path / "run", _config(seed_policies, **FAKE), worker_fn=fake_worker)
-    assert CRASH["chain:2"] == 2 and s["status"] == "finished"
+    assert CRASH["chain:3"] == 2 and s["status"] == "finished"
     with RunStore.open(tmp_path / "run") as store:
         _no_duplicates_and_sound(store)
         retries = store.events().query("kind == 'retry'").message.tolist()
-        assert retries == ["chain:2: RuntimeError: worker lost; try 2 of 3"]
+        assert retries == ["chain:3: RuntimeError: worker lost; try 2 of 3"]
 
 
 def test_a_stone_cut_short_by_a_stop_is_done_again_on_resume(tmp_path, seed_policies):

@@ -8,6 +8,8 @@ import json
 
 BENCHES = {
     "cad": "full rebuild of every part to triangle meshes, and how it grows with resolution",
+    "feasibility": "feasible fraction of random in-box designs and the time of one "
+                    "interference check",
     "env": "batched task stepping with a torch policy against raw MuJoCo stepping",
     "ui": "slider change in headless Chromium -> updated CAD meshes sent to the browser",
     "gallery": "a 500-design run store: new best design committed -> its gallery card in "

@@ -72,6 +72,9 @@ def run(args: argparse.Namespace) -> int:
     if args.threads is not None and args.threads < 1:
         raise SimError(f"--threads {args.threads}: need at least 1")
     design = resolve_design(args.design)
+    from studio.geometry.interference import check_feasible
+
+    check_feasible(design)  # fingers that overlap each other: refused, one line
     config = TaskConfig(level=args.level, actuation=args.actuation)
     task = Task.for_design(design, config, objects=args.object, scales=args.scale)
     if args.policy == "auto":

@@ -36,6 +36,8 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
                    help="circular resolution, a multiple of 4 (default 32)")
     p.add_argument("--actuation", choices=ACTUATIONS, default="joint",
                    help="MJCF actuation: 16 joint servos or 12 tendon actuators")
+    p.add_argument("--allow-overlap", action="store_true",
+                   help="export a design whose fingers overlap each other (refused otherwise)")
     p.set_defaults(func=run)
 
 
@@ -62,6 +64,10 @@ def run(args: argparse.Namespace) -> int:
     from studio.geometry.primitives import check_segments
 
     check_segments(args.segments)
+    if not args.allow_overlap:
+        from studio.geometry.interference import check_feasible
+
+        check_feasible(design, hint="; --allow-overlap exports it anyway")
     written: list[Path] = []
     if args.out is not None and fmt == "mjcf":
         from studio.model.mjcf import write_mjcf
@@ -102,3 +108,5 @@ def _print_report(doc: dict) -> None:
               f"{str(r['watertight'] and r['winding_consistent']):>11}{crease:>10}")
     walls = ", ".join(f"{k} {v:.2f}" for k, v in doc["crease_walls_mm"].items())
     print(f"total mass {doc['total_mass_g']:.1f} g; crease walls (mm): {walls}")
+    check = doc["interference"]
+    print(("" if check["feasible"] else "INFEASIBLE: ") + check["message"])

@@ -118,7 +118,8 @@ def _list_row(folder: Path) -> dict[str, Any]:
         s = store.summary()
     c = s["candidates"]
     return {"run_dir": s["run_dir"], "status": s["status"],
-            "candidates_done": c["done"] + c["abandoned"] + c["failed"], "N": c["total"],
+            "candidates_done": c["done"] + c["abandoned"] + c["failed"] + c["infeasible"],
+            "N": c["total"],
             "designs_evaluated": s["designs_evaluated"], "pool_size": s["pool_size"],
             "best_auc": None if s["best"] is None else s["best"]["auc"],
             "updated_at": s["updated_at"]}
@@ -128,7 +129,8 @@ def _print_show(s: dict[str, Any], events: Any) -> None:
     c = s["candidates"]
     print(f"run {s['run_dir']}: {s['status']}" + (f" ({s['reason']})" if s["reason"] else ""))
     print(f"  candidates {c['sampled']}/{c['total']} sampled: done {c['done']}, abandoned "
-          f"{c['abandoned']}, failed {c['failed']}, running {c['running']}")
+          f"{c['abandoned']}, failed {c['failed']}, infeasible {c['infeasible']}, "
+          f"running {c['running']}")
     print(f"  designs evaluated {s['designs_evaluated']}, pool {s['pool_size']}")
     if s["best"] is not None:
         b = s["best"]

@@ -26,7 +26,10 @@ __all__ = [
     "FINGER_CLEARANCE",
     "JOINT_RANGES",
     "MCP_GAP",
+    "PALM_CORNER_RADIUS",
+    "PALM_EDGE_RADIUS",
     "PALM_THICKNESS",
+    "PHALANX_EDGE_RADIUS",
     "PLUG_LENGTH",
     "SOCKET_CLEARANCE",
     "SOCKET_WALL",
@@ -67,6 +70,17 @@ CHANNEL_DIAMETER = 1.6
 """Tendon channel diameter: a 0.8 mm braided line with clearance [mm]."""
 WEDGE_EDGE = 2.0
 """Thickness of the wedge fingertip's thin edge, flush with the pad face [mm]."""
+PHALANX_EDGE_RADIUS = 2.0
+"""(ours) Radius of the four long edges of the phalanx section (and of the tip's sides) [mm].
+
+The MuJoCo collision boxes keep the square section: their edges stand (sqrt 2 - 1) x 2 =
+0.83 mm outside the rounded CAD edge, inside the 1 mm the model follows the CAD by
+(docs/cad.md)."""
+PALM_CORNER_RADIUS = 4.0
+"""Radius of the palm plate's corners seen from the palm face [mm]."""
+PALM_EDGE_RADIUS = 2.0
+"""(ours) Radius of the palm face's perimeter edge; the back face (against the housing) stays
+flat at full width x height [mm]."""
 
 JOINT_RANGES: dict[str, tuple[float, float]] = {
     # (ours) Ranges of the printed creases in NinjaFlex Edge 83A [deg]: the MCP neck bends

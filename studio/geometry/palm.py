@@ -7,6 +7,8 @@ and a copy of it moved onto the plate, so the palm stays one solid.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from manifold3d import CrossSection, Manifold, OpType
 
@@ -14,7 +16,7 @@ from studio.design import FINGERS, HandDesign
 from studio.geometry import dimensions as L
 from studio.geometry.primitives import bore_segments, bore_z, box, place
 
-__all__ = ["HOUSING_HOLE_DIAMETER", "housing_holes", "palm"]
+__all__ = ["HOUSING_HOLE_DIAMETER", "housing_holes", "palm", "plate"]
 
 HOUSING_HOLE_DIAMETER = 3.2
 """Clearance hole for the M3 screws that fix the palm to the motor housing [mm]."""
@@ -92,15 +94,31 @@ def _exit_bore(bottom: np.ndarray, top: np.ndarray, r: float, segments: int) -> 
         .translate(tuple(bottom))
 
 
+def _corner_puck(segments: int) -> Manifold:
+    """One corner of the plate: a disc of radius PALM_CORNER_RADIUS from the back face to the
+    palm face, its top edge rounded with PALM_EDGE_RADIUS (a revolved profile)."""
+    rr, re, tp = L.PALM_CORNER_RADIUS, L.PALM_EDGE_RADIUS, L.PALM_THICKNESS
+    n = bore_segments(segments) // 4  # a 2 mm edge needs no more (as the small bores)
+    arc = [(rr - re + re * math.cos(0.5 * math.pi * i / n), -re + re * math.sin(
+        0.5 * math.pi * i / n)) for i in range(n + 1)]
+    profile = [(0.0, -tp), (rr, -tp), *arc, (0.0, 0.0)]
+    return Manifold.revolve(CrossSection([profile]), segments)
+
+
+def plate(design: HandDesign, segments: int = 32) -> Manifold:
+    """The palm plate: width x height x PALM_THICKNESS with rounded corners and a rounded
+    palm-face edge; the back face is flat and spans the full width x height [mm]."""
+    hw, h, rr = 0.5 * design.palm_width, design.palm_height, L.PALM_CORNER_RADIUS
+    puck = _corner_puck(segments)
+    corners = [(sx * (hw - rr), y) for sx in (-1, 1) for y in (rr, h - rr)]
+    return Manifold.batch_hull([puck.translate((x, y, 0.0)) for x, y in corners])
+
+
 def palm(design: HandDesign, segments: int = 32) -> Manifold:
     """The printable palm in the palm frame [mm]."""
-    hw, h, tp = 0.5 * design.palm_width, design.palm_height, L.PALM_THICKNESS
-    rr = 4.0  # corner radius of the plate
-    corners = [(sx * (hw - rr), y) for sx in (-1, 1) for y in (rr, h - rr)]
-    plate = Manifold.batch_hull(
-        [bore_z(x, y, -tp, 0.0, rr, segments) for x, y in corners]
-    )
-    solids, cuts = [plate], []
+    tp = L.PALM_THICKNESS
+    solids: list[Manifold] = [plate(design, segments)]
+    cuts: list[Manifold] = []
     for f in FINGERS:
         m = L.finger_frame(design, f).matrix()
         block, socket, envelope = (place(s, m) for s in _mount(design, f))

@@ -1,4 +1,5 @@
-"""Print report of a design's parts: volume, mass, bounding box, watertightness, crease walls."""
+"""Print report of a design's parts: volume, mass, bounding box, watertightness, crease walls,
+and whether any two fingers overlap (the interference check)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from manifold3d import Manifold
 from studio.design import HandDesign
 from studio.geometry import dimensions as L
 from studio.geometry.finger import finger
+from studio.geometry.interference import interference
 from studio.geometry.mesh import to_trimesh
 from studio.geometry.parts import MATERIALS, PART_MATERIAL
 
@@ -75,8 +77,13 @@ def part_report(name: str, solid: Manifold, thinnest: float | None) -> PartRepor
 
 
 def report(design: HandDesign, parts: dict[str, Manifold], segments: int = 32) -> dict:
-    """The `studio export --report` document."""
+    """The `studio export --report` document.
+
+    `interference` is `{"feasible", "message", "poses_deg", "overlaps"}`; the studio shows an
+    infeasible design's message in red.
+    """
     walls = crease_walls(design, segments)
+    check = interference(design)
     thinnest = round(min(walls.values()), 3)
     rows = [part_report(n, s, thinnest if n in ("index", "middle", "ring", "thumb") else None)
             for n, s in parts.items()]
@@ -87,6 +94,7 @@ def report(design: HandDesign, parts: dict[str, Manifold], segments: int = 32) -
         "parts": [asdict(r) for r in rows],
         "crease_walls_mm": {k: round(v, 3) for k, v in walls.items()},
         "total_mass_g": round(total, 2),
+        "interference": {**check.to_json(), "message": check.describe()},
     }
 
 

@@ -35,6 +35,7 @@ import pandas as pd
 
 from studio.design import Fingertip, HandDesign
 from studio.errors import SearchError
+from studio.geometry.interference import interference
 from studio.progress import Progress, ProgressFn
 from studio.search.chain import ChainTask, SeedTask, Task, run_task
 from studio.search.config import SearchConfig, config_from_json
@@ -43,6 +44,7 @@ from studio.search.lock import run_lock
 from studio.search.messages import Message, SeedScored, StoneDone, TaskDone
 from studio.search.operators import propose
 from studio.search.pool import create_run, design_json
+from studio.search.snapshot import ENDED
 from studio.search.store import RunStore, sha256_file
 from studio.search.transfer import stepping_stones
 from studio.task.auc import passes_q
@@ -179,6 +181,10 @@ class _Search:
         """The task that carries candidate `cid` on from its last recorded stone (None when
         its chain is over, which is then recorded)."""
         cand = self._candidate(cid)
+        check = interference(HandDesign.from_parameters(cand["parameters"], f"c{cid}"))
+        if not check.feasible:  # fingers overlap: recorded, never run, never pooled
+            self.store.finish_candidate(cid, "infeasible", check.describe())
+            return None
         stones = self.store.stones(cid)
         trailing = 0
         for status in reversed(stones.status.to_list()):
@@ -222,7 +228,9 @@ class _Search:
         cand = self._candidate(cid)
         prev = (self._design_row(cand["source_id"]) if k == 1
                 else self.store.stones(cid).set_index("stone").loc[k - 1])
-        in_pool = passes_q(rec.auc, self.config.transfer.q)
+        # A stone on the way may have overlapping fingers though both ends have not.
+        feasible = interference(HandDesign.from_parameters(rec.parameters, f"c{cid}s{k}")).feasible
+        in_pool = passes_q(rec.auc, self.config.transfer.q) and feasible
         rid, _ = self.store.add_design({
             "key": f"c{cid}:s{k}", "kind": "stone", "name": f"c{cid}s{k}", "candidate_id": cid,
             "stone": k, "source_id": int(cand["source_id"]), "parent_a": int(cand["parent_a"]),
@@ -234,7 +242,8 @@ class _Search:
             "policy": self._rel(rec.policy), "policy_sha256": msg.policy_sha256,
             "status": "passed" if rec.passed else "failed", "in_pool": in_pool,
         }, event=f"candidate {cid} stone {k}: M {rec.auc:.2f} %"
-                 + (" (joins the pool)" if in_pool else ""))
+                 + (" (joins the pool)" if in_pool else "")
+                 + ("" if feasible else " (fingers overlap: not pooled)"))
         self._progress(f"candidate {cid} stone {k}/{cand['stones_planned']}: M "
                        f"{rec.auc:.2f} %{', pooled' if in_pool else ''} (design #{rid})")
 
@@ -279,7 +288,7 @@ class _Search:
                    "search/pool_size": float(s["pool_size"])}
         if s["best"] is not None:
             metrics["search/best_auc"] = float(s["best"]["auc"])
-        self.progress_fn(Progress(c["done"] + c["abandoned"] + c["failed"], self.config.N,
+        self.progress_fn(Progress(sum(c[k] for k in ENDED), self.config.N,
                                   "candidates", metrics, message))
 
     def _candidate(self, cid: int) -> pd.Series:

@@ -17,6 +17,9 @@ import numpy as np
 from studio.design import HandDesign
 from studio.search.lock import is_running
 
+ENDED: tuple[str, ...] = ("done", "abandoned", "failed", "infeasible")
+"""Statuses of a candidate whose chain is over (infeasible: its fingers overlap, never run)."""
+
 __all__ = ["SNAPSHOT_COLUMNS", "Elite", "Progress", "RunSnapshot", "build_snapshot"]
 
 SNAPSHOT_COLUMNS = ("id", "key", "kind", "name", "candidate_id", "stone", "source_id", "lineage",
@@ -106,7 +109,7 @@ class RunSnapshot:
     N: int | None = None
     """Candidates the run samples in all."""
     candidates_done: int = 0
-    """Candidates whose chain ended (done, abandoned or failed)."""
+    """Candidates whose chain ended (done, abandoned, failed or infeasible)."""
     candidates_running: int = 0
     """Candidates whose chain is under way."""
     designs_evaluated: int = 0
@@ -175,7 +178,7 @@ def build_snapshot(run_dir: Path, name: str | None, meta: dict[str, Any],
                 tuple(json.loads(vector)) if vector else ()))
     elites.sort(key=lambda e: (e.auc is None, -(e.auc or 0.0), e.id))
     config = meta.get("config") or {}
-    done = sum(int(by_status.get(k, 0)) for k in ("done", "abandoned", "failed"))
+    done = sum(int(by_status.get(k, 0)) for k in ENDED)
     return RunSnapshot(
         name=name or run_dir.name, run_dir=run_dir, status=status, reason=reason,
         N=config.get("N"), candidates_done=done,

@@ -11,7 +11,8 @@ Tables (JSON in TEXT columns; vectors are normalized, `SEARCH_NAMES` order):
   pid, host, created_at, updated_at.
 - `candidates`: id (Algorithm 1's i), parent_a, parent_b, source_id (designs.id), vector,
   parameters, distance (normalized, to the source), stones_planned, status
-  (running | done | abandoned | failed), error, created_at, finished_at.
+  (running | done | abandoned | failed | infeasible: its fingers overlap, never run), error,
+  created_at, finished_at.
 - `designs`: id, key, kind (seed | stone), name, candidate_id, stone (1 = first step; the last
   stone of a finished chain is the candidate; 0 for seeds), source_id, parent_a, parent_b,
   lineage (ids whose policies this one descends from, root first), vector, parameters, auc
@@ -36,7 +37,7 @@ import pandas as pd
 
 from studio.errors import SearchError
 from studio.search.lock import is_running
-from studio.search.snapshot import SNAPSHOT_COLUMNS, RunSnapshot, build_snapshot
+from studio.search.snapshot import ENDED, SNAPSHOT_COLUMNS, RunSnapshot, build_snapshot
 
 __all__ = ["SCHEMA_VERSION", "STATUSES", "STORE_FILE", "RunStore", "sha256_file"]
 
@@ -326,7 +327,7 @@ class RunStore:
             "designs_evaluated": int(evaluated), "pool_size": int(pool),
             "candidates": {"total": config.get("N"), "sampled": sum(by_status.values()),
                            **{k: int(by_status.get(k, 0))
-                              for k in ("running", "done", "abandoned", "failed")}},
+                              for k in ("running", *ENDED)}},
             "best": None if best.empty else _brief(best.iloc[0]),
             "seeds": [{"id": int(r.id), "name": r.name,
                        "auc": None if pd.isna(r.auc) else float(r.auc)}

@@ -108,4 +108,8 @@ def report_markdown(doc: dict) -> str:
     rows.append(f"Total {doc['total_mass_g']:.0f} g. Thinnest crease wall "
                 f"{min(walls.values()):.2f} mm (MCP {walls['mcp']:.2f}, PIP {walls['pip']:.2f}, "
                 f"DIP {walls['dip']:.2f}). NinjaFlex Edge 1.19 g/cm³, PLA 1.24 g/cm³.")
+    check = doc.get("interference")
+    if check is not None and not check["feasible"]:  # shown in red: the design cannot be built
+        rows.insert(0, f'<span style="color:#d0021b"><b>Infeasible:</b> {check["message"]}'
+                       '</span>\n')
     return "\n".join(rows)
