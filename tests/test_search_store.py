@@ -95,7 +95,7 @@ def test_dataframe_reads_decode_json(store):
     assert (s["status"], s["designs_evaluated"], s["pool_size"]) == ("stopped", 2, 2)
     assert s["best"]["auc"] == 40.0 and s["best"]["id"] == 3
     assert s["candidates"] == {"total": 2, "sampled": 1, "running": 1, "done": 0,
-                               "abandoned": 0, "failed": 0}
+                               "abandoned": 0, "failed": 0, "infeasible": 0}
 
 
 def test_integrity_check(store):

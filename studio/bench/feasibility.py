@@ -21,10 +21,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
 
 
-def _timed(design: HandDesign) -> tuple[float, Interference]:
-    t0 = time.perf_counter()
+def _timed(design: HandDesign) -> tuple[float, float, Interference]:
+    """(wall ms, CPU ms of the process, result) of one uncached check."""
+    t0, c0 = time.perf_counter(), time.process_time()
     result = interference(design, cache=False)
-    return (time.perf_counter() - t0) * 1e3, result
+    return (time.perf_counter() - t0) * 1e3, (time.process_time() - c0) * 1e3, result
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -32,15 +33,16 @@ def run(args: argparse.Namespace) -> dict:
     designs = [HandDesign.from_normalized(rng.random(len(SEARCH_NAMES)),
                                           fingertip=FINGERTIPS[k % 3], name=f"random{k}")  # type: ignore[arg-type]
                for k in range(args.designs)]
-    times, feasible, at_rest, volumes = [], 0, 0, []
+    times, cpu, feasible, at_rest, volumes = [], [], 0, 0, []
     for d in designs:
-        ms, res = _timed(d)
+        ms, cpu_ms, res = _timed(d)
         times.append(ms)
+        cpu.append(cpu_ms)
         feasible += res.feasible
         at_rest += not any(o.abduction_deg == 0.0 for o in res.overlaps)
         if res.worst is not None:
             volumes.append(res.worst.volume_mm3)
-    preset_ms = {k: round(_timed(d)[0], 2) for k, d in PRESETS.items()}
+    presets = {k: _timed(d) for k, d in PRESETS.items()}
     n = len(designs)
     return {
         "designs": n,
@@ -50,6 +52,9 @@ def run(args: argparse.Namespace) -> dict:
         "worst_overlap_mm3_median": round(float(np.median(volumes)), 1) if volumes else None,
         "check_ms_median": round(float(np.median(times)), 2),
         "check_ms_p90": round(float(np.percentile(times, 90)), 2),
-        "preset_check_ms": preset_ms,
+        "check_cpu_ms_median": round(float(np.median(cpu)), 2),
+        "preset_check_ms": {k: round(v[0], 2) for k, v in presets.items()},
+        "preset_check_cpu_ms": {k: round(v[1], 2) for k, v in presets.items()},
+        "presets_feasible": all(v[2].feasible for v in presets.values()),
         "cpus": os.cpu_count(),
     }

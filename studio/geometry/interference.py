@@ -147,8 +147,8 @@ def _check(design: HandDesign, segments: int) -> Interference:
         poses = {f: (m, m @ _rot_z(deg)) for f, m in frames.items()}
         whole: dict[str, Manifold] = {}
         for f, g in itertools.combinations(FINGERS, 2):
-            # Upper bound: the sum over root and rest of each (more than the union's share
-            # where a turned rest swings into its own root, at the neck).
+            # Upper bound: the sum over root and rest of each (at rest the exact share; when
+            # abducted, more where a turned rest swings into its own root at the neck).
             meeting = [(i, j) for i, j in itertools.product(range(2), range(2))
                        if not _apart(_Part(boxes[i], poses[f][i]), _Part(boxes[j], poses[g][j]))]
             bound = sum(float((place(outer[i], poses[f][i]) ^ place(outer[j], poses[g][j]))
@@ -156,10 +156,16 @@ def _check(design: HandDesign, segments: int) -> Interference:
             if bound <= OVERLAP_TOLERANCE_MM3:
                 continue  # the printed fingers, inside their envelopes, share even less
             printed = printed or _halves(finger(design, segments))
-            for h in (f, g):
-                if h not in whole:
-                    whole[h] = place(printed[0], poses[h][0]) + place(printed[1], poses[h][1])
-            volume = float((whole[f] ^ whole[g]).volume())
+            if deg == 0.0:  # at rest root and rest do not overlap: the shares add up
+                volume = sum(float((place(printed[i], poses[f][i])
+                                    ^ place(printed[j], poses[g][j])).volume())
+                             for i, j in meeting)
+            else:
+                for h in (f, g):
+                    if h not in whole:
+                        whole[h] = (place(printed[0], poses[h][0])
+                                    + place(printed[1], poses[h][1]))
+                volume = float((whole[f] ^ whole[g]).volume())
             if volume > OVERLAP_TOLERANCE_MM3:
                 found.append(Overlap(f, g, volume, float(deg)))
     found.sort(key=lambda o: (o.abduction_deg != 0.0, -o.volume_mm3))
