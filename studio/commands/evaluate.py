@@ -104,6 +104,9 @@ def evaluate_design(args: argparse.Namespace, design_ref: str, desc: str = "eval
     if args.threads is not None and args.threads < 1:
         raise SimError(f"--threads {args.threads}: need at least 1")
     design = resolve_design(design_ref)
+    from studio.geometry.interference import check_feasible
+
+    check_feasible(design)  # fingers that overlap each other: refused, one line
     config = task_config(args)
     task = Task.for_design(design, config, objects=args.object, scales=args.scale)
     policy_ref = args.policy
