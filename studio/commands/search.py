@@ -10,11 +10,9 @@ from typing import Any
 from studio.errors import SearchError
 from studio.progress import Progress
 from studio.search.config import EXECUTORS, SEARCH_BUDGETS
+from studio.search.runner import START_WAIT_S
 
-__all__ = ["START_WAIT_S", "add_parser", "run"]
-
-START_WAIT_S = 300.0
-"""How long `--background` waits for the run process to take its run's lock [s]."""
+__all__ = ["add_parser", "run"]
 
 
 def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:

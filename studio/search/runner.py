@@ -31,6 +31,10 @@ __all__ = ["LOG_FILE", "run_foreground", "start_run", "stop_run"]
 LOG_FILE = "run.log"
 
 
+START_WAIT_S = 300.0
+"""How long a background start waits for its process to hold the run lock [s]."""
+
+
 def start_run(run_dir: str | Path, config: SearchConfig | None = None, *, resume: bool = False,
               executor: str | None = None, workers: int | None = None,
               address: str | None = None, wait_s: float = 0.0) -> subprocess.Popen[bytes]:

@@ -202,22 +202,22 @@ class RunsWatcher:
 
     def launch(self, name: str, config: SearchConfig) -> subprocess.Popen[bytes]:
         """Start a new run `name` in a detached process (refused if the name is taken)."""
-        from studio.search.runner import start_run
+        from studio.search.runner import START_WAIT_S, start_run
 
         folder = self.run_dir(name)
         if (folder / STORE_FILE).exists():
             raise SearchError(f"a run named {name!r} exists already in {str(self.runs_dir)!r}; "
                               f"choose another name")
-        proc = start_run(folder, config)
+        proc = start_run(folder, config, wait_s=START_WAIT_S)  # a refused start: one line
         self._procs.append(proc)
         self.kick()
         return proc
 
     def resume(self, name: str) -> subprocess.Popen[bytes]:
         """Continue a stopped or failed run in a detached process."""
-        from studio.search.runner import start_run
+        from studio.search.runner import START_WAIT_S, start_run
 
-        proc = start_run(self.run_dir(name), resume=True)
+        proc = start_run(self.run_dir(name), resume=True, wait_s=START_WAIT_S)
         self._procs.append(proc)
         self.kick()
         return proc
