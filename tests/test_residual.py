@@ -84,8 +84,9 @@ def test_training_a_residual_writes_its_base_and_fine_tuning_keeps_it(tmp_path):
     first = train_design(PRESETS["v5"], tmp_path / "a.pt", "tiny")
     doc = torch.load(first.policy_path, weights_only=True)
     assert doc["base"] == "scripted" and doc["residual_scale"] == {"mount": 0.25, "hand": 0.1}
-    # The residual starts from the script: its first iteration already lifts objects.
-    assert first.curve[0]["charts/success_rate"] > 0.0
+    # The residual starts from the script: its first finished episodes already lift objects.
+    rates = [m["charts/success_rate"] for m in first.curve]
+    assert next(r for r in rates if np.isfinite(r)) > 0.0, rates
     # Fine-tuning asks for base none but inherits scripted from its init.
     second = train_design(PRESETS["v3"], tmp_path / "b.pt", "tiny", init=first.policy_path,
                           base="none")

@@ -51,9 +51,12 @@ def test_running_norm_matches_numpy():
 
 @pytest.fixture(scope="module")
 def sphere_task():
+    from studio.task.definition import TaskConfig
     from studio.task.env import Task
 
-    return Task.for_design(PRESETS["v5"], objects=["sphere"], scales=[1.0])
+    # A toy task: 2 s episodes (one PPO rollout each) with the force from the start.
+    return Task.for_design(PRESETS["v5"], TaskConfig(episode_s=2.0, force_onset_s=0.0),
+                           objects=["sphere"], scales=[1.0])
 
 
 def test_tiny_training_learns(sphere_task):
