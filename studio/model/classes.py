@@ -3,7 +3,9 @@
 One class per joint kind carries the joint range and the actuator's ctrlrange, gains and
 force limit (Menagerie convention); `visual` geoms are drawn only, `collision` geoms collide,
 and `pad` (every phalanx) has the compliant contact of the printed 83A pads. Gains are
-ours, chosen from the real hand's motors and kept stable at the 4 ms step.
+ours, kept stable at the 4 ms step; the finger drives' force limits follow from the real
+hand's motor (Dynamixel XC330-M288-T), its pulley and each tendon's moment arm at the joint
+(`drive_limits`, derivation in docs/model.md).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from studio.design import HandDesign
 from studio.geometry import dimensions as L
 from studio.model.actuation import Actuation
 
@@ -21,13 +24,17 @@ __all__ = [
     "CREASE_STIFFNESS",
     "DENSITY",
     "DRIVES",
+    "MOTOR_STALL_TORQUE",
     "MOUNT_MASS",
     "MOUNT_RANGE",
+    "PULLEY_RADIUS",
     "PAD_SOLIMP",
     "PAD_SOLREF",
     "PAD_FRICTION",
     "Drive",
     "add_defaults",
+    "drive_limits",
+    "moment_arms",
 ]
 
 DENSITY = 1190.0
@@ -49,6 +56,38 @@ CREASE_DAMPING = 0.005
 PIP-DIP split, which the tendon servo (it sees only the sum) does not damp."""
 
 
+MOTOR_STALL_TORQUE = 0.93
+"""Stall torque of the Dynamixel XC330-M288-T at its recommended 5.0 V (1.8 A; ROBOTIS
+e-manual: 0.69 N m at 3.7 V, 1.10 N m at 6.0 V; gear ratio 288.35:1) [N m]."""
+PULLEY_RADIUS = 8.0
+"""Radius of the motor pulley the tendons wind on (ours; the abduction pulley is
+bidirectional, one side tendon winding on, the other off) [mm]."""
+
+
+def moment_arms(design: HandDesign) -> dict[str, float]:
+    """Tendon moment arm about each joint kind's axis [mm]: the channel's distance from the
+    axis (`dimensions.channels`). Flexion tendons run on the pad side at `z` from the
+    finger's midline, where the model's MCP, PIP and DIP hinges lie; the abduction pair runs
+    at the sides at `x`, about the MCP's abduction axis."""
+    ch = {c.name: c for c in L.channels(design)}
+    return {"abd": abs(ch["abd_pos"].x), "mcp": abs(ch["mcp_flex"].z),
+            "pip": abs(ch["pip_dip_flex"].z), "dip": abs(ch["pip_dip_flex"].z),
+            "pipdip": abs(ch["pip_dip_flex"].z)}
+
+
+def drive_limits(design: HandDesign) -> dict[str, float]:
+    """Force limit of each finger drive [N m]: the motor's stall torque becomes a tendon
+    tension of stall / pulley radius, which acts at the joint on the tendon's moment arm.
+    One PIP-DIP tendon pulls both joints with the same tension (same arm), so the `pipdip`
+    actuator (on the tendon q_pip + q_dip) and the joint mode's PIP and DIP servos share
+    the limit. Losses in the channels are not modelled (an upper bound)."""
+    tension = MOTOR_STALL_TORQUE / (PULLEY_RADIUS * 1e-3)  # [N]
+    return {k: tension * arm * 1e-3 for k, arm in moment_arms(design).items()}
+
+
+_LIMITS = drive_limits(HandDesign())  # the default (v5) section: 19 x 16 mm
+
+
 @dataclass(frozen=True)
 class Drive:
     """A position servo on one joint kind and the joint's passive properties."""
@@ -64,16 +103,15 @@ class Drive:
 
 
 DRIVES: dict[str, Drive] = {
-    # Fingers (ours): an XC330-M288 (0.9 N m stall) through a tendon on a ~6 mm moment arm
-    # gives roughly 0.5 N m at a flexion joint; the servo reaches it at ~30 deg of error.
-    # Abduction: the bidirectional pulley (r ~ 8 mm) pulls the side tendons on a 7.5 mm lever,
-    # so nearly the motor's stall torque reaches the MCP; the two-finger scissor pinch that
-    # lifts the 110-190 g benchmark objects needs it (0.3 N m lifted none, 0.6 N m 81%).
-    "abd": Drive(kp=3.0, kv=0.04, force=0.9, armature=1e-4),
-    "mcp": Drive(kp=1.0, kv=0.03, force=0.5, armature=1e-4),
-    "pip": Drive(kp=1.0, kv=0.02, force=0.5, armature=1e-4),
-    "dip": Drive(kp=1.0, kv=0.02, force=0.5, armature=1e-4),
-    "pipdip": Drive(kp=1.0, kv=0.02, force=0.5, armature=0.0),
+    # Fingers: force limits from `drive_limits` (shown for the default 19 x 16 mm section;
+    # `add_defaults` recomputes them per design): 0.93 N m / 8 mm = 116 N of tendon tension
+    # on a 6 mm flexion arm = 0.70 N m, on the 7.5 mm abduction arm = 0.87 N m. Gains (ours):
+    # flexion servos reach the limit at ~40 deg of error, abduction at ~17 deg.
+    "abd": Drive(kp=3.0, kv=0.04, force=_LIMITS["abd"], armature=1e-4),
+    "mcp": Drive(kp=1.0, kv=0.03, force=_LIMITS["mcp"], armature=1e-4),
+    "pip": Drive(kp=1.0, kv=0.02, force=_LIMITS["pip"], armature=1e-4),
+    "dip": Drive(kp=1.0, kv=0.02, force=_LIMITS["dip"], armature=1e-4),
+    "pipdip": Drive(kp=1.0, kv=0.02, force=_LIMITS["pipdip"], armature=0.0),
     # The arm (ours): stiff enough that 1 N on the object moves the hand by < 1 mm.
     "mount_slide": Drive(kp=2000.0, kv=120.0, force=40.0, armature=0.5),
     "mount_hinge": Drive(kp=30.0, kv=1.5, force=6.0, armature=0.02),
@@ -84,8 +122,11 @@ _RGBA_PART = (0.86, 0.89, 0.94, 1.0)
 _RGBA_PAD = (0.35, 0.55, 0.85, 1.0)
 
 
-def add_defaults(spec: mujoco.MjSpec, actuation: Actuation) -> None:
-    """Add the `dash` class tree to `spec`."""
+def add_defaults(spec: mujoco.MjSpec, actuation: Actuation,
+                 design: HandDesign | None = None) -> None:
+    """Add the `dash` class tree to `spec`; the finger drives' force limits are those of
+    `design`'s tendon moment arms (`drive_limits`; default: the `DRIVES` values)."""
+    limits = drive_limits(design) if design is not None else {}
     root = spec.add_default("dash", spec.default)
     root.geom.density = DENSITY
     root.geom.friction = list(PAD_FRICTION)
@@ -117,5 +158,6 @@ def add_defaults(spec: mujoco.MjSpec, actuation: Actuation) -> None:
             cls.joint.damping = [CREASE_DAMPING, 0.0, 0.0]
         cls.actuator.set_to_position(kp=drive.kp, kv=drive.kv)
         cls.actuator.ctrlrange = [lo, hi]
-        cls.actuator.forcerange = [-drive.force, drive.force]
+        force = limits.get(kind, drive.force)
+        cls.actuator.forcerange = [-force, force]
         cls.actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE

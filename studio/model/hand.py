@@ -227,7 +227,7 @@ def hand_spec(design: HandDesign, actuation: Actuation = "joint", *,
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.impratio = 10.0
-    add_defaults(spec, actuation)
+    add_defaults(spec, actuation, design)
     if design.fingertip == "wedge":
         _tip_mesh(spec, design)
     parent = spec.worldbody

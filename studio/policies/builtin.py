@@ -31,7 +31,8 @@ class ScriptedPolicy:
 
     The script is open loop from the object's start pose, so the adapter remembers each
     row's object position and yaw (world frame) from the observation whose `time` is 0 (an
-    episode's first) and keeps them for the episode. Its timeline is scaled to the task's
+    episode's first) and keeps them for the episode, with the grasp whose hold position is
+    nearest to that observation's goal (`ScriptedGrasp.pick`). Its timeline is scaled to the task's
     episode. Mount targets become delta actions from the observed `mount_target` (saturating
     at the task's mount speed); finger joint targets become absolute hand actions, the
     tendon mode's PIP-DIP actuator taking the sum of the two joint targets.
@@ -65,12 +66,14 @@ class ScriptedPolicy:
                 if part in joints:
                     self._hand[i, joints.index(part)] = 1.0
         self._sl = {n: lay.obs_slice(n) for n in ("time", "object_id", "object_pos",
-                                                   "object_quat", "mount_qpos", "mount_target")}
+                                                   "object_quat", "mount_qpos", "mount_target",
+                                                   "goal_pos")}
         self._model = scene.models[0]
         self._data = mujoco.MjData(self._model)
         self._site = self._model.site("palm_center").id
         self._xy = np.zeros((0, 3))
         self._yaw = np.zeros(0)
+        self._rows = np.zeros(0, dtype=int)
 
     def _capture(self, rows: np.ndarray, obs: np.ndarray) -> None:
         """World position and yaw of the object in `rows` (their episodes' first step)."""
@@ -88,17 +91,21 @@ class ScriptedPolicy:
             x_axis = np.zeros(3)
             mujoco.mju_rotVecQuat(x_axis, np.array([1.0, 0.0, 0.0]), q_world)
             self._yaw[r] = np.arctan2(x_axis[1], x_axis[0])
+        index = obs[rows, self._sl["object_id"]].argmax(axis=1)
+        self._rows[rows] = self.script.pick(index, obs[rows, self._sl["goal_pos"]])
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         n, cfg = obs.shape[0], self.task.config
         if self._xy.shape[0] != n:
             self._xy, self._yaw = np.zeros((n, 3)), np.zeros(n)
+            self._rows = np.zeros(n, dtype=int)
         t = obs[:, self._sl["time"]][:, 0] * cfg.episode_s
         first = np.flatnonzero(t == 0.0)
         if first.size:
             self._capture(first, obs)
         index = obs[:, self._sl["object_id"]].argmax(axis=1)
-        mount, fingers = self.script.targets(index, self._xy, self._yaw, t + cfg.control_dt)
+        mount, fingers = self.script.targets(index, self._xy, self._yaw, t + cfg.control_dt,
+                                             self._rows)
         out = np.empty((n, self._lo.size))
         nm = self._nm
         out[:, :nm] = (mount - obs[:, self._sl["mount_target"]]) / self._rate

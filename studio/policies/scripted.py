@@ -1,10 +1,15 @@
 """Scripted grasp-and-lift: a design-aware, open-loop controller (the graspability check).
 
-For each object instance a grasp pose is planned once per design (`grasp_plan`: a scissor
-pinch between two fingers, and why). At run time `ScriptedGrasp.targets` only moves that pose
-to the object's position and yaw (modulo the object's symmetry) and follows a fixed timeline:
-approach above the object, descend, close, lift, hold. It is stateless and vectorized over a
-batch, so the task can run it as a policy on its observations. Targets are in joint space:
+For each object instance the planner (`grasp_plan.candidate_grasps`) offers a two-finger
+scissor, thumb-opposed power wraps and thumb-index-middle pinches; `choose_grasps` runs each
+candidate once in simulation (`grasp_trials`: grasp, lift, then a sweep of growing external
+forces) and keeps the ones that hold best, cached per design. At run time
+`ScriptedGrasp.targets` only moves the chosen pose to the object's position and yaw (modulo
+the object's symmetry) and follows a fixed timeline: approach above the object, descend,
+close, lift, hold. Given a goal in the palm frame, `ScriptedGrasp.pick` takes, among the
+grasps that held as well as the best, the one whose hold position is nearest to it. It is
+stateless and vectorized over a batch, so the task can run it as a policy on its
+observations. Targets are in joint space:
 mount targets relative to the home pose (`hand_model.MOUNT_JOINTS` order, [m] and [rad]) and
 16 finger joint targets (FINGERS x abd, mcp, pip, dip, [rad]); `finger_ctrl` maps them to the
 `tendon` actuators.
@@ -12,26 +17,42 @@ mount targets relative to the home pose (`hand_model.MOUNT_JOINTS` order, [m] an
 
 from __future__ import annotations
 
+import hashlib
+import json
+import os
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import mujoco
 import numpy as np
+from mujoco import rollout
 
+from studio.atomic import write_bytes_atomic
 from studio.design import FINGERS, HandDesign
-from studio.model.grasp_plan import GraspPose, plan_grasp
+from studio.model.grasp_plan import GraspPose, candidate_grasps
 from studio.model.hand import HOME, Actuation, actuator_names, check_actuation
 from studio.model.objects import INSTANCES, ObjectInstance
 
 __all__ = [
+    "CACHE_ENV",
+    "FORCE_SWEEP",
     "LIFT_THRESHOLD",
+    "PLANNER_VERSION",
+    "TIE",
     "TIMELINE",
+    "GraspChoice",
     "GraspResult",
     "ScriptedGrasp",
     "Timeline",
+    "TrialResult",
+    "choose_grasps",
     "finger_ctrl",
+    "grasp_trials",
     "lift_rates",
+    "liftable",
     "run_grasp",
+    "thumb_off",
 ]
 
 
@@ -56,6 +77,28 @@ class Timeline:
 TIMELINE = Timeline()
 LIFT_THRESHOLD = 0.05
 """Lift height that counts as lifted [m]: only a held object is that far off the table."""
+PLANNER_VERSION = 1
+"""Revision of the candidates and the trial; part of every cache key."""
+FORCE_SWEEP: tuple[tuple[tuple[float, float, float], float], ...] = (
+    ((1.0, 0.0, 0.0), 0.2), ((0.0, 1.0, 0.0), 0.35), ((0.0, 0.0, -1.0), 0.5),
+    ((-1.0, 0.0, 0.0), 0.65), ((0.0, -1.0, 0.0), 0.8), ((0.0, 0.0, 1.0), 0.9),
+    ((0.0, 0.0, -1.0), 1.0),
+)
+"""The trial's force stages after the hold: (world direction, magnitude [N]), each
+`STAGE_S` long, in the grasp frame (hand yaw 0)."""
+STAGE_S = 0.2
+"""Length of one force stage of the trial [s]."""
+SETTLE_S = 1.0
+"""Quiet hold after the timeline's end before the force stages [s]: a held object can still
+creep deeper into the hand for a second (the barbell by 4 cm), and its hold position is
+taken after it."""
+HOLD_TOL = 0.02
+"""How far the object may move from its hold position (palm frame) and still count as held
+through a force stage [m]: the task's position tolerance."""
+TIE = 1.0 / (len(FORCE_SWEEP) + 1)
+"""Grasps that score within TIE of the best are all kept; `pick` chooses among them [1]."""
+CACHE_ENV = "STUDIO_GRASP_CACHE"
+"""Environment variable naming a folder for the on-disk trial cache (unset: memory only)."""
 
 
 def _smooth(x: np.ndarray) -> np.ndarray:
@@ -63,31 +106,265 @@ def _smooth(x: np.ndarray) -> np.ndarray:
     return x * x * (3.0 - 2.0 * x)
 
 
-class ScriptedGrasp:
-    """The scripted controller of one design, for all 18 instances."""
+@dataclass(frozen=True)
+class TrialResult:
+    """One candidate's simulated trial (object at the origin, hand yaw 0)."""
 
-    def __init__(self, design: HandDesign, timeline: Timeline = TIMELINE) -> None:
+    label: str
+    """The candidate (`GraspPose.label`)."""
+    kind: str
+    """Its grasp kind."""
+    lifted: bool
+    """Object at least `LIFT_THRESHOLD` above its rest height at the timeline's end and
+    after the quiet hold (`SETTLE_S`)."""
+    stages: int
+    """Force stages of `FORCE_SWEEP` held in a row (object within `HOLD_TOL`)."""
+    score: float
+    """lifted x (1 + stages) / (1 + len(FORCE_SWEEP)) [0, 1]."""
+    hold: tuple[float, float, float]
+    """Object centre in the palm frame (`palm_center` site) after the quiet hold [m]."""
+    thumb: bool
+    """The thumb touches the object after the quiet hold."""
+
+
+@dataclass(frozen=True)
+class GraspChoice:
+    """The trials of one instance and the grasps kept."""
+
+    instance: str
+    """Instance key."""
+    trials: tuple[TrialResult, ...]
+    """Every candidate's trial, `candidate_grasps` order."""
+    kept: tuple[int, ...]
+    """Candidates within `TIE` of the best score, best first (thumb-opposed first on a
+    tie); the first is the default grasp."""
+
+
+def _timed_targets(pose: GraspPose, timeline: Timeline, t: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Mount (T, 6) and finger (T, 16) targets of one pose on an object at the origin, as
+    the task applies them: sampled once per control step one step ahead and held, the
+    mount's moves limited to the task's mount speed and turn rate."""
+    from studio.task.definition import TaskConfig
+
+    cfg = TaskConfig()
+    one = ScriptedGrasp(None, timeline, poses=(pose,))
+    dt = float(t[1] - t[0]) if len(t) > 1 else cfg.control_dt
+    per = max(1, int(round(cfg.control_dt / dt)))
+    tk = t[::per]
+    mount, fingers = one.targets(np.zeros(len(tk), dtype=int), np.zeros((len(tk), 3)),
+                                 np.zeros(len(tk)), tk + cfg.control_dt)
+    rate = np.array([cfg.mount_speed] * 3 + [cfg.mount_turn_rate] * 3) * cfg.control_dt
+    held = np.zeros_like(mount)
+    cur = np.zeros(6)
+    for k in range(len(tk)):
+        cur = cur + np.clip(mount[k] - cur, -rate, rate)
+        held[k] = cur
+    idx = np.minimum(np.arange(len(t)) // per, len(tk) - 1)
+    return held[idx], fingers[idx]
+
+
+def grasp_trials(design: HandDesign, instance: ObjectInstance,
+                 poses: Sequence[GraspPose], timeline: Timeline = TIMELINE,
+                 nthread: int = 1) -> tuple[TrialResult, ...]:
+    """Run each pose once on `instance` (joint actuation): the timeline, then the force
+    stages of `FORCE_SWEEP`; all poses in one `mujoco.rollout` call."""
+    from studio.model.scene import scene_spec
+
+    model = scene_spec(design, instance).compile()
+    data = mujoco.MjData(model)
+    dt = model.opt.timestep
+    n_script = int(round(timeline.end / dt))
+    n_stage = int(round(STAGE_S / dt))
+    n_settle = int(round(SETTLE_S / dt))
+    n = n_script + n_settle + n_stage * len(FORCE_SWEEP)
+    t = np.arange(n) * dt
+    body = model.body("object").id
+    nu, nbody = model.nu, model.nbody
+    control = np.zeros((len(poses), n, nu + 6 * nbody))
+    for i, pose in enumerate(poses):
+        mount, fingers = _timed_targets(pose, timeline, t)
+        control[i, :, :nu] = np.concatenate([mount, fingers], axis=1)
+        for k, (direction, magnitude) in enumerate(FORCE_SWEEP):
+            sl = slice(n_script + n_settle + k * n_stage,
+                       n_script + n_settle + (k + 1) * n_stage)
+            control[i, sl, nu + 6 * body: nu + 6 * body + 3] = magnitude * np.array(direction)
+    mujoco.mj_resetData(model, data)
+    adr = model.joint("object_free").qposadr[0]
+    data.qpos[adr + 2] = instance.rest_height
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.zeros(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, state0, spec)
+    cspec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+    datas = [mujoco.MjData(model) for _ in range(max(1, nthread))]
+    with rollout.Rollout(nthread=nthread if nthread > 1 else 0) as pool:
+        states, _ = pool.rollout([model] * len(poses), datas, np.tile(state0, (len(poses), 1)),
+                                 control, control_spec=cspec, nstep=n)
+    site = model.site("palm_center").id
+    thumb = {model.body(f"thumb_{k}").id for k in ("proximal", "middle", "distal")}
+    at = [n_script + n_settle - 1] + [n_script + n_settle + (k + 1) * n_stage - 1
+                                      for k in range(len(FORCE_SWEEP))]
+    out = []
+    for i, pose in enumerate(poses):
+        rel, touched = [], False
+        for j, step in enumerate(at):
+            mujoco.mj_setState(model, data, states[i, step], spec)
+            mujoco.mj_kinematics(model, data)
+            rot = data.site_xmat[site].reshape(3, 3)
+            rel.append(rot.T @ (data.xpos[body] - data.site_xpos[site]))
+            if j == 0:
+                mujoco.mj_forward(model, data)
+                touched = any(
+                    {int(model.geom_bodyid[c.geom1]), int(model.geom_bodyid[c.geom2])}
+                    & thumb and body in (model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2])
+                    for c in data.contact[:data.ncon])
+        lift = float(min(states[i, n_script - 1, 1 + adr + 2],
+                         states[i, n_script + n_settle - 1, 1 + adr + 2]) - instance.rest_height)
+        lifted = bool(np.isfinite(lift) and lift > LIFT_THRESHOLD)
+        held = 0
+        if lifted:
+            for r in rel[1:]:
+                if not np.linalg.norm(r - rel[0]) < HOLD_TOL:
+                    break
+                held += 1
+        score = (1 + held) / (1 + len(FORCE_SWEEP)) if lifted else 0.0
+        out.append(TrialResult(pose.label, pose.kind, lifted, held, score,
+                               (float(rel[0][0]), float(rel[0][1]), float(rel[0][2])),
+                               bool(touched)))
+    return tuple(out)
+
+
+def _cache_key(design: HandDesign, timeline: Timeline,
+               instances: Sequence[ObjectInstance]) -> str:
+    """Hash of everything a trial depends on: the design's parameters, the objects, the
+    timeline, the planner revision."""
+    doc = {"planner": PLANNER_VERSION, "design": design.parameters(),
+           "timeline": asdict(timeline), "sweep": FORCE_SWEEP, "stage": STAGE_S,
+           "settle": SETTLE_S,
+           "objects": [(i.key, i.mass, i.friction, i.dimensions) for i in instances]}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:20]
+
+
+_MEMORY: dict[str, tuple[GraspChoice, ...]] = {}
+
+
+def _keep(trials: Sequence[TrialResult]) -> tuple[int, ...]:
+    best = max(t.score for t in trials)
+    if best <= 0.0:
+        return (0,)  # nothing lifts: the scissor, as before
+    ok = [i for i, t in enumerate(trials) if t.score >= best - TIE + 1e-9]
+    return tuple(sorted(ok, key=lambda i: (-trials[i].score, trials[i].kind == "scissor", i)))
+
+
+def choose_grasps(design: HandDesign, timeline: Timeline = TIMELINE,
+                  instances: Sequence[ObjectInstance] = INSTANCES, nthread: int = 1,
+                  cache_dir: str | os.PathLike[str] | None = None) -> tuple[GraspChoice, ...]:
+    """Trials of every candidate grasp of `design` on `instances`, cached in memory and,
+    with `cache_dir` (default: the `STUDIO_GRASP_CACHE` folder if set), on disk as
+    `<key>.json`, the key hashing design, objects, timeline and planner revision."""
+    key = _cache_key(design, timeline, instances)
+    if key in _MEMORY:
+        return _MEMORY[key]
+    folder = cache_dir if cache_dir is not None else os.environ.get(CACHE_ENV) or None
+    path = Path(folder) / f"{key}.json" if folder else None
+    choices: tuple[GraspChoice, ...] | None = None
+    if path is not None and path.is_file():
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+            choices = tuple(
+                GraspChoice(c["instance"], tuple(TrialResult(**{**t, "hold": tuple(t["hold"])})
+                                                 for t in c["trials"]), tuple(c["kept"]))
+                for c in doc["choices"])
+        except (OSError, ValueError, KeyError, TypeError):
+            choices = None  # unreadable: run the trials again and rewrite it
+    if choices is None:
+        out = []
+        for inst in instances:
+            trials = grasp_trials(design, inst, candidate_grasps(design, inst), timeline,
+                                  nthread)
+            out.append(GraspChoice(inst.key, trials, _keep(trials)))
+        choices = tuple(out)
+        if path is not None:
+            doc = {"planner": PLANNER_VERSION, "design": design.parameters(),
+                   "choices": [asdict(c) for c in choices]}
+            write_bytes_atomic(path, json.dumps(doc, indent=1).encode())
+    if len(_MEMORY) > 64:
+        _MEMORY.clear()
+    _MEMORY[key] = choices
+    return choices
+
+
+class ScriptedGrasp:
+    """The scripted controller of one design, for all 18 instances.
+
+    Its table holds every kept grasp (`choose_grasps`); row `default[k]` is instance k's
+    best. `poses` (one per instance, no trials) replaces the planner, e.g. to run a
+    single candidate.
+    """
+
+    def __init__(self, design: HandDesign | None, timeline: Timeline = TIMELINE,
+                 poses: Sequence[GraspPose] | None = None, nthread: int = 1) -> None:
         self.design = design
         self.timeline = timeline
-        self.poses: tuple[GraspPose, ...] = tuple(plan_grasp(design, inst)
-                                                  for inst in INSTANCES)
-        self._mount = np.array([p.mount for p in self.poses])  # (18, 4): x, y, z, pitch
-        self._open = np.array([p.open for p in self.poses])  # (18, 16)
-        self._closed = np.array([p.closed for p in self.poses])  # (18, 16)
-        self._yaw_period = np.array([p.yaw_period for p in self.poses])  # (18,)
-        self._yaw_offset = np.array([p.yaw_offset for p in self.poses])  # (18,)
-        self._hover = np.array([p.hover for p in self.poses])  # (18,)
+        rows: list[GraspPose] = []
+        holds: list[tuple[float, float, float]] = []
+        self.choices: tuple[GraspChoice, ...] = ()
+        self.rows_of: list[list[int]] = []
+        if poses is not None:
+            rows = list(poses)
+            holds = [(0.0, 0.0, 0.0)] * len(rows)
+            self.rows_of = [[k] for k in range(len(rows))]
+        else:
+            if design is None:
+                raise ValueError("a ScriptedGrasp needs a design or poses")
+            self.choices = choose_grasps(design, timeline, nthread=nthread)
+            for inst, choice in zip(INSTANCES, self.choices, strict=True):
+                cands = candidate_grasps(design, inst)
+                self.rows_of.append([])
+                for c in choice.kept:
+                    self.rows_of[-1].append(len(rows))
+                    rows.append(cands[c])
+                    holds.append(choice.trials[c].hold)
+        self.poses: tuple[GraspPose, ...] = tuple(rows)
+        """Every kept grasp, instance by instance."""
+        self.default = np.array([r[0] for r in self.rows_of], dtype=int)
+        """Row of each instance's best grasp, (18,)."""
+        self.row_instance = np.array([k for k, r in enumerate(self.rows_of) for _ in r],
+                                     dtype=int)
+        self.holds = np.array(holds).reshape(-1, 3)
+        """Hold position of each row in the palm frame, measured in its trial [m], (R, 3)."""
+        self._mount = np.array([p.mount for p in rows])  # (R, 4): x, y, z, pitch
+        self._open = np.array([p.open for p in rows])  # (R, 16)
+        self._closed = np.array([p.closed for p in rows])  # (R, 16)
+        self._yaw_period = np.array([p.yaw_period for p in rows])  # (R,)
+        self._yaw_offset = np.array([p.yaw_offset for p in rows])  # (R,)
+        self._hover = np.array([p.hover for p in rows])  # (R,)
 
-    def hand_yaw(self, index: np.ndarray, obj_yaw: np.ndarray) -> np.ndarray:
-        """Hand yaw for objects of `index` at `obj_yaw`: the grasp axis modulo the object's
-        symmetry, chosen nearest to 0 [rad], shape (B,)."""
-        period = self._yaw_period[index]
-        raw = obj_yaw + self._yaw_offset[index]
+    def pick(self, index: np.ndarray, goal: np.ndarray | None = None) -> np.ndarray:
+        """Table rows for objects of `index` (B,): the kept grasp whose hold position is
+        nearest to `goal` (B, 3) in the palm frame [m], or each instance's best."""
+        index = np.asarray(index, dtype=int)
+        if goal is None:
+            return self.default[index]
+        goal = np.asarray(goal, dtype=float)
+        out = np.empty(len(index), dtype=int)
+        for b, k in enumerate(index.tolist()):
+            rows = self.rows_of[k]
+            dist = np.linalg.norm(self.holds[rows] - goal[b], axis=1)
+            out[b] = rows[int(np.argmin(dist))]
+        return out
+
+    def hand_yaw(self, row: np.ndarray, obj_yaw: np.ndarray) -> np.ndarray:
+        """Hand yaw for table rows `row` on objects at `obj_yaw`: the grasp axis modulo the
+        object's symmetry, chosen nearest to 0 [rad], shape (B,)."""
+        period = self._yaw_period[row]
+        raw = obj_yaw + self._yaw_offset[row]
         wrapped = raw - period * np.round(raw / np.where(period > 0, period, 1.0))
         return np.where(period > 0, wrapped, 0.0)
 
     def targets(self, index: np.ndarray, obj_pos: np.ndarray, obj_yaw: np.ndarray,
-                t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                t: np.ndarray, rows: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
         """Mount targets (B, 6) and finger joint targets (B, 16) at time `t` (B,) [s].
 
         Args:
@@ -95,13 +372,14 @@ class ScriptedGrasp:
           obj_pos: object centre in the world [m], (B, 3); only x, y are used.
           obj_yaw: object yaw about world z [rad], (B,).
           t: time since the start of the grasp [s], (B,).
+          rows: table rows (`pick`) to run, (B,); default each instance's best grasp.
         """
-        index = np.asarray(index, dtype=int)
+        row = self.pick(index) if rows is None else np.asarray(rows, dtype=int)
         obj_pos = np.asarray(obj_pos, dtype=float)
         t = np.asarray(t, dtype=float)
         tl = self.timeline
-        yaw = self.hand_yaw(index, np.asarray(obj_yaw, dtype=float))
-        rel = self._mount[index]  # (B, 4)
+        yaw = self.hand_yaw(row, np.asarray(obj_yaw, dtype=float))
+        rel = self._mount[row]  # (B, 4)
         c, s = np.cos(yaw), np.sin(yaw)
         px = obj_pos[:, 0] + c * rel[:, 0] - s * rel[:, 1] - HOME[0]
         py = obj_pos[:, 1] + s * rel[:, 0] + c * rel[:, 1] - HOME[1]
@@ -109,14 +387,14 @@ class ScriptedGrasp:
         go = _smooth(t / tl.approach)
         down = _smooth((t - tl.approach) / (tl.descend - tl.approach))
         up = _smooth((t - tl.close) / (tl.lift - tl.close))
-        hover = self._hover[index] - HOME[2]
+        hover = self._hover[row] - HOME[2]
         z = (1.0 - down) * hover + down * pz + tl.lift_height * up
         mount = np.zeros((len(t), 6))
         mount[:, 0], mount[:, 1] = go * px, go * py
         mount[:, 2] = go * z
         mount[:, 3], mount[:, 4] = go * yaw, go * rel[:, 3]
         shut = _smooth((t - tl.descend) / (tl.close - tl.descend))[:, None]
-        fingers = go[:, None] * ((1.0 - shut) * self._open[index] + shut * self._closed[index])
+        fingers = go[:, None] * ((1.0 - shut) * self._open[row] + shut * self._closed[row])
         return mount, fingers
 
 
@@ -146,11 +424,12 @@ def finger_ctrl(fingers: np.ndarray, actuation: Actuation = "joint") -> np.ndarr
 def run_grasp(controller: ScriptedGrasp, instance: ObjectInstance, model: mujoco.MjModel,
               data: mujoco.MjData, obj_xy: tuple[float, float] = (0.0, 0.0),
               obj_yaw: float = 0.0, seen: tuple[float, float, float] | None = None,
-              actuation: Actuation = "joint") -> GraspResult:
+              actuation: Actuation = "joint", row: int | None = None) -> GraspResult:
     """Run the script on a `scene_spec(design, instance, actuation)` model.
 
     The object starts at rest at `obj_xy`, `obj_yaw`; the controller is told `seen`
-    = (x, y, yaw), the true pose unless given (to test perception errors).
+    = (x, y, yaw), the true pose unless given (to test perception errors). `row` picks one
+    of the controller's kept grasps (default: the instance's best).
     """
     mujoco.mj_resetData(model, data)
     adr = model.joint("object_free").qposadr[0]
@@ -160,9 +439,10 @@ def run_grasp(controller: ScriptedGrasp, instance: ObjectInstance, model: mujoco
     act = np.array([model.actuator(n).id for n in names])
     sx, sy, syaw = seen if seen is not None else (obj_xy[0], obj_xy[1], obj_yaw)
     idx, pos, yaw = np.array([instance.index]), np.array([[sx, sy, 0.0]]), np.array([syaw])
+    rows = None if row is None else np.array([row])
     steps = int(round(controller.timeline.end / model.opt.timestep))
     for _ in range(steps):
-        mount, fingers = controller.targets(idx, pos, yaw, np.array([data.time]))
+        mount, fingers = controller.targets(idx, pos, yaw, np.array([data.time]), rows)
         data.ctrl[act] = np.concatenate([mount[0], finger_ctrl(fingers, actuation)[0]])
         mujoco.mj_step(model, data)
     height = float(data.body("object").xpos[2] - instance.rest_height)
@@ -200,3 +480,21 @@ def lift_rates(design: HandDesign, tries: int = 8, seed: int = 0,
                               actuation).lifted
         out[inst.key] = wins / tries
     return out
+
+
+def liftable(design: HandDesign, instances: Sequence[ObjectInstance] = INSTANCES
+             ) -> dict[str, tuple[str, ...]]:
+    """The grasp kinds whose trial (`choose_grasps`) lifted each instance, by instance key."""
+    choices = choose_grasps(design, instances=instances)
+    return {c.instance: tuple(dict.fromkeys(t.kind for t in c.trials if t.lifted))
+            for c in choices}
+
+
+def thumb_off(model: mujoco.MjModel) -> mujoco.MjModel:
+    """`model` with the thumb's collisions switched off (contype = conaffinity = 0 on every
+    geom of the thumb's bodies), in place; returns it. The thumb ablation."""
+    for g in range(model.ngeom):
+        if model.body(int(model.geom_bodyid[g])).name.startswith("thumb_"):
+            model.geom_contype[g] = 0
+            model.geom_conaffinity[g] = 0
+    return model
