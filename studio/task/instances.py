@@ -122,7 +122,9 @@ def all_instance_names() -> tuple[str, ...]:
 
 
 def _add_sensors(spec: mujoco.MjSpec) -> None:
-    site, body = mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_BODY
+    # XBODY: the body frame itself (mjOBJ_BODY would be its inertial frame, whose axes are
+    # the principal axes of inertia: the barbell's quaternion came out turned 90 deg).
+    site, body = mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_XBODY
     S = mujoco.mjtSensor
     for f in FINGERS:
         spec.add_sensor(name=f"task_{f}_tip", type=S.mjSENS_FRAMEPOS, objtype=site,
