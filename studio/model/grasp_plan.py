@@ -228,8 +228,12 @@ _CLOSING = {"wrap": ("index", "middle", "ring"), "pinch": ("index", "middle")}
 
 def _opposed_yaws(instance: ObjectInstance) -> tuple[tuple[float, float], ...]:
     """(offset, period) choices of the hand yaw: the squeeze runs along palm y (world x at
-    yaw 0). Long objects either way round, the cross along its arms."""
-    if instance.name in ("pen", "barbell", "board"):
+    yaw 0). Pen and barbell across their axis (squeezed end to end, the barbell ended 4-5 cm
+    apart in the palm from one run to the next), the board either way round, the cross
+    along its arms."""
+    if instance.name in ("pen", "barbell"):
+        return ((0.5 * math.pi, math.pi),)
+    if instance.name == "board":
         return (0.0, math.pi), (0.5 * math.pi, math.pi)
     if instance.name == "cross3d":
         return ((0.0, 0.5 * math.pi),)

@@ -36,7 +36,7 @@ DEFAULT_BASE = "scripted"
 RESIDUAL_SCALE: dict[str, float] = {"mount": 0.25, "hand": 0.1}
 """Scale of the network's output added to the base action, by action block (actions lie in
 [-1, 1]). Mount: 0.25 of the mount speed follows an object pushed at up to ~12 cm/s. Hand:
-the scissor pinch is force-limited (0.9 N m abduction drives, kp 3 N m/rad), so 1 deg of
+the scissor pinch is force-limited (0.87 N m abduction drives, kp 3 N m/rad), so 1 deg of
 abduction jitter changes the pinch by ~0.9 N against a 1.5 N object weight; measured on v5,
 white noise of 0.05 on the hand actions alone cut the script's success from 0.29 to 0.08,
 the same on the mount actions to 0.25. 0.1 lets the network add ~2 deg of squeeze."""

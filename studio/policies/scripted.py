@@ -77,8 +77,9 @@ class Timeline:
 TIMELINE = Timeline()
 LIFT_THRESHOLD = 0.05
 """Lift height that counts as lifted [m]: only a held object is that far off the table."""
-PLANNER_VERSION = 1
-"""Revision of the candidates and the trial; part of every cache key."""
+PLANNER_VERSION = 3
+"""Revision of the candidates and the trial, part of every cache key: raise it whenever
+`candidate_grasps` or the trial changes (the cache stores candidate indices)."""
 FORCE_SWEEP: tuple[tuple[tuple[float, float, float], float], ...] = (
     ((1.0, 0.0, 0.0), 0.2), ((0.0, 1.0, 0.0), 0.35), ((0.0, 0.0, -1.0), 0.5),
     ((-1.0, 0.0, 0.0), 0.65), ((0.0, -1.0, 0.0), 0.8), ((0.0, 0.0, 1.0), 0.9),
@@ -88,6 +89,8 @@ FORCE_SWEEP: tuple[tuple[tuple[float, float, float], float], ...] = (
 `STAGE_S` long, in the grasp frame (hand yaw 0)."""
 STAGE_S = 0.2
 """Length of one force stage of the trial [s]."""
+START_SETTLE_S = 0.4
+"""Hand and object settle at the home pose before a trial starts, as in the task [s]."""
 SETTLE_S = 1.0
 """Quiet hold after the timeline's end before the force stages [s]: a held object can still
 creep deeper into the hand for a second (the barbell by 4 cm), and its hold position is
@@ -192,6 +195,14 @@ def grasp_trials(design: HandDesign, instance: ObjectInstance,
     mujoco.mj_resetData(model, data)
     adr = model.joint("object_free").qposadr[0]
     data.qpos[adr + 2] = instance.rest_height
+    # Start as the task does: hand and object settle for START_SETTLE_S at the home pose.
+    mujoco.mj_forward(model, data)
+    lo, hi = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
+    data.ctrl[:] = np.clip(data.actuator_length, lo, hi)
+    for _ in range(int(round(START_SETTLE_S / dt))):
+        mujoco.mj_step(model, data)
+    data.qvel[:] = 0.0
+    data.time = 0.0
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state0 = np.zeros(mujoco.mj_stateSize(model, spec))
     mujoco.mj_getState(model, data, state0, spec)
@@ -240,7 +251,7 @@ def _cache_key(design: HandDesign, timeline: Timeline,
     timeline, the planner revision."""
     doc = {"planner": PLANNER_VERSION, "design": design.parameters(),
            "timeline": asdict(timeline), "sweep": FORCE_SWEEP, "stage": STAGE_S,
-           "settle": SETTLE_S,
+           "settle": SETTLE_S, "start": START_SETTLE_S,
            "objects": [(i.key, i.mass, i.friction, i.dimensions) for i in instances]}
     return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:20]
 
