@@ -183,7 +183,7 @@ def test_scripted_adapter_maps_targets_to_actions() -> None:
         obs = env.step(policy.act(obs)).obs
     index = np.full(3, task.objects.index("sphere_1"))
     t = np.full(3, 21 * task.config.control_dt)
-    mount, fingers = policy.script.targets(index, policy._xy, policy._yaw, t)
+    mount, fingers = policy.script.targets(index, policy._xy, policy._yaw, t, policy._rows)
     a = policy.act(obs)
     env.apply_action(a)
     lo, hi = task.scene.ctrlrange[6:, 0], task.scene.ctrlrange[6:, 1]
