@@ -12,8 +12,9 @@ from studio.design import PRESETS
 from studio.errors import SimError
 from studio.task import rotations as R
 from studio.task.backend import STATE_SPEC, BatchedSim
-from studio.task.definition import GOAL_CENTER, TaskConfig, reward, success_terms
+from studio.task.definition import TaskConfig, reward, success_terms
 from studio.task.env import Task, TaskEnv
+from studio.task.goal_region import GOAL_CENTERS
 from studio.task.instances import InstanceSpec, SceneModels
 from studio.task.spaces import TaskLayout, check_layout
 
@@ -251,9 +252,13 @@ def test_start_pose_and_goal_ranges(task: Task) -> None:
     assert np.abs(off).max() > 0.5 * cfg.object_xy_range  # actually randomized
     rest_h = s.rest_z[k] - s.table_z[k]
     assert rest_h == pytest.approx(0.030, abs=0.002)  # the 30 mm sphere on the table
-    # The goal region is fixed in the palm frame: GOAL_CENTER moved out of the palm face by
-    # the sphere's rest half-height (its radius, 30 mm), whatever the design grasps.
-    np.testing.assert_allclose(task.goal_center[k], np.add(GOAL_CENTER, [0.0, 0.0, 0.030]))
+    # The goal region is fixed in the palm frame, whatever the design grasps: the instance's
+    # entry of the goal-region table (a point variant: moved out of the palm face by the
+    # sphere's rest half-height, its radius).
+    np.testing.assert_allclose(task.goal_center[k], GOAL_CENTERS["sphere_1"])
+    point = TaskConfig(goal_center=(0.0, 0.02, 0.005))
+    np.testing.assert_allclose(point.instance_goal_center("sphere_1", rest_h),
+                               [0.0, 0.02, 0.005 + rest_h])
     off = env.goal_pos - task.goal_center[k]
     assert np.all(np.abs(off) <= np.asarray(cfg.goal_range))
     assert np.all(np.abs(off).max(axis=0) > 0.5 * np.asarray(cfg.goal_range))

@@ -68,13 +68,12 @@ FORCE_ONSET_S = 3.0
 grasp: docs/task-and-metric.md); the same for every design and policy."""
 FORCE_RAMP_S = 0.1
 """Default time the force takes to ramp in from 0 to its full magnitude after the onset [s]."""
-GOAL_CENTER: tuple[float, float, float] = (0.0, 0.02, 0.005)
-"""Centre of the goal region in the `palm_center` frame [m] (+x toward the index side, +y
-toward the fingers, +z out of the palm face), before the move along +z by each instance's
-rest half-height (`instance_goal_center`): over the palm face between the thumb and the
-fingers' bases (provisional; the integrator sets it from where thumb-opposed grasps hold)."""
-GOAL_RANGE: tuple[float, float, float] = (0.015, 0.015, 0.015)
-"""Default half-widths of the uniform goal offset around an instance's goal centre [m]."""
+GOAL_CENTER = None
+"""Default `goal_center`: None, the per-instance centres of `studio.task.goal_region`."""
+GOAL_RANGE: tuple[float, float, float] = (0.01, 0.01, 0.01)
+"""Default half-widths of the uniform goal offset around an instance's goal centre [m] (ours:
++-1 cm inside the 2 cm tolerance, so a grasp that holds an object at its centre can reach
+every goal, and the noise between goals stays small)."""
 ABLATIONS: tuple[str, ...] = ("thumb",)
 """Diagnostic ablations of the hand: `thumb` turns off the thumb's collisions."""
 
@@ -111,9 +110,11 @@ class TaskConfig:
     literal reading: the full force from the first step, the object resting on the table."""
     force_ramp_s: float = FORCE_RAMP_S
     """Time the force ramps in linearly after the onset [s]; unused at onset 0."""
-    goal_center: tuple[float, float, float] = GOAL_CENTER
-    """Centre of the goal region in the palm frame [m], moved along the palm normal by each
-    instance's rest half-height (`instance_goal_center`)."""
+    goal_center: tuple[float, float, float] | None = GOAL_CENTER
+    """Centre of the goal region in the palm frame [m] (+x toward the index side, +y toward
+    the fingers, +z out of the palm face). None (the default): each instance's centre from
+    `studio.task.goal_region.GOAL_CENTERS`; a point: that point moved along the palm normal by
+    each instance's rest half-height, for every instance (a variant)."""
     goal_range: tuple[float, float, float] = GOAL_RANGE
     """Half-widths of the uniform goal offset from the instance's goal centre, palm x, y, z
     [m]."""
@@ -142,7 +143,8 @@ class TaskConfig:
                                             for v in self.goal_range):
             raise SimError(f"task goal_range = {self.goal_range!r}; needs three half-widths "
                            ">= 0 [m]")
-        if len(self.goal_center) != 3 or not all(math.isfinite(v) for v in self.goal_center):
+        if self.goal_center is not None and (len(self.goal_center) != 3 or not all(
+                math.isfinite(v) for v in self.goal_center)):
             raise SimError(f"task goal_center = {self.goal_center!r}; needs three finite "
                            "coordinates in the palm frame [m]")
         for name in self.ablate:
@@ -182,19 +184,23 @@ class TaskConfig:
         if self.force_onset_s > 0:
             force += f",ramp{self.force_ramp_s:g}s"
         goal = ""
-        if tuple(self.goal_center) != GOAL_CENTER or tuple(self.goal_range) != GOAL_RANGE:
-            c = "/".join(f"{1e3 * v:g}" for v in self.goal_center)
+        if self.goal_center is not None or tuple(self.goal_range) != GOAL_RANGE:
+            c = ("table" if self.goal_center is None
+                 else "/".join(f"{1e3 * v:g}" for v in self.goal_center))
             r = "/".join(f"{1e3 * v:g}" for v in self.goal_range)
             goal = f",goal{c}+-{r}mm"
         ablate = "".join(f",ablate-{a}" for a in sorted(self.ablate))
         return (f"{self.level}-v{METRIC_REVISION}:pos{self.pos_tol:g},rot{self.rot_tol:g},"
                 f"lift{self.lift_min:g},ep{self.episode_s:g}s{force}{goal}{ablate}")
 
-    def instance_goal_center(self, rest_height: float) -> np.ndarray:
-        """Goal centre of an instance in the palm frame [m], (3,): `goal_center` moved along
-        the palm normal (+z) by the instance's rest half-height [m] (its half-size along the
-        table normal, which a palm-down grasp keeps along the palm normal). It depends on
-        the object only, never on the design."""
+    def instance_goal_center(self, key: str, rest_height: float) -> np.ndarray:
+        """Goal centre of instance `key` in the palm frame [m], (3,): its entry of
+        `GOAL_CENTERS`, or `goal_center` moved along the palm normal (+z) by the instance's
+        rest half-height [m]. It depends on the object only, never on the design."""
+        if self.goal_center is None:
+            from studio.task.goal_region import GOAL_CENTERS
+
+            return np.asarray(GOAL_CENTERS[key], dtype=float)
         return np.asarray(self.goal_center, dtype=float) + np.array([0.0, 0.0, rest_height])
 
 

@@ -70,7 +70,7 @@ class Task:
                 raise SimError(f"the task config ablates {list(want)} but the scene of "
                                f"{inst.name!r} was built with {list(inst.ablate)}; build the "
                                "task with Task.for_design")
-        self.goal_center = np.array([self.config.instance_goal_center(i.rest_height)
+        self.goal_center = np.array([self.config.instance_goal_center(i.name, i.rest_height)
                                      for i in scene.instances])
         """Goal centre of each instance in the palm frame [m], [n_instances, 3]: the config's
         `goal_center` moved along the palm normal by the instance's rest half-height; the
