@@ -326,6 +326,21 @@ def test_tiny_search_end_to_end_in_process(tmp_path, seed_policies):
         assert np.allclose(stone.vector, store.candidates().vector.iloc[0])
 
 
+def test_a_run_records_its_metric_and_one_of_another_metric_is_not_resumed(tmp_path,
+                                                                           seed_policies):
+    from studio.search.pool import current_metric_version
+
+    config = _config(seed_policies, **{**FAKE, "N": 1})
+    run_search(tmp_path / "run", config, worker_fn=fake_worker)
+    with RunStore.open(tmp_path / "run") as store:
+        assert store.meta("metric_version") == current_metric_version()
+        assert store.summary()["metric_version"] == current_metric_version()
+        assert store.snapshot().metric_version == current_metric_version()
+        store.set_meta(metric_version="grasp-v1:pos0.02,rot0.4,lift0.03,ep2s")
+    with pytest.raises(SearchError, match="was scored under metric grasp-v1.*start a new run"):
+        run_search(tmp_path / "run", resume=True, worker_fn=fake_worker)
+
+
 def _wait_for_stones(run: Path, proc, n: int) -> None:
     db = sqlite3.connect(run / "run.sqlite")
     deadline = time.monotonic() + 120

@@ -62,7 +62,10 @@ def synthetic_run(run_dir: str | Path, n: int = 500, seed: int = 0) -> Path:
     config = SearchConfig.for_budget("tiny", N=n, initial_pool=(
         PoolEntry("v3", "v3.pt"), PoolEntry("v5", "v5.pt")))
     folder = Path(run_dir)
+    from studio.search.pool import current_metric_version
+
     with RunStore.create(folder, config.to_json()) as store:
+        store.set_meta(metric_version=current_metric_version())
         for k, name in enumerate(("v3", "v5")):
             d = PRESETS[name]
             rid, _ = store.add_design({

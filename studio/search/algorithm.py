@@ -43,7 +43,7 @@ from studio.search.executors import Executor, WorkerFn, make_executor
 from studio.search.lock import run_lock
 from studio.search.messages import Message, SeedScored, StoneDone, TaskDone
 from studio.search.operators import propose
-from studio.search.pool import create_run, design_json
+from studio.search.pool import check_metric_version, create_run, design_json
 from studio.search.snapshot import ENDED
 from studio.search.store import RunStore, verify_policy_file
 from studio.search.transfer import stepping_stones
@@ -74,6 +74,11 @@ def run_search(run_dir: str | Path, config: SearchConfig | None = None, *, resum
         if config is not None:
             raise SearchError("a resumed run keeps its stored config; do not pass one")
         store = RunStore.open(folder)
+        try:
+            check_metric_version(store)
+        except SearchError:
+            store.close()
+            raise
         config = config_from_json(store.meta("config"), f"{folder}/config")
     else:
         config = config or SearchConfig()

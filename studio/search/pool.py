@@ -63,6 +63,24 @@ def design_json(parameters: dict[str, Any], name: str) -> dict[str, Any]:
     return HandDesign.from_parameters(parameters, name=name).to_json()
 
 
+def current_metric_version() -> str:
+    """The metric a run started now scores its designs under (the default task's)."""
+    from studio.task.definition import TaskConfig
+
+    return TaskConfig().metric_version
+
+
+def check_metric_version(store: RunStore) -> None:
+    """Refuse to continue a run scored under another metric version: its scores and new ones
+    are not comparable, so they must never be ranked together."""
+    stored, current = store.meta("metric_version"), current_metric_version()
+    if stored != current:
+        raise SearchError(f"run {str(store.run_dir)!r} was scored under metric "
+                          f"{stored or 'grasp-v1 (before versions were recorded)'}; this "
+                          f"studio scores {current}; its scores cannot be continued or ranked "
+                          f"with new ones: start a new run")
+
+
 def create_run(run_dir: str | Path, config: SearchConfig) -> RunStore:
     """A new run folder: the store with its config and one seed design per pool entry.
 
@@ -107,6 +125,7 @@ def _populate(folder: Path, config: SearchConfig, seeds: list[Any]) -> RunStore:
     existed = (folder / STORE_FILE).exists()
     try:
         store = RunStore.create(folder, config.to_json())
+        store.set_meta(metric_version=current_metric_version())
     except BaseException:
         if not existed:
             _remove_new_run(folder, [])

@@ -130,6 +130,8 @@ class RunSnapshot:
     """The latest event messages, newest first."""
     config: dict[str, Any] = field(default_factory=dict)
     """The run's search config (SearchConfig JSON)."""
+    metric_version: str | None = None
+    """The metric the run scores under (None: recorded before versions were, grasp-v1)."""
     verified: frozenset[int] = frozenset()
     """Elites whose policy file exists and matches its recorded sha256 (the runs watcher
     checks them off the UI thread; only these are offered to play or evaluate)."""
@@ -187,7 +189,7 @@ def build_snapshot(run_dir: Path, name: str | None, meta: dict[str, Any],
         best_auc=max(scored_auc) if scored_auc else None, env_steps=steps_total,
         updated_at=meta.get("updated_at"), elites=tuple(elites),
         progress=_progress(scored_auc, scored_pool, scored_steps), events=events,
-        config=config)
+        config=config, metric_version=meta.get("metric_version"))
 
 
 def _progress(auc: list[float], in_pool: list[bool], steps: list[int]) -> Progress:

@@ -379,7 +379,7 @@ class RunStore:
                        "auc": None if pd.isna(r.auc) else float(r.auc)}
                       for r in seeds.itertuples()],
             "created_at": self.meta("created_at"), "updated_at": self.meta("updated_at"),
-            "config": config,
+            "config": config, "metric_version": self.meta("metric_version"),
         }
 
     def integrity_check(self, check_files: bool = True) -> list[str]:

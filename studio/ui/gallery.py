@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
+from studio.search.pool import current_metric_version
 from studio.search.snapshot import Elite, RunSnapshot
 from studio.ui.actions import guarded
 from studio.ui.markup import md_escape
@@ -114,6 +115,10 @@ class Gallery:
                 header = (f"Run **{md_escape(snap.name)}** ({snap.status}): "
                           f"{snap.pool_size} elites, "
                           f"{scored} scored; the best {len(elites)} by M (AUC of S(F)).")
+                if snap.metric_version != current_metric_version():
+                    old = (snap.metric_version or "grasp-v1").split(":")[0]
+                    header += (f" **Scored under an older metric ({md_escape(old)}): not "
+                               f"comparable with runs of the current one.**")
             if self.header.content != header:
                 self.header.content = header
             names = {} if snap is None else {e.id: e.name for e in snap.elites}

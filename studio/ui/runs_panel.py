@@ -48,18 +48,28 @@ def _status(snap: RunSnapshot) -> str:
     return snap.status
 
 
+def _metric(snap: RunSnapshot) -> str:
+    """The run's metric version, marked when it is not the one this studio scores under."""
+    from studio.search.pool import current_metric_version
+
+    version = snap.metric_version or "grasp-v1 (not recorded)"
+    if snap.metric_version == current_metric_version():
+        return "current"
+    return f"**old: {md_escape(version.split(':')[0])}**, not comparable"
+
+
 def runs_table(runs: dict[str, RunSnapshot], runs_dir: Path) -> str:
     """Markdown: every run of the folder with its status and progress, newest first."""
     if not runs:
         return (f"No runs in `{runs_dir}` yet. Configure one below and launch it; "
                 f"`studio search --run-dir {runs_dir}/NAME` runs show up here too.")
     rows = [f"Runs in `{runs_dir}`:", "", "| run | status | candidates | designs | pool | "
-            "best M |", "|---|---|---|---|---|---|"]
+            "best M | metric |", "|---|---|---|---|---|---|---|"]
     for snap in sorted(runs.values(), key=lambda s: -(s.updated_at or 0.0)):
         best = "-" if snap.best_auc is None else f"{snap.best_auc:.1f} %"
         n = "?" if snap.N is None else snap.N
         rows.append(f"| {md_escape(snap.name)} | {_status(snap)} | {snap.candidates_done}/{n} | "
-                    f"{snap.designs_evaluated} | {snap.pool_size} | {best} |")
+                    f"{snap.designs_evaluated} | {snap.pool_size} | {best} | {_metric(snap)} |")
     return "\n".join(rows)
 
 
