@@ -9,6 +9,7 @@ import zipfile
 import numpy as np
 import pytest
 import trimesh
+from browser_helpers import slider_thumb
 
 from studio.design import PARAMETERS, PRESETS
 from studio.ui.app import Studio
@@ -19,7 +20,6 @@ from studio.ui.browser import (
     number_field,
     open_folder,
     select_option,
-    slider_thumb,
 )
 from studio.ui.editor import GROUPS
 

@@ -18,7 +18,7 @@ __all__ = [
     "number_field",
     "open_folder",
     "select_option",
-    "slider_thumb",
+    "panel_folder",
 ]
 
 CHROMIUM_ARGS = [
@@ -55,24 +55,16 @@ def headless_page(url: str, width: int = 1400, height: int = 900) -> Iterator[An
             browser.close()
 
 
-def _folder(page: Any, folder: str) -> Any:
+def panel_folder(page: Any, folder: str) -> Any:
     """The panel folder titled `folder` (innermost match)."""
     xpath = (f"xpath=//div[contains(@class,'mantine-Paper-root')][./div[normalize-space(text())"
              f"='{folder}']]")
     return page.locator(xpath).last
 
 
-def slider_thumb(page: Any, folder: str, label: str) -> Any:
-    """The draggable thumb of the slider `label` in folder `folder`."""
-    box = _folder(page, folder)
-    target = box.locator(f"xpath=.//label[normalize-space(text())='{label}']").first
-    ident = target.get_attribute("for")
-    return page.locator(f'[id="{ident}"] [role="slider"]')
-
-
 def number_field(page: Any, folder: str, label: str) -> Any:
     """The number field beside the slider `label` in folder `folder`."""
-    box = _folder(page, folder)
+    box = panel_folder(page, folder)
     target = box.locator(f"xpath=.//label[normalize-space(text())='{label}']").first
     ident = target.get_attribute("for")
     return page.locator(f'xpath=//*[@id="{ident}"]/following-sibling::div//input').first
@@ -80,7 +72,7 @@ def number_field(page: Any, folder: str, label: str) -> Any:
 
 def open_folder(page: Any, folder: str) -> None:
     """Expand a collapsed folder (no-op when it is open)."""
-    box = _folder(page, folder)
+    box = panel_folder(page, folder)
     title = box.locator("xpath=./div").first
     body = box.locator("xpath=./div[@aria-hidden]").first
     if body.count() == 0 or body.get_attribute("aria-hidden") == "true":
