@@ -147,18 +147,18 @@ def editor_views(out: Path) -> None:
             open_folder(page, "Index placement")
             page.wait_for_timeout(1500)
             page.screenshot(path=str(out / "editor_cad.png"))
-            # 2. Physics preview in the middle of the v5 expert's grasp of the board.
+            # 2. Physics preview in the middle of v5's scripted grasp of the sphere (a wrap).
             s.cad.set_housing_visible(True)
             select_option(page, "preset", "v5")
             s.cad.idle(30)
             physics.show.value = True
             open_folder(page, "Physics preview")
-            select_option(page, "object", "board x1")
+            select_option(page, "object", "sphere x1")
             physics.idle(30)
             s.client.camera.position = (0.3, 0.15, 0.12)
             s.client.camera.look_at = (0.06, 0.42, -0.07)
             open_folder(page, "Play policy")
-            select_option(page, "policy", "expert v5")
+            select_option(page, "policy", "scripted grasp")
             _scroll_panel_to(page, "play")
             page.get_by_text("play", exact=True).click()
             _wait(lambda: physics.player.object_travel > 0.05, 30)
@@ -166,7 +166,7 @@ def editor_views(out: Path) -> None:
             page.get_by_text("stop", exact=True).click()
             # 3. The S(F) plot of a background evaluation.
             open_folder(page, "Evaluate (AUC of S(F))")
-            select_option(page, "eval policy", "expert v5")
+            select_option(page, "eval policy", "scripted grasp")
             select_option(page, "goals per level", "4")
             page.get_by_text("evaluate design", exact=True).click()
             _wait(lambda: evaluate.last is not None, 300)

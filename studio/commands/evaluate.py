@@ -112,9 +112,15 @@ def evaluate_design(args: argparse.Namespace, design_ref: str, desc: str = "eval
     policy_ref = args.policy
     if policy_ref == "auto":
         from studio.design import PRESETS
-        from studio.policies.experts import shipped
+        from studio.policies.experts import expert_metric_version, is_current, shipped
 
         expert = shipped(config.level).get(design_ref) if design_ref in PRESETS else None
+        if expert is not None and not is_current(expert, config.level):
+            print(f"note: the shipped {design_ref} expert was trained under "
+                  f"{expert_metric_version(expert) or 'grasp-v1'}, not {config.metric_version}; "
+                  f"scoring the scripted grasp (--policy {expert} scores the expert anyway)",
+                  file=sys.stderr)
+            expert = None
         policy_ref = str(expert) if expert is not None else "scripted"
     policy = make_policy(policy_ref, task)
     bar = None

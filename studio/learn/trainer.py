@@ -141,7 +141,8 @@ def _save(state: TrainState, folder: Path, out: Path, meta: dict[str, Any]) -> N
     save_ppo_policy(out, state.model, meta["layout"], design=meta["design"],
                     training={"steps": state.steps, "wall_s": round(state.wall_s, 1),
                               "budget": meta["budget"], "seed": meta["seed"],
-                              "init": meta.get("init")},
+                              "init": meta.get("init"),
+                              "metric_version": meta.get("metric_version")},
                     base=meta.get("base", "none"), residual_scale=meta.get("residual_scale"))
 
 
@@ -205,6 +206,7 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
             "level": TaskConfig(level=level).level}
     task, env = _make_env(design, b.envs_per_instance, seed, base, TaskConfig(level=level))
     meta["layout"] = task.layout.to_json()
+    meta["metric_version"] = task.config.metric_version
     init_model = None
     if init is not None:
         from studio.policies.checkpoint import load_ppo_model

@@ -10,7 +10,7 @@ import numpy as np
 
 from studio.design import PRESETS, HandDesign
 
-__all__ = ["POLICY_DIR", "nearest_seed_policy", "shipped"]
+__all__ = ["POLICY_DIR", "expert_metric_version", "is_current", "nearest_seed_policy", "shipped"]
 
 # Package data on the file system (a regular or editable install); zip imports are not supported.
 POLICY_DIR = Path(str(files("studio.policies").joinpath("experts")))
@@ -31,3 +31,32 @@ def nearest_seed_policy(design: HandDesign) -> Path | None:
     x = design.normalized()
     best = min(experts, key=lambda k: float(np.linalg.norm(PRESETS[k].normalized() - x)))
     return experts[best]
+
+
+def expert_metric_version(path: str | Path) -> str | None:
+    """The metric version a policy was trained under: its checkpoint's training record, else
+    the `<stem>.metric.json` beside it; None when neither says (trained before versions were
+    recorded: grasp-v1)."""
+    import json
+
+    from studio.policies.checkpoint import load_checkpoint
+
+    p = Path(path)
+    try:
+        training = load_checkpoint(p)[1].get("training") or {}
+    except Exception:  # noqa: BLE001  # unreadable: its loader reports that when it is used
+        training = {}
+    if training.get("metric_version"):
+        return str(training["metric_version"])
+    sidecar = p.with_suffix(".metric.json")
+    try:
+        return str(json.loads(sidecar.read_text(encoding="utf-8"))["metric_version"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def is_current(path: str | Path, level: str = "grasp") -> bool:
+    """Whether a policy was trained under the metric this studio scores (its level's)."""
+    from studio.task.definition import TaskConfig
+
+    return expert_metric_version(path) == TaskConfig(level=level).metric_version

@@ -3,7 +3,9 @@ hand, every shipped expert, and the elites' policies of the runs in the runs fol
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping
+from pathlib import Path
 
 import numpy as np
 
@@ -20,6 +22,22 @@ RunsSource = Callable[[], Mapping[str, RunSnapshot]]
 """The latest snapshot of every run (the runs watcher's `snapshots`)."""
 
 
+@functools.lru_cache(maxsize=64)
+def _current_at(path: str, mtime_ns: int) -> bool:
+    from studio.policies.experts import is_current
+
+    return is_current(path)
+
+
+def _current(path: Path) -> bool:
+    """Whether a shipped expert was trained under the current metric (read once per file
+    version, so the menu stays cheap in a slider callback)."""
+    try:
+        return _current_at(str(path), path.stat().st_mtime_ns)
+    except OSError:
+        return False
+
+
 def policy_choices(design: HandDesign, runs: RunsSource | None = None) -> dict[str, str]:
     """Dropdown label -> policy reference for `studio.policies.factory.make_policy`.
 
@@ -27,12 +45,13 @@ def policy_choices(design: HandDesign, runs: RunsSource | None = None) -> dict[s
     watcher reads the stores and checks the policy files on its own thread)."""
     out: dict[str, str] = {}
     near = nearest_seed_policy(design)
-    if near is not None:
+    if near is not None and _current(near):
         out[f"expert of nearest seed ({near.stem})"] = str(near)
     out["scripted grasp"] = "scripted"
     out["hold still"] = "none"
     for name, path in shipped().items():
-        out[f"expert {name}"] = str(path)
+        out[f"expert {name}" + ("" if _current(path) else " (trained under an older metric)")] = \
+            str(path)
     if runs is not None:
         out.update(run_policies(runs(), design))
     return out
