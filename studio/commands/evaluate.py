@@ -37,7 +37,8 @@ def add_task_arguments(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--policy", default="auto",
                    help="checkpoint file, 'none' (hold the hand still), 'scripted', or 'auto' "
-                        "(default: the shipped expert of a preset design, else scripted)")
+                        "(default: the shipped expert of a preset design when it was trained "
+                        "under the current metric, else scripted)")
     p.add_argument("--level", default="grasp", choices=LEVELS,
                    help="task level (default grasp)")
     p.add_argument("--actuation", default="joint", choices=ACTUATIONS,
