@@ -34,10 +34,10 @@ from studio.task.spaces import check_layout
 
 __all__ = ["DEFAULT_GOALS", "Evaluation", "evaluate", "goal_scores", "paired_difference", "score"]
 
-DEFAULT_GOALS = 16
-"""Episodes per instance and force level by default (the paper: 256): 18 x 11 x 16 = 3,168
-episodes of 5 s. The sizing (auc_se against wall time on 2 cores, and why 1.0 point needs
-more) is in docs/task-and-metric.md#noise-standard-error-and-paired-comparison."""
+DEFAULT_GOALS = 32
+"""Episodes per instance and force level by default (the paper: 256): 18 x 11 x 32 = 6,336
+episodes of 5 s, sized so scripted v5's auc_se is at most 1 point; the trade-off against wall
+time is in docs/task-and-metric.md#noise-standard-error-and-paired-comparison."""
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,7 @@ from studio.ui.policy_menu import RunsSource, policy_choices
 
 __all__ = ["EvaluatePanel", "run_evaluation"]
 
-GOALS = ("2", "4", "8")
+GOALS = ("2", "4", "8", "16", "32")
 
 
 def run_evaluation(design_json: dict[str, Any], policy_ref: str, goals: int,
