@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from studio.lazy import lazy_getattr
 
 __all__ = ["BUDGETS", "PPOConfig", "train", "train_design", "train_to_threshold"]
 
@@ -16,7 +15,4 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'studio.learn' has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, _LAZY)

@@ -6,8 +6,7 @@ Everything here needs MuJoCo or torch, so names load on first access.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from studio.lazy import lazy_getattr
 
 __all__ = [
     "POLICY_DIR",
@@ -34,7 +33,4 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'studio.policies' has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, _LAZY)

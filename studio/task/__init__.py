@@ -6,9 +6,7 @@ pandas load on first access, so `import studio.task` stays fast.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
-
+from studio.lazy import lazy_getattr
 from studio.task.auc import F_MAX, auc, check_force_grid, force_grid
 from studio.task.definition import TaskConfig
 from studio.task.protocol import Policy, layout_of
@@ -43,7 +41,4 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'studio.task' has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, _LAZY)
