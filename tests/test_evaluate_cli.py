@@ -142,13 +142,21 @@ def test_parse_forces() -> None:
 
 
 def test_a_preset_is_scored_with_its_shipped_expert(capsys: pytest.CaptureFixture[str],
-                                                    tmp_path: Path) -> None:
-    """`studio evaluate --design v5` picks studio/policies/experts/v5.pt; the reorient level
-    has its own expert; a design file (not a preset) gets the script."""
+                                                    tmp_path: Path, monkeypatch) -> None:
+    """`studio evaluate --design v5` picks the shipped expert of the preset and level when it
+    was trained under the current metric; a stale one (the v1 experts) is not passed off as
+    the expert: the script is scored and stderr says why; a design file gets the script."""
+    from studio.policies import experts
     from studio.policies.experts import POLICY_DIR
 
     common = ["--object", "board", "--scale", "1", "--goals", "1", "--forces", "2", "--json",
               "--no-progress"]
+    assert experts.expert_metric_version(POLICY_DIR / "v5.pt").startswith("grasp-v1")
+    assert main(["evaluate", "--design", "v5", *common]) == 0
+    out = capsys.readouterr()
+    assert json.loads(out.out)["policy"] == "scripted"
+    assert "trained under grasp-v1" in out.err
+    monkeypatch.setattr(experts, "is_current", lambda path, level="grasp": True)
     assert main(["evaluate", "--design", "v5", *common]) == 0
     assert json.loads(capsys.readouterr().out)["policy"] == str(POLICY_DIR / "v5.pt")
     assert main(["evaluate", "--design", "v5", "--level", "reorient", *common]) == 0

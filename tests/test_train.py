@@ -12,6 +12,7 @@ from studio.design import PRESETS
 from studio.errors import SimError
 from studio.learn.ppo import PPOConfig, gae, new_state, ppo_losses, train
 from studio.policies.networks import ActorCritic, RunningNorm
+from studio.task.definition import TaskConfig
 
 
 def test_gae_worked_example():
@@ -89,6 +90,7 @@ def test_train_cli_resume_and_layout_errors(cli, tmp_path):
     assert doc["kind"] == "ppo" and doc["design"]["name"] == "v5"
     assert "norm.mean" in doc["state_dict"] and doc["layout"]["action_mode"] == "joint"
     assert doc["training"]["steps"] == 5400
+    assert doc["training"]["metric_version"] == TaskConfig().metric_version  # what it learned
     # Evaluate refuses it for another action mode.
     r = cli("evaluate", "--design", "v5", "--policy", str(out), "--actuation", "tendon",
             "--object", "sphere", "--goals", "1", "--forces", "2")

@@ -45,7 +45,7 @@ from studio.search.messages import Message, SeedScored, StoneDone, TaskDone
 from studio.search.operators import propose
 from studio.search.pool import check_metric_version, create_run, design_json
 from studio.search.snapshot import ENDED
-from studio.search.store import RunStore, verify_policy_file
+from studio.search.store import RunStore, damaged_store_errors, verify_policy_file
 from studio.search.transfer import stepping_stones
 from studio.task.auc import passes_q
 
@@ -75,6 +75,11 @@ def run_search(run_dir: str | Path, config: SearchConfig | None = None, *, resum
             raise SearchError("a resumed run keeps its stored config; do not pass one")
         store = RunStore.open(folder)
         try:
+            with damaged_store_errors(folder):  # a damaged store says so first
+                problems = store.integrity_check(check_files=False)
+            if problems:
+                raise SearchError(f"run store {str(store.path)!r} is damaged and cannot be read "
+                                  f"({problems[0]}); its run cannot be shown or continued")
             check_metric_version(store)
         except SearchError:
             store.close()
