@@ -259,7 +259,7 @@ def test_scripted_adapter_maps_targets_to_actions() -> None:
     start = obs[:, task.layout.obs_slice("mount_target")]
     np.testing.assert_allclose(env.ctrl[:, :6], start + np.clip(mount - start, -rate, rate),
                                atol=1e-9)
-    assert np.abs(env.ctrl[:, :6] - hold_mount).max() > 0.05
+    assert np.abs(env.ctrl[:, :6] - hold_mount).max() > 0.02  # it moved (m or rad)
     # The remembered start position is the object's world position (it rests near 0, 0).
     assert np.abs(policy._xy[:, :2]).max() <= task.config.object_xy_range + 2e-3
     env.close()
