@@ -126,7 +126,7 @@ def test_config_and_metric_version() -> None:
     assert TaskConfig(force_ramp_s=0.2).metric_version.endswith(",onset3s,ramp0.2s")
     # A moved goal region and an ablation are named in the version.
     assert TaskConfig(goal_center=(0.0, 0.03, 0.0)).metric_version.endswith(
-        ",goal0/30/0+-15/15/15mm")
+        ",goal0/30/0+-10/10/10mm")
     assert TaskConfig(ablate=("thumb",)).metric_version.endswith(",ramp0.1s,ablate-thumb")
     with pytest.raises(SimError, match=r"force_onset_s = 5.0; must lie in \[0, episode_s = 5\)"):
         TaskConfig(force_onset_s=5.0)
