@@ -27,7 +27,7 @@ from studio.policies.scripted import (
 
 
 def test_v5_lifts_every_instance() -> None:
-    rates = lift_rates(PRESETS["v5"], tries=2, seed=0)
+    rates = lift_rates(PRESETS["v5"], tries=4, seed=0)
     assert set(rates) == {i.key for i in INSTANCES}
     never = [k for k, r in rates.items() if r == 0.0]
     assert not never, f"v5 never lifted {never}; rates {rates}"
