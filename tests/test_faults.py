@@ -52,18 +52,23 @@ def killing(fn):
     return wrapper
 '''
 
-# The physics stand-ins of the transfer and search drivers: every stone passes at once.
+# The physics stand-ins of the transfer and search drivers: every stone passes, each
+# evaluation taking 0.3 s so that a run lasts long enough for kills to land inside it.
 _FAST_SIM = '''
+import time
 import studio.task.metric as metric, studio.task.env as env, studio.policies.checkpoint as ck
 class _Ev:
     auc, success_at_zero, wall_s, per_object = 50.0, 0.5, 0.0, {"sphere": 50.0}
     def to_json(self):
         return {"per_object": self.per_object, "curve": [{"force": 0.0, "success": 0.5}]}
-metric.evaluate = lambda *a, **k: _Ev()
+def _slow_ev(*a, **k):
+    time.sleep(0.3)
+    return _Ev()
+metric.evaluate = _slow_ev
 env.Task.for_design = classmethod(lambda cls, *a, **k: None)
 ck.load_policy = lambda path, task: ck.load_checkpoint(path)  # the file must be whole
 import studio.search.chain as chain
-chain._evaluate = lambda design, policy, goals, seed: (ck.load_checkpoint(policy), _Ev())[1]
+chain._evaluate = lambda design, policy, goals, seed: (ck.load_checkpoint(policy), _slow_ev())[1]
 '''
 
 
