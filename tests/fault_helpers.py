@@ -75,8 +75,8 @@ def hidden_tmp(folder: Path) -> list[Path]:
 
 
 def seed_policies(folder: Path) -> dict[str, str]:
-    """Untrained ppo policies for v3 and v5 in the `studio train` format (as in
-    tests/test_search_run.py: runs that never need a policy that learned anything)."""
+    """Untrained ppo policies for v3 and v5 in the `studio train` format (for runs
+    that never need a policy that learned anything; tests/test_search_run.py uses it too)."""
     from studio.policies.checkpoint import save_ppo_policy
     from studio.policies.networks import ActorCritic
     from studio.task.env import Task

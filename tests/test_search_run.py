@@ -101,18 +101,9 @@ def fake_worker(task, emit, should_stop):
 def seed_policies(tmp_path_factory):
     """Untrained ppo policies for v3 and v5, in the `studio train` format (1 s, not 15 s:
     the runs below never need a policy that has learned anything)."""
-    from studio.policies.checkpoint import save_ppo_policy
-    from studio.policies.networks import ActorCritic
-    from studio.task.env import Task
+    from fault_helpers import seed_policies as make
 
-    folder = tmp_path_factory.mktemp("policies")
-    out = {}
-    for name in ("v3", "v5"):
-        layout = Task.for_design(PRESETS[name]).layout
-        model = ActorCritic(layout.obs_dim, layout.act_dim)
-        out[name] = str(save_ppo_policy(folder / f"{name}.pt", model, layout.to_json(),
-                                        design=PRESETS[name].to_json()))
-    return out
+    return make(tmp_path_factory.mktemp("policies"))
 
 
 def _config(policies, **changes) -> SearchConfig:
