@@ -17,10 +17,10 @@ def pen_task():
     return Task.for_design(PRESETS["v5"], objects=["pen", "ring"], scales=[1.0])
 
 
-def _zero_model(task):
+def _zero_model(task, hidden=(16,)):
     from studio.policies.networks import ActorCritic
 
-    model = ActorCritic(task.layout.obs_dim, task.layout.act_dim, (16,))
+    model = ActorCritic(task.layout.obs_dim, task.layout.act_dim, hidden)
     with torch.no_grad():
         model.actor[-1].weight.zero_()
         model.actor[-1].bias.zero_()
@@ -80,10 +80,11 @@ def test_residual_checkpoint_needs_its_task_and_keeps_its_base(tmp_path, pen_tas
 
 def test_training_a_residual_writes_its_base_and_fine_tuning_keeps_it(tmp_path):
     from studio.learn.trainer import train_design
+    from studio.policies.residual import RESIDUAL_SCALE
 
     first = train_design(PRESETS["v5"], tmp_path / "a.pt", "tiny")
     doc = torch.load(first.policy_path, weights_only=True)
-    assert doc["base"] == "scripted" and doc["residual_scale"] == {"mount": 0.25, "hand": 0.1}
+    assert doc["base"] == "scripted" and doc["residual_scale"] == RESIDUAL_SCALE
     # The residual starts from the script: its first finished episodes already lift objects.
     rates = [m["charts/success_rate"] for m in first.curve]
     assert next(r for r in rates if np.isfinite(r)) > 0.0, rates
@@ -109,3 +110,40 @@ def test_train_to_threshold_stops_at_q_or_at_the_step_limit():
     assert not miss.reached and miss.steps == 1800
     assert [h["steps"] for h in miss.history] == [0.0, 900.0, 1800.0]
     assert all(0.0 <= h["auc"] <= 100.0 for h in miss.history)
+
+
+def test_a_new_residual_starts_at_its_script_with_the_noise_of_each_block(pen_task):
+    """The hand's cap is its whole range, yet the untrained policy is the script exactly and
+    its exploration noise on the correction is RESIDUAL_INIT_STD, block by block."""
+    from studio.learn.ppo import new_state
+    from studio.learn.trainer import _default_ppo
+    from studio.policies.residual import RESIDUAL_INIT_STD, RESIDUAL_SCALE, scale_vector
+
+    assert RESIDUAL_SCALE["hand"] == 1.0
+    config = _default_ppo("scripted", pen_task.layout)
+    model = new_state(pen_task.layout.obs_dim, pen_task.layout.act_dim, config).model
+    obs = np.random.default_rng(0).normal(size=(5, pen_task.layout.obs_dim))
+    assert np.all(model.act(obs) == 0.0)
+    noise = model.log_std.detach().exp().numpy() * scale_vector(pen_task.layout)
+    nm = dict(pen_task.layout.act)["mount"]
+    assert noise[:nm] == pytest.approx(RESIDUAL_INIT_STD["mount"], rel=1e-5)
+    assert noise[nm:] == pytest.approx(RESIDUAL_INIT_STD["hand"], rel=1e-5)
+    # The network-alone policy keeps PPO's defaults.
+    assert _default_ppo("none", pen_task.layout).init_log_std == -0.7
+
+
+def test_fine_tuning_keeps_the_residual_scale_of_its_init(tmp_path, pen_task):
+    """A grasp-v1 policy (hand scale 0.1) fine-tuned stays at 0.1: its outputs keep their
+    meaning, and a resumed training reads the scale back from its config."""
+    from studio.learn.trainer import read_train_config, resume, train_design
+    from studio.policies.checkpoint import save_ppo_policy
+    layout = pen_task.layout
+    model = _zero_model(pen_task, (256, 256))  # a fine-tuning keeps PPOConfig's widths
+    old = {"mount": 0.25, "hand": 0.1}
+    save_ppo_policy(tmp_path / "old.pt", model, layout.to_json(), base="scripted",
+                    residual_scale=old)
+    tuned = train_design(PRESETS["v5"], tmp_path / "t.pt", "tiny", init=tmp_path / "old.pt")
+    assert torch.load(tuned.policy_path, weights_only=True)["residual_scale"] == old
+    assert read_train_config(tuned.folder)["residual_scale"] == old
+    again = resume(tuned.folder)
+    assert torch.load(again.policy_path, weights_only=True)["residual_scale"] == old

@@ -36,7 +36,7 @@ def _training_folder(tmp_path: Path) -> Path:
     folder = tmp_path / "v5.pt.train"
     folder.mkdir()
     b = BUDGETS["tiny"]
-    config = replace(_default_ppo("scripted"), total_steps=b.total_steps, seed=0)
+    config = replace(_default_ppo("none", None), total_steps=b.total_steps, seed=0)
     meta = {"design": PRESETS["v5"].to_json(), "budget": "tiny", "seed": 0, "init": None,
             "ppo": asdict(config), "envs_per_instance": b.envs_per_instance,
             "checkpoint_every": b.checkpoint_every, "base": "scripted",

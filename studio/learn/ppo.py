@@ -63,8 +63,10 @@ class PPOConfig:
     """KL per update the learning rate adapts toward (x1.5 steps)."""
     hidden: tuple[int, ...] = (256, 256)
     """Hidden layer widths of actor and critic."""
-    init_log_std: float = -0.7
-    """Initial log standard deviation of the Gaussian policy."""
+    init_log_std: float | tuple[float, ...] = -0.7
+    """Initial log standard deviation of the Gaussian policy: one value, or one per action."""
+    actor_gain: float = 0.01
+    """Gain of the actor's output layer at initialization (0: the mean starts at 0)."""
     seed: int = 0
     """Seed of the torch RNG (weights, sampling)."""
 
@@ -125,7 +127,7 @@ def ppo_losses(new_logp: torch.Tensor, old_logp: torch.Tensor, adv: torch.Tensor
 def new_state(obs_dim: int, act_dim: int, config: PPOConfig,
               init: ActorCritic | None = None) -> TrainState:
     torch.manual_seed(config.seed)
-    model = ActorCritic(obs_dim, act_dim, config.hidden, config.init_log_std)
+    model = ActorCritic(obs_dim, act_dim, config.hidden, config.init_log_std, config.actor_gain)
     if init is not None:
         model.load_state_dict(init.state_dict())
     opt = torch.optim.Adam(model.parameters(), lr=config.lr, eps=1e-5)

@@ -28,7 +28,8 @@ from studio.policies.residual import DEFAULT_BASE
 from studio.progress import Progress, ProgressFn
 
 __all__ = ["BUDGETS", "STATE_FORMAT", "Budget", "ThresholdResult", "TrainResult", "load_state",
-           "read_train_config", "resume", "train_design", "train_to_threshold"]
+           "measure_throughput", "read_train_config", "resume", "train_design",
+           "train_to_threshold"]
 
 
 TRAIN_FORCE_MAX = 1.0
@@ -52,7 +53,7 @@ def _folder(out: Path) -> Path:
 
 
 def _make_env(design: HandDesign, envs_per_instance: int, seed: int, base: str = "none",
-              task_config: Any = None):
+              task_config: Any = None, residual_scale: dict[str, float] | None = None):
     """The task and the env PPO trains on: a TaskEnv, wrapped as a ResidualEnv for a base."""
     from studio.policies.residual import ResidualEnv, base_policy, scale_vector
     from studio.task.env import Task, TaskEnv
@@ -64,15 +65,19 @@ def _make_env(design: HandDesign, envs_per_instance: int, seed: int, base: str =
     force = np.linspace(0.0, TRAIN_FORCE_MAX, rows)[np.random.default_rng(seed).permutation(rows)]
     env: Any = TaskEnv(task, instance, force, seed=seed)
     if base != "none":
-        env = ResidualEnv(env, base_policy(base, task), scale_vector(task.layout))
+        env = ResidualEnv(env, base_policy(base, task),
+                          scale_vector(task.layout, residual_scale))
     return task, env
 
 
-def _default_ppo(base: str) -> PPOConfig:
-    """PPO settings of a new training: a residual policy starts with less exploration noise."""
-    from studio.policies.residual import RESIDUAL_INIT_LOG_STD
+def _default_ppo(base: str, layout: Any) -> PPOConfig:
+    """PPO settings of a new training: a residual policy starts at its base exactly (zero
+    actor output) with the residual's exploration noise per action block."""
+    from studio.policies.residual import RESIDUAL_ACTOR_GAIN, init_log_std
 
-    return PPOConfig(init_log_std=RESIDUAL_INIT_LOG_STD) if base != "none" else PPOConfig()
+    if base == "none":
+        return PPOConfig()
+    return PPOConfig(init_log_std=init_log_std(layout), actor_gain=RESIDUAL_ACTOR_GAIN)
 
 
 STATE_FORMAT = "dash-train-state"
@@ -159,11 +164,19 @@ def write_curve(curve: list[dict[str, float]], folder: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(1, 2, figsize=(9, 3.2))
-    ax[0].plot(df["global_step"], df["charts/success_rate"], color="tab:blue")
+    evals = df.dropna(subset=["eval/auc"]) if "eval/auc" in df else df.iloc[:0]
+    fig, ax = plt.subplots(1, 3 if len(evals) else 2, figsize=(13 if len(evals) else 9, 3.2))
+    train_rows = df.dropna(subset=["charts/success_rate"]) if "charts/success_rate" in df \
+        else df.iloc[:0]
+    ax[0].plot(train_rows["global_step"], train_rows["charts/success_rate"], color="tab:blue")
     ax[0].set(xlabel="policy steps", ylabel="success rate (training rows)", ylim=(0, 1))
-    ax[1].plot(df["global_step"], df["charts/episodic_return"], color="tab:orange")
+    ax[1].plot(train_rows["global_step"], train_rows["charts/episodic_return"],
+               color="tab:orange")
     ax[1].set(xlabel="policy steps", ylabel="episodic return")
+    if len(evals):
+        ax[2].errorbar(evals["global_step"], evals["eval/auc"], yerr=evals["eval/auc_se"],
+                       color="tab:green", marker="o", capsize=3)
+        ax[2].set(xlabel="policy steps", ylabel="M [%] (deterministic, +- SE)", ylim=(0, 100))
     for a in ax:
         a.grid(alpha=0.3)
     fig.tight_layout()
@@ -178,12 +191,15 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
                  progress_fn: ProgressFn | None = None,
                  should_stop: Callable[[], bool] | None = None,
                  ppo: PPOConfig | None = None, base: str = DEFAULT_BASE,
-                 level: str = "grasp") -> TrainResult:
+                 level: str = "grasp", residual_scale: dict[str, float] | None = None
+                 ) -> TrainResult:
     """Train (or fine-tune from `init`, a policy file) an expert for `design`.
 
     `base` is the controller the policy is a residual of (`studio.policies.residual`): `scripted`
     (default) or `none` (the network acts alone). A fine-tuning keeps the base of `init`.
     `level` is the task level (`grasp` or `reorient`, `studio.task.definition.TaskConfig`).
+    `residual_scale` overrides `RESIDUAL_SCALE` for a new residual (ablations); a fine-tuning
+    keeps its init's.
     """
     from studio.policies.residual import RESIDUAL_SCALE, check_base
     from studio.task.definition import TaskConfig
@@ -191,20 +207,27 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
     if budget not in BUDGETS:
         raise SimError(f"budget {budget!r} is unknown; allowed: {', '.join(BUDGETS)}")
     check_base(base)
+    scale = dict(RESIDUAL_SCALE if residual_scale is None else residual_scale)
     if init is not None:
         from studio.policies.checkpoint import checkpoint_base, load_checkpoint
 
-        base = checkpoint_base(load_checkpoint(init)[1])
+        init_doc = load_checkpoint(init)[1]
+        base = checkpoint_base(init_doc)
+        # A fine-tuning keeps the residual scale its network was trained with.
+        scale = dict(init_doc.get("residual_scale") or scale)
     out = Path(out)
     folder = _folder(out)
     b = BUDGETS[budget]
-    config = replace(ppo or _default_ppo(base), total_steps=b.total_steps, seed=seed)
+    task, env = _make_env(design, b.envs_per_instance, seed, base, TaskConfig(level=level),
+                          scale)
+    config = replace(ppo or _default_ppo(base, task.layout), total_steps=b.total_steps,
+                     seed=seed)
     meta = {"design": design.to_json(), "budget": budget, "seed": seed,
             "init": None if init is None else str(init), "ppo": asdict(config),
             "envs_per_instance": b.envs_per_instance, "checkpoint_every": b.checkpoint_every,
-            "base": base, "residual_scale": dict(RESIDUAL_SCALE) if base != "none" else None,
-            "level": TaskConfig(level=level).level}
-    task, env = _make_env(design, b.envs_per_instance, seed, base, TaskConfig(level=level))
+            "eval_every": b.eval_every, "eval_goals": b.eval_goals,
+            "base": base, "residual_scale": scale if base != "none" else None,
+            "level": task.config.level}
     meta["layout"] = task.layout.to_json()
     meta["metric_version"] = task.config.metric_version
     init_model = None
@@ -215,7 +238,8 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
     folder.mkdir(parents=True, exist_ok=True)
     write_bytes_atomic(folder / "config.json", (json.dumps(meta, indent=2) + "\n").encode())
     state = new_state(task.layout.obs_dim, task.layout.act_dim, config, init_model)
-    return _run(env, config, state, folder, out, meta, b, progress_fn, should_stop)
+    return _run(task, env, config, state, folder, out, meta, b, progress_fn,
+                should_stop)
 
 
 def resume(folder: str | Path, *, progress_fn: ProgressFn | None = None,
@@ -232,16 +256,20 @@ def resume(folder: str | Path, *, progress_fn: ProgressFn | None = None,
         design = HandDesign.from_json(meta["design"])
         ppo = meta["ppo"]
         config = PPOConfig(**{**ppo, "hidden": tuple(ppo["hidden"]),
-                              "lr_range": tuple(ppo["lr_range"])})
+                              "lr_range": tuple(ppo["lr_range"]),
+                              **({"init_log_std": tuple(ppo["init_log_std"])}
+                                 if isinstance(ppo.get("init_log_std"), list) else {})})
         b = Budget(int(meta["envs_per_instance"]), config.total_steps,
-                   int(meta["checkpoint_every"]))
+                   int(meta["checkpoint_every"]), int(meta.get("eval_every", 0)),
+                   int(meta.get("eval_goals", 4)))
     except (KeyError, TypeError, ValueError) as exc:
         raise SimError(f"{str(cfg_path)!r} is not a training config written by `studio "
                        f"train`: {type(exc).__name__} {exc}") from None
     from studio.task.definition import TaskConfig
 
     task, env = _make_env(design, b.envs_per_instance, meta["seed"], meta.get("base", "none"),
-                          TaskConfig(level=meta.get("level", "grasp")))
+                          TaskConfig(level=meta.get("level", "grasp")),
+                          meta.get("residual_scale"))
     state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
     try:
         state.model.load_state_dict(doc["model"])
@@ -257,19 +285,76 @@ def resume(folder: str | Path, *, progress_fn: ProgressFn | None = None,
     inner = getattr(env, "env", env)  # a ResidualEnv's TaskEnv
     inner.seed = int(meta["seed"]) + 7919 * state.iteration
     out = folder.with_name(folder.name.removesuffix(".train"))
-    return _run(env, config, state, folder, out, meta, b, progress_fn, should_stop)
+    return _run(task, env, config, state, folder, out, meta, b, progress_fn,
+                should_stop)
 
 
-def _run(env, config, state, folder, out, meta, b, progress_fn, should_stop) -> TrainResult:
+EVAL_SEED = 0
+"""Episode seed of the learning curve's evaluations (one seed: the points are paired)."""
+
+
+def evaluate_point(task: Any, model: Any, meta: dict[str, Any], steps: int,
+                   goals: int) -> dict[str, float]:
+    """M of the training's deterministic policy now, as a learning-curve row."""
+    from studio.policies.checkpoint import PPOPolicy
+    from studio.task.metric import evaluate
+
+    doc = {"base": meta.get("base", "none"), "residual_scale": meta.get("residual_scale")}
+    ev = evaluate(task, PPOPolicy(task.layout, model, doc, task), goals=goals, seed=EVAL_SEED)
+    return {"global_step": float(steps), "eval/auc": float(ev.auc),
+            "eval/auc_se": float(ev.auc_se), "eval/success_at_zero": float(ev.success_at_zero)}
+
+
+def _run(task, env, config, state, folder, out, meta, b, progress_fn, should_stop
+         ) -> TrainResult:
+    def due(st: TrainState) -> bool:
+        if b.eval_every <= 0:
+            return False
+        done = [m["global_step"] for m in st.curve if "eval/auc" in m]
+        return not done or st.steps - max(done) >= b.eval_every or \
+            (st.steps >= config.total_steps and max(done) < st.steps)
+
     def on_iter(st: TrainState) -> None:
+        if due(st):
+            st.curve[-1].update(evaluate_point(task, st.model, meta, st.steps, b.eval_goals))
         if st.iteration % b.checkpoint_every == 0:
             _save(st, folder, out, meta)
 
+    if b.eval_every > 0 and not state.curve:
+        # The start of the curve: the untrained policy (a residual's is its base).
+        state.curve.append(evaluate_point(task, state.model, meta, 0, b.eval_goals))
     state = train(env, config, state, progress_fn=progress_fn, on_iteration=on_iter,
                   should_stop=should_stop)
     _save(state, folder, out, meta)
     env.close()
     return TrainResult(out, folder, state.steps, state.wall_s, state.curve)
+
+
+def measure_throughput(design: HandDesign, budget: str = "standard", iterations: int = 2,
+                       seed: int = 0) -> dict[str, float]:
+    """Training throughput of a new residual training of `design` on `budget`'s rows: PPO run
+    for `iterations` iterations after one warm-up iteration; policy steps/s of the whole loop
+    (rollout, scripted base, observations, update) and of its rollout alone."""
+    import time
+
+    if budget not in BUDGETS:
+        raise SimError(f"budget {budget!r} is unknown; allowed: {', '.join(BUDGETS)}")
+    b = BUDGETS[budget]
+    task, env = _make_env(design, b.envs_per_instance, seed, DEFAULT_BASE)
+    per_it = len(task.scene.names) * b.envs_per_instance * PPOConfig.rollout_steps
+    config = replace(_default_ppo(DEFAULT_BASE, task.layout), total_steps=per_it, seed=seed)
+    state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
+    state = train(env, config, state)  # warm-up: thread pools, torch kernels, grasp trials
+    t0 = time.perf_counter()
+    state = train(env, replace(config, total_steps=per_it * (1 + iterations)), state)
+    wall = time.perf_counter() - t0
+    env.close()
+    rollout = sum(per_it / m["charts/steps_per_s"] for m in state.curve[1:])
+    return {"training_steps_per_s": round(per_it * iterations / wall, 1),
+            "training_rollout_steps_per_s": round(per_it * iterations / rollout, 1),
+            "training_rollout_share": round(rollout / wall, 3),
+            "training_rows": float(len(task.scene.names) * b.envs_per_instance),
+            "training_iterations": float(iterations)}
 
 
 @dataclass
@@ -304,8 +389,8 @@ def train_to_threshold(design: HandDesign, q: float, *, check_every: int = 72_00
 
     t0 = time.perf_counter()
     rows = envs_per_instance or BUDGETS["stone"].envs_per_instance
-    config = replace(_default_ppo(base), total_steps=max_steps, seed=seed)
     task, env = _make_env(design, rows, seed, base)
+    config = replace(_default_ppo(base, task.layout), total_steps=max_steps, seed=seed)
     state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
     doc = {"base": base, "residual_scale": dict(RESIDUAL_SCALE)}
     history: list[dict[str, float]] = []

@@ -55,6 +55,7 @@ __all__ = [
     "PALM_DOWN",
     "PAD_SOLIMP",
     "PAD_SOLREF",
+    "TIMESTEP",
     "Actuation",
     "Drive",
     "actuator_names",
@@ -189,6 +190,15 @@ def _finger(spec: mujoco.MjSpec, palm: mujoco.MjsBody, design: HandDesign, f: st
     spec.add_exclude(bodyname1="palm", bodyname2=f"{f}_proximal")
 
 
+TIMESTEP = 0.008
+"""Physics step [s] (ours), 5 substeps per 40 ms control step. Chosen by measurement
+(docs/benchmarks.md, "Training throughput"): the presets and 54 random designs stay warning-free
+under noisy controls at 8 and 10 ms; the scripted metric at 16 goals moved from 4 ms by
+-1.6 +- 1.5 points on v5 and +0.9 +- 0.8 on v3 (paired), inside its SE, while 10 ms cost v3 15
+points; stepping is ~1.5x faster than at 4 ms. Contacts keep their softness: the pads'
+solref time constant (0.02 s) stays above MuJoCo's floor of two steps."""
+
+
 def _actuators(spec: mujoco.MjSpec, actuation: Actuation, mount: bool) -> None:
     joint, tendon = mujoco.mjtTrn.mjTRN_JOINT, mujoco.mjtTrn.mjTRN_TENDON
     if mount:
@@ -221,9 +231,7 @@ def hand_spec(design: HandDesign, actuation: Actuation = "joint", *,
     spec.modelname = f"dash_{design.name}"
     spec.compiler.degree = False
     spec.compiler.autolimits = True
-    # 4 ms: the presets and random designs stay warning-free under noisy controls, the
-    # scripted metric moves by 0.2 points from 2 ms (25.6 -> 25.8 %) and stepping is 1.6x faster.
-    spec.option.timestep = 0.004
+    spec.option.timestep = TIMESTEP
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.impratio = 10.0

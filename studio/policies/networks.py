@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -69,13 +70,21 @@ class ActorCritic(nn.Module):
     """
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...] = (256, 256),
-                 init_log_std: float = -0.7) -> None:
+                 init_log_std: float | Sequence[float] = -0.7, actor_gain: float = 0.01
+                 ) -> None:
+        """`init_log_std`: one value for every action or one per action; `actor_gain`: gain
+        of the actor's output layer (0: the mean action starts at exactly 0)."""
         super().__init__()
         self.obs_dim, self.act_dim, self.hidden = obs_dim, act_dim, tuple(hidden)
         self.norm = RunningNorm(obs_dim)
-        self.actor = _mlp(obs_dim, self.hidden, act_dim, 0.01)
+        self.actor = _mlp(obs_dim, self.hidden, act_dim, actor_gain)
         self.critic = _mlp(obs_dim, self.hidden, 1, 1.0)
-        self.log_std = nn.Parameter(torch.full((act_dim,), float(init_log_std)))
+        log_std = torch.as_tensor(init_log_std, dtype=torch.float32)
+        if log_std.ndim == 0:
+            log_std = log_std.expand(act_dim)
+        if log_std.shape != (act_dim,):
+            raise ValueError(f"init_log_std has {log_std.numel()} values for {act_dim} actions")
+        self.log_std = nn.Parameter(log_std.clone())
 
     def dist(self, obs: torch.Tensor) -> torch.distributions.Normal:
         mu = self.actor(self.norm(obs))

@@ -26,20 +26,31 @@ from studio.errors import SimError
 if TYPE_CHECKING:
     from studio.task.env import StepResult, Task, TaskEnv
 
-__all__ = ["BASES", "DEFAULT_BASE", "RESIDUAL_INIT_LOG_STD", "RESIDUAL_SCALE", "ResidualEnv",
-           "ResidualPolicy", "base_policy", "check_base", "scale_vector"]
+__all__ = ["BASES", "DEFAULT_BASE", "RESIDUAL_ACTOR_GAIN", "RESIDUAL_INIT_STD", "RESIDUAL_SCALE",
+           "ResidualEnv", "ResidualPolicy", "base_policy", "check_base", "init_log_std",
+           "scale_vector"]
 
 BASES: tuple[str, ...] = ("none", "scripted")
 """Base controllers a policy can be a residual of; `none`: the network acts alone."""
 DEFAULT_BASE = "scripted"
 """Base of the experts `studio train` makes unless told otherwise."""
-RESIDUAL_SCALE: dict[str, float] = {"mount": 0.25, "hand": 0.1}
-"""Scale of the network's output added to the base action, by action block (actions lie in
+RESIDUAL_SCALE: dict[str, float] = {"mount": 0.25, "hand": 1.0}
+"""Largest correction the network can add to the base action, by action block (actions lie in
 [-1, 1]). Mount: 0.25 of the mount speed follows an object pushed at up to ~12 cm/s. Hand:
-the scissor pinch is force-limited (0.87 N m abduction drives, kp 3 N m/rad), so 1 deg of
-abduction jitter changes the pinch by ~0.9 N against a 1.5 N object weight; measured on v5,
-white noise of 0.05 on the hand actions alone cut the script's success from 0.29 to 0.08,
-the same on the mount actions to 0.25. 0.1 lets the network add ~2 deg of squeeze."""
+1.0, the whole joint range, so a policy can move the thumb and the fingers anywhere from the
+script's start (grasp-v1's 0.1, about +-5 % of each range, could add a squeeze but never move
+the thumb into another grasp). What keeps the start at the script's score is the
+exploration noise, not the cap: `RESIDUAL_INIT_STD`."""
+RESIDUAL_INIT_STD: dict[str, float] = {"mount": 0.09, "hand": 0.04}
+"""Initial exploration noise of a residual policy, as the standard deviation of the correction
+itself (after scaling), by action block; PPO then learns it per action. The scissor pinch is
+force-limited (0.87 N m abduction drives, kp 3 N m/rad), so 1 deg of abduction jitter changes
+the pinch by ~0.9 N against a 1.5 N object weight: measured on v5 under grasp-v1, white noise
+of 0.05 on the hand actions alone cut the script's success from 0.29 to 0.08, the same on the
+mount actions to 0.25. The actor's last layer starts at zero (`RESIDUAL_ACTOR_GAIN`), so the
+mean correction is exactly 0 and training starts from the script's score."""
+RESIDUAL_ACTOR_GAIN = 0.0
+"""Initial gain of the actor's output layer of a residual policy: 0, the script exactly."""
 
 
 def check_base(base: str) -> str:
@@ -65,9 +76,16 @@ def scale_vector(layout: Any, scale: dict[str, float] | None = None) -> np.ndarr
     return np.concatenate([np.full(k, float(scale[name])) for name, k in layout.act])
 
 
-RESIDUAL_INIT_LOG_STD = -1.0
-"""Initial log std of a residual policy's Gaussian (std 0.37, i.e. 0.09 of the mount speed and
-0.04 of the hand range after scaling); the network-alone policy starts at PPOConfig's -0.7."""
+def init_log_std(layout: Any, scale: dict[str, float] | None = None,
+                 std: dict[str, float] | None = None) -> tuple[float, ...]:
+    """Initial log std [act_dim] of a residual policy's Gaussian over the network's output:
+    log(RESIDUAL_INIT_STD / RESIDUAL_SCALE) per action, so the correction's noise is
+    `RESIDUAL_INIT_STD` whatever the cap (the network-alone policy starts at PPOConfig's
+    -0.7)."""
+    std = RESIDUAL_INIT_STD if std is None else std
+    sv = scale_vector(layout, scale)
+    noise = scale_vector(layout, std)
+    return tuple(float(v) for v in np.log(noise / sv))
 
 
 class ResidualEnv:

@@ -248,8 +248,10 @@ def grasp_trials(design: HandDesign, instance: ObjectInstance,
 def _cache_key(design: HandDesign, timeline: Timeline,
                instances: Sequence[ObjectInstance]) -> str:
     """Hash of everything a trial depends on: the design's parameters, the objects, the
-    timeline, the planner revision."""
-    doc = {"planner": PLANNER_VERSION, "design": design.parameters(),
+    timeline, the physics step, the planner revision."""
+    from studio.model.hand import TIMESTEP
+
+    doc = {"planner": PLANNER_VERSION, "design": design.parameters(), "timestep": TIMESTEP,
            "timeline": asdict(timeline), "sweep": FORCE_SWEEP, "stage": STAGE_S,
            "settle": SETTLE_S, "start": START_SETTLE_S,
            "objects": [(i.key, i.mass, i.friction, i.dimensions) for i in instances]}
