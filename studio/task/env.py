@@ -226,6 +226,25 @@ class TaskEnv:
         self.ctrl[:, nm:] = lo + 0.5 * (a[:, nm:] + 1.0) * (hi - lo)
         return a
 
+    def push_object(self, force: np.ndarray, torque: np.ndarray | None = None) -> None:
+        """Replace the external force on every row's object by `force` [N] (world frame, at
+        its centre of mass) and `torque` [N m], each [N, 3] or (3,) for all rows, until the
+        row's next reset draws the episode's force again; the config's `force_factor`
+        scales it like the episode's force."""
+        f = np.broadcast_to(np.asarray(force, dtype=float), (self.size, 3))
+        t = np.zeros((self.size, 3)) if torque is None else np.broadcast_to(
+            np.asarray(torque, dtype=float), (self.size, 3))
+        if not (np.all(np.isfinite(f)) and np.all(np.isfinite(t))):
+            raise SimError("a push on the object needs a finite force and torque")
+        body = self.scene.object_body
+        self._xfrc[:, body, :3] = f
+        self._xfrc[:, body, 3:] = t
+
+    def object_wrench(self) -> np.ndarray:
+        """The external force [N] and torque [N m] on each row's object at full strength
+        (before `force_factor`), world frame, [N, 6]."""
+        return self._xfrc[:, self.scene.object_body].copy()
+
     def step(self, action: np.ndarray) -> StepResult:
         """One control step: set targets, advance physics, score, auto-reset finished rows."""
         a = self.apply_action(action)

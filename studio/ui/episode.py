@@ -4,14 +4,20 @@ player and the compare tab's two sides."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
 
 from studio.design import HandDesign
 from studio.model.objects import ObjectInstance
+
+if TYPE_CHECKING:
+    from studio.task.definition import TaskConfig
+    from studio.task.env import Task
+    from studio.task.protocol import Policy
 
 __all__ = ["EpisodeResult", "LiveEpisode"]
 
@@ -29,17 +35,23 @@ class EpisodeResult:
 
 
 class LiveEpisode:
-    """Steps one episode of `design` on `instance` under `force` [N] with `policy_ref`
-    (`studio.policies.factory.make_policy`). Construction builds everything that can fail
+    """Steps one episode of `design` on `instance` under `force` [N] with `policy_ref`: a
+    reference for `studio.policies.factory.make_policy`, or a function that builds the
+    policy from the task (the by-hand panel's `TeleopPolicy`). `config`: the task's rules
+    (default `TaskConfig()`, the benchmark's). Construction builds everything that can fail
     (StudioError), so nothing is shown for a policy that cannot load."""
 
-    def __init__(self, design: HandDesign, instance: ObjectInstance, policy_ref: str,
-                 force: float, seed: int = 0) -> None:
+    def __init__(self, design: HandDesign, instance: ObjectInstance,
+                 policy_ref: str | Callable[[Task], Policy], force: float, seed: int = 0,
+                 config: TaskConfig | None = None) -> None:
         from studio.policies.factory import make_policy
         from studio.task.env import Task, TaskEnv
 
-        task = Task.for_design(design, objects=[instance.name], scales=[instance.scale])
-        self.policy = make_policy(policy_ref, task)
+        self.design, self.instance = design, instance
+        task = Task.for_design(design, config, objects=[instance.name],
+                               scales=[instance.scale])
+        self.policy = (make_policy(policy_ref, task) if isinstance(policy_ref, str)
+                       else policy_ref(task))
         self.env = TaskEnv(task, np.zeros(1, dtype=int), float(force), seed=seed, nthread=1,
                            auto_reset=False)
         self.obs = self.env.reset()
@@ -82,6 +94,16 @@ class LiveEpisode:
         s = self.env.scene
         qo = s.offsets["qpos"] + s.object_qadr
         return self.env.sim.state[0, qo: qo + 3].copy()
+
+    @property
+    def lift(self) -> float:
+        """Height of the object's centre above its rest height on the table [m]."""
+        return float(self.env.terms().lift[0])
+
+    def push(self, force: np.ndarray, torque: np.ndarray | None = None) -> None:
+        """Push the object with `force` [N] (3,) at its centre of mass, and `torque` [N m]
+        (3,), world frame, from the next step until the episode's reset."""
+        self.env.push_object(force, torque)
 
     @property
     def object_travel(self) -> float:
