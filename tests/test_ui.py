@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import time
 import zipfile
 
 import numpy as np
@@ -45,6 +46,9 @@ def page(studio):
 
 
 def session(studio):
+    end = time.monotonic() + 30  # the tab's session registers once all its panels are built,
+    while not studio.sessions and time.monotonic() < end:  # which can be after its sliders
+        time.sleep(0.05)
     (s,) = studio.sessions.values()
     assert s.cad.idle(20)
     return s

@@ -23,6 +23,7 @@ from studio.ui.origin import AccessPolicy, guarded_websocket_server
 from studio.ui.run_watch import RunsWatcher
 
 if TYPE_CHECKING:
+    from studio.ui.by_hand import ByHandPanel
     from studio.ui.evaluate_panel import EvaluatePanel
     from studio.ui.physics_view import PhysicsView
     from studio.ui.runs_panel import RunsPanel
@@ -51,6 +52,8 @@ class Session:
     export: ExportPanel
     physics: PhysicsView | None = None
     """The MuJoCo preview with its player (None when the studio runs without physics)."""
+    by_hand: ByHandPanel | None = None
+    """Try a grasp by hand in the preview (None without physics)."""
     evaluate: EvaluatePanel | None = None
     """The background evaluation panel (None without physics)."""
     runs: RunsPanel | None = None
@@ -58,7 +61,8 @@ class Session:
 
     def panels(self) -> list[Panel]:
         """The panels that follow the design, in the order they are told of a change."""
-        return [p for p in (self.cad, self.physics, self.evaluate, self.runs) if p is not None]
+        return [p for p in (self.cad, self.physics, self.by_hand, self.evaluate, self.runs)
+                if p is not None]
 
     def design_changed(self, design: HandDesign) -> None:
         for panel in self.panels():
@@ -150,11 +154,13 @@ class Studio:
         session = Session(client, history, editor, cad, export, runs=runs)
         session_box["s"] = session
         if self.physics:
+            from studio.ui.by_hand import ByHandPanel
             from studio.ui.evaluate_panel import EvaluatePanel
             from studio.ui.physics_view import PhysicsView
 
             snapshots = None if self.runs is None else self.runs.snapshots
             session.physics = PhysicsView(client, history.current, snapshots)
+            session.by_hand = ByHandPanel(client, session.physics)
             session.evaluate = EvaluatePanel(client, lambda: history.current, snapshots,
                                              jobs=self.jobs)
         with self._lock:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
 import mujoco
 import numpy as np
@@ -19,12 +19,13 @@ from studio.design import FINGERS, HandDesign
 from studio.model.hand import FINGER_JOINTS
 from studio.model.objects import INSTANCES, ObjectInstance
 from studio.model.scene import scene_spec
+from studio.policies.teleop import finger_targets, spread_signs
 from studio.ui.actions import guarded
 from studio.ui.policy_menu import RunsSource
 from studio.ui.scene_mirror import SceneMirror
 from studio.ui.worker import LatestWorker
 
-__all__ = ["SIM_OFFSET", "SIM_ROOT", "PhysicsView", "instance_label"]
+__all__ = ["SIM_OFFSET", "SIM_ROOT", "Driver", "PhysicsView", "instance_label"]
 
 SIM_ROOT = "/sim"
 SIM_OFFSET = (0.06, 0.36, -0.12)
@@ -34,6 +35,18 @@ FPS = 30.0
 
 def instance_label(inst: ObjectInstance) -> str:
     return f"{inst.name} x{inst.scale:g}"
+
+
+class Driver(Protocol):
+    """Something that moves the preview's scene instead of its sliders (the by-hand panel):
+    while `active`, the sim thread calls `tick` each frame and draws the preview's data."""
+
+    @property
+    def active(self) -> bool: ...
+
+    def tick(self, dt: float) -> bool:
+        """Advance by `dt` of wall time [s]; whether the preview's data changed."""
+        ...
 
 
 class PhysicsView:
@@ -48,6 +61,10 @@ class PhysicsView:
         self.model: mujoco.MjModel | None = None
         self.data: mujoco.MjData | None = None
         self.mirror: SceneMirror | None = None
+        self.built: tuple[HandDesign, ObjectInstance] | None = None
+        """The design and object `model` was built for (None before the first build)."""
+        self.drivers: list[Driver] = []
+        """Panels that can drive the scene (the by-hand panel adds itself)."""
         self._design = design
         self._instance = INSTANCES[0]
         self._settle_until = 0.0
@@ -62,7 +79,8 @@ class PhysicsView:
             self.close_amount = gui.add_slider("grasp", 0.0, 1.0, 0.01, 0.0,
                                                hint="synergy: flex every finger joint")
             self.spread = gui.add_slider("spread", -1.0, 1.0, 0.01, 0.0,
-                                         hint="synergy: abduction of every finger")
+                                         hint="synergy: fan index and ring out (+) or close "
+                                              "them like scissors (-)")
             self.lift = gui.add_slider("mount height [m]", -0.2, 0.05, 0.005, 0.0,
                                        hint="mount z relative to its home pose")
             self.status = gui.add_markdown("")
@@ -123,13 +141,13 @@ class PhysicsView:
         self._builder.submit((self._design, self._instance))
 
     def _synergy(self) -> None:
-        """Grasp and spread move the joint sliders; those are the servo targets."""
+        """Grasp and spread move the joint sliders; those are the servo targets. The synergy
+        is the by-hand panel's (`studio.policies.teleop.finger_targets`)."""
         c, s = float(self.close_amount.value), float(self.spread.value)
+        q = finger_targets(c, s, signs=spread_signs(self._design))
         with self._client.atomic():
-            for name, slider in self.joints.items():
-                kind = name.rsplit("_", 1)[1]
-                value = 20.0 * s if kind == "abd" else c * {"mcp": 70, "pip": 80, "dip": 60}[kind]
-                slider.value = round(value, 1)  # type: ignore[misc]
+            for slider, value in zip(self.joints.values(), np.degrees(q), strict=True):
+                slider.value = round(float(value), 1)  # type: ignore[misc]
         self._kick()
 
     def _kick(self, seconds: float = 3.0) -> None:
@@ -163,6 +181,7 @@ class PhysicsView:
                 self.mirror.remove()
             self.mirror = SceneMirror(self._client, SIM_ROOT, model, data)
             self.model, self.data = model, data
+            self.built = (design, instance)
         self.status.content = (f"{model.nbody} bodies, {model.njnt} joints, {model.nu} "
                                f"actuators; object **{instance_label(instance)}** "
                                f"({instance.mass * 1000:.0f} g)")
@@ -180,6 +199,11 @@ class PhysicsView:
         while not self._closed.wait(period):
             if self.player.playing:
                 if self.player.tick(period):
+                    self.push_poses()
+                continue
+            driver = next((d for d in self.drivers if d.active), None)
+            if driver is not None:
+                if driver.tick(period):
                     self.push_poses()
                 continue
             if time.monotonic() > self._settle_until:

@@ -33,6 +33,8 @@ class SceneMirror:
         self._client, self.root, self.model = client, root, model
         self.frames: dict[int, viser.FrameHandle] = {}
         """Body id -> its frame."""
+        self.meshes: dict[int, list[viser.MeshHandle]] = {}
+        """Body id -> the meshes of its geoms (click and drag callbacks go on these)."""
         self.updates = 0
         """Pose updates sent (tests and benchmarks read it)."""
         meshes = body_meshes(model, world_extent=world_extent)
@@ -43,9 +45,10 @@ class SceneMirror:
                 self.frames[body] = scene.add_frame(path, show_axes=False,
                                                     position=data.xpos[body],
                                                     wxyz=data.xquat[body])
-                for k, (mesh, rgb) in enumerate(items):
+                self.meshes[body] = [
                     scene.add_mesh_simple(f"{path}/g{k}", mesh.vertices.astype(np.float32),
                                           mesh.faces.astype(np.uint32), color=rgb)
+                    for k, (mesh, rgb) in enumerate(items)]
 
     def update(self, data: mujoco.MjData) -> None:
         """Move every body frame to `data`'s pose (xpos, xquat: run kinematics first)."""
@@ -60,4 +63,4 @@ class SceneMirror:
         with self._client.atomic():
             for frame in self.frames.values():
                 frame.remove()
-        self.frames = {}
+        self.frames, self.meshes = {}, {}

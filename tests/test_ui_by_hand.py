@@ -1,0 +1,171 @@
+"""Try by hand in a real browser: the gizmo moves the hand, the synergy closes it on the
+board, the board comes up 3 cm and holds under a 0.5 N push drawn as an arrow."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+
+from studio.model.hand import HOME
+from studio.ui.app import Studio
+from studio.ui.browser import (
+    chromium_path,
+    close_notifications,
+    headless_page,
+    number_field,
+    open_folder,
+    select_option,
+)
+
+try:
+    chromium_path()
+except Exception:  # noqa: BLE001
+    pytest.skip("Debian chromium is not installed", allow_module_level=True)
+
+PITCH_DOWN = (math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0)  # palm vertical
+OVER_BOARD = (0.009, 0.0, 0.194)  # palm centre 5 cm above the scissor pose [m]
+AT_BOARD = (0.009, 0.0, 0.144)
+
+
+@pytest.fixture(scope="module")
+def studio():
+    st = Studio(port=0, runs_dir=None)
+    yield st
+    st.stop()
+
+
+@pytest.fixture(scope="module")
+def page(studio):
+    with headless_page(f"http://127.0.0.1:{studio.port}") as page:
+        page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
+        close_notifications(page)
+        yield page
+
+
+def wait_until(test: Callable[[], bool], timeout: float = 30.0, what: str = "") -> None:
+    end = time.monotonic() + timeout
+    while not test():
+        assert time.monotonic() < end, f"timed out waiting for {what}"
+        time.sleep(0.05)
+
+
+def project(camera, point: np.ndarray, width: int = 1400, height: int = 900) -> tuple[float, float]:
+    """Pixel of a world point in the tab's view (pinhole camera of viser's vertical fov)."""
+    pos, look = np.asarray(camera.position), np.asarray(camera.look_at)
+    fwd = (look - pos) / np.linalg.norm(look - pos)
+    right = np.cross(fwd, np.asarray(camera.up_direction))
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    d = np.asarray(point) - pos
+    f = 0.5 * height / math.tan(0.5 * camera.fov)
+    return 0.5 * width + f * (d @ right) / (d @ fwd), 0.5 * height - f * (d @ up) / (d @ fwd)
+
+
+def drag(page, start: tuple[float, float], offset: tuple[float, float], hold=None) -> None:
+    """Press at `start` [px], move by `offset` in steps, run `hold()` and release."""
+    page.mouse.move(*start)
+    page.mouse.down()
+    for i in range(1, 13):
+        page.mouse.move(start[0] + offset[0] * i / 12, start[1] + offset[1] * i / 12)
+        page.wait_for_timeout(30)
+    if hold is not None:
+        hold()
+    page.mouse.up()
+
+
+def fill(page, label: str, value: float) -> None:
+    field = number_field(page, "Try by hand", label)
+    field.fill(f"{value:g}")
+    field.press("Enter")
+
+
+def test_board_lifted_by_hand_and_pushed(page, studio):
+    wait_until(lambda: len(studio.sessions) == 1, what="the tab's session")
+    (s,) = studio.sessions.values()
+    physics, hand = s.physics, s.by_hand
+    assert physics is not None and hand is not None
+    open_folder(page, "Physics preview")
+    select_option(page, "object", "board x1")
+    open_folder(page, "Try by hand")
+    page.get_by_role("button", name="start by hand", exact=True).click()
+    wait_until(lambda: hand.active and physics.built == (hand.episode.design,
+                                                         hand.episode.instance),
+               what="the by-hand episode on board x1")
+    assert hand.gizmo.visible
+    env = hand.episode.env
+    sc = env.scene
+    mount_q = sc.offsets["qpos"] + sc.mount_qadr
+    palm_frame = physics.mirror.frames[physics.model.body("palm").id]
+    palm_before = np.array(palm_frame.position)
+
+    # A mouse drag on the gizmo's z arrow raises the mount target; the hand follows.
+    root = np.asarray(physics.root.position)
+    camera = s.client.camera
+    camera.position, camera.look_at = root + (0.4, -0.3, 0.15), root + (0.0, 0.0, 0.05)
+    page.wait_for_timeout(1000)
+    drag(page, project(camera, root + np.asarray(HOME) + (0, 0, 0.06)), (0, -50))
+    wait_until(lambda: hand.command().position[2] > HOME[2] + 0.01, what="the gizmo dragged up")
+    wait_until(lambda: env.sim.state[0, mount_q[2]] > 0.01, what="the mount to rise")
+    wait_until(lambda: palm_frame.position[2] > palm_before[2] + 0.01, what="the drawn palm")
+
+    # A mouse drag on the board pulls it: a force toward the pointer, drawn from the grab
+    # point, released with the button.
+    def pulled() -> None:
+        wait_until(lambda: hand.arrow.visible and abs(env.object_wrench()[0, :3]).max() > 0.05,
+                   what="the drag's pull")
+
+    drag(page, project(camera, root + hand.episode.object_pos()), (-60, 0), hold=pulled)
+    wait_until(lambda: not hand.arrow.visible and not env.object_wrench().any(),
+               what="the pull released")
+    assert np.linalg.norm(hand.episode.object_pos()[:2]) > 0.005  # the board moved
+
+    # Reset: the board back at rest, the hand home.
+    page.get_by_role("button", name="reset hand and object", exact=True).click()
+    wait_until(lambda: np.linalg.norm(hand.episode.object_pos()[:2]) < 1e-6
+               and hand.command().position == HOME, what="the reset")
+
+    # The gizmo's pose, set from the server (exact numbers): palm vertical above the board.
+    hand.move_mount(OVER_BOARD, PITCH_DOWN)
+    fill(page, "spread", 1)  # index and ring open wide
+    fill(page, "middle", 1)  # the middle finger folds out of the way
+    wait_until(lambda: abs(env.sim.state[0, mount_q[4]] - math.pi / 2) < 0.02
+               and abs(env.sim.state[0, mount_q[2]] - (OVER_BOARD[2] - 0.2)) < 0.003,
+               what="the mount at the gizmo's pose")
+    assert hand.command().spread == 1.0 and hand.command().fingers[1] == 1.0
+
+    # Down, then the spread synergy scissors index and ring shut on the board.
+    hand.move_mount(AT_BOARD, PITCH_DOWN)
+    wait_until(lambda: abs(env.sim.state[0, mount_q[2]] - (AT_BOARD[2] - 0.2)) < 0.003,
+               what="the hand down at the board")
+    fill(page, "spread", -0.3)
+    wait_until(lambda: {"index", "ring"} <= set(hand.contacts), what="index and ring on it")
+
+    # Up 5 cm: the board comes along, at least 3 cm above its rest.
+    rest = float(env.scene.rest_z[0])
+    hand.move_mount(OVER_BOARD, PITCH_DOWN)
+    wait_until(lambda: hand.episode.lift >= 0.03, what="the board lifted 3 cm")
+    assert hand.episode.object_pos()[2] >= rest + 0.03
+    page.get_by_text("(lifted:", exact=False).first.wait_for(timeout=10000)
+
+    # A push of 0.5 N sideways (+y: azimuth 90 deg), applied and drawn to scale.
+    fill(page, "push [N]", 0.5)
+    fill(page, "push azimuth [deg]", 90)
+    fill(page, "push elevation [deg]", 0)
+    page.get_by_role("button", name="push", exact=True).click()
+    wait_until(lambda: hand.arrow.visible, what="the push arrow")
+    assert hand.episode.env.object_wrench()[0] == pytest.approx([0, 0.5, 0, 0, 0, 0], abs=1e-9)
+    start, end = np.asarray(hand.arrow.points[0], dtype=float)
+    assert end - start == pytest.approx([0.0, 0.05, 0.0], abs=1e-6)  # 0.1 m per N
+    assert np.linalg.norm(start - hand.episode.object_pos()) < 0.005  # at the board
+    page.get_by_text("push 0.50 N", exact=False).first.wait_for(timeout=10000)
+    time.sleep(1.0)
+    assert hand.episode.lift >= 0.03, "the grasp let go under 0.5 N"
+
+    page.get_by_role("button", name="release push", exact=True).click()
+    wait_until(lambda: not hand.arrow.visible, what="the arrow to go")
+    page.get_by_role("button", name="stop by hand", exact=True).click()
+    wait_until(lambda: not hand.active and not hand.gizmo.visible, what="by hand to stop")
