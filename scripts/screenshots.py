@@ -1,15 +1,16 @@
 """Take the README's screenshots of every main view from headless Chromium (Playwright).
 
 Run: `python scripts/screenshots.py` (writes screenshots/*.png). Needs Debian's chromium.
-`--views runs` takes only the runs views (gallery, compare, progress); they show a real
-tiny search (`--runs-dir DIR` with a finished run in it, or one made here: a tiny-trained
-expert for both seeds, then a tiny-budget run of 10 candidates with q = 25 %, a few
-minutes).
+`--views by-hand` takes only the try-by-hand view; `--views runs` takes only the runs views
+(gallery, compare, progress); they show a real tiny search (`--runs-dir DIR` with a finished
+run in it, or one made here: a tiny-trained expert for both seeds, then a tiny-budget run of
+10 candidates with q = 25 %, a few minutes).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import tempfile
 import time
 from pathlib import Path
@@ -66,21 +67,23 @@ def tiny_run(runs_dir: Path) -> Path:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=OUT)
-    parser.add_argument("--views", choices=("all", "editor", "runs"), default="all",
-                        help="editor: editor, physics, S(F), export; runs: gallery, compare, "
-                             "progress")
+    parser.add_argument("--views", choices=("all", "editor", "by-hand", "runs"), default="all",
+                        help="editor: editor, physics, S(F), export and by-hand; by-hand: "
+                             "the board lifted by hand; runs: gallery, compare, progress")
     parser.add_argument("--runs-dir", type=Path,
                         help="a runs folder with a finished run (default: make a tiny one)")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         runs_dir = args.runs_dir
-        if args.views != "editor" and runs_dir is None:
+        if args.views in ("all", "runs") and runs_dir is None:
             runs_dir = Path(tmp)
             tiny_run(runs_dir)
-        if args.views != "runs":
+        if args.views in ("all", "editor"):
             editor_views(args.out)
-        if args.views != "editor":
+        if args.views in ("all", "editor", "by-hand"):
+            by_hand_view(args.out)
+        if args.views in ("all", "runs"):
             assert runs_dir is not None
             runs_views(args.out, runs_dir)
     print(f"wrote {sorted(p.name for p in args.out.glob('*.png'))}")
@@ -184,6 +187,46 @@ def editor_views(out: Path) -> None:
             _scroll_panel_to(page, "MJCF (zip)")
             page.wait_for_timeout(1200)
             page.screenshot(path=str(out / "export_panel.png"))
+    finally:
+        studio.stop()
+
+
+def by_hand_view(out: Path) -> None:
+    """Try by hand: v5 holds the board it lifted by hand (palm vertical, index and ring
+    scissored shut) under a 0.5 N push drawn as an arrow; the gizmo on the mount."""
+    studio = Studio(port=0, runs_dir=None)
+    try:
+        with headless_page(f"http://127.0.0.1:{studio.port}", 1500, 950) as page:
+            page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
+            _wait(lambda: len(studio.sessions) == 1, 60)
+            (s,) = studio.sessions.values()
+            physics, hand = s.physics, s.by_hand
+            close_notifications(page)
+            open_folder(page, "Physics preview")
+            select_option(page, "object", "board x1")
+            open_folder(page, "Try by hand")
+            page.get_by_role("button", name="start by hand", exact=True).click()
+            _wait(lambda: hand.active and physics.built == (hand.episode.design,
+                                                            hand.episode.instance), 60)
+            pitch = (math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0)  # palm vertical
+            steps = [((0.009, 0.0, 0.194), "spread", 1.0), ((0.009, 0.0, 0.144), "middle", 1.0),
+                     ((0.009, 0.0, 0.144), "spread", -0.3), ((0.009, 0.0, 0.194), "", 0.0)]
+            for position, label, value in steps:  # the recipe of docs/studio.md
+                hand.move_mount(position, pitch)
+                if label:
+                    field = number_field(page, "Try by hand", label)
+                    field.fill(f"{value:g}")
+                    field.press("Enter")
+                page.wait_for_timeout(1200)
+            _wait(lambda: hand.episode.lift >= 0.03, 30)
+            page.get_by_role("button", name="push", exact=True).click()  # 0.5 N along +y
+            _wait(lambda: hand.arrow.visible, 10)
+            root = physics.root.position
+            s.client.camera.position = (root[0] + 0.24, root[1] - 0.17, root[2] + 0.15)
+            s.client.camera.look_at = (root[0], root[1], root[2] + 0.06)
+            _scroll_panel_to(page, "release push")
+            page.wait_for_timeout(1500)
+            page.screenshot(path=str(out / "by_hand.png"))
     finally:
         studio.stop()
 

@@ -1,4 +1,5 @@
-"""Controllers for the task: hold still, the scripted grasp, residual PPO policies, checkpoints.
+"""Controllers for the task: hold still, the scripted grasp, residual PPO policies, checkpoints,
+and teleoperation (a person's commands as a policy).
 
 Shipped experts are package data in `studio/policies/experts/` (see `experts.shipped`).
 Everything here needs MuJoCo or torch, so names load on first access.
@@ -10,10 +11,12 @@ from studio.lazy import lazy_getattr
 
 __all__ = [
     "POLICY_DIR",
+    "HandCommand",
     "HoldStill",
     "MLPPolicy",
     "ResidualPolicy",
     "ScriptedPolicy",
+    "TeleopPolicy",
     "load_policy",
     "make_policy",
     "nearest_seed_policy",
@@ -27,6 +30,8 @@ _LAZY = {
     "MLPPolicy": "studio.policies.checkpoint",
     "load_policy": "studio.policies.checkpoint",
     "ResidualPolicy": "studio.policies.residual",
+    "HandCommand": "studio.policies.teleop",
+    "TeleopPolicy": "studio.policies.teleop",
     "POLICY_DIR": "studio.policies.experts",
     "nearest_seed_policy": "studio.policies.experts",
     "shipped": "studio.policies.experts",
