@@ -220,7 +220,7 @@ def by_hand_view(out: Path) -> None:
                 page.wait_for_timeout(1200)
             _wait(lambda: hand.episode.lift >= 0.03, 30)
             page.get_by_role("button", name="push", exact=True).click()  # 0.5 N along +y
-            _wait(lambda: hand.arrow.visible, 10)
+            _wait(lambda: hand.push.arrow.visible, 10)
             root = physics.root.position
             s.client.camera.position = (root[0] + 0.24, root[1] - 0.17, root[2] + 0.15)
             s.client.camera.look_at = (root[0], root[1], root[2] + 0.06)

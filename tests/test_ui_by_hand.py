@@ -115,11 +115,11 @@ def test_board_lifted_by_hand_and_pushed(page, studio):
     # A mouse drag on the board pulls it: a force toward the pointer, drawn from the grab
     # point, released with the button.
     def pulled() -> None:
-        wait_until(lambda: hand.arrow.visible and abs(env.object_wrench()[0, :3]).max() > 0.05,
+        wait_until(lambda: hand.push.arrow.visible and abs(env.object_wrench()[0, :3]).max() > 0.05,
                    what="the drag's pull")
 
     drag(page, project(camera, root + hand.episode.object_pos()), (-60, 0), hold=pulled)
-    wait_until(lambda: not hand.arrow.visible and not env.object_wrench().any(),
+    wait_until(lambda: not hand.push.arrow.visible and not env.object_wrench().any(),
                what="the pull released")
     assert np.linalg.norm(hand.episode.object_pos()[:2]) > 0.005  # the board moved
 
@@ -156,16 +156,17 @@ def test_board_lifted_by_hand_and_pushed(page, studio):
     fill(page, "push azimuth [deg]", 90)
     fill(page, "push elevation [deg]", 0)
     page.get_by_role("button", name="push", exact=True).click()
-    wait_until(lambda: hand.arrow.visible, what="the push arrow")
+    wait_until(lambda: hand.push.arrow.visible, what="the push arrow")
     assert hand.episode.env.object_wrench()[0] == pytest.approx([0, 0.5, 0, 0, 0, 0], abs=1e-9)
-    start, end = np.asarray(hand.arrow.points[0], dtype=float)
+    start, end = np.asarray(hand.push.arrow.points[0], dtype=float)
     assert end - start == pytest.approx([0.0, 0.05, 0.0], abs=1e-6)  # 0.1 m per N
-    assert np.linalg.norm(start - hand.episode.object_pos()) < 0.005  # at the board
+    at = np.asarray(hand.push.arrow.position) + start
+    assert np.linalg.norm(at - hand.episode.object_pos()) < 0.005  # drawn from the board
     page.get_by_text("push 0.50 N", exact=False).first.wait_for(timeout=10000)
     time.sleep(1.0)
     assert hand.episode.lift >= 0.03, "the grasp let go under 0.5 N"
 
     page.get_by_role("button", name="release push", exact=True).click()
-    wait_until(lambda: not hand.arrow.visible, what="the arrow to go")
+    wait_until(lambda: not hand.push.arrow.visible, what="the arrow to go")
     page.get_by_role("button", name="stop by hand", exact=True).click()
     wait_until(lambda: not hand.active and not hand.gizmo.visible, what="by hand to stop")

@@ -1,13 +1,11 @@
 """Try a grasp by hand in the physics preview: a gizmo on the mount, synergy and finger
-sliders, a push on the object (sliders or a drag on it), stepped in real time."""
+sliders, a push on the object (`object_push`), stepped in real time."""
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import mujoco
@@ -17,39 +15,19 @@ import viser
 from studio.design import FINGERS, HandDesign
 from studio.model.hand import HOME
 from studio.model.objects import INSTANCES, ObjectInstance
-from studio.policies.teleop import TELEOP_CONFIG, HandCommand, TeleopPolicy, push_direction
+from studio.policies.teleop import TELEOP_CONFIG, HandCommand, TeleopPolicy
 from studio.ui.actions import guarded
 from studio.ui.episode import LiveEpisode
-from studio.ui.scene_mirror import SceneMirror
+from studio.ui.object_push import Push, PushControl
 from studio.ui.worker import LatestWorker
 
 if TYPE_CHECKING:
     from studio.ui.physics_view import PhysicsView
 
-__all__ = ["ARROW_M_PER_N", "DRAG_MAX_N", "DRAG_N_PER_M", "ByHandPanel", "Push", "touching"]
+__all__ = ["ByHandPanel", "touching"]
 
-ARROW_M_PER_N = 0.1
-"""Length of the drawn push arrow per newton [m/N] (0.5 N: 5 cm)."""
-DRAG_N_PER_M = 10.0
-"""Force of a drag on the object per metre between the grab point and the pointer [N/m]."""
-DRAG_MAX_N = 2.0
-"""Largest force a drag applies [N]."""
 _READOUT_S = 0.2  # readout refresh period [s]
-_PALM_DOWN_TARGET = (1.0, 0.0, 0.0, 0.0)
-
-
-@dataclass(frozen=True)
-class Push:
-    """An external force on the object, world frame of the simulation."""
-
-    force: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    """Force [N]."""
-    at: tuple[float, float, float] | None = None
-    """Where it acts [m] (a drag's grab point); None: at the centre of mass."""
-
-    @property
-    def magnitude(self) -> float:
-        return float(np.linalg.norm(self.force))
+_PALM_DOWN = (1.0, 0.0, 0.0, 0.0)  # the mount's home orientation
 
 
 def touching(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[str, ...]:
@@ -66,10 +44,6 @@ def touching(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[str, ...]:
         other = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b if a == obj else a) or ""
         hit.add(other.split("_", 1)[0])
     return tuple(p for p in (*FINGERS, "palm") if p in hit)
-
-
-def _quat_y(angle: float) -> tuple[float, float, float, float]:
-    return (math.cos(0.5 * angle), 0.0, math.sin(0.5 * angle), 0.0)
 
 
 class ByHandPanel:
@@ -90,13 +64,9 @@ class ByHandPanel:
         self.running = False
         self.contacts: tuple[str, ...] = ()
         """Parts of the hand touching the object at the last drawn frame."""
-        self._push = Push()
-        self._slider_push = Push()
-        self._drag: Push | None = None
         self._applied: Push | None = None
+        """The push the episode has (None: hand it the current one)."""
         self._next_readout = 0.0
-        self._dragged: SceneMirror | None = None
-        """The mirror whose object meshes carry the drag callback."""
         gui = client.gui
         with gui.add_folder("Try by hand", expand_by_default=False, order=502.5):
             self.button = gui.add_button("start by hand", icon=viser.Icon.HAND_GRAB,
@@ -112,22 +82,13 @@ class ByHandPanel:
             self.fingers = {f: gui.add_slider(f, -1.0, 1.0, 0.01, 0.0,
                                               hint=f"{f}: closure added to the grasp")
                             for f in FINGERS}
-            self.push_n = gui.add_slider("push [N]", 0.0, DRAG_MAX_N, 0.05, 0.5)
-            self.azimuth = gui.add_slider("push azimuth [deg]", -180.0, 180.0, 5.0, 90.0,
-                                          hint="0: the way the fingers point at home (+x)")
-            self.elevation = gui.add_slider("push elevation [deg]", -90.0, 90.0, 5.0, 0.0,
-                                            hint="90: straight up")
-            self.push_button = gui.add_button("push", icon=viser.Icon.ARROW_BIG_RIGHT,
-                                              hint="apply the force until released; or drag "
-                                                   "the object with the mouse")
+            self.push = PushControl(client, view.root, f"{SIM_ROOT}/by_hand_push",
+                                    lambda: self.running)
             self.readout = gui.add_markdown("Press **start by hand**: a gizmo appears on "
                                             "the mount.")
         self.gizmo = client.scene.add_transform_controls(
             f"{SIM_ROOT}/by_hand_mount", scale=0.08, depth_test=False, position=HOME,
-            wxyz=_PALM_DOWN_TARGET, visible=False)
-        self.arrow = client.scene.add_arrows(
-            f"{SIM_ROOT}/by_hand_push", np.zeros((1, 2, 3)), (220, 40, 40),
-            shaft_radius=0.002, head_radius=0.005, head_length=0.01, visible=False)
+            wxyz=_PALM_DOWN, visible=False)
 
         def safe(fn: Callable[[Any], None]) -> Any:
             return guarded(client, "By hand not changed", fn, self.readout)
@@ -136,9 +97,6 @@ class ByHandPanel:
         self.reset_button.on_click(safe(lambda _: self.reset()))
         for slider in (self.grasp, self.spread, *self.fingers.values()):
             slider.on_update(safe(lambda _: self._send_command()))
-        for slider in (self.push_n, self.azimuth, self.elevation):
-            slider.on_update(safe(lambda _: self._push_changed()))
-        self.push_button.on_click(safe(lambda _: self.toggle_push()))
         self.gizmo.on_update(safe(lambda _: self._send_command()))
         view.object.on_update(safe(lambda _: self._object_changed(view.object.value)))
         view.player.button.on_click(safe(lambda _: self.stop()))  # play takes the scene
@@ -168,7 +126,10 @@ class ByHandPanel:
             ep = self.episode
             if ep is None or not self.running:
                 return False
-            self._apply_push(ep)
+            push = self.push.current()
+            if push != self._applied:
+                ep.push(np.asarray(push.force), push.torque(ep.object_pos()))
+                self._applied = push
             ep.advance(dt)
             with view.lock:
                 if view.model is None or view.data is None or view.built != (
@@ -177,11 +138,11 @@ class ByHandPanel:
                 ep.pose(view.model, view.data)
                 self.contacts = touching(view.model, view.data)
                 com = view.data.xipos[view.model.body("object").id].copy()
-            self._draw_push(com)
-            self._attach_drag()
+            self.push.draw(push, com)
+            self.push.attach(view.mirror)
             if time.monotonic() >= self._next_readout:
                 self._next_readout = time.monotonic() + _READOUT_S
-                self._show(ep, float(com[2]))
+                self._show(ep, push, float(com[2]))
             return True
 
     # ---- controls -------------------------------------------------------------------------
@@ -207,28 +168,27 @@ class ByHandPanel:
             if self.episode is not None:
                 self.episode.close()
             self.episode = None
-            self._drag = None
-            self._detach_drag()
+        self.push.detach()
         self.button.label = "start by hand"
         self.button.icon = viser.Icon.HAND_GRAB
         self.reset_button.disabled = True
         self.gizmo.visible = False
-        self.arrow.visible = False
+        self.push.hide()
 
     def reset(self) -> None:
         """Object back at rest, hand home, sliders open, no push."""
         with self._client.atomic():
             for slider in (self.grasp, self.spread, *self.fingers.values()):
                 slider.value = 0.0  # type: ignore[misc]
+        self.push.clear()
         with self._lock:
-            self._slider_push, self._drag = Push(), None
-            self._set_push_label()
-            self.move_mount(HOME, _PALM_DOWN_TARGET)
+            self.move_mount(HOME, _PALM_DOWN)
             if self.episode is not None:
                 self.episode.reset(0, 0.0)
+                self._applied = None
 
     def move_mount(self, position: tuple[float, float, float] | np.ndarray,
-                   wxyz: tuple[float, float, float, float] | np.ndarray = _PALM_DOWN_TARGET,
+                   wxyz: tuple[float, float, float, float] | np.ndarray = _PALM_DOWN,
                    ) -> None:
         """Put the gizmo (and so the mount's target) at `position` [m] turned by `wxyz` from
         palm down, in the simulation's world frame (what a drag of the gizmo does)."""
@@ -251,77 +211,12 @@ class ByHandPanel:
             if self.episode is not None and isinstance(self.episode.policy, TeleopPolicy):
                 self.episode.policy.command(cmd)
 
-    def toggle_push(self) -> None:
-        with self._lock:
-            if self._slider_push.magnitude > 0:
-                self._slider_push = Push()
-            else:
-                self._slider_push = self._slider_force()
-            self._set_push_label()
-
-    def _slider_force(self) -> Push:
-        f = float(self.push_n.value) * push_direction(float(self.azimuth.value),
-                                                      float(self.elevation.value))
-        return Push((float(f[0]), float(f[1]), float(f[2])))
-
-    def _push_changed(self) -> None:
-        with self._lock:
-            if self._slider_push.magnitude > 0:  # a push in progress follows the sliders
-                self._slider_push = self._slider_force()
-
-    def _set_push_label(self) -> None:
-        on = self._slider_push.magnitude > 0
-        self.push_button.label = "release push" if on else "push"
-
     def _object_changed(self, label: str) -> None:
         from studio.ui.physics_view import instance_label
 
         instance = next(i for i in INSTANCES if instance_label(i) == label)
         if self.running:
             self._builder.submit((self._view.design, instance))
-
-    # ---- drag on the object ---------------------------------------------------------------
-    def _attach_drag(self) -> None:
-        """Give the object's meshes of the preview's current mirror our drag callback."""
-        mirror = self._view.mirror
-        if mirror is None or mirror is self._dragged:
-            return
-        self._dragged = mirror
-        body = mirror.model.body("object").id
-        for mesh in mirror.meshes.get(body, []):
-            mesh.on_drag("left")(guarded(self._client, "Drag not applied", self._on_drag))
-
-    def _detach_drag(self) -> None:
-        """Give the object's meshes back to the camera (a left drag orbits again)."""
-        mirror, self._dragged = self._dragged, None
-        if mirror is None:
-            return
-        body = mirror.model.body("object").id
-        for mesh in mirror.meshes.get(body, []):
-            try:
-                mesh.remove_drag_callback("all")
-            except RuntimeError:  # the mirror was rebuilt: its meshes are gone
-                pass
-
-    def _on_drag(self, event: viser.SceneNodeDragEvent[Any]) -> None:
-        """Pull the object toward the pointer: `DRAG_N_PER_M` per metre of stretch, at most
-        `DRAG_MAX_N`, applied at the grab point; released at the end of the drag."""
-        with self._lock:
-            if not self.running or event.phase == "end":
-                self._drag = None
-                return
-            root = self._view.root
-            rot = np.zeros(9)
-            mujoco.mju_quat2Mat(rot, np.asarray(root.wxyz, dtype=float))
-            rot_t = rot.reshape(3, 3).T  # world -> simulation
-            grab = rot_t @ (np.asarray(event.start_position) - np.asarray(root.position))
-            stretch = rot_t @ (np.asarray(event.end_position) - np.asarray(event.start_position))
-            force = DRAG_N_PER_M * stretch
-            norm = float(np.linalg.norm(force))
-            if norm > DRAG_MAX_N:
-                force *= DRAG_MAX_N / norm
-            self._drag = Push((float(force[0]), float(force[1]), float(force[2])),
-                              (float(grab[0]), float(grab[1]), float(grab[2])))
 
     # ---- the sim thread's part ------------------------------------------------------------
     def _build(self, item: tuple[HandDesign, ObjectInstance], _t0: float) -> None:
@@ -339,37 +234,11 @@ class ByHandPanel:
             self._send_command()
         self.gizmo.visible = True
 
-    def _apply_push(self, ep: LiveEpisode) -> None:
-        """Hand the current push (a drag wins over the sliders) to the episode."""
-        push = self._drag if self._drag is not None else self._slider_push
-        if push == self._applied:
-            return
-        torque = None
-        if push.at is not None:
-            com = ep.object_pos()  # every benchmark object's frame is at its centre
-            torque = np.cross(np.asarray(push.at) - com, np.asarray(push.force))
-        ep.push(np.asarray(push.force), torque)
-        self._applied = push
-        self._push = push
-
-    def _draw_push(self, com: np.ndarray) -> None:
-        push = self._push
-        if push.magnitude == 0:
-            if self.arrow.visible:
-                self.arrow.visible = False
-            return
-        start = com if push.at is None else np.asarray(push.at)
-        with self._client.atomic():
-            self.arrow.points = np.array([[start, start + ARROW_M_PER_N * np.asarray(
-                push.force)]], dtype=np.float32)
-            self.arrow.visible = True
-
-    def _show(self, ep: LiveEpisode, height: float) -> None:
+    def _show(self, ep: LiveEpisode, push: Push, height: float) -> None:
         """The readout: the object's height, lift and contacts, and the push."""
         lift, need = ep.lift, TELEOP_CONFIG.lift_min
         verdict = "lifted" if lift >= need else "not lifted"
         touch = ", ".join(self.contacts) if self.contacts else "nothing"
-        push = self._push
         force = (f"push **{push.magnitude:.2f} N**" + (" (drag)" if push.at is not None else "")
                  if push.magnitude > 0 else "no push")
         text = (f"Object centre {height * 100:.1f} cm above the table, **lift "
