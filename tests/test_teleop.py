@@ -25,6 +25,7 @@ from studio.policies.teleop import (
 )
 from studio.task.env import Task, TaskEnv
 from studio.ui.by_hand import touching
+from studio.ui.object_push import Push
 from studio.ui.episode import LiveEpisode
 
 V5 = PRESETS["v5"]
@@ -140,6 +141,14 @@ def test_push_sets_the_objects_external_force():
         assert ep.env.object_wrench() == pytest.approx(np.zeros((1, 6)))
         with pytest.raises(SimError, match="finite"):
             ep.push(np.array([np.inf, 0.0, 0.0]))
+
+
+def test_a_drag_off_the_centre_turns_the_object():
+    # 1 N along +y, 1 cm along +x from the centre of mass: torque (0.01, 0, 0) x (0, 1, 0).
+    pull = Push((0.0, 1.0, 0.0), at=(0.01, 0.0, 0.0))
+    assert pull.torque(np.zeros(3)) == pytest.approx([0.0, 0.0, 0.01])
+    assert Push((0.0, 1.0, 0.0)).torque(np.zeros(3)) is None
+    assert pull.magnitude == 1.0
 
 
 def test_board_lifted_by_hand_and_held_under_a_push():
