@@ -222,8 +222,8 @@ def by_hand_view(out: Path) -> None:
             page.get_by_role("button", name="push", exact=True).click()  # 0.5 N along +y
             _wait(lambda: hand.push.arrow.visible, 10)
             root = physics.root.position
-            s.client.camera.position = (root[0] + 0.24, root[1] - 0.17, root[2] + 0.15)
-            s.client.camera.look_at = (root[0], root[1], root[2] + 0.06)
+            s.client.camera.position = (root[0] + 0.32, root[1] + 0.05, root[2] + 0.15)
+            s.client.camera.look_at = (root[0], root[1], root[2] + 0.08)
             _scroll_panel_to(page, "release push")
             page.wait_for_timeout(1500)
             page.screenshot(path=str(out / "by_hand.png"))
