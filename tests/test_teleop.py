@@ -25,8 +25,8 @@ from studio.policies.teleop import (
 )
 from studio.task.env import Task, TaskEnv
 from studio.ui.by_hand import touching
-from studio.ui.object_push import Push
 from studio.ui.episode import LiveEpisode
+from studio.ui.object_push import Push
 
 V5 = PRESETS["v5"]
 BOARD = next(i for i in INSTANCES if i.key == "board_1")
