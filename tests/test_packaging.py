@@ -8,6 +8,7 @@ import site
 import subprocess
 import sys
 import venv
+import zipfile
 
 from conftest import ROOT
 
@@ -18,6 +19,12 @@ def test_the_wheel_in_a_fresh_venv_finds_the_shipped_expert(tmp_path):
                     "--no-build-isolation", "-w", str(wheels), str(ROOT)],
                    check=True, capture_output=True, text=True, timeout=600)
     (wheel,) = wheels.glob("dash_studio-*.whl")
+    # The PrusaSlicer profiles of docs/printing.md ship as package data.
+    with zipfile.ZipFile(wheel) as zf:
+        profiles = {n.rsplit("/", 1)[1] for n in zf.namelist()
+                    if n.startswith("studio/geometry/print_profiles/")}
+    assert profiles == {"printer.ini", "ninjaflex_edge.ini", "pla.ini", "finger.ini",
+                        "palm.ini", "housing.ini", "wedge.ini"}
     env_dir = tmp_path / "venv"
     venv.create(env_dir, with_pip=True)
     python = env_dir / "bin" / "python"
