@@ -66,7 +66,8 @@ def test_glb_scene(cli, tmp_path):
 
 
 def test_report_json(cli):
-    r = cli("export", "--design", "v5", "--report", "--json")
+    # --no-slice: PrusaSlicer's print times are tests/test_printing.py's.
+    r = cli("export", "--design", "v5", "--report", "--json", "--no-slice")
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert [p["name"] for p in doc["parts"]] == list(PART_NAMES)

@@ -168,7 +168,7 @@ def test_export_refuses_an_infeasible_design_and_writes_nothing(tmp_path, crossi
 
 def test_export_allow_overlap_exports_anyway(tmp_path, crossing_file, capsys):
     rc = main(["export", "--design", crossing_file, "--out", str(tmp_path / "hand.stl"),
-               "--allow-overlap", "--report", "--json"])
+               "--allow-overlap", "--report", "--json", "--no-slice"])
     assert rc == 0 and (tmp_path / "hand.stl").stat().st_size > 0
     doc = json.loads(capsys.readouterr().out)
     check = doc["interference"]

@@ -30,7 +30,11 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
                    help="output format (default: from --out's suffix, else stl)")
     p.add_argument("--out", help="output file or folder")
     p.add_argument("--report", action="store_true",
-                   help="print volume, mass, bounding box, watertightness, crease walls")
+                   help="print volume, mass, filament, bounding box, watertightness, crease "
+                        "walls and, where PrusaSlicer is installed, each part's print time "
+                        "sliced with its profile (docs/printing.md)")
+    p.add_argument("--no-slice", action="store_true",
+                   help="leave PrusaSlicer out of the report (no print times)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--segments", type=int, default=32,
                    help="circular resolution, a multiple of 4 (default 32)")
@@ -90,8 +94,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {path}", file=sys.stderr)
     if args.report and printable is not None:
         from studio.geometry.report import report
+        from studio.geometry.slicing import find_prusa_slicer
 
-        doc = report(design, printable, args.segments)
+        slicer = None if args.no_slice else find_prusa_slicer()
+        if slicer is not None:
+            print(f"slicing each part with {slicer} (docs/printing.md) ...", file=sys.stderr)
+        doc = report(design, printable, args.segments, slicer=slicer)
         if args.json:
             print(json.dumps(doc, indent=2))
         else:
@@ -99,17 +107,40 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _duration(seconds: float | None) -> str:
+    if seconds is None:
+        return ""
+    minutes = round(seconds / 60.0)
+    return f"{minutes // 60}h {minutes % 60:02d}m"
+
+
 def _print_report(doc: dict) -> None:
+    sliced = doc["slicer"] is not None
     print(f"design {doc['design']}  (densities g/cm3: "
           + ", ".join(f"{k} {v}" for k, v in doc["densities_g_cm3"].items()) + ")")
     print(f"{'part':<9}{'volume cm3':>11}{'mass g':>8}  {'bbox mm':<22}{'watertight':>11}"
-          f"{'crease mm':>10}")
+          f"{'crease mm':>10}{'solid m':>9}" + (f"{'sliced m':>10}{'time':>9}" if sliced else ""))
     for r in doc["parts"]:
         bbox = " x ".join(f"{v:.1f}" for v in r["bbox_mm"])
         crease = "" if r["thinnest_crease_mm"] is None else f"{r['thinnest_crease_mm']:.2f}"
-        print(f"{r['name']:<9}{r['volume_cm3']:>11.2f}{r['mass_g']:>8.1f}  {bbox:<22}"
-              f"{str(r['watertight'] and r['winding_consistent']):>11}{crease:>10}")
+        line = (f"{r['name']:<9}{r['volume_cm3']:>11.2f}{r['mass_g']:>8.1f}  {bbox:<22}"
+                f"{str(r['watertight'] and r['winding_consistent']):>11}{crease:>10}"
+                f"{r['filament_solid_m']:>9.2f}")
+        if sliced:
+            line += f"{r['filament_sliced_m']:>10.2f}{_duration(r['print_time_s']):>9}"
+        print(line)
     walls = ", ".join(f"{k} {v:.2f}" for k, v in doc["crease_walls_mm"].items())
     print(f"total mass {doc['total_mass_g']:.1f} g; crease walls (mm): {walls}")
+    filament = "; ".join(
+        f"{m} {f['solid_m']:.1f} m solid" + ("" if f["sliced_m"] is None
+                                             else f", {f['sliced_m']:.1f} m sliced")
+        for m, f in doc["filament_by_material"].items())
+    print(f"filament (1.75 mm): {filament}")
+    if sliced:
+        print(f"print time {_duration(doc['print_time_total_s'])} in all, one part at a time "
+              f"({doc['slicer']}, the profiles of docs/printing.md)")
+    else:
+        print("print time: not sliced (PrusaSlicer not found, or --no-slice); solid m: the "
+              "filament of the solid volume (100 % infill, no skirt or supports)")
     check = doc["interference"]
     print(("" if check["feasible"] else "INFEASIBLE: ") + check["message"])

@@ -105,16 +105,19 @@ class CadView:
 
 def report_markdown(doc: dict) -> str:
     """The print report as a markdown table."""
-    rows = ["| part | cm³ | g | bbox mm | ok |", "|---|---|---|---|---|"]
+    rows = ["| part | cm³ | g | filament m | bbox mm | ok |", "|---|---|---|---|---|---|"]
     for p in doc["parts"]:
         bbox = "×".join(f"{v:.0f}" for v in p["bbox_mm"])
         ok = "✔" if p["watertight"] and p["winding_consistent"] else "✘"
-        rows.append(f"| {p['name']} | {p['volume_cm3']:.1f} | {p['mass_g']:.1f} | {bbox} | {ok} |")
+        rows.append(f"| {p['name']} | {p['volume_cm3']:.1f} | {p['mass_g']:.1f} | "
+                    f"{p['filament_solid_m']:.1f} | {bbox} | {ok} |")
     walls = doc["crease_walls_mm"]
     rows.append("")
     rows.append(f"Total {doc['total_mass_g']:.0f} g. Thinnest crease wall "
                 f"{min(walls.values()):.2f} mm (MCP {walls['mcp']:.2f}, PIP {walls['pip']:.2f}, "
-                f"DIP {walls['dip']:.2f}). NinjaFlex Edge 1.19 g/cm³, PLA 1.24 g/cm³.")
+                f"DIP {walls['dip']:.2f}). NinjaFlex Edge 1.19 g/cm³, PLA 1.24 g/cm³. "
+                "Filament: 1.75 mm holding the solid volume (100 % infill); print times: "
+                "`studio export --report` with PrusaSlicer (docs/printing.md).")
     check = doc.get("interference")
     if check is not None and not check["feasible"]:  # shown in red: the design cannot be built
         rows.insert(0, f'<span style="color:#d0021b"><b>Infeasible:</b> {check["message"]}'
