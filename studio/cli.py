@@ -8,9 +8,10 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+from studio.commands.json_output import json_stdout
 from studio.errors import StudioError
 
-__all__ = ["main"]
+__all__ = ["main", "parser"]
 
 # Each sub-command lives in studio/commands/<name>.py with `add_parser(subparsers)` and
 # `run(args) -> int`. Modules load lazily so `studio params` does not import torch or mujoco.
@@ -29,20 +30,23 @@ _COMMANDS: dict[str, str] = {
 }
 
 
-def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="studio", description=__doc__)
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+def parser() -> argparse.ArgumentParser:
+    """The `studio` parser with every sub-command (tests walk it to find the `--json` ones)."""
+    top = argparse.ArgumentParser(prog="studio", description=__doc__)
+    sub = top.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name, help_text in _COMMANDS.items():
         module = importlib.import_module(f"studio.commands.{name}")
         module.add_parser(sub, help_text)
-    return parser
+    return top
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = _parser()
-    args = parser.parse_args(argv)
+    args = parser().parse_args(argv)
     try:
+        if getattr(args, "json", False):  # stdout holds the JSON document and nothing else
+            with json_stdout() as args.json_stream:
+                return int(args.func(args) or 0)
         return int(args.func(args) or 0)
     except StudioError as exc:
         print(f"studio {args.command}: error: {exc}", file=sys.stderr)

@@ -32,6 +32,10 @@ def run(args: argparse.Namespace) -> dict:
     try:
         with headless_page(f"http://127.0.0.1:{studio.port}") as page:
             page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
+            # The sliders show before the tab's session is registered (the end of connect).
+            end = time.monotonic() + 30
+            while not studio.sessions and time.monotonic() < end:
+                time.sleep(0.02)
             (session,) = studio.sessions.values()
             session.cad.idle(30)
             field = number_field(page, "Phalanges", "proximal [mm]")

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
+
+from studio.commands.json_output import print_json
 
 BENCHES = {
     "cad": "full rebuild of every part to triangle meshes, and how it grows with resolution",
@@ -34,7 +35,7 @@ def _runner(module):  # type: ignore[no-untyped-def]
     def run(args: argparse.Namespace) -> int:
         doc = module.run(args)
         if args.json:
-            print(json.dumps(doc, indent=2))
+            print_json(args, doc)
         else:
             for key, value in doc.items():
                 print(f"{key}: {value}")

@@ -5,9 +5,9 @@ directions at a seed)."""
 from __future__ import annotations
 
 import argparse
-import json
 
 from studio.commands.evaluate import add_task_arguments, evaluate_design
+from studio.commands.json_output import print_json
 
 __all__ = ["add_parser", "run"]
 
@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
            "metric_version": ev_a.metric_version, "seed": ev_a.seed,
            "wall_s": round(ev_a.wall_s + ev_b.wall_s, 3)}
     if args.json:
-        print(json.dumps(doc, indent=2))
+        print_json(args, doc)
         return 0
     se = doc["diff_se"]
     print(f"A = {doc['a']} (policy {policy_a}): M = {ev_a.auc:.2f} +- {ev_a.auc_se:.2f} %")

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from typing import TYPE_CHECKING
 
+from studio.commands.json_output import print_json
 from studio.errors import SimError
 from studio.model.actuation import ACTUATIONS
 from studio.progress import Progress
@@ -151,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
     design, args.policy, ev = evaluate_design(args, args.design)
     doc = {"design": design.name, "policy": args.policy, **ev.to_json()}
     if args.json:
-        print(json.dumps(doc, indent=2))
+        print_json(args, doc)
         return 0
     n_inst = len(ev.per_instance)
     print(f"design {design.name}, policy {args.policy}, level {ev.level} ({ev.metric_version})")

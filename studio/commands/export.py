@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
+from studio.commands.json_output import print_json
 from studio.design import resolve_design
 from studio.errors import ExportError
 from studio.model.actuation import ACTUATIONS
@@ -31,7 +31,8 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     p.add_argument("--out", help="output file or folder")
     p.add_argument("--report", action="store_true",
                    help="print volume, mass, bounding box, watertightness, crease walls")
-    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.add_argument("--json", action="store_true",
+                   help="print the print report as JSON (implies --report)")
     p.add_argument("--segments", type=int, default=32,
                    help="circular resolution, a multiple of 4 (default 32)")
     p.add_argument("--actuation", choices=ACTUATIONS, default="joint",
@@ -52,7 +53,11 @@ def run(args: argparse.Namespace) -> int:
     from studio.commands.paths import path_arg
 
     args.out = path_arg(args.out, "--out")
+    args.report = args.report or args.json
     if args.object:
+        if args.json:
+            raise ExportError("--json prints a design's print report; --object writes an "
+                              "object mesh only (drop --json)")
         if args.out is None:
             raise ExportError("--object needs --out FILE.stl or FILE.3mf")
         from studio.model.objects import export_object
@@ -93,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
 
         doc = report(design, printable, args.segments)
         if args.json:
-            print(json.dumps(doc, indent=2))
+            print_json(args, doc)
         else:
             _print_report(doc)
     return 0

@@ -4,8 +4,9 @@ friction, and the command that writes each one's printable mesh."""
 from __future__ import annotations
 
 import argparse
-import json
 from typing import Any
+
+from studio.commands.json_output import print_json
 
 __all__ = ["add_parser", "instances_doc", "run"]
 
@@ -46,7 +47,7 @@ def instances_doc() -> dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     doc = instances_doc()
     if args.json:
-        print(json.dumps(doc, indent=2))
+        print_json(args, doc)
         return 0
     print(f"{'instance':<13} {'size [mm]':<20} {'volume [cm3]':>12} {'density [g/cm3]':>15} "
           f"{'mass [g]':>9} {'friction':>8}  material")

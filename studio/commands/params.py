@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import json
 
+from studio.commands.json_output import print_json
 from studio.design import PARAMETERS, PRESETS, spec_json
 
 
@@ -16,7 +16,7 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.json:
-        print(json.dumps(spec_json(), indent=2))
+        print_json(args, spec_json())
         return 0
     names = list(PRESETS)
     head = f"{'parameter':<18}{'unit':<5}{'min':>7}{'max':>7}  " + "".join(f"{n:>8}" for n in names)

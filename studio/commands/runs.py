@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import sys
 from pathlib import Path
 from typing import Any
 
+from studio.commands.json_output import print_json
 from studio.errors import SearchError
 
 __all__ = ["add_parser", "run", "top_json"]
@@ -72,7 +72,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.verb == "list":
         rows = [_list_row(d) for d in _run_dirs(args.dir)]
         if args.json:
-            print(json.dumps(rows, indent=2))
+            print_json(args, rows)
         for r in [] if args.json else rows:
             if r["status"] == "unreadable":
                 print(f"{r['run_dir']}  unreadable: {r['reason']}")
@@ -87,13 +87,13 @@ def _run(args: argparse.Namespace) -> int:
         if args.verb == "show":
             summary = store.summary()
             if args.json:
-                print(json.dumps(summary, indent=2))
+                print_json(args, summary)
             else:
                 _print_show(summary, store.events().tail(8))
         elif args.verb == "top":
             rows = top_json(store, args.k, args.pool)
             if args.json:
-                print(json.dumps(rows, indent=2))
+                print_json(args, rows)
             for r in [] if args.json else rows:
                 where = "seed" if r["candidate_id"] is None else \
                     f"candidate {r['candidate_id']} stone {r['stones']}"

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from typing import Any
 
+from studio.commands.json_output import print_json
 from studio.errors import SearchError
 from studio.progress import Progress
 from studio.search.config import EXECUTORS, SEARCH_BUDGETS
@@ -89,7 +89,7 @@ def _run(args: argparse.Namespace) -> int:
         line += f", best M {best['auc']:.2f} % (design #{best['id']})"
     print(line, file=sys.stderr)
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print_json(args, summary)
     return 0
 
 
