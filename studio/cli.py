@@ -1,5 +1,4 @@
-"""`studio` command line: serve | params | export | objects | evaluate | compare | train |
-transfer | search | runs | bench."""
+"""`studio` command line: a dispatcher over the sub-commands of `_COMMANDS`."""
 
 from __future__ import annotations
 
@@ -26,13 +25,15 @@ _COMMANDS: dict[str, str] = {
     "transfer": "Transfer a policy to another design through stepping stones.",
     "search": "Run, resume or background a co-design search (GA + policy transfer).",
     "runs": "List, show, rank and export the designs of search runs.",
-    "bench": "Run a benchmark (cad, env, ui, gallery, transfer) and print its figures.",
+    "bench": "Run a benchmark and print its figures:",  # studio.commands.bench adds the names
 }
 
 
 def parser() -> argparse.ArgumentParser:
     """The `studio` parser with every sub-command (tests walk it to find the `--json` ones)."""
-    top = argparse.ArgumentParser(prog="studio", description=__doc__)
+    top = argparse.ArgumentParser(
+        prog="studio", description=f"DASH Studio's command line: {' | '.join(_COMMANDS)}.",
+        epilog="`studio COMMAND --help` lists a command's options.")
     sub = top.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name, help_text in _COMMANDS.items():

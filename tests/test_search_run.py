@@ -22,6 +22,7 @@ from studio.design import PRESETS, HandDesign
 from studio.errors import SearchError
 from studio.progress import Progress
 from studio.search import (
+    SEARCH_BUDGETS,
     PoolEntry,
     RunStore,
     SearchConfig,
@@ -31,6 +32,7 @@ from studio.search import (
     stop_run,
 )
 from studio.search.chain import run_task
+from studio.search.config import BUDGET_WALL_TIME
 from studio.search.store import sha256_file
 from studio.search.transfer import StoneRecord, stepping_stones
 
@@ -450,6 +452,51 @@ def test_command_line_errors(fake_run, tmp_path, capsys, monkeypatch):
     cfg.write_text(json.dumps({"N": 0}))
     assert main(["search", "--run-dir", str(tmp_path / "new"), "--config", str(cfg)]) == 2
     assert "c.json: N = 0; must be an integer >= 1" in capsys.readouterr().err
+
+
+def test_search_defaults_to_the_quick_budget(tmp_path, capsys, monkeypatch):
+    seen = {}
+
+    def foreground(run_dir, config, **kwargs):
+        seen["config"] = config
+        return {"status": "finished", "designs_evaluated": 0, "pool_size": 0, "best": None}
+
+    monkeypatch.setattr("studio.search.runner.run_foreground", foreground)
+    assert main(["search", "--run-dir", str(tmp_path / "run")]) == 0
+    assert seen["config"] == SearchConfig.for_budget("quick")
+    cfg = tmp_path / "c.json"
+    cfg.write_text(json.dumps({"q": 30.0}))
+    assert main(["search", "--run-dir", str(tmp_path / "run"), "--config", str(cfg)]) == 0
+    assert seen["config"] == SearchConfig.for_budget("quick", q=30.0)
+
+
+def test_search_help_gives_each_budgets_size(capsys):
+    with pytest.raises(SystemExit):
+        main(["search", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "(default quick)" in text
+    for name, fields in SEARCH_BUDGETS.items():
+        c = SearchConfig.for_budget(name)
+        assert c.N == fields.get("N", SearchConfig().N)
+        assert f"{name} ({c.N} candidates, stones {c.transfer.xi:g} apart" in text
+        assert f"{BUDGET_WALL_TIME[name]} on 2 cores)" in text
+    assert "up to 5,400 fine-tuning steps a stone" in text  # tiny's stone budget
+
+
+def test_runs_list_of_an_empty_folder_says_where_it_looked(tmp_path, capsys):
+    assert main(["runs", "list", str(tmp_path)]) == 0
+    assert capsys.readouterr().out == f"No runs yet in {tmp_path.resolve()}\n"
+    assert main(["runs", "list", str(tmp_path), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == []
+
+
+def test_runs_top_calls_a_seed_a_seed(fake_run, capsys):
+    assert main(["runs", "top", str(fake_run), "-k", "100"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    seeds = [line for line in lines if "seed" in line]
+    assert len(seeds) == 2 and "from #" not in " ".join(seeds)
+    assert "None" not in "\n".join(lines)
+    assert any("from #" in line for line in lines if "candidate" in line)
 
 
 @pytest.mark.slow

@@ -87,3 +87,12 @@ def test_runs_table_escapes_run_names():
     snap = RunSnapshot("<img src=x>", Path("runs/x"), "stopped", reason="x")
     out = _render(runs_table({"x": snap}, Path("runs")))
     assert "<img" not in out and "&lt;img src=x&gt;" in out
+
+
+def test_an_empty_runs_folder_says_where_it_looked(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    text = runs_table({}, Path("runs"))
+    assert text.startswith(f"No runs yet in `{tmp_path / 'runs'}`.")
+    assert "`studio search --run-dir runs/NAME`" in text
+    odd = runs_table({}, Path("a`b <i>"))
+    assert "<i>" not in _render(odd) and "&lt;i&gt;" in _render(odd)

@@ -68,6 +68,26 @@ def test_thumbnail_renders_the_design_and_is_cached(tmp_path):
     assert design_hash(params) == design_hash(dict(reversed(list(params.items()))))
 
 
+def test_progress_plots_count_designs_in_whole_numbers_and_show_the_top_label(big_run):
+    import viser
+
+    from studio.ui.progress_plots import ProgressPlots
+
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        plots = ProgressPlots(server)  # type: ignore[arg-type]  # a server has the same .gui
+        with RunStore.open(big_run, readonly=True) as reader:
+            plots.show(reader.snapshot())
+        for plot in (plots.auc, plots.pool, plots.steps):
+            x_axis = plot.axes[0]
+            assert all(float(i).is_integer() for i in x_axis["incrs"]), plot.title
+            assert plot.padding is not None and plot.padding[0] >= 12  # half a label's height
+        assert all(float(i).is_integer() for i in plots.pool.axes[1]["incrs"])
+        assert plots.points == 500
+    finally:
+        server.stop()
+
+
 # ---- the browser -----------------------------------------------------------------------------
 try:
     from studio.ui.browser import chromium_path

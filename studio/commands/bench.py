@@ -20,6 +20,7 @@ BENCHES = {
 
 
 def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
+    help_text = f"{help_text} {', '.join(BENCHES)}."
     p = sub.add_parser("bench", help=help_text, description=help_text)
     names = p.add_subparsers(dest="bench", metavar="NAME")
     names.required = True

@@ -73,6 +73,8 @@ def _run(args: argparse.Namespace) -> int:
         rows = [_list_row(d) for d in _run_dirs(args.dir)]
         if args.json:
             print_json(args, rows)
+        elif not rows:
+            print(f"No runs yet in {args.dir.resolve()}")
         for r in [] if args.json else rows:
             if r["status"] == "unreadable":
                 print(f"{r['run_dir']}  unreadable: {r['reason']}")
@@ -95,10 +97,14 @@ def _run(args: argparse.Namespace) -> int:
             if args.json:
                 print_json(args, rows)
             for r in [] if args.json else rows:
-                where = "seed" if r["candidate_id"] is None else \
-                    f"candidate {r['candidate_id']} stone {r['stones']}"
+                if r["candidate_id"] is None:
+                    where = "seed design of the run"
+                else:
+                    where = f"candidate {r['candidate_id']} stone {r['stones']}"
+                    if r["source_id"] is not None:
+                        where += f", from #{r['source_id']}"
                 print(f"#{r['id']:<5} M {r['auc']:6.2f} %  {'pool' if r['in_pool'] else '    '}"
-                      f"  {where}, from #{r['source_id']}")
+                      f"  {where}")
         else:
             _export(store, args.top, args.format, args.out)
     return 0

@@ -9,7 +9,7 @@ from typing import Any
 from studio.commands.json_output import print_json
 from studio.errors import SearchError
 from studio.progress import Progress
-from studio.search.config import EXECUTORS, SEARCH_BUDGETS
+from studio.search.config import DEFAULT_BUDGET, EXECUTORS, SEARCH_BUDGETS, budget_summary
 from studio.search.runner import START_WAIT_S
 
 __all__ = ["add_parser", "run"]
@@ -24,8 +24,10 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
                "`studio runs show DIR`.")
     p.add_argument("--run-dir", required=True, help="the run folder")
     p.add_argument("--config", help="search config JSON (SearchConfig fields)")
+    sizes = ", ".join(f"{name} ({budget_summary(name)})" for name in SEARCH_BUDGETS)
     p.add_argument("--budget", choices=tuple(SEARCH_BUDGETS),
-                   help="named config the --config file's keys apply to (default standard)")
+                   help=f"named config the --config file's keys apply to (default "
+                        f"{DEFAULT_BUDGET}): {sizes}")
     p.add_argument("--resume", action="store_true",
                    help="continue the run in --run-dir with its stored config")
     p.add_argument("--executor", choices=EXECUTORS,
@@ -61,7 +63,7 @@ def _run(args: argparse.Namespace) -> int:
         if args.config is not None or args.budget is not None:
             raise SearchError("--resume keeps the run's stored config; drop --config/--budget")
     else:
-        config = SearchConfig.for_budget(args.budget or "standard")
+        config = SearchConfig.for_budget(args.budget or DEFAULT_BUDGET)
         if args.config is not None:
             config = load_config(args.config, base=config)
     if args.background:

@@ -8,10 +8,12 @@ from __future__ import annotations
 
 from studio.search.algorithm import run_search
 from studio.search.config import (
+    DEFAULT_BUDGET,
     EXECUTORS,
     SEARCH_BUDGETS,
     PoolEntry,
     SearchConfig,
+    budget_summary,
     config_from_json,
     load_config,
     save_config,
@@ -31,6 +33,7 @@ from studio.search.runner import run_foreground, start_run, stop_run
 from studio.search.store import STORE_FILE, RunStore
 
 __all__ = [
+    "DEFAULT_BUDGET",
     "EXECUTORS",
     "SEARCH_BUDGETS",
     "STORE_FILE",
@@ -38,6 +41,7 @@ __all__ = [
     "Proposal",
     "RunStore",
     "SearchConfig",
+    "budget_summary",
     "clamp",
     "config_from_json",
     "create_run",

@@ -22,8 +22,9 @@ from studio.search.checks import check_int, check_number
 from studio.search.executors import EXECUTORS, ExecutorName
 from studio.search.transfer import TransferConfig
 
-__all__ = ["EXECUTORS", "SEARCH_BUDGETS", "TRANSFER_FIELDS", "PoolEntry", "SearchConfig",
-           "config_from_json", "load_config", "save_config"]
+__all__ = ["BUDGET_WALL_TIME", "DEFAULT_BUDGET", "EXECUTORS", "SEARCH_BUDGETS", "TRANSFER_FIELDS",
+           "PoolEntry", "SearchConfig", "budget_summary", "config_from_json", "load_config",
+           "save_config"]
 
 
 
@@ -150,6 +151,24 @@ SEARCH_BUDGETS: dict[str, dict[str, Any]] = {
     "standard": {},
 }
 """Named sets of SearchConfig fields (`studio search --budget NAME`)."""
+DEFAULT_BUDGET = "quick"
+"""The budget `studio search` and the studio's New search form start from."""
+BUDGET_WALL_TIME = {"tiny": "1-2 min", "quick": "2-5 min", "standard": "about 1 h"}
+"""Rough wall time of each budget on 2 cores from the shipped v3 and v5 experts (measured:
+docs/search.md#measured-runs; fine-tuned stones make a run longer)."""
+
+
+def budget_summary(budget: str) -> str:
+    """A budget's size, read from SEARCH_BUDGETS over SearchConfig's defaults: candidates,
+    stone spacing, fine-tuning steps of a stone, goals, rough wall time on 2 cores."""
+    from studio.learn.budgets import BUDGETS
+
+    c = SearchConfig.for_budget(budget)
+    t = c.transfer
+    steps = BUDGETS[t.stone_budget].total_steps
+    return (f"{c.N} candidates, stones {t.xi:g} apart, up to {steps:,} fine-tuning steps a "
+            f"stone, {t.eval_goals} goal{'s' if t.eval_goals != 1 else ''} per evaluation, "
+            f"{BUDGET_WALL_TIME[budget]} on 2 cores")
 
 _FIELDS = {f.name for f in fields(SearchConfig)} - {"transfer"} | set(TRANSFER_FIELDS)
 

@@ -125,7 +125,6 @@ class Studio:
         client.camera.look_at = (0.02, 0.2, -0.02)
         history = History(self.initial)
         session_box: dict[str, Session] = {}
-        client.gui.add_markdown("## DASH Studio")
         with client.gui.add_folder("Print report", expand_by_default=True, order=1000):
             housing = client.gui.add_checkbox("show motor housing", True)
             report_md = client.gui.add_markdown("building...")

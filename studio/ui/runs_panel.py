@@ -21,7 +21,14 @@ import viser
 
 from studio.design import HandDesign, save_design
 from studio.errors import SearchError, StudioError
-from studio.search.config import PoolEntry, SearchConfig, config_from_json
+from studio.search.config import (
+    DEFAULT_BUDGET,
+    SEARCH_BUDGETS,
+    PoolEntry,
+    SearchConfig,
+    budget_summary,
+    config_from_json,
+)
 from studio.search.pool import confine_entry
 from studio.search.snapshot import Elite, RunSnapshot
 from studio.ui.actions import guarded
@@ -39,7 +46,7 @@ PANEL_WIDTH = 450
 EDITOR_DESIGN_FILE = "editor_design.json"
 """Where a run seeded with the editor's design keeps that design (in its run folder)."""
 _NO_RUN = "(no runs yet)"
-_BUDGETS = ("tiny", "quick", "standard")
+_BUDGETS = tuple(SEARCH_BUDGETS)
 
 
 def _status(snap: RunSnapshot) -> str:
@@ -60,10 +67,12 @@ def _metric(snap: RunSnapshot) -> str:
 
 def runs_table(runs: dict[str, RunSnapshot], runs_dir: Path) -> str:
     """Markdown: every run of the folder with its status and progress, newest first."""
+    where = md_escape(str(runs_dir.resolve()), code=True)
     if not runs:
-        return (f"No runs in `{runs_dir}` yet. Configure one below and launch it; "
-                f"`studio search --run-dir {runs_dir}/NAME` runs show up here too.")
-    rows = [f"Runs in `{runs_dir}`:", "", "| run | status | candidates | designs | pool | "
+        command = md_escape(f"studio search --run-dir {runs_dir / 'NAME'}", code=True)
+        return (f"No runs yet in {where}. Configure one below and launch it; runs started "
+                f"with {command} show up here too.")
+    rows = [f"Runs in {where}:", "", "| run | status | candidates | designs | pool | "
             "best M | metric |", "|---|---|---|---|---|---|---|"]
     for snap in sorted(runs.values(), key=lambda s: -(s.updated_at or 0.0)):
         best = "-" if snap.best_auc is None else f"{snap.best_auc:.1f} %"
@@ -113,8 +122,9 @@ class RunsPanel:
         self.actions = gui.add_button_group("selected run", ("stop run", "resume run"))
         with gui.add_folder("New search"):
             self.name = gui.add_text("run name", _new_name())
-            self.budget = gui.add_dropdown("budget", _BUDGETS, initial_value="quick")
-            base = SearchConfig.for_budget("quick")
+            self.budget = gui.add_dropdown("budget", _BUDGETS, initial_value=DEFAULT_BUDGET)
+            self.budget_size = gui.add_markdown(_budget_text(DEFAULT_BUDGET))
+            base = SearchConfig.for_budget(DEFAULT_BUDGET)
             self.N = gui.add_number("N", base.N, step=1, hint="candidates to sample")
             self.xi = gui.add_number("xi", base.transfer.xi, step=0.01,
                                      hint="stepping-stone spacing (normalized distance)")
@@ -148,6 +158,7 @@ class RunsPanel:
         base = SearchConfig.for_budget(budget)
         self.N.value = base.N
         self.xi.value = base.transfer.xi
+        self.budget_size.content = _budget_text(budget)
 
     def config(self, run_dir: Path) -> SearchConfig:
         """The search config the form describes (SearchError naming the bad field)."""
@@ -344,6 +355,11 @@ class RunsPanel:
     def close(self) -> None:
         self._watcher.unsubscribe(self)
         self.compare.close()
+
+
+def _budget_text(budget: str) -> str:
+    """The budget's size under the dropdown (the studio's own text: nothing to escape)."""
+    return f"*{budget}*: {budget_summary(budget)}."
 
 
 def _new_name() -> str:
