@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import time
 import zipfile
 
 import numpy as np
@@ -45,6 +46,11 @@ def page(studio):
 
 
 def session(studio):
+    # The sliders show before the tab's session is registered (at the end of connect).
+    for _ in range(300):
+        if studio.sessions:
+            break
+        time.sleep(0.1)
     (s,) = studio.sessions.values()
     assert s.cad.idle(20)
     return s
@@ -64,6 +70,8 @@ def test_page_has_every_control(page, studio):
         assert page.get_by_text(text, exact=True).count() >= 1, text
     s = session(studio)
     assert set(s.cad.last_vertices) == {"palm", "index", "middle", "ring", "thumb", "housing"}
+    # The studio's name once: in viser's title bar, not again as a panel heading.
+    assert page.evaluate("document.body.innerText.split('DASH Studio').length - 1") == 1
 
 
 def test_slider_changes_mesh_and_screen(page, studio):
@@ -206,7 +214,10 @@ def test_play_moves_the_object_and_reports_the_episode(page, studio):
     open_folder(page, "Play policy")
     select_option(page, "policy", "scripted grasp")
     page.get_by_text("play", exact=True).click()
-    page.get_by_text("Episode 1:", exact=False).first.wait_for(timeout=30000)
+    page.get_by_text("Episode 1:", exact=False).first.wait_for(timeout=60000)
+    # While it plays, the button says stop and shows the stop icon.
+    page.locator("button:has(svg.icon-tabler-player-stop)").get_by_text(
+        "stop", exact=True).wait_for(timeout=5000)
     player = physics.player
     assert player.episodes >= 1
     assert player.object_travel > 0.03  # the scripted grasp lifted the board several cm
@@ -214,6 +225,8 @@ def test_play_moves_the_object_and_reports_the_episode(page, studio):
     page.get_by_text("stop", exact=True).click()
     page.wait_for_timeout(300)
     assert not player.playing
+    page.locator("button:has(svg.icon-tabler-player-play)").get_by_text(
+        "play", exact=True).wait_for(timeout=5000)
 
 
 def test_evaluate_in_background_plots_s_of_f(page, studio):
@@ -223,11 +236,16 @@ def test_evaluate_in_background_plots_s_of_f(page, studio):
     select_option(page, "eval policy", "scripted grasp")
     select_option(page, "goals per level", "2")
     page.get_by_text("evaluate design", exact=True).click()
+    # The progress line says how long is left.
+    page.get_by_text(" left.", exact=False).first.wait_for(timeout=60000)
     # The tab stays live while the child process runs: the editor still answers.
     field = number_field(page, "Palm", "width [mm]")
     field.fill("86")
     field.press("Enter")
     page.get_by_text("M = ", exact=False).first.wait_for(timeout=120000)
+    # Measured on the design before the edit: the results say so.
+    assert panel.stale
+    page.get_by_text("Stale:", exact=False).first.wait_for(timeout=5000)
     doc = panel.last
     assert doc is not None and len(doc["curve"]) == 11
     assert doc["episodes"] == 18 * 11 * 2

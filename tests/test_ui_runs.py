@@ -331,6 +331,13 @@ def test_launch_a_run_see_its_elites_live_load_and_export_one(launched, runs_dir
     assert session.history.current.name == f"t1-d{stone.id}-c1s1"
     assert session.history.current == HandDesign.from_parameters(stone.parameters)
     assert session.editor.sliders["palm_width"].value == stone.parameters["palm_width"]
+    # play and evaluate offer (and select) the stone's own policy first
+    own = f"own policy of design #{stone.id} (run t1)"
+    wait_until(lambda: session.physics.player.policy_menu.value == own, 10, "play's policy")
+    assert session.physics.player.policy_menu.options[0] == own
+    assert session.evaluate.policy_menu.options[0] == own
+    assert session.evaluate.policy_menu.value == own
+    assert "Play and Evaluate offer its own policy first" in panel.gallery_message.content
     # export it from its card
     with page.expect_download(timeout=60000) as info:
         card_button(page, "c1s1", "STL").click()

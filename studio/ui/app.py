@@ -20,6 +20,7 @@ from studio.ui.export_panel import ExportPanel
 from studio.ui.history import History
 from studio.ui.job_queue import JobQueue
 from studio.ui.origin import AccessPolicy, guarded_websocket_server
+from studio.ui.policy_menu import OwnPolicy
 from studio.ui.run_watch import RunsWatcher
 
 if TYPE_CHECKING:
@@ -133,8 +134,13 @@ class Studio:
         if self.runs is not None:  # its own docked window: runs, gallery, compare, progress
             from studio.ui.runs_panel import RunsPanel
 
-            def load(design: HandDesign) -> None:  # the editor is built below
-                session_box["s"].editor.set_design(design)
+            def load(design: HandDesign, own: OwnPolicy | None) -> None:  # built below
+                session = session_box["s"]
+                if session.physics is not None:
+                    session.physics.player.offer_own(own)
+                if session.evaluate is not None:
+                    session.evaluate.offer_own(own)
+                session.editor.set_design(design)
 
             runs = RunsPanel(client, self.runs, lambda: history.current, load,
                              physics=self.physics)

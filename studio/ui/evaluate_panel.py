@@ -17,11 +17,25 @@ from studio.design import HandDesign
 from studio.ui.actions import guarded
 from studio.ui.job_queue import Job, JobQueue, ordinal
 from studio.ui.markup import md_escape
-from studio.ui.policy_menu import RunsSource, policy_choices
+from studio.ui.policy_menu import OwnPolicy, RunsSource, policy_choices, update_menu
 
-__all__ = ["EvaluatePanel", "run_evaluation"]
+__all__ = ["EvaluatePanel", "eta_text", "run_evaluation"]
 
 GOALS = ("2", "4", "8", "16", "32")
+_PLOT_TITLE = "success rate vs external force"
+
+
+def eta_text(fraction: float, elapsed_s: float) -> str:
+    """Progress and the time left at the rate so far: `eta_text(0.25, 10.0)` is
+    "25 %, about 30 s left" (10 s for a quarter: 30 s for the other three)."""
+    if fraction <= 0.0 or elapsed_s <= 0.0:
+        return f"{100.0 * fraction:.0f} %"
+    left = elapsed_s * (1.0 - fraction) / fraction
+    if left >= 90.0:
+        when = f"about {left / 60.0:.0f} min"
+    else:
+        when = f"about {max(5.0 * round(left / 5.0), 5.0):.0f} s"
+    return f"{100.0 * fraction:.0f} %, {when} left"
 
 
 def run_evaluation(design_json: dict[str, Any], policy_ref: str, goals: int,
@@ -86,8 +100,16 @@ class EvaluatePanel:
         self._runs = runs
         self._design = design
         self._proc: Any = None
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()
         self.last: dict[str, Any] | None = None
+        self.own: OwnPolicy | None = None
+        """The policy the editor's design was loaded with (see `offer_own`)."""
+        self._shown: tuple[HandDesign, str] | None = None
+        """The design the results on show were measured on, and their text."""
+        self._report_on_show = False
+        """Whether the result text is the report (not a queued, running or error line)."""
+        self.stale = False
+        """Whether the results on show are of another design than the editor's."""
         gui = client.gui
         with gui.add_folder("Evaluate (AUC of S(F))", order=503):
             start = design()
@@ -105,13 +127,38 @@ class EvaluatePanel:
                         uplot.Series(label="S(F)", stroke="#3c6eb4", width=2)),
                 scales={"x": uplot.Scale(time=False, range=(0.0, 1.0)),
                         "y": uplot.Scale(range=(0.0, 1.0))},
-                title="success rate vs external force", aspect=1.6, visible=False)
+                title=_PLOT_TITLE, aspect=1.6, visible=False, padding=(14, 24, 0, 0))
         self.button.on_click(guarded(client, "Evaluation not started", lambda _: self.start(),
                                      self.result))
 
     def design_changed(self, design: HandDesign) -> None:
-        self._choices = policy_choices(design, self._runs)
-        self.policy_menu.options = tuple(self._choices)
+        self._choices = policy_choices(design, self._runs, self.own)
+        update_menu(self.policy_menu, self._choices, self.own)
+        self._mark_stale(design)
+
+    def offer_own(self, own: OwnPolicy | None) -> None:
+        """Offer `own` first (and select it) while the editor's design is its design."""
+        self.own = own
+        self.design_changed(self._design())
+
+    def _mark_stale(self, design: HandDesign) -> None:
+        """Label the results on show stale when `design` is not the one they measured."""
+        with self._lock:
+            if self._shown is None:
+                return
+            measured, report = self._shown
+            self.stale = design != measured
+            title = (f"{_PLOT_TITLE} (stale: {measured.name} before the edit)" if self.stale
+                     else _PLOT_TITLE)
+            if self.plot.title != title:
+                self.plot.title = title
+            if not self._report_on_show:
+                return
+            content = (f"**Stale:** measured on {md_escape(measured.name)} before the design "
+                       f"changed; evaluate again for the design in the editor.\n\n{report}"
+                       if self.stale else report)
+            if self.result.content != content:
+                self.result.content = content
 
     def start(self) -> None:
         """Queue an evaluation of the current design (a second click while one is queued or
@@ -123,18 +170,18 @@ class EvaluatePanel:
             label = self.policy_menu.value
             args = (design.to_json(), self._choices[label], int(self.goals.value))
             self.button.disabled = True
+            self._report_on_show = False
             self.result.content = (f"Queued **{md_escape(design.name)}** with "
                                    f"{md_escape(label)}...")
             run = guarded(self._client, "Evaluation failed", self._run, self.result)
-            self._job = self._jobs.submit(lambda: run(args, design.name, label),
-                                          self._queued)
+            self._job = self._jobs.submit(lambda: run(args, design, label), self._queued)
 
     def _queued(self, place: int, waiting: int) -> None:
         self.result.content = (f"queued: {ordinal(place)} of {waiting} (the server runs "
                                f"{self._jobs.slots} evaluation"
                                f"{'s' if self._jobs.slots != 1 else ''} at once)")
 
-    def _run(self, args: tuple[Any, ...], name: str, label: str) -> None:
+    def _run(self, args: tuple[Any, ...], design: HandDesign, label: str) -> None:
         """On the queue's thread: the child process, followed until it ends."""
         try:
             with self._lock:
@@ -146,14 +193,14 @@ class EvaluatePanel:
                 proc.start()
             self.progress.value = 0.0  # type: ignore[misc]  # viser types it read-only
             self.progress.visible = True
-            self.result.content = (f"Evaluating **{md_escape(name)}** with "
-                                   f"{md_escape(label)}...")
-            self._watch(q, proc, name)
+            running = f"Evaluating **{md_escape(design.name)}** with {md_escape(label)}"
+            self.result.content = f"{running}..."
+            self._watch(q, proc, design, running)
         finally:
             self.button.disabled = False
             self.progress.visible = False
 
-    def _watch(self, q: Any, proc: Any, name: str) -> None:
+    def _watch(self, q: Any, proc: Any, design: HandDesign, running: str) -> None:
         t0 = time.perf_counter()
         while True:
             try:
@@ -165,15 +212,20 @@ class EvaluatePanel:
                 continue
             if kind == "progress":
                 self.progress.value = 100.0 * float(payload)  # type: ignore[misc]
+                self.result.content = (f"{running}: "
+                                       f"{eta_text(float(payload), time.perf_counter() - t0)}.")
                 continue
             if kind == "error":
                 self.result.content = f"**Cannot evaluate:** {md_escape(payload)}"
             else:
-                self.show(payload, name, time.perf_counter() - t0)
+                self.show(payload, design, time.perf_counter() - t0)
             break
         proc.join(timeout=5)
 
-    def show(self, doc: dict[str, Any], name: str, wall_s: float) -> None:
+    def show(self, doc: dict[str, Any], design: HandDesign, wall_s: float) -> None:
+        """Plot and list the results `doc` measured on `design` (marked stale when the
+        editor's design is another by now)."""
+        name = design.name
         self.last = doc
         forces = np.array([c["force"] for c in doc["curve"]])
         success = np.array([c["success"] for c in doc["curve"]])
@@ -181,11 +233,16 @@ class EvaluatePanel:
         self.plot.visible = True
         objects = " · ".join(f"{k} {v:.1f}" for k, v in doc["per_object"].items())
         se = f" ± {doc['auc_se']:.1f}" if doc.get("auc_se") is not None else ""
-        self.result.content = (
+        report = (
             f"**{md_escape(name)}: M = {doc['auc']:.1f}{se} %**, S(0) = "
             f"{doc['success_at_zero']:.2f}, "
             f"{doc['episodes']} episodes in {wall_s:.0f} s.\n\nPer object M [%]: {objects}\n\n"
-            f"`{doc['metric_version']}`")
+            f"{md_escape(doc['metric_version'], code=True)}")
+        with self._lock:
+            self._shown = (design, report)
+            self._report_on_show = True
+            self.result.content = report
+            self._mark_stale(self._design())
 
     def close(self) -> None:
         """The tab closed: its queued evaluation leaves the queue, a running one ends."""

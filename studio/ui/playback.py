@@ -14,7 +14,7 @@ from studio.model.objects import ObjectInstance
 from studio.ui.actions import guarded
 from studio.ui.episode import EpisodeResult, LiveEpisode
 from studio.ui.markup import md_escape
-from studio.ui.policy_menu import RunsSource, policy_choices
+from studio.ui.policy_menu import OwnPolicy, RunsSource, policy_choices, update_menu
 
 __all__ = ["SPEEDS", "Player", "PreviewModel"]
 
@@ -53,6 +53,8 @@ class Player:
         """Episodes played since the tab opened (seeds the next episode)."""
         self._counts: dict[tuple[str, float, str], list[int]] = {}
         self.object_travel = 0.0
+        self.own: OwnPolicy | None = None
+        """The policy the editor's design was loaded with (see `offer_own`)."""
         gui = client.gui
         with gui.add_folder("Play policy", order=502):
             self._choices = policy_choices(design, runs)
@@ -68,8 +70,13 @@ class Player:
                                                 opacity=0.35, visible=False)
 
     def refresh_choices(self, design: HandDesign) -> None:
-        self._choices = policy_choices(design, self._runs)
-        self.policy_menu.options = tuple(self._choices)
+        self._choices = policy_choices(design, self._runs, self.own)
+        update_menu(self.policy_menu, self._choices, self.own)
+
+    def offer_own(self, own: OwnPolicy | None) -> None:
+        """Offer `own` first (and select it) while the preview's design is its design."""
+        self.own = own
+        self.refresh_choices(self._view.design)
 
     def toggle(self) -> None:
         if self.playing:

@@ -5,21 +5,37 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import viser
 
 from studio.design import HandDesign
 from studio.policies.experts import nearest_seed_policy, shipped
 from studio.search.snapshot import RunSnapshot
 
-__all__ = ["RUN_POLICY_LIMIT", "RunsSource", "policy_choices", "run_policies"]
+__all__ = ["RUN_POLICY_LIMIT", "OwnPolicy", "RunsSource", "policy_choices", "run_policies",
+           "update_menu"]
 
 RUN_POLICY_LIMIT = 5
 """Best elites per run offered in the dropdown (besides the one nearest the design)."""
 
 RunsSource = Callable[[], Mapping[str, RunSnapshot]]
 """The latest snapshot of every run (the runs watcher's `snapshots`)."""
+
+
+@dataclass(frozen=True)
+class OwnPolicy:
+    """The policy a design came with: an elite loaded from a run's gallery keeps its own
+    policy while the editor's design is unchanged."""
+
+    design: HandDesign
+    """The design as loaded."""
+    label: str
+    """Its entry in the policy menus."""
+    path: str
+    """The policy file (verified by the runs watcher against the run's recorded sha256)."""
 
 
 @functools.lru_cache(maxsize=64)
@@ -38,12 +54,16 @@ def _current(path: Path) -> bool:
         return False
 
 
-def policy_choices(design: HandDesign, runs: RunsSource | None = None) -> dict[str, str]:
+def policy_choices(design: HandDesign, runs: RunsSource | None = None,
+                   own: OwnPolicy | None = None) -> dict[str, str]:
     """Dropdown label -> policy reference for `studio.policies.factory.make_policy`.
 
-    Cheap enough for a slider callback: it opens no store and hashes no file (the runs
-    watcher reads the stores and checks the policy files on its own thread)."""
+    `own`: the policy the design was loaded with, offered first while `design` is the design
+    it came with. Cheap enough for a slider callback: it opens no store and hashes no file
+    (the runs watcher reads the stores and checks the policy files on its own thread)."""
     out: dict[str, str] = {}
+    if own is not None and own.design == design:
+        out[own.label] = own.path
     near = nearest_seed_policy(design)
     if near is not None and _current(near):
         out[f"expert of nearest seed ({near.stem})"] = str(near)
@@ -53,8 +73,22 @@ def policy_choices(design: HandDesign, runs: RunsSource | None = None) -> dict[s
         out[f"expert {name}" + ("" if _current(path) else " (trained under an older metric)")] = \
             str(path)
     if runs is not None:
-        out.update(run_policies(runs(), design))
+        offered = set(out.values())
+        out.update((k, v) for k, v in run_policies(runs(), design).items()
+                   if v not in offered)
     return out
+
+
+def update_menu(menu: viser.GuiDropdownHandle[str], choices: Mapping[str, str],
+                own: OwnPolicy | None = None) -> None:
+    """Give `menu` the labels of `choices`; select `own`'s when it is offered, else keep the
+    selection while it is still there (else the first)."""
+    labels = tuple(choices)
+    menu.options = labels
+    if own is not None and own.label in choices:
+        menu.value = own.label  # type: ignore[misc]  # viser types it read-only
+    elif menu.value not in choices:
+        menu.value = labels[0]  # type: ignore[misc]
 
 
 def run_policies(runs: Mapping[str, RunSnapshot], design: HandDesign,

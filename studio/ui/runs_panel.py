@@ -36,6 +36,7 @@ from studio.ui.compare import Compare
 from studio.ui.export_panel import send_export
 from studio.ui.gallery import EXPORT_KINDS, Gallery
 from studio.ui.markup import md_escape
+from studio.ui.policy_menu import OwnPolicy
 from studio.ui.progress_plots import ProgressPlots
 from studio.ui.run_watch import RunsWatcher
 
@@ -88,8 +89,11 @@ class RunsPanel:
     _pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="runs-panel")
 
     def __init__(self, client: viser.ClientHandle, watcher: RunsWatcher,
-                 design: Callable[[], HandDesign], load: Callable[[HandDesign], None],
+                 design: Callable[[], HandDesign],
+                 load: Callable[[HandDesign, OwnPolicy | None], None],
                  physics: bool = True) -> None:
+        """`load(design, own)` puts a gallery design into the editor; `own` is its verified
+        policy, which play and evaluate offer first (None: its policy file is unverified)."""
         self._client = client
         self._watcher = watcher
         self._design = design
@@ -332,12 +336,19 @@ class RunsPanel:
     def _card_action(self, action: str, snap: RunSnapshot, elite: Elite) -> None:
         if action == "load":
             design = elite.design(snap.name)
+            policy = snap.run_dir / elite.policy
+            own = OwnPolicy(design, f"own policy of design #{elite.id} (run "
+                                    f"{snap.run_dir.name})", str(policy)) \
+                if elite.id in snap.verified else None
             with self._lock:
-                self._loaded = (design, snap.run_dir / elite.policy)
-            self._load(design)
+                self._loaded = (design, policy)
+            self._load(design, own)
+            offer = ("Play and Evaluate offer its own policy first. " if own is not None else
+                     "Its policy file is not verified yet, so Play and Evaluate do not offer "
+                     "it. ")
             self.gallery_message.content = (
-                f"Loaded design #{elite.id} into the editor as **{md_escape(design.name)}**. Tick "
-                f"'pool: editor design' in the Runs tab to seed a new run with it.")
+                f"Loaded design #{elite.id} into the editor as **{md_escape(design.name)}**. "
+                f"{offer}Tick 'pool: editor design' in the Runs tab to seed a new run with it.")
         elif action in ("A", "B"):
             self.compare.pick(action, elite)
             self.gallery_message.content = f"Design #{elite.id} is {action} in the Compare tab."
