@@ -7,10 +7,13 @@ import re
 from conftest import ROOT
 
 
-def _blocks() -> list[str]:
+def _setup() -> str:
     text = (ROOT / "README.md").read_text()
-    section = text.split("## Set up", 1)[1].split("\n## ", 1)[0]
-    return re.findall(r"```bash\n(.*?)\n```", section, re.S)
+    return text.split("## Set up", 1)[1].split("\n## ", 1)[0]
+
+
+def _blocks() -> list[str]:
+    return re.findall(r"```bash\n(.*?)\n```", _setup(), re.S)
 
 
 def test_exactly_two_setup_commands_and_ci_runs_the_test_one():
@@ -18,6 +21,28 @@ def test_exactly_two_setup_commands_and_ci_runs_the_test_one():
     assert len(blocks) == 2 and all("\n" not in b for b in blocks)
     ci = (ROOT / ".ci" / "run").read_text()
     assert blocks[1] in ci.splitlines()
+
+
+def test_setup_says_where_the_commands_are_and_what_the_browser_tests_need():
+    section = _setup()
+    assert "source .venv/bin/activate" in section and "`.venv/bin/studio`" in section
+    # next to the test command: the paragraph that introduces it
+    before_tests = section.split(_blocks()[1])[0].rsplit("\n\n", 2)[-2]
+    assert "`apt-get install chromium`" in before_tests
+
+
+def test_setup_offers_pytorchs_cpu_index_without_making_it_the_default():
+    section = " ".join(_setup().split())
+    index = "https://download.pytorch.org/whl/cpu"
+    (alt,) = re.findall(r"`(python3 -m venv \.venv && [^`]*)`", section)
+    steps = alt.split(" && ")
+    # torch alone from PyTorch's index (its CPU build), then the package and the rest from PyPI
+    assert steps == ["python3 -m venv .venv",
+                     f".venv/bin/pip install torch --index-url {index}",
+                     ".venv/bin/pip install -e '.[test]'"]
+    assert all(index not in b and "torch==2.13.0" in b for b in _blocks())
+    assert "torch>=2.2" in section
+    assert '"torch>=2.2"' in (ROOT / "pyproject.toml").read_text()
 
 
 def test_readme_is_a_first_page_and_links_only_what_a_clone_has():
