@@ -7,7 +7,7 @@ import argparse
 
 import pytest
 
-from studio.cli import main, parser
+from studio.cli import main
 from studio.commands.bench import BENCHES
 
 
@@ -20,6 +20,8 @@ def test_the_summary_names_every_command_and_benchmark(capsys):
     with pytest.raises(SystemExit):
         main(["--help"])
     text = " ".join(capsys.readouterr().out.split())
+    from studio.cli import parser
+
     commands = _subcommands(parser())
     assert "transfer" in commands and "bench" in commands
     assert f"command line: {' | '.join(commands)}." in text

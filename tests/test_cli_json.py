@@ -69,15 +69,19 @@ def test_every_json_command_prints_only_json(tmp_path):
                                   "executor": "inline"}))
     names = {"run": str(tmp_path / "run"), "config": str(config)}
     order = sorted(json_commands(parser()), key=lambda c: c[0] == "runs")  # runs after search
+    bad = []
     for command in order:
         args = [a.format(**names) for a in CHEAP[command]]
         r = run_cli(*command, *args, "--json", cwd=tmp_path, timeout=600)
-        assert r.returncode == 0, (command, r.stderr[-2000:])
+        line = f"studio {' '.join((*command, *args))} --json"
+        if r.returncode != 0:
+            bad.append(f"{line}: exit {r.returncode}: {r.stderr[-500:]}")
+            continue
         try:
             json.loads(r.stdout)
         except json.JSONDecodeError:
-            pytest.fail(f"studio {' '.join(command)} --json: stdout is not JSON: "
-                        f"{r.stdout[:300]!r}")
+            bad.append(f"{line}: stdout is not JSON: {r.stdout[:200]!r}")
+    assert not bad, "\n".join(bad)
 
 
 def test_stdout_of_python_a_child_and_c_code_goes_to_stderr():

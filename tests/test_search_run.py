@@ -32,7 +32,6 @@ from studio.search import (
     stop_run,
 )
 from studio.search.chain import run_task
-from studio.search.config import BUDGET_WALL_TIME
 from studio.search.store import sha256_file
 from studio.search.transfer import StoneRecord, stepping_stones
 
@@ -471,6 +470,8 @@ def test_search_defaults_to_the_quick_budget(tmp_path, capsys, monkeypatch):
 
 
 def test_search_help_gives_each_budgets_size(capsys):
+    from studio.search.config import BUDGET_WALL_TIME
+
     with pytest.raises(SystemExit):
         main(["search", "--help"])
     text = " ".join(capsys.readouterr().out.split())

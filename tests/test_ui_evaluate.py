@@ -13,9 +13,9 @@ import pytest
 import viser
 
 from studio.design import PRESETS
-from studio.ui.evaluate_panel import EvaluatePanel, eta_text
+from studio.ui.evaluate_panel import EvaluatePanel
 from studio.ui.job_queue import JobQueue
-from studio.ui.policy_menu import OwnPolicy, policy_choices
+from studio.ui.policy_menu import policy_choices
 
 V5 = PRESETS["v5"]
 EDITED = dataclasses.replace(V5, palm_width=90.0)
@@ -49,6 +49,8 @@ class _Editor:
 
 
 def test_eta_worked_example():
+    from studio.ui.evaluate_panel import eta_text
+
     # A quarter done in 10 s: the other three quarters take 30 s at that rate.
     assert eta_text(0.25, 10.0) == "25 %, about 30 s left"
     assert eta_text(0.5, 120.0) == "50 %, about 2 min left"  # 120 s left
@@ -129,6 +131,8 @@ def test_progress_shows_an_eta_and_a_result_for_an_edited_design_arrives_stale(s
 
 
 def test_a_loaded_elites_own_policy_comes_first_while_the_design_is_unchanged(server, tmp_path):
+    from studio.ui.policy_menu import OwnPolicy
+
     own = OwnPolicy(V5, "own policy of design #7 (run r1)", str(tmp_path / "p.pt"))
     assert next(iter(policy_choices(V5, None, own))) == own.label
     assert own.label not in policy_choices(EDITED, None, own)

@@ -13,7 +13,6 @@ from studio.design import PRESETS
 from studio.model.objects import INSTANCES
 from studio.ui.episode import EpisodeResult
 from studio.ui.playback import Player
-from studio.ui.policy_menu import OwnPolicy
 
 V5 = PRESETS["v5"]
 WIN = EpisodeResult(success=True, lift=0.05, goal_error=0.01)
@@ -65,6 +64,8 @@ def test_counts_restart_for_another_object_scale_force_or_policy(server):
 
 
 def test_the_player_offers_a_loaded_elites_own_policy_first(server, tmp_path):
+    from studio.ui.policy_menu import OwnPolicy
+
     view = _View()
     player = Player(server, view, V5)  # type: ignore[arg-type]
     own = OwnPolicy(V5, "own policy of design #7 (run r1)", str(tmp_path / "p.pt"))
