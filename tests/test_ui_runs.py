@@ -207,6 +207,8 @@ def test_a_slider_move_opens_no_store_and_hashes_no_file(tmp_path, monkeypatch):
         wait_until(lambda: len(studio.runs.snapshots()) == 20, 60, "20 runs read")
         with headless_page(f"http://127.0.0.1:{studio.port}") as page:
             page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
+            # the sliders show before the tab's session is registered (the end of connect)
+            wait_until(lambda: len(studio.sessions) == 1, 30, "the tab's session")
             (session,) = studio.sessions.values()
             wait_until(lambda: session.cad.idle(0.1), 60, "the first CAD build")
             watcher_calls = len(calls)
