@@ -68,6 +68,26 @@ def test_thumbnail_renders_the_design_and_is_cached(tmp_path):
     assert design_hash(params) == design_hash(dict(reversed(list(params.items()))))
 
 
+def test_progress_plots_count_designs_in_whole_numbers_and_show_the_top_label(big_run):
+    import viser
+
+    from studio.ui.progress_plots import ProgressPlots
+
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        plots = ProgressPlots(server)  # type: ignore[arg-type]  # a server has the same .gui
+        with RunStore.open(big_run, readonly=True) as reader:
+            plots.show(reader.snapshot())
+        for plot in (plots.auc, plots.pool, plots.steps):
+            x_axis = plot.axes[0]
+            assert all(float(i).is_integer() for i in x_axis["incrs"]), plot.title
+            assert plot.padding is not None and plot.padding[0] >= 12  # half a label's height
+        assert all(float(i).is_integer() for i in plots.pool.axes[1]["incrs"])
+        assert plots.points == 500
+    finally:
+        server.stop()
+
+
 # ---- the browser -----------------------------------------------------------------------------
 try:
     from studio.ui.browser import chromium_path
@@ -187,6 +207,8 @@ def test_a_slider_move_opens_no_store_and_hashes_no_file(tmp_path, monkeypatch):
         wait_until(lambda: len(studio.runs.snapshots()) == 20, 60, "20 runs read")
         with headless_page(f"http://127.0.0.1:{studio.port}") as page:
             page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
+            # the sliders show before the tab's session is registered (the end of connect)
+            wait_until(lambda: len(studio.sessions) == 1, 30, "the tab's session")
             (session,) = studio.sessions.values()
             wait_until(lambda: session.cad.idle(0.1), 60, "the first CAD build")
             watcher_calls = len(calls)
@@ -311,6 +333,13 @@ def test_launch_a_run_see_its_elites_live_load_and_export_one(launched, runs_dir
     assert session.history.current.name == f"t1-d{stone.id}-c1s1"
     assert session.history.current == HandDesign.from_parameters(stone.parameters)
     assert session.editor.sliders["palm_width"].value == stone.parameters["palm_width"]
+    # play and evaluate offer (and select) the stone's own policy first
+    own = f"own policy of design #{stone.id} (run t1)"
+    wait_until(lambda: session.physics.player.policy_menu.value == own, 10, "play's policy")
+    assert session.physics.player.policy_menu.options[0] == own
+    assert session.evaluate.policy_menu.options[0] == own
+    assert session.evaluate.policy_menu.value == own
+    assert "Play and Evaluate offer its own policy first" in panel.gallery_message.content
     # export it from its card
     with page.expect_download(timeout=60000) as info:
         card_button(page, "c1s1", "STL").click()

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
+from studio.commands.json_output import print_json
 from studio.design import resolve_design
 from studio.errors import ExportError
 from studio.model.actuation import ACTUATIONS
@@ -35,7 +35,8 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
                         "sliced with its profile (docs/printing.md)")
     p.add_argument("--no-slice", action="store_true",
                    help="leave PrusaSlicer out of the report (no print times)")
-    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.add_argument("--json", action="store_true",
+                   help="print the print report as JSON (implies --report)")
     p.add_argument("--segments", type=int, default=32,
                    help="circular resolution, a multiple of 4 (default 32)")
     p.add_argument("--actuation", choices=ACTUATIONS, default="joint",
@@ -56,7 +57,11 @@ def run(args: argparse.Namespace) -> int:
     from studio.commands.paths import path_arg
 
     args.out = path_arg(args.out, "--out")
+    args.report = args.report or args.json
     if args.object:
+        if args.json:
+            raise ExportError("--json prints a design's print report; --object writes an "
+                              "object mesh only (drop --json)")
         if args.out is None:
             raise ExportError("--object needs --out FILE.stl or FILE.3mf")
         from studio.model.objects import export_object
@@ -101,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"slicing each part with {slicer} (docs/printing.md) ...", file=sys.stderr)
         doc = report(design, printable, args.segments, slicer=slicer)
         if args.json:
-            print(json.dumps(doc, indent=2))
+            print_json(args, doc)
         else:
             _print_report(doc)
     return 0

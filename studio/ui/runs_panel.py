@@ -21,7 +21,14 @@ import viser
 
 from studio.design import HandDesign, save_design
 from studio.errors import SearchError, StudioError
-from studio.search.config import PoolEntry, SearchConfig, config_from_json
+from studio.search.config import (
+    DEFAULT_BUDGET,
+    SEARCH_BUDGETS,
+    PoolEntry,
+    SearchConfig,
+    budget_summary,
+    config_from_json,
+)
 from studio.search.pool import confine_entry
 from studio.search.snapshot import Elite, RunSnapshot
 from studio.ui.actions import guarded
@@ -29,6 +36,7 @@ from studio.ui.compare import Compare
 from studio.ui.export_panel import send_export
 from studio.ui.gallery import EXPORT_KINDS, Gallery
 from studio.ui.markup import md_escape
+from studio.ui.policy_menu import OwnPolicy
 from studio.ui.progress_plots import ProgressPlots
 from studio.ui.run_watch import RunsWatcher
 
@@ -39,7 +47,7 @@ PANEL_WIDTH = 450
 EDITOR_DESIGN_FILE = "editor_design.json"
 """Where a run seeded with the editor's design keeps that design (in its run folder)."""
 _NO_RUN = "(no runs yet)"
-_BUDGETS = ("tiny", "quick", "standard")
+_BUDGETS = tuple(SEARCH_BUDGETS)
 
 
 def _status(snap: RunSnapshot) -> str:
@@ -60,10 +68,12 @@ def _metric(snap: RunSnapshot) -> str:
 
 def runs_table(runs: dict[str, RunSnapshot], runs_dir: Path) -> str:
     """Markdown: every run of the folder with its status and progress, newest first."""
+    where = md_escape(str(runs_dir.resolve()), code=True)
     if not runs:
-        return (f"No runs in `{runs_dir}` yet. Configure one below and launch it; "
-                f"`studio search --run-dir {runs_dir}/NAME` runs show up here too.")
-    rows = [f"Runs in `{runs_dir}`:", "", "| run | status | candidates | designs | pool | "
+        command = md_escape(f"studio search --run-dir {runs_dir / 'NAME'}", code=True)
+        return (f"No runs yet in {where}. Configure one below and launch it; runs started "
+                f"with {command} show up here too.")
+    rows = [f"Runs in {where}:", "", "| run | status | candidates | designs | pool | "
             "best M | metric |", "|---|---|---|---|---|---|---|"]
     for snap in sorted(runs.values(), key=lambda s: -(s.updated_at or 0.0)):
         best = "-" if snap.best_auc is None else f"{snap.best_auc:.1f} %"
@@ -79,8 +89,11 @@ class RunsPanel:
     _pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="runs-panel")
 
     def __init__(self, client: viser.ClientHandle, watcher: RunsWatcher,
-                 design: Callable[[], HandDesign], load: Callable[[HandDesign], None],
+                 design: Callable[[], HandDesign],
+                 load: Callable[[HandDesign, OwnPolicy | None], None],
                  physics: bool = True) -> None:
+        """`load(design, own)` puts a gallery design into the editor; `own` is its verified
+        policy, which play and evaluate offer first (None: its policy file is unverified)."""
         self._client = client
         self._watcher = watcher
         self._design = design
@@ -113,8 +126,9 @@ class RunsPanel:
         self.actions = gui.add_button_group("selected run", ("stop run", "resume run"))
         with gui.add_folder("New search"):
             self.name = gui.add_text("run name", _new_name())
-            self.budget = gui.add_dropdown("budget", _BUDGETS, initial_value="quick")
-            base = SearchConfig.for_budget("quick")
+            self.budget = gui.add_dropdown("budget", _BUDGETS, initial_value=DEFAULT_BUDGET)
+            self.budget_size = gui.add_markdown(_budget_text(DEFAULT_BUDGET))
+            base = SearchConfig.for_budget(DEFAULT_BUDGET)
             self.N = gui.add_number("N", base.N, step=1, hint="candidates to sample")
             self.xi = gui.add_number("xi", base.transfer.xi, step=0.01,
                                      hint="stepping-stone spacing (normalized distance)")
@@ -148,6 +162,7 @@ class RunsPanel:
         base = SearchConfig.for_budget(budget)
         self.N.value = base.N
         self.xi.value = base.transfer.xi
+        self.budget_size.content = _budget_text(budget)
 
     def config(self, run_dir: Path) -> SearchConfig:
         """The search config the form describes (SearchError naming the bad field)."""
@@ -321,12 +336,19 @@ class RunsPanel:
     def _card_action(self, action: str, snap: RunSnapshot, elite: Elite) -> None:
         if action == "load":
             design = elite.design(snap.name)
+            policy = snap.run_dir / elite.policy
+            own = OwnPolicy(design, f"own policy of design #{elite.id} (run "
+                                    f"{snap.run_dir.name})", str(policy)) \
+                if elite.id in snap.verified else None
             with self._lock:
-                self._loaded = (design, snap.run_dir / elite.policy)
-            self._load(design)
+                self._loaded = (design, policy)
+            self._load(design, own)
+            offer = ("Play and Evaluate offer its own policy first. " if own is not None else
+                     "Its policy file is not verified yet, so Play and Evaluate do not offer "
+                     "it. ")
             self.gallery_message.content = (
-                f"Loaded design #{elite.id} into the editor as **{md_escape(design.name)}**. Tick "
-                f"'pool: editor design' in the Runs tab to seed a new run with it.")
+                f"Loaded design #{elite.id} into the editor as **{md_escape(design.name)}**. "
+                f"{offer}Tick 'pool: editor design' in the Runs tab to seed a new run with it.")
         elif action in ("A", "B"):
             self.compare.pick(action, elite)
             self.gallery_message.content = f"Design #{elite.id} is {action} in the Compare tab."
@@ -344,6 +366,11 @@ class RunsPanel:
     def close(self) -> None:
         self._watcher.unsubscribe(self)
         self.compare.close()
+
+
+def _budget_text(budget: str) -> str:
+    """The budget's size under the dropdown (the studio's own text: nothing to escape)."""
+    return f"*{budget}*: {budget_summary(budget)}."
 
 
 def _new_name() -> str:
