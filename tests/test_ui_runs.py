@@ -18,6 +18,7 @@ from studio.design import PRESETS, HandDesign
 from studio.search.lock import is_running
 from studio.search.runner import stop_run
 from studio.search.store import RunStore
+from studio.ui.browser import open_runs_window
 from studio.ui.thumbnails import THUMB_SIZE, design_hash, render_thumbnail, thumbnail
 
 # ---- store reads and thumbnails (no browser) -------------------------------------------------
@@ -132,7 +133,7 @@ def test_gallery_of_a_500_design_store_shows_the_best_and_follows_commits(big_ru
     studio = Studio(port=0, runs_dir=big_run.parent, physics=False)
     try:
         with headless_page(f"http://127.0.0.1:{studio.port}") as page:
-            page.get_by_text("launch search", exact=True).wait_for(timeout=60000)
+            open_runs_window(page)
             tab(page, "Gallery")
             select_option(page, "show top", "12")
             with RunStore.open(big_run) as store:
@@ -231,7 +232,7 @@ def launched(runs_dir, tiny_policy):
     studio = Studio(port=0, runs_dir=runs_dir)
     try:
         with headless_page(f"http://127.0.0.1:{studio.port}") as page:
-            page.get_by_text("launch search", exact=True).wait_for(timeout=60000)
+            open_runs_window(page)
             close_notifications(page)
             yield studio, page, tiny_policy
     finally:
@@ -418,7 +419,7 @@ def test_two_tabs_share_the_run_which_outlives_tabs_and_server(launched, runs_di
     context = page.context
     other = context.new_page()
     other.goto(f"http://127.0.0.1:{studio.port}")
-    other.get_by_text("launch search", exact=True).wait_for(timeout=60000)
+    open_runs_window(other)
     assert len(studio.sessions) == 2
     first, second = runs_panel(studio, 0), runs_panel(studio, 1)
     assert "| t1 |" in second.table.content and "| t2 |" in second.table.content
@@ -449,7 +450,7 @@ def test_two_tabs_share_the_run_which_outlives_tabs_and_server(launched, runs_di
     try:
         fresh = context.new_page()
         fresh.goto(f"http://127.0.0.1:{again.port}")
-        fresh.get_by_text("launch search", exact=True).wait_for(timeout=60000)
+        open_runs_window(fresh)
         fresh.get_by_text(status, exact=True).first.wait_for(timeout=10000)
         select_option(fresh, "run", "t1")
         tab(fresh, "Gallery")

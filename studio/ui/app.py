@@ -19,6 +19,7 @@ from studio.ui.editor import Editor
 from studio.ui.export_panel import ExportPanel
 from studio.ui.history import History
 from studio.ui.job_queue import JobQueue
+from studio.ui.layout import frame_default_view, panel_order
 from studio.ui.origin import AccessPolicy, guarded_websocket_server
 from studio.ui.run_watch import RunsWatcher
 
@@ -121,12 +122,13 @@ class Studio:
         return f"http://{host}:{self.port}/{query}"
 
     def _connect(self, client: viser.ClientHandle) -> None:
-        client.camera.position = (0.42, -0.16, 0.3)
-        client.camera.look_at = (0.02, 0.2, -0.02)
+        frame_default_view(client)
         history = History(self.initial)
         session_box: dict[str, Session] = {}
-        client.gui.add_markdown("## DASH Studio")
-        with client.gui.add_folder("Print report", expand_by_default=True, order=1000):
+        # Every top-level element takes its place from studio.ui.layout.TOP_LEVEL.
+        client.gui.add_markdown("## DASH Studio", order=panel_order("title"))
+        with client.gui.add_folder("Print report", expand_by_default=True,
+                                   order=panel_order("Print report")):
             housing = client.gui.add_checkbox("show motor housing", True)
             report_md = client.gui.add_markdown("building...")
         cad = CadView(client, report_md)

@@ -12,13 +12,16 @@ from studio.errors import StudioError
 
 __all__ = [
     "CHROMIUM_ARGS",
+    "canvas_left",
     "chromium_path",
     "close_notifications",
     "headless_page",
     "number_field",
     "open_folder",
-    "select_option",
+    "open_runs_window",
     "panel_folder",
+    "select_option",
+    "top_level_order",
 ]
 
 CHROMIUM_ARGS = [
@@ -78,6 +81,38 @@ def open_folder(page: Any, folder: str) -> None:
     if body.count() == 0 or body.get_attribute("aria-hidden") == "true":
         title.click()
         page.wait_for_timeout(300)
+
+
+_CANVAS_X = "() => { const c = document.querySelector('canvas'); " \
+            "return c ? c.getBoundingClientRect().x : -1; }"
+
+
+def canvas_left(page: Any) -> float:
+    """Where the 3D canvas starts [px]: right of whatever is docked left of it."""
+    return float(page.evaluate(_CANVAS_X))
+
+
+def open_runs_window(page: Any, timeout_ms: float = 60000) -> None:
+    """Open the runs window (it starts as a rail of its tab names) on its Runs tab."""
+    # Wait for the window's placement first: a click before it lands opens a squeezed window.
+    page.wait_for_function(f"() => ({_CANVAS_X})() > 0", timeout=timeout_ms)
+    if not page.get_by_text("launch search", exact=True).is_visible():
+        page.get_by_text("Runs", exact=True).first.click(timeout=timeout_ms)
+    page.wait_for_function(f"() => ({_CANVAS_X})() > 100", timeout=timeout_ms)
+    page.get_by_text("launch search", exact=True).wait_for(timeout=timeout_ms)
+
+
+def top_level_order(page: Any) -> list[str]:
+    """The control panel's top-level elements as the page shows them, top to bottom: a
+    folder by its title, anything else by its text (the panel holding the Design folder)."""
+    return page.evaluate("""() => {
+        const title = p => p.firstElementChild ? p.firstElementChild.textContent.trim() : '';
+        const design = [...document.querySelectorAll('.mantine-Paper-root')]
+            .find(p => title(p) === 'Design');
+        if (!design) return [];
+        return [...design.parentElement.children].map(e =>
+            e.classList.contains('mantine-Paper-root') ? title(e) : e.textContent.trim());
+    }""")
 
 
 def select_option(page: Any, label: str, option: str) -> None:

@@ -21,6 +21,7 @@ from studio.design import (
 from studio.errors import StudioError
 from studio.ui.actions import guarded
 from studio.ui.history import History
+from studio.ui.layout import panel_order
 from studio.ui.markup import md_escape
 from studio.ui.names import safe_filename
 from studio.ui.uploads import cap_uploads
@@ -65,7 +66,7 @@ class Editor:
         self._base = history.current.name if history.current.name in PRESETS else "v5"
         gui = client.gui
         self.sliders: dict[str, viser.GuiSliderHandle] = {}
-        with gui.add_folder("Design"):
+        with gui.add_folder("Design", order=panel_order("Design")):
             self.preset = gui.add_dropdown("preset", (*PRESETS, "custom"),
                                            initial_value=history.current.name
                                            if history.current.name in PRESETS else "custom")
@@ -74,7 +75,8 @@ class Editor:
             self.tip = gui.add_dropdown("fingertip", _SPEC["fingertip"].choices or (),
                                         initial_value=history.current.fingertip)
         for title, names in GROUPS:
-            with gui.add_folder(title, expand_by_default=title in ("Palm", "Phalanges")):
+            with gui.add_folder(title, expand_by_default=title in ("Palm", "Phalanges"),
+                                order=panel_order(title)):
                 for n in names:
                     spec = _SPEC[n]
                     assert spec.min is not None and spec.max is not None
@@ -84,7 +86,7 @@ class Editor:
                         initial_value=float(getattr(history.current, n)),
                         hint=spec.description,
                     )
-        with gui.add_folder("Design file"):
+        with gui.add_folder("Design file", order=panel_order("Design file")):
             self.download = gui.add_button("download design JSON", icon=viser.Icon.DOWNLOAD)
             self.upload = gui.add_upload_button("upload design JSON", icon=viser.Icon.UPLOAD,
                                                 mime_type="application/json")

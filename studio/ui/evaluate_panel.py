@@ -16,6 +16,7 @@ from viser import uplot
 from studio.design import HandDesign
 from studio.ui.actions import guarded
 from studio.ui.job_queue import Job, JobQueue, ordinal
+from studio.ui.layout import panel_order
 from studio.ui.markup import md_escape
 from studio.ui.policy_menu import RunsSource, policy_choices
 
@@ -89,7 +90,8 @@ class EvaluatePanel:
         self._lock = threading.Lock()
         self.last: dict[str, Any] | None = None
         gui = client.gui
-        with gui.add_folder("Evaluate (AUC of S(F))", order=503):
+        with gui.add_folder("Evaluate (AUC of S(F))",
+                            order=panel_order("Evaluate (AUC of S(F))")):
             start = design()
             self._choices = policy_choices(start, runs)
             self.policy_menu = gui.add_dropdown("eval policy", tuple(self._choices),

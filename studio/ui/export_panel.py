@@ -17,6 +17,7 @@ from studio.errors import StudioError
 from studio.geometry.export import assembly_bytes, parts_3mf, parts_zip
 from studio.geometry.parts import build_parts, print_orientation
 from studio.ui.actions import guarded
+from studio.ui.layout import panel_order
 from studio.ui.markup import md_escape
 from studio.ui.names import safe_filename
 
@@ -61,7 +62,7 @@ class ExportPanel:
         self._client = client
         self._design = design
         gui = client.gui
-        with gui.add_folder("Export"):
+        with gui.add_folder("Export", order=panel_order("Export")):
             gui.add_markdown("Print-ready parts lie in print orientation; GLB and MJCF are "
                              "the assembled hand.")
             self.buttons = {}

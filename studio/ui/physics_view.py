@@ -20,6 +20,7 @@ from studio.model.hand import FINGER_JOINTS
 from studio.model.objects import INSTANCES, ObjectInstance
 from studio.model.scene import scene_spec
 from studio.ui.actions import guarded
+from studio.ui.layout import panel_order
 from studio.ui.policy_menu import RunsSource
 from studio.ui.scene_mirror import SceneMirror
 from studio.ui.worker import LatestWorker
@@ -55,7 +56,7 @@ class PhysicsView:
         self.frames_sent = 0
         gui = client.gui
         self.root = client.scene.add_frame(SIM_ROOT, show_axes=False, position=SIM_OFFSET)
-        with gui.add_folder("Physics preview", order=500):
+        with gui.add_folder("Physics preview", order=panel_order("Physics preview")):
             self.show = gui.add_checkbox("show physics", True)
             labels = [instance_label(i) for i in INSTANCES]
             self.object = gui.add_dropdown("object", labels, initial_value=labels[0])
@@ -66,7 +67,8 @@ class PhysicsView:
             self.lift = gui.add_slider("mount height [m]", -0.2, 0.05, 0.005, 0.0,
                                        hint="mount z relative to its home pose")
             self.status = gui.add_markdown("")
-        with gui.add_folder("Joints [deg]", expand_by_default=False, order=501):
+        with gui.add_folder("Joints [deg]", expand_by_default=False,
+                            order=panel_order("Joints [deg]")):
             self.joints: dict[str, viser.GuiSliderHandle] = {}
             for f in FINGERS:
                 for k in FINGER_JOINTS:

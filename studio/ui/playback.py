@@ -13,6 +13,7 @@ from studio.errors import StudioError
 from studio.model.objects import ObjectInstance
 from studio.ui.actions import guarded
 from studio.ui.episode import EpisodeResult, LiveEpisode
+from studio.ui.layout import panel_order
 from studio.ui.markup import md_escape
 from studio.ui.policy_menu import RunsSource, policy_choices
 
@@ -54,7 +55,7 @@ class Player:
         self._counts: dict[tuple[str, float, str], list[int]] = {}
         self.object_travel = 0.0
         gui = client.gui
-        with gui.add_folder("Play policy", order=502):
+        with gui.add_folder("Play policy", order=panel_order("Play policy")):
             self._choices = policy_choices(design, runs)
             self.policy_menu = gui.add_dropdown("policy", tuple(self._choices),
                                                 initial_value=next(iter(self._choices)))

@@ -35,7 +35,7 @@ from studio.ui.run_watch import RunsWatcher
 __all__ = ["EDITOR_DESIGN_FILE", "PANEL_WIDTH", "RunsPanel", "runs_table"]
 
 PANEL_WIDTH = 450
-"""Width of the docked runs window [px]."""
+"""Width of the docked runs window once opened [px]; it starts minimized."""
 EDITOR_DESIGN_FILE = "editor_design.json"
 """Where a run seeded with the editor's design keeps that design (in its run folder)."""
 _NO_RUN = "(no runs yet)"
@@ -102,6 +102,9 @@ class RunsPanel:
             self.progress = ProgressPlots(client)
         self.window.dock_left()
         self.window.set_width(PANEL_WIDTH)
+        # It starts as a rail of its tab names (a click on one opens it), so the default view
+        # has room for the CAD and the physics preview.
+        self.window.minimize()
         watcher.subscribe(self)
 
     # ---- the runs tab ---------------------------------------------------------------------

@@ -1,0 +1,167 @@
+"""The default view of a tab: the control panel's order, the same in every tab however many came
+before (server side and in Debian's Chromium), and a first view that shows both the CAD and
+the physics preview beside the open control panel, with the runs window collapsed."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+import viser.transforms as tf
+from PIL import Image
+from ws_helpers import open_tab, wait_for
+
+from studio.ui.app import Studio
+from studio.ui.layout import TOP_LEVEL, panel_order
+from studio.ui.mj_meshes import body_meshes
+from studio.ui.physics_view import SIM_OFFSET
+
+SHOWN = [("DASH Studio" if name == "title" else name) for name in TOP_LEVEL]
+"""The top-level elements as the page shows them."""
+
+
+@pytest.fixture(scope="module")
+def studio(tmp_path_factory):
+    st = Studio(port=0, runs_dir=tmp_path_factory.mktemp("runs"))
+    yield st
+    st.stop()
+
+
+def top_level(session) -> list[tuple[float, str]]:
+    """(order, name) of every top-level element of a tab's control panel, server side."""
+    root = session.client.gui._container_handle_from_uuid["root"]
+    out = []
+    for handle in root._children.values():
+        label = getattr(handle, "label", None)
+        out.append((handle.order, "title" if label is None else label))
+    return sorted(out)
+
+
+def test_every_top_level_element_takes_its_order_from_the_table(studio):
+    for _ in range(3):  # a few tabs, one after another, each with the counter further on
+        with open_tab(studio) as (_conn, session):
+            elements = top_level(session)
+            assert [name for _, name in elements] == list(TOP_LEVEL)
+            assert all(order == panel_order(name) for order, name in elements)
+    with pytest.raises(KeyError, match="'Try' has no place in the control panel; add it to "
+                                       "studio.ui.layout.TOP_LEVEL"):
+        panel_order("Try")
+
+
+# ---- the browser ----------------------------------------------------------------------------
+try:
+    from studio.ui.browser import chromium_path
+
+    chromium_path()
+    HAVE_CHROMIUM = True
+except Exception:  # noqa: BLE001
+    HAVE_CHROMIUM = False
+
+browser = pytest.mark.skipif(not HAVE_CHROMIUM, reason="Debian chromium is not installed")
+
+
+def _open(page, url: str) -> list[str]:
+    """Load the studio in `page` and read its control panel's order once it is complete."""
+    from studio.ui.browser import top_level_order
+
+    page.goto(url)
+    page.get_by_text("Print report", exact=True).wait_for(timeout=60000)
+    page.get_by_text("Evaluate (AUC of S(F))", exact=True).wait_for(timeout=60000)
+    return top_level_order(page)
+
+
+@browser
+def test_eight_tabs_one_after_another_show_the_same_panel_order(studio):
+    from studio.ui.browser import headless_page
+
+    url = f"http://127.0.0.1:{studio.port}"
+    with headless_page("about:blank") as page:
+        first = _open(page, url)
+        assert first == SHOWN
+        for k in range(2, 9):
+            other = page.context.new_page()
+            order = _open(other, url)
+            assert order == first, f"tab {k}"
+            if k < 8:
+                other.close()  # (the counter viser numbers elements with goes on regardless)
+        assert order.index("Design") < order.index("Physics preview") < order.index("Play policy")
+        assert len(studio.sessions) == 2
+
+
+def _project(camera, points: np.ndarray, canvas: dict) -> np.ndarray:
+    """Page pixels (x, y) of world `points` [m] seen by a tab's camera (OpenCV convention)."""
+    R = tf.SO3(np.asarray(camera.wxyz)).as_matrix()
+    p = (points - np.asarray(camera.position)) @ R  # camera frame: x right, y down, z ahead
+    f = canvas["height"] / 2 / np.tan(camera.fov / 2)
+    return np.stack([canvas["x"] + canvas["width"] / 2 + f * p[:, 0] / p[:, 2],
+                     canvas["y"] + canvas["height"] / 2 + f * p[:, 1] / p[:, 2]], axis=1)
+
+
+def _changed_columns(before: bytes, after: bytes) -> np.ndarray:
+    """Page x of every pixel column that differs between two screenshots."""
+    a = np.asarray(Image.open(io.BytesIO(before)).convert("RGB"), dtype=int)
+    b = np.asarray(Image.open(io.BytesIO(after)).convert("RGB"), dtype=int)
+    changed = np.abs(a - b).sum(axis=-1) > 30
+    return np.nonzero(changed)[1]
+
+
+@browser
+def test_the_default_view_shows_the_cad_and_the_preview_beside_the_open_panel(studio):
+    from studio.ui.browser import canvas_left, headless_page, open_runs_window
+
+    with headless_page(f"http://127.0.0.1:{studio.port}", 1500, 950) as page:
+        page.get_by_text("Print report", exact=True).wait_for(timeout=60000)
+        wait_for(lambda: len(studio.sessions) == 1, what="the tab's session")
+        (s,) = studio.sessions.values()
+        assert s.cad.idle(60) and s.physics.idle(60)
+        wait_for(lambda: s.physics.mirror is not None, what="the preview")
+        wait_for(lambda: canvas_left(page) > 0, what="the runs window's placement")
+        page.wait_for_timeout(2500)
+        canvas = page.locator("canvas").first.bounding_box()
+        panel = page.evaluate("""() => {
+            const d = [...document.querySelectorAll('.mantine-Paper-root')].find(p =>
+                p.firstElementChild && p.firstElementChild.textContent.trim() === 'Design');
+            const r = d.parentElement.getBoundingClientRect();
+            return {x: r.x, y: r.y, width: r.width, height: r.height};
+        }""")
+        # The runs window starts as a rail of its tab names; the canvas has the rest.
+        assert 0 < canvas["x"] < 60 and canvas["x"] + canvas["width"] == 1500
+        left, right = canvas["x"], panel["x"]
+        assert right > 1000  # the control panel is open on the right
+
+        # Projected, the CAD and the preview (every mesh of it) lie left of the panel.
+        cad = np.concatenate(list(s.cad.last_vertices.values()))
+        m, d = s.physics.model, s.physics.data
+        sim = np.concatenate([
+            mesh.vertices @ tf.SO3(d.xquat[body]).as_matrix().T + d.xpos[body]
+            for body, items in body_meshes(m, world_extent=0.16).items()  # as SceneMirror
+            for mesh, _ in items]) + np.asarray(SIM_OFFSET)
+        for name, points in (("CAD", cad), ("physics preview", sim)):
+            uv = _project(s.client.camera, points, canvas)
+            assert uv[:, 0].min() > left and uv[:, 0].max() < right, name
+            assert uv[:, 1].min() > 0 and uv[:, 1].max() < 950, name
+
+        # On screen: hiding either changes thousands of pixels, none under the panel.
+        def columns_of(hide, show) -> np.ndarray:
+            shown = page.screenshot()
+            hide()
+            page.wait_for_timeout(800)
+            hidden = page.screenshot()
+            show()
+            page.wait_for_timeout(800)
+            return _changed_columns(shown, hidden)
+
+        def set_cad(visible: bool) -> None:
+            for handle in s.cad._handles.values():
+                handle.visible = visible
+
+        sim_cols = columns_of(lambda: setattr(s.physics.root, "visible", False),
+                              lambda: setattr(s.physics.root, "visible", True))
+        cad_cols = columns_of(lambda: set_cad(False), lambda: set_cad(True))
+        for name, cols in (("physics preview", sim_cols), ("CAD", cad_cols)):
+            assert cols.size > 20000, name
+            assert left < cols.min() and cols.max() < right - 5, name
+
+        open_runs_window(page)  # a click on a tab name opens the window
+        assert canvas_left(page) > 400
