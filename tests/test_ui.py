@@ -21,7 +21,7 @@ from studio.ui.browser import (
     open_folder,
     select_option,
 )
-from studio.ui.editor import GROUPS
+from studio.ui.editor import CLAMP_AFTER_S, GROUPS
 
 try:
     chromium_path()
@@ -40,6 +40,11 @@ def studio():
 def page(studio):
     with headless_page(f"http://127.0.0.1:{studio.port}") as page:
         page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
+        page.get_by_text("Print report", exact=True).wait_for(timeout=60000)
+        for _ in range(600):  # the tab's session is registered once its panels are built
+            if studio.sessions:
+                break
+            page.wait_for_timeout(100)
         close_notifications(page)
         yield page
 
@@ -148,21 +153,80 @@ def test_export_3mf_and_design_json(page, studio):
     assert doc["parameters"] == session(studio).history.current.parameters()
 
 
-def test_bad_upload_shows_error_and_changes_nothing(page, studio, tmp_path):
+def watch_toasts(page) -> None:
+    """Record the text of every toast the page shows from now on, as it changes (not of
+    those already shown)."""
+    page.evaluate("""() => {
+        window.__toasts = new Set();
+        const old = new Set(document.querySelectorAll('.mantine-Notification-root'));
+        const seen = () => document.querySelectorAll('.mantine-Notification-root')
+            .forEach(n => { if (!old.has(n)) window.__toasts.add(n.textContent); });
+        if (window.__toastObserver) window.__toastObserver.disconnect();
+        window.__toastObserver = new MutationObserver(seen);
+        window.__toastObserver.observe(document.body,
+            {childList: true, subtree: true, characterData: true});
+    }""")
+
+
+def toasts(page) -> list[str]:
+    return page.evaluate("() => [...window.__toasts]")
+
+
+def test_bad_upload_shows_only_the_error_and_changes_nothing(page, studio, tmp_path):
     before = session(studio).history.current
     bad = tmp_path / "bad.json"
     doc = PRESETS["v6"].to_json()
     doc["parameters"]["palm_width"] = 500
     bad.write_text(json.dumps(doc))
+    watch_toasts(page)
     page.locator("input[type=file]").set_input_files(str(bad))
-    page.get_by_text("is out of range", exact=False).first.wait_for(timeout=5000)
+    page.locator(".mantine-Notification-root", has_text="is out of range").first.wait_for(
+        timeout=30000)
     assert "'palm_width' = 500 is out of range; allowed range [69, 99] mm" in page.content()
+    # Its "Uploading bad.json" toast is taken down, and never said "uploaded successfully".
+    page.locator(".mantine-Notification-root", has_text="Uploading bad.json").wait_for(
+        state="detached", timeout=30000)
     assert session(studio).history.current == before
+    assert not [t for t in toasts(page) if "uploaded successfully" in t], toasts(page)
+    assert [t for t in toasts(page) if "Uploading bad.json" in t]  # (the watch saw it)
     good = tmp_path / "good.json"
     good.write_text(json.dumps(PRESETS["v6"].to_json()))
     page.locator("input[type=file]").set_input_files(str(good))
-    page.wait_for_timeout(1000)
+    page.locator(".mantine-Notification-root", has_text="uploaded successfully").first.wait_for(
+        timeout=30000)  # a file that loads keeps viser's toast
     assert session(studio).history.current == PRESETS["v6"]
+
+
+def test_a_number_typed_out_of_range_is_set_to_the_bound_and_said(page, studio):
+    select_option(page, "preset", "v5")
+    page.wait_for_timeout(300)
+    watch_toasts(page)
+    field = number_field(page, "Phalanges", "proximal [mm]")
+    field.click()
+    field.press("Control+a")
+    field.press_sequentially("80", delay=100)
+    field.press("Enter")  # the field keeps its focus, and showed 80 before
+    page.locator(".mantine-Notification-root", has_text="set to 55 mm").first.wait_for(
+        timeout=30000)
+    page.wait_for_timeout(300)
+    s = session(studio)
+    assert s.history.current.proximal_length == 55
+    assert field.input_value() == "55"
+    said = toasts(page)
+    assert any("'proximal_length' = 80 is out of range; allowed range [35, 55] mm; set to "
+               "55 mm" in t for t in said), said
+    assert not [t for t in said if "Design not changed" in t], said
+    # Typing a valid number passes through an out-of-range one (8 on the way to 80): silent.
+    watch_toasts(page)
+    field = number_field(page, "Palm", "width [mm]")
+    field.click()
+    field.press("Control+a")
+    field.press_sequentially("80", delay=100)
+    field.press("Tab")
+    page.wait_for_timeout(int(1000 * CLAMP_AFTER_S) + 800)
+    assert session(studio).history.current.palm_width == 80
+    assert field.input_value() == "80"
+    assert not [t for t in toasts(page) if "palm_width" in t or "not changed" in t]
 
 
 def test_tabs_have_their_own_editor(page, studio):

@@ -66,6 +66,7 @@ class Session:
             panel.design_changed(design)
 
     def close(self) -> None:
+        self.editor.close()
         for panel in self.panels():
             panel.close()
 

@@ -1,9 +1,16 @@
-"""Design editor panel: grouped parameter sliders, presets, reset, undo/redo, JSON in and out."""
+"""Design editor panel: grouped parameter sliders, presets, reset, undo/redo, JSON in and out.
+
+A number typed outside a parameter's range is set to the nearest bound, and the tab says so,
+once the field has rested `CLAMP_AFTER_S`: the browser sends the field's value at every
+keystroke (typing 80 into [69, 99] sends 8 first), and clamps it itself when the field loses
+focus. By then the design, the field and the notice agree.
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import threading
 from collections.abc import Callable
 from typing import Any
@@ -18,19 +25,22 @@ from studio.design import (
     ParameterSpec,
     parse_design,
 )
-from studio.errors import StudioError
+from studio.errors import DesignError, StudioError
 from studio.ui.actions import guarded
 from studio.ui.history import History
 from studio.ui.layout import panel_order
 from studio.ui.markup import md_escape
 from studio.ui.names import safe_filename
-from studio.ui.uploads import cap_uploads
+from studio.ui.uploads import UploadReceiver
 
-__all__ = ["GROUPS", "MAX_UPLOAD_BYTES", "Editor"]
+__all__ = ["CLAMP_AFTER_S", "GROUPS", "MAX_UPLOAD_BYTES", "Editor"]
 
 MAX_UPLOAD_BYTES = MAX_DESIGN_BYTES
 """Largest design upload [bytes]: the design-file cap, checked when the upload is announced,
 before it is sent."""
+CLAMP_AFTER_S = 0.8
+"""How long a typed out-of-range value rests in its field before the editor sets it to the
+nearest bound [s] (a pause longer than between keystrokes)."""
 
 GROUPS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("Palm", ("palm_width", "palm_height")),
@@ -63,6 +73,8 @@ class Editor:
         self._history = history
         self._on_change = on_change
         self._syncing = threading.local()
+        self._clamp_lock = threading.Lock()
+        self._clamps: dict[str, threading.Timer] = {}
         self._base = history.current.name if history.current.name in PRESETS else "v5"
         gui = client.gui
         self.sliders: dict[str, viser.GuiSliderHandle] = {}
@@ -102,16 +114,65 @@ class Editor:
         self.preset.on_update(safe(lambda _: self._load_preset(self.preset.value)))
         row.on_click(safe(lambda event: self._history_action(event.target.value)))
         self.download.on_click(safe(lambda _: self._download(), "Design not downloaded"))
-        self.upload.on_upload(safe(lambda _: self._upload(), "Design not loaded"))
-        cap_uploads(client, MAX_UPLOAD_BYTES, self._too_large)
+        self.uploads = UploadReceiver(client, self.upload, MAX_UPLOAD_BYTES, self._upload,
+                                      self._too_large)
 
     # ---- edits -------------------------------------------------------------------------
     @property
     def design(self) -> HandDesign:
         return self._history.current
 
+    def close(self) -> None:
+        """Cancel pending clamps (the tab is gone)."""
+        with self._clamp_lock:
+            for timer in self._clamps.values():
+                timer.cancel()
+            self._clamps.clear()
+
     def _slider_cb(self, name: str) -> Callable[[object], None]:
-        return lambda _: self._edit(name, float(self.sliders[name].value))
+        return lambda _: self._typed(name, float(self.sliders[name].value))
+
+    def _typed(self, name: str, value: float) -> None:
+        """A slider or its number field sent `value`."""
+        spec = _SPEC[name]
+        assert spec.min is not None and spec.max is not None
+        if getattr(self._syncing, "on", False):
+            return
+        if not math.isfinite(value) or _range_error(spec, value) is None:
+            self._edit(name, value)  # (a non-finite value is refused with its error)
+            return
+        # Out of range: maybe a keystroke on the way to a valid number. Decide once it rests.
+        timer = threading.Timer(CLAMP_AFTER_S, guarded(
+            self._client, "Design not changed", self._clamp, self.message), (name, value))
+        timer.daemon = True
+        with self._clamp_lock:
+            old = self._clamps.pop(name, None)
+            if old is not None:
+                old.cancel()
+            self._clamps[name] = timer
+        timer.start()
+
+    def _clamp(self, name: str, typed: float) -> None:
+        """`typed` (out of range) was the last value of `name`'s field `CLAMP_AFTER_S` ago."""
+        with self._clamp_lock:  # (runs on its Timer's thread)
+            if self._clamps.get(name) is threading.current_thread():
+                del self._clamps[name]
+        spec = _SPEC[name]
+        assert spec.min is not None and spec.max is not None
+        bound = min(max(typed, spec.min), spec.max)
+        now = float(self.sliders[name].value)
+        if now == typed:  # still in the field: the design and the field take the bound
+            if getattr(self.design, name) == bound:
+                self.sync_controls(self.design)
+            else:
+                self._edit(name, bound)
+        elif now != bound or f"{bound:g}".startswith(f"{typed:g}"):
+            return  # typed on (to a valid number, e.g. 3 then 35), or edited since
+        # else the browser clamped the field to the bound when it lost focus
+        text = f"{_range_error(spec, typed)}; set to {bound:g} {spec.unit}"
+        self.message.content = md_escape(text)
+        self._client.add_notification("Set to the nearest allowed value", text,
+                                      color="yellow", auto_close_seconds=8.0)
 
     def _edit(self, name: str, value: object) -> None:
         if getattr(self._syncing, "on", False):
@@ -183,23 +244,33 @@ class Editor:
         self.show_error(f"{safe_filename(filename, '', 'upload')}: {size} bytes is too large "
                         f"for a design file; allowed: at most {MAX_UPLOAD_BYTES} bytes")
 
-    def _upload(self) -> None:
-        file = self.upload.value
-        if len(file.content) > MAX_UPLOAD_BYTES:
-            self._too_large(file.name, len(file.content))
-            return
+    def _upload(self, name: str, content: bytes) -> bool:
+        """A whole uploaded file (on its own thread): load it, or show why not."""
+        if len(content) > MAX_UPLOAD_BYTES:
+            self._too_large(name, len(content))
+            return False
         try:
-            design = parse_design(file.content, source=safe_filename(file.name, "", "upload"))
+            design = parse_design(content, source=safe_filename(name, "", "upload"))
         except StudioError as exc:
             self.show_error(str(exc))
-            return
+            return False
         self.set_design(design)
         self.message.content = f"Loaded **{md_escape(design.name)}**."
+        return True
 
     def show_error(self, text: str) -> None:
         self.message.content = f"**Not loaded:** {md_escape(text)}"
         self._client.add_notification("Design not changed", text, color="red",
                                       auto_close_seconds=8.0)
+
+
+def _range_error(spec: ParameterSpec, value: float) -> str | None:
+    """Why `value` is out of `spec`'s range (None: it is not)."""
+    try:
+        spec.check(value)
+    except DesignError as exc:
+        return str(exc)
+    return None
 
 
 def _custom(name: str) -> str:
