@@ -4,15 +4,19 @@ Run: `python scripts/screenshots.py` (writes screenshots/*.png). Needs Debian's 
 `--views runs` takes only the runs views (gallery, compare, progress); they show a real
 tiny search (`--runs-dir DIR` with a finished run in it, or one made here: a tiny-trained
 expert for both seeds, then a tiny-budget run of 10 candidates with q = 25 %, a few
-minutes).
+minutes). `--views tabs` takes the control panels of eight tabs opened one after another,
+side by side (`panel_order_tabs.png`): the same order in each.
 """
 
 from __future__ import annotations
 
 import argparse
+import io
 import tempfile
 import time
 from pathlib import Path
+
+from PIL import Image, ImageDraw, ImageFont
 
 from studio.ui.app import Studio
 from studio.ui.browser import (
@@ -20,8 +24,11 @@ from studio.ui.browser import (
     headless_page,
     number_field,
     open_folder,
+    panel_folder,
     select_option,
+    top_level_order,
 )
+from studio.ui.layout import TOP_LEVEL
 
 OUT = Path(__file__).resolve().parents[1] / "screenshots"
 
@@ -66,23 +73,25 @@ def tiny_run(runs_dir: Path) -> Path:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=OUT)
-    parser.add_argument("--views", choices=("all", "editor", "runs"), default="all",
+    parser.add_argument("--views", choices=("all", "editor", "runs", "tabs"), default="all",
                         help="editor: editor, physics, S(F), export; runs: gallery, compare, "
-                             "progress")
+                             "progress; tabs: the panel order of eight tabs")
     parser.add_argument("--runs-dir", type=Path,
                         help="a runs folder with a finished run (default: make a tiny one)")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         runs_dir = args.runs_dir
-        if args.views != "editor" and runs_dir is None:
+        if args.views in ("all", "runs") and runs_dir is None:
             runs_dir = Path(tmp)
             tiny_run(runs_dir)
-        if args.views != "runs":
+        if args.views in ("all", "editor"):
             editor_views(args.out)
-        if args.views != "editor":
+        if args.views in ("all", "runs"):
             assert runs_dir is not None
             runs_views(args.out, runs_dir)
+        if args.views in ("all", "tabs"):
+            tabs_view(args.out, Path(tmp) / "tabs-runs")
     print(f"wrote {sorted(p.name for p in args.out.glob('*.png'))}")
 
 
@@ -135,7 +144,6 @@ def editor_views(out: Path) -> None:
             _wait(lambda: len(studio.sessions) == 1, 60)
             (s,) = studio.sessions.values()
             physics, evaluate = s.physics, s.evaluate
-            s.runs.window.minimize()  # these views are about the editor
             close_notifications(page)
             # 1. Editor with the printable CAD of v7 and its print report.
             select_option(page, "preset", "v7")
@@ -186,6 +194,59 @@ def editor_views(out: Path) -> None:
             page.screenshot(path=str(out / "export_panel.png"))
     finally:
         studio.stop()
+
+
+def _collapse_folders(page) -> None:
+    """Close every open top-level folder, so the panel shows all of their titles."""
+    for _ in range(5):  # a click during the panel's first layout can be lost: check again
+        still_open = False
+        for title in TOP_LEVEL[1:]:
+            box = panel_folder(page, title)
+            body = box.locator("xpath=./div[@aria-hidden]").first
+            if box.count() and body.count() and body.get_attribute("aria-hidden") == "false":
+                box.locator("xpath=./div").first.click()
+                page.wait_for_timeout(300)
+                still_open = True
+        if not still_open:
+            return
+    raise SystemExit("could not close the control panel's folders")
+
+
+def tabs_view(out: Path, runs_dir: Path, tabs: int = 8) -> None:
+    """The control panel of `tabs` tabs opened one after another, side by side."""
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    studio = Studio(port=0, runs_dir=runs_dir)
+    url = f"http://127.0.0.1:{studio.port}"
+    shots, orders = [], []
+    try:
+        with headless_page("about:blank", 1500, 950) as first:
+            for k in range(tabs):
+                page = first if k == 0 else first.context.new_page()
+                page.goto(url)
+                page.get_by_text("Print report", exact=True).wait_for(timeout=60000)
+                page.get_by_text("Evaluate (AUC of S(F))", exact=True).wait_for(timeout=60000)
+                close_notifications(page)
+                _collapse_folders(page)
+                page.wait_for_timeout(500)
+                orders.append(top_level_order(page))
+                panel = page.locator("xpath=//div[contains(@class,'mantine-Paper-root')]"
+                                     "[./div[normalize-space(text())='Design']]/..").first
+                shots.append(Image.open(io.BytesIO(panel.screenshot())).convert("RGB"))
+                if k:
+                    page.close()
+    finally:
+        studio.stop()
+    if any(order != orders[0] for order in orders):
+        raise SystemExit(f"the tabs show different panel orders: {orders}")
+    w, h = max(s.width for s in shots), max(s.height for s in shots)
+    sheet = Image.new("RGB", (len(shots) * (w + 10) + 10, h + 50), "white")
+    draw = ImageDraw.Draw(sheet)
+    font = ImageFont.load_default(size=24)
+    for k, shot in enumerate(shots):
+        x = 10 + k * (w + 10)
+        draw.text((x + 4, 10), f"tab {k + 1}", fill="black", font=font)
+        sheet.paste(shot, (x, 45))
+    sheet.save(out / "panel_order_tabs.png")
 
 
 if __name__ == "__main__":
