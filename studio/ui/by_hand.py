@@ -18,6 +18,7 @@ from studio.model.objects import INSTANCES, ObjectInstance
 from studio.policies.teleop import TELEOP_CONFIG, HandCommand, TeleopPolicy
 from studio.ui.actions import guarded
 from studio.ui.episode import LiveEpisode
+from studio.ui.layout import panel_order
 from studio.ui.object_push import Push, PushControl
 from studio.ui.worker import LatestWorker
 
@@ -68,7 +69,8 @@ class ByHandPanel:
         """The push the episode has (None: hand it the current one)."""
         self._next_readout = 0.0
         gui = client.gui
-        with gui.add_folder("Try by hand", expand_by_default=False, order=502.5):
+        with gui.add_folder("Try by hand", expand_by_default=False,
+                            order=panel_order("Try by hand")):
             self.button = gui.add_button("start by hand", icon=viser.Icon.HAND_GRAB,
                                          hint="drive the hand yourself: the gizmo moves the "
                                               "mount, the sliders close the fingers")
