@@ -121,6 +121,15 @@ def test_config_defaults_budgets_and_json_round_trip(tmp_path):
     tiny = SearchConfig.for_budget("tiny", q=-1.0)
     t = tiny.transfer
     assert (tiny.N, t.xi, t.stone_budget, t.eval_goals, t.q) == (2, 0.5, "tiny", 1, -1.0)
+    # confirmed scores: the top 10 at the reporting goal count; small budgets confirm less
+    from studio.task.metric import DEFAULT_GOALS
+
+    assert (c.confirm_top, c.confirm_goals) == (10, DEFAULT_GOALS)
+    assert (tiny.confirm_top, tiny.confirm_goals) == (1, 2)
+    quick = SearchConfig.for_budget("quick")
+    assert (quick.confirm_top, quick.confirm_goals) == (3, 8)
+    assert SearchConfig(confirm_top=0).confirm_top == 0  # nothing confirmed
+    assert config_from_json(c.to_json()) == c and c.to_json()["confirm_goals"] == DEFAULT_GOALS
     per = SearchConfig(theta_M={"thumb_yaw": 0.2})
     r = per.mutation_range()
     assert r[SEARCH_NAMES.index("thumb_yaw")] == 0.2 and r.sum() == pytest.approx(0.2)
@@ -150,7 +159,17 @@ def test_config_defaults_budgets_and_json_round_trip(tmp_path):
     ({"initial_pool": []}, "initial_pool must be a non-empty list"),
     ({"initial_pool": [{"design": "v5", "expert": "x"}]}, r"initial_pool\[0\] = "),
     ({"workers": 0}, "workers = 0; must be an integer >= 1"),
-    ({"generations": 3}, "unknown key 'generations'; allowed: N, epsilon"),
+    ({"generations": 3}, "unknown key 'generations'; allowed: N, confirm_goals, confirm_top, "
+                         "epsilon"),
+    ({"confirm_top": -1}, r"confirm_top = -1; must be an integer in \[0, 1000\]$"),
+    ({"confirm_top": True}, r"confirm_top = True; must be an integer in \[0, 1000\]$"),
+    ({"confirm_goals": 1}, r"confirm_goals = 1; must be an integer in \[4, 1024\] \(at least "
+                           r"2 for a standard error, and at least eval_goals: a confirmation is "
+                           r"the finer score\)$"),
+    ({"confirm_goals": 8, "eval_goals": 16}, r"confirm_goals = 8; must be an integer in "
+                                             r"\[16, 1024\]"),
+    ({"confirm_goals": 4096}, r"confirm_goals = 4096; must be an integer in \[4, 1024\]"),
+    ({"confirm_goals": 2.5}, r"confirm_goals = 2.5; must be an integer in \[4, 1024\]"),
 ])
 def test_bad_config_names_the_field(doc, message):
     with pytest.raises(SearchError, match=f"^cfg.json: {message}"):

@@ -10,10 +10,16 @@ from studio.errors import SearchError
 __all__ = ["check_int", "check_number"]
 
 
-def check_int(name: str, value: object, low: int) -> None:
-    """`value` is an integer >= low (booleans are not)."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise SearchError(f"{name} = {value!r}; must be an integer >= {low}")
+def check_int(name: str, value: object, low: int, high: int | None = None,
+              why: str = "") -> None:
+    """`value` is an integer >= low (and <= high when given; booleans are not); `why`, when
+    given, is appended to the message in parentheses."""
+    ok = not isinstance(value, bool) and isinstance(value, int) and value >= low and \
+        (high is None or value <= high)
+    if not ok:
+        allowed = f">= {low}" if high is None else f"in [{low}, {high}]"
+        tail = f" ({why})" if why else ""
+        raise SearchError(f"{name} = {value!r}; must be an integer {allowed}{tail}")
 
 
 def check_number(name: str, value: object, what: str, low: float, high: float, *,

@@ -25,6 +25,10 @@ from studio.search.transfer import TransferConfig
 __all__ = ["EXECUTORS", "SEARCH_BUDGETS", "TRANSFER_FIELDS", "PoolEntry", "SearchConfig",
            "config_from_json", "load_config", "save_config"]
 
+MAX_CONFIRM_TOP = 1000
+"""Largest `confirm_top` (K)."""
+MAX_CONFIRM_GOALS = 1024
+"""Largest `confirm_goals` (the paper's evaluation used 256)."""
 
 
 @dataclass(frozen=True)
@@ -75,6 +79,14 @@ class SearchConfig:
     None starts a private local Ray for the run."""
     retries: int = 2
     """Times a chain whose worker died is started again from its last recorded stone."""
+    confirm_top: int = 10
+    """K: before a pool design ranks among the pool's best K it is re-scored at
+    `confirm_goals` (its confirmed score); 0: nothing is confirmed, the pool ranks by the
+    screened scores of `eval_goals`."""
+    confirm_goals: int = 32
+    """Goals per instance and force level of a confirmation, with the run's `seed` for every
+    design (the same episodes: paired scores); the reporting goal count by default
+    (`studio.task.metric.DEFAULT_GOALS`, not imported here: it would load MuJoCo)."""
 
     def __post_init__(self) -> None:
         check_int("N", self.N, 1)
@@ -105,6 +117,10 @@ class SearchConfig:
                               f"{', '.join(EXECUTORS)}")
         check_int("workers", self.workers, 1)
         check_int("retries", self.retries, 0)
+        check_int("confirm_top", self.confirm_top, 0, MAX_CONFIRM_TOP)
+        check_int("confirm_goals", self.confirm_goals, max(2, self.transfer.eval_goals),
+                  MAX_CONFIRM_GOALS, "at least 2 for a standard error, and at least "
+                  "eval_goals: a confirmation is the finer score")
 
     def mutation_range(self) -> np.ndarray:
         """theta_M per element of the design vector, normalized, (D,)."""
@@ -142,10 +158,14 @@ TRANSFER_FIELDS = ("xi", "q", "epsilon", "stone_budget", "eval_goals", "max_fail
 """TransferConfig fields a search config sets (by the same names, flat in its JSON)."""
 
 SEARCH_BUDGETS: dict[str, dict[str, Any]] = {
-    # Smoke test: a few seconds of evaluations per stone, no useful training.
-    "tiny": {"N": 2, "xi": 0.5, "stone_budget": "tiny", "eval_goals": 1},
-    # CI-sized: a handful of candidates, one or two stones each (about 0.15 normalized apart).
-    "quick": {"N": 4, "xi": 0.2, "stone_budget": "stone", "eval_goals": 2},
+    # Smoke test: a few seconds of evaluations per stone, no useful training; the best one
+    # confirmed at 2 goals (the fewest an SE needs).
+    "tiny": {"N": 2, "xi": 0.5, "stone_budget": "tiny", "eval_goals": 1, "confirm_top": 1,
+             "confirm_goals": 2},
+    # CI-sized: a handful of candidates, one or two stones each (about 0.15 normalized
+    # apart); the best three confirmed at 8 goals (4x a screen).
+    "quick": {"N": 4, "xi": 0.2, "stone_budget": "stone", "eval_goals": 2, "confirm_top": 3,
+              "confirm_goals": 8},
     # The defaults of SearchConfig.
     "standard": {},
 }
