@@ -115,3 +115,56 @@ def filled_store(run_dir: Path, designs: int = 60) -> Path:
     store.set_status("finished")
     store.close()
     return run_dir / "run.sqlite"
+
+
+# The run store as schema version 1 wrote it (before confirmed scores), verbatim.
+V1_SCHEMA = """
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS designs (
+  id INTEGER PRIMARY KEY AUTOINCREMENT, key TEXT NOT NULL UNIQUE, kind TEXT NOT NULL,
+  name TEXT, candidate_id INTEGER REFERENCES candidates(id), stone INTEGER NOT NULL,
+  source_id INTEGER REFERENCES designs(id), parent_a INTEGER REFERENCES designs(id),
+  parent_b INTEGER REFERENCES designs(id), lineage TEXT NOT NULL, vector TEXT NOT NULL,
+  parameters TEXT NOT NULL, auc REAL, success_at_zero REAL, per_object TEXT, curve TEXT,
+  env_steps INTEGER NOT NULL DEFAULT 0, wall_s REAL, fine_tuned INTEGER NOT NULL DEFAULT 0,
+  distance_to_target REAL, policy TEXT NOT NULL, policy_sha256 TEXT NOT NULL,
+  status TEXT NOT NULL, in_pool INTEGER NOT NULL, created_at REAL NOT NULL);
+CREATE TABLE IF NOT EXISTS candidates (
+  id INTEGER PRIMARY KEY, parent_a INTEGER REFERENCES designs(id),
+  parent_b INTEGER REFERENCES designs(id), source_id INTEGER REFERENCES designs(id),
+  vector TEXT NOT NULL, parameters TEXT NOT NULL, distance REAL NOT NULL,
+  stones_planned INTEGER NOT NULL, status TEXT NOT NULL, error TEXT,
+  created_at REAL NOT NULL, finished_at REAL);
+CREATE TABLE IF NOT EXISTS events (
+  id INTEGER PRIMARY KEY AUTOINCREMENT, key TEXT UNIQUE, time REAL NOT NULL,
+  kind TEXT NOT NULL, candidate_id INTEGER, design_id INTEGER, message TEXT NOT NULL,
+  data TEXT);
+CREATE INDEX IF NOT EXISTS designs_by_candidate ON designs(candidate_id, stone);
+"""
+
+
+def as_version_1(run_dir: Path) -> Path:
+    """Rewrite the (closed) run store of `run_dir` as schema version 1 wrote it: the v1
+    tables holding the rows' v1 columns, schema_version 1. Returns the store's path."""
+    db = run_dir / "run.sqlite"
+    conn = sqlite3.connect(db)
+    conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    conn.close()
+    current = db.with_name("current.sqlite")
+    db.rename(current)
+    for tail in ("-wal", "-shm"):
+        db.with_name(db.name + tail).unlink(missing_ok=True)
+    conn = sqlite3.connect(db, isolation_level=None)
+    conn.execute("PRAGMA journal_mode=WAL")
+    conn.executescript(V1_SCHEMA)
+    conn.execute("ATTACH DATABASE ? AS cur", (str(current),))
+    conn.execute("BEGIN")
+    for table in ("meta", "candidates", "designs", "events"):
+        cols = ", ".join(r[1] for r in conn.execute(f"PRAGMA main.table_info({table})"))
+        conn.execute(f"INSERT INTO main.{table}({cols}) SELECT {cols} FROM cur.{table}")
+    conn.execute("UPDATE main.meta SET value = '1' WHERE key = 'schema_version'")
+    conn.execute("COMMIT")
+    conn.execute("DETACH DATABASE cur")
+    conn.close()
+    current.unlink()
+    return db

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sqlite3
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from studio.design import PRESETS
@@ -163,3 +164,152 @@ def test_the_studio_offers_each_runs_nearest_and_best_elites(store, tmp_path):
                     "run run: elite #2 (M 30.0 %)": str(run / "c1s1.pt")}
     assert "scripted grasp" in choices
     assert policy_choices(PRESETS["v5"], dict) == policy_choices(PRESETS["v5"])
+
+
+# ---- confirmed scores and schema version 2 --------------------------------------------------
+def _confirmation(auc: float, goals: int = 4, seed: int = 0) -> dict:
+    per_goal = [auc - 1.5, auc - 0.5, auc + 0.5, auc + 1.5][:goals]
+    return {"auc": auc, "auc_se": float(np.std(per_goal, ddof=1) / np.sqrt(goals)),
+            "success_at_zero": 0.6, "per_object": {"sphere": auc}, "curve": [],
+            "per_goal": per_goal, "goals": goals, "seed": seed, "wall_s": 2.0}
+
+
+def test_confirmed_scores_rank_the_designs_and_compare_paired(store):
+    from studio.search.confirm import paired_difference, unconfirmed_top
+
+    run = store.run_dir
+    store.add_candidate(_candidate(1), {})
+    for k, auc in enumerate([30.0, 45.0, 40.0], start=1):
+        store.add_design(_stone(1, k, auc, run))
+    store.set_scores(1, {"auc": 25.0, "auc_se": 3.0})
+    assert store.top(3).key.tolist() == ["c1:s2", "c1:s3", "c1:s1"]  # screened
+    assert unconfirmed_top(store, 2).key.tolist() == ["c1:s2", "c1:s3"]
+    # c1s2 screened 45 but is confirmed at 28: it drops below c1s3 and c1s1
+    for _ in range(2):  # a resumed run commits it again: the first stands
+        store.set_confirmed(3, _confirmation(28.0))
+    store.set_confirmed(3, _confirmation(99.0))
+    top = store.top(4)
+    assert top.key.tolist() == ["c1:s3", "c1:s1", "c1:s2", "seed:0"]
+    assert top.score.tolist() == [40.0, 30.0, 28.0, 25.0]
+    assert top.confirmed.tolist() == [False, False, True, False]
+    s2 = store.design(3)
+    assert s2.auc == 45.0 and s2.confirmed_auc == 28.0 and s2.confirmed_goals == 4
+    assert s2.score_se == pytest.approx(np.std([26.5, 27.5, 28.5, 29.5], ddof=1) / 2)
+    assert s2.confirmed_per_goal == [26.5, 27.5, 28.5, 29.5]
+    assert store.design(1).score_se == 3.0  # a screened score keeps its own SE
+    assert unconfirmed_top(store, 2).key.tolist() == ["c1:s3", "c1:s1"]
+    assert unconfirmed_top(store, 0).empty
+    confirms = store.events().query("kind == 'confirm'").message.tolist()
+    assert confirms == ["design #3 confirmed: M 28.00 +- 0.65 % at 4 goals (screened 45.00 %)"]
+    s = store.summary()
+    assert s["best"]["id"] == 4 and (s["best"]["score"], s["best"]["confirmed"]) == (40.0, False)
+    assert s["designs_confirmed"] == 1
+    assert s["seeds"] == [{"id": 1, "name": "seed:0", "auc": 25.0, "score": 25.0,
+                           "score_se": 3.0, "confirmed": False}]
+    snap = store.snapshot()
+    assert [e.id for e in snap.elites] == [4, 2, 3, 1]  # the gallery's order
+    assert [e.confirmed for e in snap.elites] == [False, False, True, False]
+    assert (snap.elites[2].score, snap.elites[2].auc, snap.best_auc) == (28.0, 45.0, 40.0)
+    assert snap.progress.best.tolist() == [25.0, 30.0, 30.0, 40.0]  # by the ranking score
+    # paired difference of two confirmed designs: worked numbers. A: M_g = 26.5 27.5 28.5 29.5;
+    # B: 39.0 40.0 41.0 42.5 -> d = 12.5 12.5 12.5 13.0, mean 12.625, sd 0.25, SE 0.125
+    store.set_confirmed(4, {**_confirmation(40.0), "auc": 40.625,
+                            "per_goal": [39.0, 40.0, 41.0, 42.5]})
+    diff = paired_difference(store, 3, 4)
+    assert (diff["a"], diff["b"], diff["auc_a"], diff["auc_b"]) == (3, 4, 28.0, 40.625)
+    assert diff["diff"] == 12.625 and diff["diff_se"] == 0.125
+    assert diff["diff_ci95"] == [round(12.625 - 1.959964 * 0.125, 4),
+                                 round(12.625 + 1.959964 * 0.125, 4)]
+    assert (diff["goals"], diff["seed"]) == (4, 0)
+    store.set_confirmed(2, _confirmation(30.0, goals=2))
+    with pytest.raises(SearchError, match=r"designs #3 and #2 were confirmed on other episodes "
+                                          r"\(goals 4 vs 2, seed 0 vs 0\)"):
+        paired_difference(store, 3, 2)
+    with pytest.raises(SearchError, match="design #1 has no confirmed score"):
+        paired_difference(store, 1, 3)
+    with pytest.raises(SearchError, match="has no design #77"):
+        paired_difference(store, 77, 3)
+
+
+def _v1_run(tmp_path):
+    """A run folder whose store schema version 1 wrote: a seed, two stones, events."""
+    from fault_helpers import as_version_1
+
+    run = tmp_path / "old"
+    s = RunStore.create(run, {"N": 2, "q": 20.0})
+    (run / "p0.pt").write_bytes(b"policy zero")
+    s.add_design({**_design("seed:0", "p0.pt", None), "policy_sha256": sha256_file(run / "p0.pt")})
+    s.set_scores(1, {"auc": 25.0})
+    s.add_candidate(_candidate(1), {})
+    s.add_design(_stone(1, 1, 30.0, run), event="stone 1")
+    s.add_design(_stone(1, 2, 45.0, run), event="stone 2")
+    s.set_status("finished")
+    s.close()
+    return run, as_version_1(run)
+
+
+def _columns(db) -> list[tuple]:
+    conn = sqlite3.connect(db)
+    try:
+        return conn.execute("PRAGMA table_info(designs)").fetchall()
+    finally:
+        conn.close()
+
+
+def test_an_old_store_reads_read_only_without_a_write(tmp_path):
+    import hashlib
+
+    run, db = _v1_run(tmp_path)
+    before, columns = hashlib.sha256(db.read_bytes()).hexdigest(), _columns(db)
+    assert "confirmed_auc" not in {c[1] for c in columns}
+    with RunStore.open(run, readonly=True) as reader:
+        assert reader.meta("schema_version") == 1
+        d = reader.designs()
+        assert d.key.tolist() == ["seed:0", "c1:s1", "c1:s2"]
+        assert d.confirmed_auc.isna().all() and not d.confirmed.any()
+        assert d.score.tolist() == d.auc.tolist() == [25.0, 30.0, 45.0]
+        assert reader.top(2, pool_only=True).key.tolist() == ["c1:s2", "c1:s1"]
+        s = reader.summary()
+        assert (s["status"], s["designs_confirmed"], s["best"]["score"]) == ("finished", 0, 45.0)
+        snap = reader.snapshot()
+        assert [e.id for e in snap.elites] == [3, 2, 1] and not any(e.confirmed for e in snap.elites)
+        assert reader.integrity_check() == []
+    assert hashlib.sha256(db.read_bytes()).hexdigest() == before and _columns(db) == columns
+    # a writable opening where the file cannot be written (as a reader without the right to)
+    # reads it the same way
+    from unittest import mock
+
+    from studio.search import store as store_mod
+
+    def refused(conn, version):
+        raise sqlite3.OperationalError("attempt to write a readonly database")
+
+    with mock.patch.object(store_mod, "migrate", refused), RunStore.open(run) as s:
+        assert s.top(1).key.tolist() == ["c1:s2"] and s.meta("schema_version") == 1
+    assert hashlib.sha256(db.read_bytes()).hexdigest() == before
+
+
+def test_an_old_store_is_migrated_by_a_writable_opening(tmp_path):
+    run, db = _v1_run(tmp_path)
+    with RunStore.open(run, readonly=True) as reader:
+        old = reader.designs()
+    with RunStore.open(run) as store:
+        assert store.meta("schema_version") == 2
+        migrated = store.designs()
+        pd.testing.assert_frame_equal(migrated, old)  # every row and value kept
+        store.set_confirmed(3, _confirmation(28.0))
+        assert store.top(1).key.tolist() == ["c1:s1"]
+    fresh = tmp_path / "fresh"
+    RunStore.create(fresh, {}).close()
+    assert _columns(db) == _columns(fresh / "run.sqlite")  # the schema of a new store
+    with RunStore.open(run) as store:  # once only
+        events = store.events()
+        assert events.query("kind == 'store'").message.tolist() == [
+            "run store migrated from schema version 1 to 2 (confirmed scores)"]
+        assert store.integrity_check() == []
+
+
+def test_a_store_of_a_newer_schema_is_refused(tmp_path, store):
+    store.set_meta(schema_version=3)
+    with pytest.raises(SearchError, match=r"has schema_version 3; this studio reads 1, 2"):
+        RunStore.open(store.run_dir)

@@ -18,7 +18,11 @@ Tables (JSON in TEXT columns; vectors are normalized, `SEARCH_NAMES` order):
   lineage (ids whose policies this one descends from, root first), vector, parameters, auc
   [%], success_at_zero, per_object {object: M [%]}, curve [{force, success}], env_steps,
   wall_s [s], fine_tuned, distance_to_target, policy (file), policy_sha256, status
-  (seed | passed | failed), in_pool, created_at.
+  (seed | passed | failed), in_pool, created_at; since schema version 2 (`schema.py`) the
+  screened SE auc_se [%] and the confirmed score: confirmed_auc, confirmed_auc_se [%],
+  confirmed_success_at_zero, confirmed_per_object, confirmed_curve, confirmed_per_goal
+  ([goals] M of each goal index [%], for paired differences), confirmed_goals,
+  confirmed_seed, confirmed_wall_s [s], confirmed_at.
 - `events`: id, key (NULL or unique), time, kind, candidate_id, design_id, message, data.
 """
 
@@ -37,43 +41,35 @@ import pandas as pd
 
 from studio.errors import SearchError
 from studio.search.lock import is_running
+from studio.search.schema import (
+    READABLE_VERSIONS,
+    SCHEMA,
+    SCHEMA_VERSION,
+    migrate,
+    read_as_current,
+)
 from studio.search.snapshot import ENDED, SNAPSHOT_COLUMNS, RunSnapshot, build_snapshot
 
 __all__ = ["SCHEMA_VERSION", "STATUSES", "STORE_FILE", "RunStore", "damaged_store_errors",
            "sha256_file"]
 
-SCHEMA_VERSION = 1
 STORE_FILE = "run.sqlite"
 STATUSES = ("running", "stopped", "finished", "failed")
 
-_SCHEMA = """
-CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
-CREATE TABLE IF NOT EXISTS designs (
-  id INTEGER PRIMARY KEY AUTOINCREMENT, key TEXT NOT NULL UNIQUE, kind TEXT NOT NULL,
-  name TEXT, candidate_id INTEGER REFERENCES candidates(id), stone INTEGER NOT NULL,
-  source_id INTEGER REFERENCES designs(id), parent_a INTEGER REFERENCES designs(id),
-  parent_b INTEGER REFERENCES designs(id), lineage TEXT NOT NULL, vector TEXT NOT NULL,
-  parameters TEXT NOT NULL, auc REAL, success_at_zero REAL, per_object TEXT, curve TEXT,
-  env_steps INTEGER NOT NULL DEFAULT 0, wall_s REAL, fine_tuned INTEGER NOT NULL DEFAULT 0,
-  distance_to_target REAL, policy TEXT NOT NULL, policy_sha256 TEXT NOT NULL,
-  status TEXT NOT NULL, in_pool INTEGER NOT NULL, created_at REAL NOT NULL);
-CREATE TABLE IF NOT EXISTS candidates (
-  id INTEGER PRIMARY KEY, parent_a INTEGER REFERENCES designs(id),
-  parent_b INTEGER REFERENCES designs(id), source_id INTEGER REFERENCES designs(id),
-  vector TEXT NOT NULL, parameters TEXT NOT NULL, distance REAL NOT NULL,
-  stones_planned INTEGER NOT NULL, status TEXT NOT NULL, error TEXT,
-  created_at REAL NOT NULL, finished_at REAL);
-CREATE TABLE IF NOT EXISTS events (
-  id INTEGER PRIMARY KEY AUTOINCREMENT, key TEXT UNIQUE, time REAL NOT NULL,
-  kind TEXT NOT NULL, candidate_id INTEGER, design_id INTEGER, message TEXT NOT NULL,
-  data TEXT);
-CREATE INDEX IF NOT EXISTS designs_by_candidate ON designs(candidate_id, stone);
-"""
-_JSON = {"vector", "parameters", "lineage", "per_object", "curve", "data"}
+_JSON = {"vector", "parameters", "lineage", "per_object", "curve", "data",
+         "confirmed_per_object", "confirmed_curve", "confirmed_per_goal"}
 _DESIGN_COLS = ("key", "kind", "name", "candidate_id", "stone", "source_id", "parent_a",
-                "parent_b", "lineage", "vector", "parameters", "auc", "success_at_zero",
-                "per_object", "curve", "env_steps", "wall_s", "fine_tuned",
+                "parent_b", "lineage", "vector", "parameters", "auc", "auc_se",
+                "success_at_zero", "per_object", "curve", "env_steps", "wall_s", "fine_tuned",
                 "distance_to_target", "policy", "policy_sha256", "status", "in_pool")
+_CONFIRMED_COLS = {"auc": "confirmed_auc", "auc_se": "confirmed_auc_se",
+                   "success_at_zero": "confirmed_success_at_zero",
+                   "per_object": "confirmed_per_object", "curve": "confirmed_curve",
+                   "per_goal": "confirmed_per_goal", "goals": "confirmed_goals",
+                   "seed": "confirmed_seed", "wall_s": "confirmed_wall_s"}
+"""A confirmation's fields (messages.Confirmed) -> their `designs` columns."""
+_SCORE = "COALESCE(confirmed_auc, auc)"
+"""The ranking score in SQL: confirmed M where there is one, else the screened M."""
 
 _DEFAULTS = {"env_steps": 0, "fine_tuned": False, "lineage": []}
 
@@ -146,7 +142,7 @@ class RunStore:
         folder.mkdir(parents=True, exist_ok=True)
         store = cls(folder, _connect(folder / STORE_FILE))
         store._conn.execute("PRAGMA journal_mode=WAL")
-        store._conn.executescript(_SCHEMA)
+        store._conn.executescript(SCHEMA)
         now = time.time()
         with store.transaction():
             store._set(schema_version=SCHEMA_VERSION, config=config, status="stopped",
@@ -173,11 +169,29 @@ class RunStore:
         except sqlite3.DatabaseError as exc:
             raise SearchError(f"{str(folder / STORE_FILE)!r} is not a readable run store: "
                               f"{exc}") from None
-        if version != SCHEMA_VERSION:
+        if version not in READABLE_VERSIONS:
             store.close()
             raise SearchError(f"{str(store.path)!r} has schema_version {version!r}; this "
-                              f"studio reads {SCHEMA_VERSION}")
+                              f"studio reads {', '.join(map(str, READABLE_VERSIONS))}")
+        if version != SCHEMA_VERSION:
+            try:
+                store._upgrade(version, readonly)
+            except BaseException:
+                store.close()
+                raise
         return store
+
+    def _upgrade(self, version: object, readonly: bool) -> None:
+        """Migrate an older store in place, or (read-only, or a file this process may not
+        write) read it as current without writing (`studio.search.schema`)."""
+        if not readonly:
+            try:
+                migrate(self._conn, version)
+                return
+            except sqlite3.OperationalError as exc:
+                if "readonly" not in str(exc):
+                    raise
+        read_as_current(self._conn)
 
     def close(self) -> None:
         self._conn.close()
@@ -241,7 +255,7 @@ class RunStore:
 
     def set_scores(self, design_id: int, scores: dict[str, Any]) -> None:
         """Fill a seed's scores once (a second call changes nothing)."""
-        cols = ("auc", "success_at_zero", "per_object", "curve", "wall_s")
+        cols = ("auc", "auc_se", "success_at_zero", "per_object", "curve", "wall_s")
         with self.transaction() as c:
             cur = c.execute(f"UPDATE designs SET {', '.join(f'{k} = ?' for k in cols)} "
                             f"WHERE id = ? AND auc IS NULL",
@@ -249,6 +263,29 @@ class RunStore:
             if cur.rowcount:
                 self._event("seed", f"design #{design_id} scored M {scores['auc']:.2f} %",
                             key=f"scores:{design_id}", design_id=design_id)
+
+    def set_confirmed(self, design_id: int, scores: dict[str, Any]) -> None:
+        """Record a design's confirmed score once (a second call changes nothing).
+
+        Args:
+          scores: `messages.Confirmed` fields: auc, auc_se [%], success_at_zero, per_object,
+            curve, per_goal [goals] (M of each goal index [%]), goals, seed, wall_s [s].
+        """
+        cols = list(_CONFIRMED_COLS.values())
+        with self.transaction() as c:
+            cur = c.execute(
+                f"UPDATE designs SET {', '.join(f'{k} = ?' for k in cols)}, confirmed_at = ? "
+                f"WHERE id = ? AND confirmed_auc IS NULL",
+                [_enc(col, scores.get(k)) for k, col in _CONFIRMED_COLS.items()]
+                + [time.time(), design_id])
+            if cur.rowcount:
+                row = c.execute("SELECT auc FROM designs WHERE id = ?", (design_id,)).fetchone()
+                screened = "" if row is None or row[0] is None else \
+                    f" (screened {row[0]:.2f} %)"
+                self._event("confirm", f"design #{design_id} confirmed: M "
+                            f"{_pm(scores['auc'], scores.get('auc_se'))} at "
+                            f"{scores['goals']} goals{screened}",
+                            key=f"confirmed:{design_id}", design_id=design_id)
 
     def add_candidate(self, row: dict[str, Any], rng_state: dict[str, Any]) -> None:
         """Record candidate `row["id"]` with the generator state after sampling it."""
@@ -291,10 +328,17 @@ class RunStore:
         df = pd.read_sql_query(sql, self._conn, params=params)
         for col in _JSON & set(df.columns):
             df[col] = [json.loads(v) if isinstance(v, str) else None for v in df[col]]
+        if "confirmed_auc" in df.columns:  # the ranking score beside the stored ones
+            confirmed = df["confirmed_auc"].notna()
+            df["score"] = df["confirmed_auc"].where(confirmed, df["auc"]).astype(float)
+            df["score_se"] = df["confirmed_auc_se"].where(confirmed, df["auc_se"]).astype(float)
+            df["confirmed"] = confirmed
         return df
 
     def designs(self) -> pd.DataFrame:
-        """Every design evaluated or seeded, by id."""
+        """Every design evaluated or seeded, by id; beside the stored columns, `score` (the
+        confirmed M where there is one, else the screened M [%]), `score_se` and
+        `confirmed` (bool), as in `pool`, `stones` and `top`."""
         return self._frame("SELECT * FROM designs ORDER BY id")
 
     def pool(self) -> pd.DataFrame:
@@ -313,10 +357,18 @@ class RunStore:
                            (candidate_id,))
 
     def top(self, k: int = 10, pool_only: bool = False) -> pd.DataFrame:
-        """The `k` best scored designs, best first (ties: the earlier)."""
+        """The `k` best scored designs by ranking score (confirmed M where there is one,
+        else the screened M), best first (ties: the earlier)."""
         where = "auc IS NOT NULL" + (" AND in_pool = 1" if pool_only else "")
-        return self._frame(f"SELECT * FROM designs WHERE {where} ORDER BY auc DESC, id "
+        return self._frame(f"SELECT * FROM designs WHERE {where} ORDER BY {_SCORE} DESC, id "
                            f"LIMIT ?", (int(k),))
+
+    def design(self, design_id: int) -> pd.Series:
+        """One design's row (the columns of `designs`)."""
+        df = self._frame("SELECT * FROM designs WHERE id = ?", (int(design_id),))
+        if df.empty:
+            raise SearchError(f"run {str(self.run_dir)!r} has no design #{design_id}")
+        return df.iloc[0]
 
     def signature(self) -> tuple[Any, ...]:
         """Changes whenever the run commits anything or its process starts or ends: every
@@ -367,17 +419,20 @@ class RunStore:
                          .fetchall())
         config = self.meta("config") or {}
         best = self.top(1)
-        seeds = self._frame("SELECT id, name, auc FROM designs WHERE kind = 'seed' ORDER BY id")
+        confirmed = count("SELECT COUNT(*) FROM designs WHERE confirmed_auc IS NOT NULL"
+                          ).fetchone()[0]
+        seeds = self._frame("SELECT id, name, auc, auc_se, confirmed_auc, confirmed_auc_se "
+                            "FROM designs WHERE kind = 'seed' ORDER BY id")
         return {
             "run_dir": str(self.run_dir), "status": status, "reason": reason,
             "designs_evaluated": int(evaluated), "pool_size": int(pool),
+            "designs_confirmed": int(confirmed),
             "candidates": {"total": config.get("N"), "sampled": sum(by_status.values()),
                            **{k: int(by_status.get(k, 0))
                               for k in ("running", *ENDED)}},
             "best": None if best.empty else _brief(best.iloc[0]),
-            "seeds": [{"id": int(r.id), "name": r.name,
-                       "auc": None if pd.isna(r.auc) else float(r.auc)}
-                      for r in seeds.itertuples()],
+            "seeds": [{"id": int(r["id"]), "name": r["name"], "auc": _opt_float(r["auc"]),
+                       **_score(r)} for _, r in seeds.iterrows()],
             "created_at": self.meta("created_at"), "updated_at": self.meta("updated_at"),
             "config": config, "metric_version": self.meta("metric_version"),
         }
@@ -410,13 +465,29 @@ class RunStore:
 
 
 def _brief(row: pd.Series) -> dict[str, Any]:
-    return {"id": int(row["id"]), "auc": float(row["auc"]), "parameters": row["parameters"],
-            "in_pool": bool(row["in_pool"]), "candidate_id": _opt_int(row["candidate_id"]),
-            "stone": int(row["stone"])}
+    return {"id": int(row["id"]), "auc": float(row["auc"]), **_score(row),
+            "parameters": row["parameters"], "in_pool": bool(row["in_pool"]),
+            "candidate_id": _opt_int(row["candidate_id"]), "stone": int(row["stone"])}
+
+
+def _score(row: pd.Series) -> dict[str, Any]:
+    """The ranking score of a row read by `_frame`: score [%], score_se [%] (None where
+    unknown), confirmed."""
+    return {"score": _opt_float(row["score"]), "score_se": _opt_float(row["score_se"]),
+            "confirmed": bool(row["confirmed"])}
+
+
+def _pm(m: float, se: float | None) -> str:
+    """`M +- SE %` text (no SE where it is unknown)."""
+    return f"{m:.2f} %" if se is None else f"{m:.2f} +- {se:.2f} %"
 
 
 def _opt_int(v: Any) -> int | None:
     return None if v is None or pd.isna(v) else int(v)
+
+
+def _opt_float(v: Any) -> float | None:
+    return None if v is None or pd.isna(v) else float(v)
 
 
 def _enc(key: str, value: Any) -> Any:
