@@ -59,8 +59,10 @@ import time
 import studio.task.metric as metric, studio.task.env as env, studio.policies.checkpoint as ck
 class _Ev:
     auc, success_at_zero, wall_s, per_object = 50.0, 0.5, 0.0, {"sphere": 50.0}
+    goals, seed, per_goal = 2, 0, (49.0, 51.0)
     def to_json(self):
-        return {"per_object": self.per_object, "curve": [{"force": 0.0, "success": 0.5}]}
+        return {"per_object": self.per_object, "curve": [{"force": 0.0, "success": 0.5}],
+                "auc_se": 1.0}
 def _slow_ev(*a, **k):
     time.sleep(0.3)
     return _Ev()
@@ -68,7 +70,8 @@ metric.evaluate = _slow_ev
 env.Task.for_design = classmethod(lambda cls, *a, **k: None)
 ck.load_policy = lambda path, task: ck.load_checkpoint(path)  # the file must be whole
 import studio.search.chain as chain
-chain._evaluate = lambda design, policy, goals, seed: (ck.load_checkpoint(policy), _slow_ev())[1]
+chain._evaluate = lambda design, policy, goals, seed, should_stop=None: (
+    ck.load_checkpoint(policy), _slow_ev())[1]
 '''
 
 

@@ -43,16 +43,40 @@ def _fake_auc(x: np.ndarray) -> float:
 
 
 class _FakeEval:
-    def __init__(self, auc: float) -> None:
+    """An Evaluation's fields: M_g spread evenly over +-1 % about M (its SE known)."""
+
+    def __init__(self, auc: float, goals: int = 1, seed: int = 0) -> None:
         self.auc, self.success_at_zero, self.wall_s = auc, 0.5, 0.0
+        self.goals, self.seed = goals, seed
+        self.per_goal = tuple(auc + np.linspace(-1.0, 1.0, goals)) if goals > 1 else (auc,)
+        self.auc_se = float(np.std(self.per_goal, ddof=1) / np.sqrt(goals)) if goals > 1 \
+            else None
 
     def to_json(self) -> dict:
-        return {"per_object": {"sphere": self.auc}, "curve": [{"force": 0.0, "success": 0.5}]}
+        return {"per_object": {"sphere": self.auc}, "curve": [{"force": 0.0, "success": 0.5}],
+                "auc_se": self.auc_se}
 
 
-def _fake_evaluate(design: dict, policy: str, goals: int, seed: int) -> _FakeEval:
+DROP: dict[str, float] = {}
+"""Design name -> how much lower its true M is than its screened M: what an evaluation of
+DROP_AT goals or more shows (screens here run 1 goal, tiny confirmations 2)."""
+DROP_AT = 4
+CONFIRMING: list[str] = []
+"""Names of the designs whose confirmation (an evaluation given should_stop) started."""
+
+
+def _fake_evaluate(design: dict, policy: str, goals: int, seed: int,
+                   should_stop=None) -> _FakeEval:
+    from studio.search.chain import EvaluationCut
+
     assert Path(policy).is_file()
-    return _FakeEval(_fake_auc(HandDesign.from_json(design).normalized()))
+    d = HandDesign.from_json(design)
+    if should_stop is not None:
+        CONFIRMING.append(d.name)
+        if should_stop():
+            raise EvaluationCut("evaluation stopped on request")
+    drop = DROP.get(d.name, 0.0) if goals >= DROP_AT else 0.0
+    return _FakeEval(_fake_auc(d.normalized()) - drop, goals, seed)
 
 
 def _fake_transfer(source, source_policy, target, out_dir, config, *, progress_fn=None,
@@ -264,6 +288,189 @@ def test_a_stone_cut_short_by_a_stop_is_done_again_on_resume(tmp_path, seed_poli
     assert s["pool_size"] == 2 and s["designs_evaluated"] == 4
 
 
+# ---- confirmed scores ----------------------------------------------------------------------
+CONFIRM = {**FAKE, "confirm_top": 3, "confirm_goals": DROP_AT}
+
+
+def _confirmed_top_is_sound(store: RunStore, k: int, goals: int, seed: int) -> None:
+    top = store.top(k, pool_only=True)
+    assert len(top) == k and top.confirmed.all()
+    d = store.designs()
+    done = d[d.confirmed]
+    assert (done.confirmed_goals == goals).all() and (done.confirmed_seed == seed).all()
+    assert done.confirmed_per_goal.map(len).eq(goals).all()
+    assert np.allclose(done.confirmed_per_goal.map(np.mean), done.confirmed_auc)
+    confirms = store.events().query("kind == 'confirm'")
+    assert confirms.key.is_unique and len(confirms) == len(done)  # each design once
+
+
+def test_a_screened_high_design_confirmed_lower_drops_in_the_ranking(tmp_path, seed_policies,
+                                                                   capsys):
+    from studio.commands.runs import top_json
+    from studio.search.confirm import paired_difference
+    from studio.ui.gallery import elite_markdown
+
+    # Without confirmation the pool ranks by its screened scores.
+    run_search(tmp_path / "a", _config(seed_policies, **{**CONFIRM, "confirm_top": 0}),
+               worker_fn=fake_worker)
+    with RunStore.open(tmp_path / "a") as a:
+        screened = a.top(10, pool_only=True)
+        assert not screened.confirmed.any() and a.summary()["designs_confirmed"] == 0
+    stones = screened[screened.kind == "stone"]
+    high = stones.iloc[0]  # the best screened stone: its true M is 30 points lower
+    DROP[high["name"]] = 30.0
+    try:
+        summary = run_search(tmp_path / "b", _config(seed_policies, **CONFIRM),
+                             worker_fn=fake_worker)
+    finally:
+        DROP.clear()
+    assert summary["status"] == "finished"
+    with RunStore.open(tmp_path / "b") as b:
+        _no_duplicates_and_sound(b)
+        _confirmed_top_is_sound(b, 3, DROP_AT, FAKE["seed"])
+        d = b.designs().set_index("key")
+        # confirmations change no pool membership: the GA sampled the same designs
+        assert d.index.tolist() == a_keys(tmp_path / "a")
+        row = d.loc[high["key"]]
+        assert row.confirmed and row.auc == pytest.approx(high["auc"])
+        assert row.confirmed_auc == pytest.approx(high["auc"] - 30.0) == row.score
+        assert row.in_pool  # still an elite, ranked by its confirmed score
+        top = b.top(10, pool_only=True)
+        assert high["key"] not in top.key.tolist()[:3]
+        ranked = b.pool().sort_values(["score", "id"], ascending=[False, True])
+        assert top.id.tolist() == ranked.id.tolist()[:10]
+        assert summary["best"]["confirmed"] and summary["best"]["id"] == top.id.iloc[0]
+        assert summary["best"]["score"] == pytest.approx(top.score.iloc[0])
+        assert summary["designs_confirmed"] == int(d.confirmed.sum()) > 3
+        # the snapshot (the gallery's) ranks the same way and marks each score
+        snap = b.snapshot()
+        assert [e.id for e in snap.elites[:10]] == top.id.tolist()
+        assert snap.best_auc == pytest.approx(top.score.iloc[0])
+        names = {e.id: e.name for e in snap.elites}
+        e_high = snap.elite(int(row.id))
+        assert e_high is not None and e_high.confirmed and e_high.score == row.confirmed_auc
+        text = elite_markdown(7, e_high, names)
+        assert text.startswith(f"**#7 · M {row.confirmed_auc:.1f} %** ± "
+                               f"{row.confirmed_auc_se:.1f} confirmed · design #{row.id}")
+        assert f"confirmed at {DROP_AT} goals; screened M {row.auc:.1f} %" in text
+        unconfirmed = next(e for e in snap.elites if not e.confirmed and e.auc is not None)
+        assert f"M {unconfirmed.auc:.1f} %** screened · " in elite_markdown(9, unconfirmed, names)
+        # `studio runs top` (text and JSON) ranks by the score and marks it
+        rows = top_json(b, 10, pool_only=True)
+        assert [r["id"] for r in rows] == top.id.tolist()
+        assert all(r["confirmed"] for r in rows[:3])
+        assert all({"score", "score_se", "confirmed", "auc", "auc_se"} <= set(r) for r in rows)
+        # two confirmed designs compare paired (the same episodes): B - A of their M_g
+        first, second = (int(i) for i in top.id.iloc[:2])
+        pd_ = paired_difference(b, first, second)
+        assert pd_["diff"] == pytest.approx(d.set_index("id").loc[second, "confirmed_auc"]
+                                            - d.set_index("id").loc[first, "confirmed_auc"],
+                                            abs=1e-4)
+        assert pd_["diff_se"] == pytest.approx(0.0, abs=1e-9)  # the same spread of M_g
+        assert (pd_["goals"], pd_["seed"]) == (DROP_AT, FAKE["seed"])
+        never = int(d[~d.confirmed].id.iloc[0])
+        with pytest.raises(SearchError, match=f"design #{never} has no confirmed score"):
+            paired_difference(b, first, never)
+    assert main(["runs", "top", str(tmp_path / "b"), "-k", "5", "--pool"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 5 and all(" % confirmed  pool" in line for line in lines[:3])
+    assert main(["runs", "show", str(tmp_path / "b")]) == 0
+    out = capsys.readouterr().out
+    best = next(line for line in out.splitlines() if "best: design #" in line)
+    assert f"best: design #{summary['best']['id']} M " in best and " % confirmed" in best
+    assert f"confirmed {summary['designs_confirmed']}" in out
+
+
+def a_keys(run: Path) -> list[str]:
+    with RunStore.open(run) as store:
+        return store.designs().key.tolist()
+
+
+def test_a_stop_mid_confirmation_is_confirmed_again_on_resume(tmp_path, seed_policies):
+    config = _config(seed_policies, **CONFIRM)
+    run_search(tmp_path / "a", config, worker_fn=fake_worker)
+    CONFIRMING.clear()
+    # stop the run as its third confirmation starts: it is cut, not recorded
+    s = run_search(tmp_path / "b", config, worker_fn=fake_worker,
+                   should_stop=lambda: len(CONFIRMING) >= 3)
+    cut = CONFIRMING[2]
+    assert s["status"] == "stopped"
+    with RunStore.open(tmp_path / "b") as b:
+        d = b.designs()
+        assert not d[d.name == cut].confirmed.any()
+        assert int(d.confirmed.sum()) == 2
+    CONFIRMING.clear()
+    s = run_search(tmp_path / "b", resume=True, worker_fn=fake_worker)
+    assert s["status"] == "finished"
+    assert CONFIRMING[0] == cut  # the first thing the resumed run did again
+    with RunStore.open(tmp_path / "a") as a, RunStore.open(tmp_path / "b") as b:
+        _no_duplicates_and_sound(b)
+        _confirmed_top_is_sound(b, 3, DROP_AT, FAKE["seed"])
+        da, db = a.designs(), b.designs()
+        assert da.key.tolist() == db.key.tolist()
+        assert (da.confirmed == db.confirmed).all()
+        assert np.allclose(da.score, db.score)
+        assert b.top(3, pool_only=True).id.tolist() == a.top(3, pool_only=True).id.tolist()
+
+
+def test_a_run_is_complete_only_when_its_top_k_is_confirmed(tmp_path, seed_policies):
+    # a finished run without confirmations, whose config then asks for them
+    run = tmp_path / "run"
+    run_search(run, _config(seed_policies, **{**CONFIRM, "N": 2, "confirm_top": 0}),
+               worker_fn=fake_worker)
+    with RunStore.open(run) as store:
+        store.set_meta(config={**store.meta("config"), "confirm_top": 3})
+    # every candidate has ended, but a stop during the first confirmation leaves it stopped
+    CONFIRMING.clear()
+    s = run_search(run, resume=True, worker_fn=fake_worker,
+                   should_stop=lambda: len(CONFIRMING) >= 1)
+    assert s["status"] == "stopped" and s["designs_confirmed"] == 0
+    assert s["candidates"]["running"] == 0
+    # confirmations that keep failing as if their worker died fail the run, past the retries
+    def no_confirmations(task, emit, should_stop):
+        if task.key.startswith("confirm:"):
+            raise RuntimeError("worker lost")
+        fake_worker(task, emit, should_stop)
+
+    with pytest.raises(SearchError, match=r"confirming design #\d+ failed: RuntimeError: "
+                                          r"worker lost"):
+        run_search(run, resume=True, worker_fn=no_confirmations)
+    with RunStore.open(run) as store:
+        assert store.summary()["status"] == "failed"
+        retries = store.events().query("kind == 'retry'").message.tolist()
+        assert retries[-1].startswith("confirm:") and retries[-1].endswith("try 3 of 3")
+    s = run_search(run, resume=True, worker_fn=fake_worker)
+    assert s["status"] == "finished"
+    with RunStore.open(run) as store:
+        _confirmed_top_is_sound(store, 3, DROP_AT, FAKE["seed"])
+
+
+def test_a_run_of_an_old_store_resumes_migrated_and_confirms_its_top_k(tmp_path,
+                                                                       seed_policies):
+    from fault_helpers import as_version_1
+
+    from studio.search.config import SearchConfig
+    from studio.task.metric import DEFAULT_GOALS
+
+    run = tmp_path / "run"
+    run_search(run, _config(seed_policies, **{**CONFIRM, "confirm_top": 0}),
+               worker_fn=fake_worker)
+    with RunStore.open(run) as store:  # its config as an older studio stored it
+        old = {k: v for k, v in store.meta("config").items() if not k.startswith("confirm_")}
+        store.set_meta(config=old)
+        keys = store.designs().key.tolist()
+    as_version_1(run)
+    s = run_search(run, resume=True, worker_fn=fake_worker)
+    assert s["status"] == "finished"
+    with RunStore.open(run) as store:
+        assert store.meta("schema_version") == 2
+        assert store.designs().key.tolist() == keys  # nothing new sampled, nothing lost
+        _no_duplicates_and_sound(store)
+        # the defaults of a config without the fields: the top 10 at the reporting goals
+        assert (SearchConfig().confirm_top, SearchConfig().confirm_goals) == (10, DEFAULT_GOALS)
+        _confirmed_top_is_sound(store, 10, DEFAULT_GOALS, FAKE["seed"])
+
+
 def test_local_worker_processes(tmp_path, seed_policies):
     config = _config(seed_policies, **{**FAKE, "N": 3}, executor="local", workers=2)
     s = run_search(tmp_path / "run", config, worker_fn=fake_worker)
@@ -315,6 +522,29 @@ def test_tiny_search_end_to_end_in_process(tmp_path, seed_policies):
         assert [p["force"] for p in stone.curve] == pytest.approx(np.linspace(0, 1, 11).tolist())
         assert d.loc[d.kind == "seed", "auc"].tolist() == [0.0, 0.0]
         assert np.allclose(stone.vector, store.candidates().vector.iloc[0])
+        # the tiny budget confirms the best at 2 goals, by a real evaluation
+        _confirmed_top_is_sound(store, 1, 2, 0)
+        confirmed = d[d.confirmed].iloc[0]
+        assert confirmed.confirmed_auc == 0.0 and confirmed.confirmed_per_goal == [0.0, 0.0]
+        assert set(confirmed.confirmed_per_object) == set(stone.per_object)
+        assert len(confirmed.confirmed_curve) == 11
+
+
+def test_a_real_confirmation_cut_by_a_stop_reports_nothing(seed_policies):
+    from studio.search.chain import ConfirmTask
+
+    design = PRESETS["v5"].to_json()
+    task = ConfirmTask(7, design, seed_policies["v5"], sha256_file(seed_policies["v5"]), 2, 5)
+    assert task.key == "confirm:7"
+    polls = {"n": 0}
+
+    def stop_soon() -> bool:
+        polls["n"] += 1
+        return polls["n"] > 3  # a few control steps in
+
+    out: list = []
+    run_task(task, out.append, stop_soon)
+    assert out == [] and polls["n"] == 4  # cut at once, not reported
 
 
 def test_a_run_records_its_metric_and_one_of_another_metric_is_not_resumed(tmp_path,

@@ -15,9 +15,15 @@ resumed run samples the same next candidate. With one worker the loop is Algorit
 exactly; with several, candidate i+1 is sampled from the pool as it stands while earlier
 chains still run (an asynchronous GA).
 
+Confirmation (confirm.py): whenever the pool's top `confirm_top` by ranking score holds a
+design without a confirmed score, a task re-scores it at `confirm_goals` (ahead of new
+candidates); the run is complete only when its top K is confirmed. Confirmations change no
+pool membership, so the GA samples what it would without them.
+
 Stopping (`should_stop`): no new candidate; running chains end at the next stone boundary
-(a stone whose fine-tuning was cut is dropped and done again on resume); the run is marked
-stopped. Resuming continues each unfinished chain from its last recorded stone.
+(a stone whose fine-tuning was cut is dropped and done again on resume), a running
+confirmation is cut and done again on resume; the run is marked stopped. Resuming continues
+each unfinished chain from its last recorded stone.
 """
 
 from __future__ import annotations
@@ -37,11 +43,12 @@ from studio.design import Fingertip, HandDesign
 from studio.errors import SearchError
 from studio.geometry.interference import interference
 from studio.progress import Progress, ProgressFn
-from studio.search.chain import ChainTask, SeedTask, Task, run_task
+from studio.search.chain import ChainTask, ConfirmTask, SeedTask, Task, run_task
 from studio.search.config import SearchConfig, config_from_json
+from studio.search.confirm import unconfirmed_top
 from studio.search.executors import Executor, WorkerFn, make_executor
 from studio.search.lock import run_lock
-from studio.search.messages import Message, SeedScored, StoneDone, TaskDone
+from studio.search.messages import Confirmed, Message, SeedScored, StoneDone, TaskDone
 from studio.search.operators import propose
 from studio.search.pool import check_metric_version, create_run, design_json
 from studio.search.snapshot import ENDED
@@ -64,7 +71,8 @@ def run_search(run_dir: str | Path, config: SearchConfig | None = None, *, resum
       config: the search config of a new run (default: the standard budget).
       resume: continue the run in `run_dir` with its stored config, pool and generator.
       progress_fn: called with a `Progress` in candidates after every committed result
-        (metrics `search/designs_evaluated`, `search/pool_size`, `search/best_auc`).
+        (metrics `search/designs_evaluated`, `search/pool_size`, `search/best_auc`: the
+        best ranking score, confirmed M where there is one).
       should_stop: polled between results; True stops the run at a stone boundary.
       executor, workers, address: override the config's executor for this process only.
       worker_fn: what runs a task (tests pass a stand-in for the simulation).
@@ -144,7 +152,8 @@ class _Search:
                     self.stopping = True
                     self.store.add_event("run", "stop requested: finishing the running stones")
                 while not self.stopping and len(self.active) < executor.slots:
-                    task = self.pending.popleft() if self.pending else self._sample()
+                    task = self.pending.popleft() if self.pending else (
+                        self._confirmation() or self._sample())
                     if task is None:
                         if self.next_i > self.config.N:
                             break
@@ -158,12 +167,27 @@ class _Search:
             executor.close()
 
     def complete(self) -> bool:
-        """Every candidate sampled and ended, every seed scored (when asked for)."""
+        """Every candidate sampled and ended, every seed scored (when asked for), the pool's
+        top K confirmed."""
         cands, designs = self.store.candidates(), self.store.designs()
         unscored = self.config.evaluate_seeds and bool(
             designs[designs.kind == "seed"].auc.isna().any())
         return self.next_i > self.config.N and not (cands.status == "running").any() \
-            and not unscored
+            and not unscored and unconfirmed_top(self.store, self.config.confirm_top).empty
+
+    def _confirmation(self) -> ConfirmTask | None:
+        """A task confirming the best design of the pool's top K that has no confirmed score
+        and is not being confirmed already (None: the top K is confirmed or in hand)."""
+        busy = set(self.active) | {t.key for t in self.pending}
+        for _, row in unconfirmed_top(self.store, self.config.confirm_top).iterrows():
+            if f"confirm:{int(row['id'])}" in busy:
+                continue
+            path = self._abs(row["policy"])
+            self._check_policy(path, row)
+            return ConfirmTask(int(row["id"]), design_json(row["parameters"], str(row["name"])),
+                               path, row["policy_sha256"], self.config.confirm_goals,
+                               self.config.seed)
+        return None
 
     def _sample(self) -> ChainTask | None:
         """Algorithm 1, lines 4-8, for candidate `next_i`; records it with the rng state."""
@@ -228,6 +252,11 @@ class _Search:
         if isinstance(msg, SeedScored):
             self.store.set_scores(msg.design_id, msg.scores())
             self._progress(f"seed design #{msg.design_id}: M {msg.auc:.2f} %")
+        elif isinstance(msg, Confirmed):
+            self.store.set_confirmed(msg.design_id, msg.scores())
+            se = "" if msg.auc_se is None else f" +- {msg.auc_se:.2f}"
+            self._progress(f"design #{msg.design_id} confirmed: M {msg.auc:.2f}{se} % at "
+                           f"{msg.goals} goals")
         elif isinstance(msg, StoneDone):
             self._commit_stone(msg)
         elif isinstance(msg, TaskDone):
@@ -246,7 +275,8 @@ class _Search:
             "stone": k, "source_id": int(cand["source_id"]), "parent_a": int(cand["parent_a"]),
             "parent_b": int(cand["parent_b"]), "lineage": [*prev["lineage"], int(prev["id"])],
             "vector": msg.vector, "parameters": rec.parameters, "auc": rec.auc,
-            "success_at_zero": rec.success_at_zero, "per_object": rec.per_object,
+            "auc_se": rec.auc_se, "success_at_zero": rec.success_at_zero,
+            "per_object": rec.per_object,
             "curve": rec.curve, "env_steps": rec.env_steps, "wall_s": rec.wall_s,
             "fine_tuned": rec.fine_tuned, "distance_to_target": rec.distance_to_target,
             "policy": self._rel(rec.policy), "policy_sha256": msg.policy_sha256,
@@ -260,12 +290,13 @@ class _Search:
     def _done(self, msg: TaskDone) -> None:
         task = self.active.pop(msg.key)
         error, crashed = msg.error, msg.crashed
-        if isinstance(task, SeedTask):
-            if error is None:
+        if isinstance(task, (SeedTask, ConfirmTask)):
+            if error is None:  # scored (or, when stopping, cut: done again on resume)
                 return
             if crashed and self._retry(task, error):
                 return
-            raise SearchError(f"scoring seed design #{task.design_id} failed: {error}")
+            what = "scoring seed" if isinstance(task, SeedTask) else "confirming"
+            raise SearchError(f"{what} design #{task.design_id} failed: {error}")
         cid = task.candidate_id
         if error is not None and not crashed:
             self.store.finish_candidate(cid, "failed", error)
@@ -297,7 +328,7 @@ class _Search:
         metrics = {"search/designs_evaluated": float(s["designs_evaluated"]),
                    "search/pool_size": float(s["pool_size"])}
         if s["best"] is not None:
-            metrics["search/best_auc"] = float(s["best"]["auc"])
+            metrics["search/best_auc"] = float(s["best"]["score"])
         self.progress_fn(Progress(sum(c[k] for k in ENDED), self.config.N,
                                   "candidates", metrics, message))
 

@@ -1,12 +1,13 @@
-"""Work a search sends to an executor: score a seed, or run one candidate's transfer chain.
+"""Work a search sends to an executor: score a seed, confirm a design's score, or run one
+candidate's transfer chain.
 
 A task is a frozen, picklable dataclass; `run_task` runs it in a worker (a local process, the
-run process itself, or a Ray task) and reports `SeedScored` and `StoneDone` messages
-(`studio.search.messages`) through `emit`.
+run process itself, or a Ray task) and reports `SeedScored`, `Confirmed` and `StoneDone`
+messages (`studio.search.messages`) through `emit`.
 
 Workers never touch the run store: the run process commits every message (algorithm.py).
-A stone whose fine-tuning was cut short by `should_stop` is not reported: the resumed run
-does that stone again.
+A stone whose fine-tuning was cut short by `should_stop` is not reported, nor is a
+confirmation cut short: the resumed run does it again.
 """
 
 from __future__ import annotations
@@ -16,9 +17,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from studio.search.messages import Message, SeedScored, StoneDone
+from studio.errors import StudioError
+from studio.search.messages import Confirmed, Message, SeedScored, StoneDone
 
-__all__ = ["ChainTask", "Emit", "SeedTask", "Task", "run_task"]
+__all__ = ["ChainTask", "ConfirmTask", "Emit", "EvaluationCut", "SeedTask", "Task", "run_task"]
 
 Emit = Callable[[Message], None]
 
@@ -43,6 +45,28 @@ class SeedTask:
     @property
     def key(self) -> str:
         return f"seed:{self.design_id}"
+
+
+@dataclass(frozen=True)
+class ConfirmTask:
+    """Re-score one pool design at the reporting goal count with the run's seed."""
+
+    design_id: int
+    """designs.id."""
+    design: dict[str, Any]
+    """The design JSON."""
+    policy: str
+    """Its policy file (absolute)."""
+    policy_sha256: str
+    """Hash the file must have (checked before loading)."""
+    goals: int
+    """Goals per instance and force level (SearchConfig.confirm_goals)."""
+    seed: int
+    """Episode seed, the same for every design of the run (paired scores)."""
+
+    @property
+    def key(self) -> str:
+        return f"confirm:{self.design_id}"
 
 
 @dataclass(frozen=True)
@@ -71,7 +95,11 @@ class ChainTask:
         return f"chain:{self.candidate_id}"
 
 
-Task = SeedTask | ChainTask
+Task = SeedTask | ConfirmTask | ChainTask
+
+
+class EvaluationCut(StudioError):
+    """An evaluation stopped by `should_stop` before its end (nothing is reported)."""
 
 
 def run_task(task: Task, emit: Emit, should_stop: Callable[[], bool]) -> None:
@@ -80,6 +108,15 @@ def run_task(task: Task, emit: Emit, should_stop: Callable[[], bool]) -> None:
         _check(task.policy, task.policy_sha256)
         ev = _evaluate(task.design, task.policy, task.eval_goals, task.seed)
         emit(SeedScored(task.design_id, **_scores(ev)))
+        return
+    if isinstance(task, ConfirmTask):
+        _check(task.policy, task.policy_sha256)
+        try:
+            ev = _evaluate(task.design, task.policy, task.goals, task.seed, should_stop)
+        except EvaluationCut:
+            return  # the run is stopping: the resumed run confirms the design again
+        emit(Confirmed(task.design_id, goals=int(ev.goals), seed=int(ev.seed),
+                       per_goal=[float(v) for v in ev.per_goal], **_scores(ev)))
         return
     _run_chain(task, emit, should_stop)
 
@@ -114,17 +151,27 @@ def _check(policy: str, sha: str) -> None:
     verify_policy_file(policy, sha, hint="it cannot be a transfer source")
 
 
-def _evaluate(design: dict[str, Any], policy: str, goals: int, seed: int) -> Any:
+def _evaluate(design: dict[str, Any], policy: str, goals: int, seed: int,
+              should_stop: Callable[[], bool] | None = None) -> Any:
+    """The design's Evaluation; `should_stop` (polled every control step) cuts it short
+    with EvaluationCut."""
     from studio.design import HandDesign
     from studio.policies.checkpoint import load_policy
+    from studio.progress import Progress
     from studio.task.env import Task as SimTask
     from studio.task.metric import evaluate
 
+    def poll(_: Progress) -> None:
+        if should_stop is not None and should_stop():
+            raise EvaluationCut("evaluation stopped on request")
+
     task = SimTask.for_design(HandDesign.from_json(design))
-    return evaluate(task, load_policy(policy, task), goals=goals, seed=seed)
+    return evaluate(task, load_policy(policy, task), goals=goals, seed=seed,
+                    progress_fn=None if should_stop is None else poll)
 
 
 def _scores(ev: Any) -> dict[str, Any]:
     doc = ev.to_json()
-    return {"auc": float(ev.auc), "success_at_zero": float(ev.success_at_zero),
-            "per_object": doc["per_object"], "curve": doc["curve"], "wall_s": float(ev.wall_s)}
+    return {"auc": float(ev.auc), "auc_se": doc["auc_se"],
+            "success_at_zero": float(ev.success_at_zero), "per_object": doc["per_object"],
+            "curve": doc["curve"], "wall_s": float(ev.wall_s)}

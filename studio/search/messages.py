@@ -11,7 +11,7 @@ from typing import Any
 
 from studio.search.transfer import StoneRecord
 
-__all__ = ["Message", "SeedScored", "StoneDone", "TaskDone"]
+__all__ = ["Confirmed", "Message", "SeedScored", "StoneDone", "TaskDone"]
 
 
 @dataclass(frozen=True)
@@ -30,9 +30,41 @@ class SeedScored:
     """S(F) points."""
     wall_s: float = 0.0
     """Evaluation time [s]."""
+    auc_se: float | None = None
+    """Standard error of M over goals [%] (None at one goal)."""
 
     def scores(self) -> dict[str, Any]:
         """The store's score columns."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Confirmed:
+    """A design re-scored at the reporting goal count (its confirmed score)."""
+
+    design_id: int
+    """designs.id."""
+    auc: float
+    """M [%]."""
+    success_at_zero: float
+    """S(0)."""
+    goals: int
+    """Goals per instance and force level."""
+    seed: int
+    """Episode seed (the run's: every design sees the same episodes)."""
+    per_goal: list[float]
+    """M of each goal index [%], [goals] (their mean is `auc`)."""
+    auc_se: float | None = None
+    """Standard error of M over goals [%]."""
+    per_object: dict[str, float] = field(default_factory=dict)
+    """M per object [%]."""
+    curve: list[dict[str, float]] = field(default_factory=list)
+    """S(F) points."""
+    wall_s: float = 0.0
+    """Evaluation time [s]."""
+
+    def scores(self) -> dict[str, Any]:
+        """The fields `RunStore.set_confirmed` takes."""
         return asdict(self)
 
 
@@ -59,7 +91,7 @@ class TaskDone:
     """The end of a task."""
 
     key: str
-    """The task's key (`seed:<id>` or `chain:<id>`)."""
+    """The task's key (`seed:<id>`, `confirm:<id>` or `chain:<id>`)."""
     stopped: bool
     """Whether the run was stopping when the task ended."""
     error: str | None = None
@@ -69,4 +101,4 @@ class TaskDone:
     StudioError, which would fail again."""
 
 
-Message = SeedScored | StoneDone | TaskDone
+Message = SeedScored | Confirmed | StoneDone | TaskDone

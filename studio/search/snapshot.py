@@ -24,7 +24,9 @@ __all__ = ["SNAPSHOT_COLUMNS", "Elite", "Progress", "RunSnapshot", "build_snapsh
 
 SNAPSHOT_COLUMNS = ("id", "key", "kind", "name", "candidate_id", "stone", "source_id", "lineage",
                     "auc", "success_at_zero", "per_object", "env_steps", "fine_tuned", "in_pool",
-                    "parameters", "policy", "policy_sha256", "vector")
+                    "parameters", "policy", "policy_sha256", "vector", "auc_se",
+                    "confirmed_auc", "confirmed_auc_se", "confirmed_success_at_zero",
+                    "confirmed_per_object", "confirmed_goals")
 """Columns of `designs` a snapshot reads, in the order `build_snapshot` takes its rows."""
 
 
@@ -47,11 +49,11 @@ class Elite:
     lineage: tuple[int, ...]
     """Designs whose policies it descends from, root first."""
     auc: float | None
-    """M [%]; None for a seed not scored yet."""
+    """Screened M [%] (at the run's `eval_goals`); None for a seed not scored yet."""
     success_at_zero: float | None
-    """S(0), success rate without external force."""
+    """Screened S(0), success rate without external force."""
     per_object: dict[str, float]
-    """M per object [%]."""
+    """Screened M per object [%]."""
     parameters: dict[str, Any]
     """Every design parameter by name (`HandDesign.parameters()`)."""
     policy: str
@@ -64,6 +66,33 @@ class Elite:
     """sha256 the run recorded for its policy file."""
     vector: tuple[float, ...] = ()
     """Its normalized design vector."""
+    auc_se: float | None = None
+    """Standard error of the screened M [%] (None: one goal, or a store before SEs)."""
+    confirmed_auc: float | None = None
+    """Confirmed M [%] (re-scored at `confirmed_goals`); None: not confirmed."""
+    confirmed_auc_se: float | None = None
+    """Standard error of the confirmed M [%]."""
+    confirmed_success_at_zero: float | None = None
+    """Confirmed S(0)."""
+    confirmed_per_object: dict[str, float] = field(default_factory=dict)
+    """Confirmed M per object [%]."""
+    confirmed_goals: int | None = None
+    """Goals per instance and force level of the confirmation."""
+
+    @property
+    def confirmed(self) -> bool:
+        """Whether the design has a confirmed score."""
+        return self.confirmed_auc is not None
+
+    @property
+    def score(self) -> float | None:
+        """The ranking score: the confirmed M where there is one, else the screened M [%]."""
+        return self.confirmed_auc if self.confirmed else self.auc
+
+    @property
+    def score_se(self) -> float | None:
+        """Standard error of `score` [%] (None where unknown)."""
+        return self.confirmed_auc_se if self.confirmed else self.auc_se
 
     def design(self, run: str = "") -> HandDesign:
         """The design, named after the run and the row (`RUN-d<id>-<name>`)."""
@@ -72,8 +101,8 @@ class Elite:
 
     @property
     def label(self) -> str:
-        """Short text naming it in menus: `#id name (M %)`."""
-        m = "unscored" if self.auc is None else f"M {self.auc:.1f} %"
+        """Short text naming it in menus: `#id name (M %)`, M the ranking score."""
+        m = "unscored" if self.score is None else f"M {self.score:.1f} %"
         return f"#{self.id} {self.name} ({m})"
 
 
@@ -84,9 +113,10 @@ class Progress:
     evaluated: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Designs evaluated so far, 1..n (n,)."""
     best: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    """Best M of every design scored so far [%] (n,)."""
+    """Best ranking score (confirmed M where there is one) of the designs scored so far [%]
+    (n,)."""
     median: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    """Median M of the scored elite pool so far [%] (n,)."""
+    """Median ranking score of the scored elite pool so far [%] (n,)."""
     pool: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Pool size so far (n,)."""
     env_steps: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -117,13 +147,14 @@ class RunSnapshot:
     pool_size: int = 0
     """Designs in the elite pool."""
     best_auc: float | None = None
-    """Best M so far [%]."""
+    """Best ranking score so far (confirmed M where there is one, else screened) [%]."""
     env_steps: int = 0
     """Environment steps spent fine-tuning, all designs."""
     updated_at: float | None = None
     """Last write of the run's meta [s since the epoch]."""
     elites: tuple[Elite, ...] = ()
-    """The elite pool ranked by M, best first (ties: the earlier); unscored seeds last."""
+    """The elite pool ranked by ranking score (`Elite.score`), best first (ties: the
+    earlier); unscored seeds last."""
     progress: Progress = field(default_factory=Progress)
     """History for the progress plots."""
     events: tuple[str, ...] = ()
@@ -164,21 +195,23 @@ def build_snapshot(run_dir: Path, name: str | None, meta: dict[str, Any],
     elites, scored_auc, scored_pool, scored_steps = [], [], [], []
     steps_total = 0
     for (rid, _key, kind, dname, cid, stone, source, lineage, auc, s0, per_object, steps,
-         tuned, in_pool, params, policy, sha, vector) in rows:
+         tuned, in_pool, params, policy, sha, vector, auc_se, c_auc, c_se, c_s0, c_per_object,
+         c_goals) in rows:
         steps_total += int(steps or 0)
         if auc is not None:
-            scored_auc.append(float(auc))
+            scored_auc.append(float(auc if c_auc is None else c_auc))  # the ranking score
             scored_pool.append(bool(in_pool))
             scored_steps.append(steps_total)
         if in_pool:
             elites.append(Elite(
                 int(rid), str(dname), str(kind), None if cid is None else int(cid), int(stone),
                 None if source is None else int(source), tuple(json.loads(lineage)),
-                None if auc is None else float(auc), None if s0 is None else float(s0),
-                json.loads(per_object) if per_object else {}, json.loads(params), str(policy),
-                int(steps or 0), bool(tuned), str(sha or ""),
-                tuple(json.loads(vector)) if vector else ()))
-    elites.sort(key=lambda e: (e.auc is None, -(e.auc or 0.0), e.id))
+                _float(auc), _float(s0), json.loads(per_object) if per_object else {},
+                json.loads(params), str(policy), int(steps or 0), bool(tuned), str(sha or ""),
+                tuple(json.loads(vector)) if vector else (), _float(auc_se), _float(c_auc),
+                _float(c_se), _float(c_s0), json.loads(c_per_object) if c_per_object else {},
+                None if c_goals is None else int(c_goals)))
+    elites.sort(key=lambda e: (e.score is None, -(e.score or 0.0), e.id))
     config = meta.get("config") or {}
     done = sum(int(by_status.get(k, 0)) for k in ENDED)
     return RunSnapshot(
@@ -190,6 +223,10 @@ def build_snapshot(run_dir: Path, name: str | None, meta: dict[str, Any],
         updated_at=meta.get("updated_at"), elites=tuple(elites),
         progress=_progress(scored_auc, scored_pool, scored_steps), events=events,
         config=config, metric_version=meta.get("metric_version"))
+
+
+def _float(v: Any) -> float | None:
+    return None if v is None else float(v)
 
 
 def _progress(auc: list[float], in_pool: list[bool], steps: list[int]) -> Progress:

@@ -100,6 +100,8 @@ class StoneRecord:
     """M of each object under the stone's final policy [%]."""
     curve: list[dict[str, float]] = field(default_factory=list)
     """S(F) of the stone's final policy: [{"force", "success"}]."""
+    auc_se: float | None = None
+    """Standard error of `auc` over goals [%] (None at one goal)."""
 
 
 def stepping_stones(source: np.ndarray, target: np.ndarray, xi: float,
@@ -159,10 +161,11 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
         policy = stone_policy
         passed = passes_q(ev.auc, config.q)
         failed = 0 if passed else failed + 1
+        doc = ev.to_json()
         rec = StoneRecord(k, design.parameters(), float(np.linalg.norm(target.normalized() - unit)),
                           float(ev.auc), float(ev.success_at_zero), tuned, passed, int(steps),
                           time.perf_counter() - t0, str(stone_policy),
-                          dict(ev.per_object), ev.to_json()["curve"])
+                          dict(ev.per_object), doc["curve"], doc["auc_se"])
         records.append(rec)
         if progress_fn is not None:
             progress_fn(Progress(k, len(stones), "stones",

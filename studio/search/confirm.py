@@ -1,0 +1,67 @@
+"""Confirmed scores: which pool designs a run re-scores before they rank in its top K, and the
+paired difference of two confirmed designs.
+
+A stone is screened at `eval_goals` goals (a small count: cheap, noisy). Before a pool design
+ranks among the best `confirm_top` (K) by ranking score, the run re-scores it at
+`confirm_goals` with its own seed, the same episodes for every design (its confirmed score).
+The ranking score is the confirmed M where there is one, else the screened M; confirming a
+design can move it down (or up), which lets the next one into the top K, until the top K is
+confirmed. Each design is confirmed at most once.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from studio.errors import SearchError
+from studio.search.store import RunStore
+
+__all__ = ["paired_difference", "unconfirmed_top"]
+
+
+def unconfirmed_top(store: RunStore, k: int) -> pd.DataFrame:
+    """The designs of the pool's best `k` by ranking score without a confirmed score, best
+    first (empty when the top `k` is confirmed, or `k` is 0)."""
+    if k <= 0:
+        return store.top(0)
+    top = store.top(k, pool_only=True)
+    return top[~top.confirmed]
+
+
+def paired_difference(store: RunStore, a: int, b: int) -> dict[str, Any]:
+    """Confirmed M(B) - M(A) of designs `a` and `b` with its paired standard error.
+
+    `studio.task.metric.paired_difference`'s semantics and document (`a`, `b` and `seed` in
+    place of `episodes`):
+    both designs were confirmed with the same goals and seed, so they saw the same episodes,
+    d_g = M_g(B) - M_g(A) over goal indices g are paired and diff_se = sd(d_g) / sqrt(G).
+    """
+    from studio.task.auc import CI95_Z, mean_se
+
+    rows = {rid: store.design(rid) for rid in (a, b)}
+    for rid, row in rows.items():
+        if not row["confirmed"]:
+            raise SearchError(f"design #{rid} has no confirmed score; a paired comparison "
+                              f"needs two confirmed designs")
+    ra, rb = rows[a], rows[b]
+    same = (int(ra["confirmed_goals"]), int(ra["confirmed_seed"])) == (
+        int(rb["confirmed_goals"]), int(rb["confirmed_seed"]))
+    if not same:
+        raise SearchError(f"designs #{a} and #{b} were confirmed on other episodes (goals "
+                          f"{ra['confirmed_goals']} vs {rb['confirmed_goals']}, seed "
+                          f"{ra['confirmed_seed']} vs {rb['confirmed_seed']}); they cannot "
+                          f"be compared paired")
+    d = (np.asarray(rb["confirmed_per_goal"], dtype=float)
+         - np.asarray(ra["confirmed_per_goal"], dtype=float))  # (G,)
+    diff, se = mean_se(d)
+    finite = math.isfinite(se)
+    return {"a": int(a), "b": int(b), "auc_a": round(float(ra["confirmed_auc"]), 4),
+            "auc_b": round(float(rb["confirmed_auc"]), 4), "diff": round(diff, 4),
+            "diff_se": round(se, 4) if finite else None,
+            "diff_ci95": ([round(diff - CI95_Z * se, 4), round(diff + CI95_Z * se, 4)]
+                          if finite else None),
+            "goals": int(ra["confirmed_goals"]), "seed": int(ra["confirmed_seed"])}
