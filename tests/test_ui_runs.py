@@ -152,6 +152,25 @@ def test_gallery_of_a_500_design_store_shows_the_best_and_follows_commits(big_ru
             wait_until(lambda: panel.progress.points == 501, 5, "the progress plots")
             evaluated, best, median = panel.progress.auc.data
             assert len(evaluated) == 501 and best[-1] == 99.5
+            # its confirmation scores it far lower: it leaves the cards, and the best design
+            # confirmed at its screened M reads "confirmed" with its SE
+            first = top.iloc[0]
+            with RunStore.open(big_run) as store:
+                store.set_confirmed(rid, {"auc": 10.0, "auc_se": 0.8, "success_at_zero": 0.2,
+                                          "per_goal": [9.0, 11.0], "goals": 2, "seed": 0})
+                store.set_confirmed(int(first.id), {
+                    "auc": float(first.auc), "auc_se": 1.25, "success_at_zero": 0.5,
+                    "per_object": {"ring": 77.0}, "per_goal": [first.auc - 1, first.auc + 1],
+                    "goals": 2, "seed": 0})
+            page.get_by_text(f"#1 · M {first.auc:.1f} % ± 1.2 confirmed · design "
+                             f"#{first.id}", exact=False).first.wait_for(timeout=10000)
+            page.get_by_text("per object M [%]: ring 77", exact=False).first.wait_for(
+                timeout=10000)
+            assert [e.id for e in panel.gallery.shown] == top.id.tolist()
+            assert "screened" in panel.gallery._cards[1].content
+            assert "2 confirmed;" in panel.gallery.header.content
+            wait_until(lambda: panel.progress.auc.data[1][-1] == first.auc, 5,
+                       "the progress plots by the ranking score")
     finally:
         studio.stop()
 

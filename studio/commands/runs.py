@@ -97,7 +97,7 @@ def _run(args: argparse.Namespace) -> int:
             for r in [] if args.json else rows:
                 where = "seed" if r["candidate_id"] is None else \
                     f"candidate {r['candidate_id']} stone {r['stones']}"
-                print(f"#{r['id']:<5} M {r['auc']:6.2f} %  {'pool' if r['in_pool'] else '    '}"
+                print(f"#{r['id']:<5} {_score_text(r)}  {'pool' if r['in_pool'] else '    '}"
                       f"  {where}, from #{r['source_id']}")
         else:
             _export(store, args.top, args.format, args.out)
@@ -105,10 +105,14 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def top_json(store: Any, k: int, pool_only: bool = False) -> list[dict[str, Any]]:
-    """The document `studio runs top --json` prints: best first."""
+    """The document `studio runs top --json` prints: best first by `score` (the confirmed M
+    where there is one, else the screened `auc`), with `score_se` and `confirmed`."""
     out = []
     for r in store.top(k, pool_only).to_dict("records"):
-        out.append({"id": int(r["id"]), "auc": float(r["auc"]), "parameters": r["parameters"],
+        out.append({"id": int(r["id"]), "score": float(r["score"]),
+                    "score_se": _float(r["score_se"]), "confirmed": bool(r["confirmed"]),
+                    "confirmed_goals": _int(r["confirmed_goals"]), "auc": float(r["auc"]),
+                    "auc_se": _float(r["auc_se"]), "parameters": r["parameters"],
                     "source_id": _int(r["source_id"]), "stones": int(r["stone"]),
                     "in_pool": bool(r["in_pool"]), "candidate_id": _int(r["candidate_id"]),
                     "lineage": r["lineage"], "per_object": r["per_object"],
@@ -143,7 +147,7 @@ def _list_row(folder: Path) -> dict[str, Any]:
             "candidates_done": c["done"] + c["abandoned"] + c["failed"] + c["infeasible"],
             "N": c["total"],
             "designs_evaluated": s["designs_evaluated"], "pool_size": s["pool_size"],
-            "best_auc": None if s["best"] is None else s["best"]["auc"],
+            "best_auc": None if s["best"] is None else s["best"]["score"],
             "updated_at": s["updated_at"]}
 
 
@@ -153,13 +157,15 @@ def _print_show(s: dict[str, Any], events: Any) -> None:
     print(f"  candidates {c['sampled']}/{c['total']} sampled: done {c['done']}, abandoned "
           f"{c['abandoned']}, failed {c['failed']}, infeasible {c['infeasible']}, "
           f"running {c['running']}")
-    print(f"  designs evaluated {s['designs_evaluated']}, pool {s['pool_size']}")
+    print(f"  designs evaluated {s['designs_evaluated']}, pool {s['pool_size']}, confirmed "
+          f"{s['designs_confirmed']}")
     if s["best"] is not None:
         b = s["best"]
-        print(f"  best: design #{b['id']} M {b['auc']:.2f} %"
+        print(f"  best: design #{b['id']} {_score_text(b)}"
               + ("" if b["candidate_id"] is None else
                  f" (candidate {b['candidate_id']} stone {b['stone']})"))
-    print("  seeds: " + ", ".join(f"#{x['id']} {x['name']} M {_m(x['auc'])}"
+    print("  seeds: " + ", ".join(f"#{x['id']} {x['name']} M {_m(x['score'])}"
+                                  + (" confirmed" if x["confirmed"] else "")
                                   for x in s["seeds"]))
     for e in events.itertuples():
         print(f"  {_when(e.time)}  {e.message}")
@@ -196,6 +202,18 @@ def _export(store: Any, k: int, fmt: str, out: Path) -> None:
 
 # What a design folder of `runs export` holds (a previous export of it may be replaced).
 _EXPORT_NAMES = frozenset({"design.json", "parts", "hand.3mf", "hand.xml", "scene.xml"})
+
+
+def _score_text(r: dict[str, Any]) -> str:
+    """`M 31.20 +- 1.10 % confirmed` (or `screened`; no +- where the SE is unknown)."""
+    se = "" if r["score_se"] is None else f" +- {r['score_se']:4.2f}"
+    return f"M {r['score']:6.2f}{se} % {'confirmed' if r['confirmed'] else 'screened '}"
+
+
+def _float(v: Any) -> float | None:
+    import pandas as pd
+
+    return None if v is None or pd.isna(v) else float(v)
 
 
 def _int(v: Any) -> int | None:

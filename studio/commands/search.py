@@ -86,7 +86,8 @@ def _run(args: argparse.Namespace) -> int:
     line = (f"run {args.run_dir} {summary['status']}: {summary['designs_evaluated']} designs "
             f"evaluated, pool {summary['pool_size']}")
     if best is not None:
-        line += f", best M {best['auc']:.2f} % (design #{best['id']})"
+        line += (f", best M {best['score']:.2f} % "
+                 f"{'confirmed' if best['confirmed'] else 'screened'} (design #{best['id']})")
     print(line, file=sys.stderr)
     if args.json:
         print(json.dumps(summary, indent=2))

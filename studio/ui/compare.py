@@ -41,8 +41,8 @@ def parameter_differences(a: Elite, b: Elite) -> tuple[str, str]:
             span = float(spec.max or 1.0) - float(spec.min or 0.0)
             rows.append((abs(d) / span, f"| {name} [{spec.unit}] | {float(va):.1f} | "
                                         f"{float(vb):.1f} | {d:+.1f} |"))
-    ma = "unscored" if a.auc is None else f"{a.auc:.1f} %"
-    mb = "unscored" if b.auc is None else f"{b.auc:.1f} %"
+    ma = "unscored" if a.score is None else f"{a.score:.1f} %"
+    mb = "unscored" if b.score is None else f"{b.score:.1f} %"
     head = (f"**A** #{a.id} {md_escape(a.name, code=True)} M {ma} · **B** #{b.id} "
             f"{md_escape(b.name, code=True)} M {mb}; "
             f"{len(rows)} of {len(_SPEC)} parameters differ (table below).")
@@ -180,7 +180,7 @@ class Compare:
             return
         sides = []
         for label, e in (("A", a), ("B", b)):
-            m = "unscored" if e.auc is None else f"M {e.auc:.1f} %"
+            m = "unscored" if e.score is None else f"M {e.score:.1f} %"
             sides.append(Side(label, f"#{e.id} {e.name} ({m})", e.design(snap.name),
                               str(snap.run_dir / e.policy)))
         instance = next(i for i in INSTANCES if instance_label(i) == self.instance.value)

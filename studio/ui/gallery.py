@@ -1,5 +1,8 @@
 """The gallery tab: a run's elite pool ranked by M, one card per design, updated in place.
 
+Ranked by the confirmed M where there is one, else the screened M (docs/search.md); each
+card shows M +- SE marked `confirmed` or `screened`.
+
 A card is a thumbnail, M with the per-object scores and the lineage, and one row of
 buttons: load into the editor, set as design A or B of the comparison, export. The tab keeps
 a fixed set of cards and rewrites only those whose design or text changed, so a run with
@@ -21,7 +24,7 @@ from studio.ui.actions import guarded
 from studio.ui.markup import md_escape
 from studio.ui.thumbnails import THUMB_SIZE, design_hash
 
-__all__ = ["ACTIONS", "SHOW_TOP", "Gallery", "elite_markdown"]
+__all__ = ["ACTIONS", "SHOW_TOP", "Gallery", "elite_markdown", "score_mark"]
 
 SHOW_TOP = ("6", "12", "24")
 """How many of the best elites the gallery shows."""
@@ -31,14 +34,24 @@ EXPORT_KINDS = {"STL": "stl", "3MF": "3mf", "MJCF": "mjcf"}
 _PLACEHOLDER = np.full((THUMB_SIZE[1], THUMB_SIZE[0], 3), 232, dtype=np.uint8)
 
 
+def score_mark(elite: Elite) -> str:
+    """`± SE confirmed` or `± SE screened` after M (no ± where the SE is unknown)."""
+    se = "" if elite.score_se is None else f"± {elite.score_se:.1f} "
+    return se + ("confirmed" if elite.confirmed else "screened")
+
+
 def elite_markdown(rank: int, elite: Elite, names: dict[int, str]) -> str:
-    """A card's text: rank, M, S(0), per-object M, lineage (source and stones)."""
-    m = "not scored yet" if elite.auc is None else f"M {elite.auc:.1f} %"
-    head = f"**#{rank} · {m}** · design #{elite.id} {md_escape(elite.name, code=True)}"
-    if elite.success_at_zero is not None:
-        head += f" · S(0) {elite.success_at_zero:.2f}"
+    """A card's text: rank, M ± SE (confirmed or screened), S(0), per-object M, lineage
+    (source and stones); S(0) and per-object M are the confirmation's where there is one."""
+    m = "not scored yet" if elite.score is None else f"M {elite.score:.1f} %"
+    mark = "" if elite.score is None else f" {score_mark(elite)}"
+    head = f"**#{rank} · {m}**{mark} · design #{elite.id} {md_escape(elite.name, code=True)}"
+    s0 = elite.confirmed_success_at_zero if elite.confirmed else elite.success_at_zero
+    if s0 is not None:
+        head += f" · S(0) {s0:.2f}"
+    per_object = elite.confirmed_per_object if elite.confirmed else elite.per_object
     objects = " · ".join(f"{k} {v:.0f}" for k, v in
-                         sorted(elite.per_object.items(), key=lambda kv: -kv[1]))
+                         sorted(per_object.items(), key=lambda kv: -kv[1]))
     if elite.kind == "seed":
         origin = "seed design of the run"
     else:
@@ -50,7 +63,9 @@ def elite_markdown(rank: int, elite: Elite, names: dict[int, str]) -> str:
         chain = " → ".join(f"#{i}" for i in (*elite.lineage, elite.id))
         cand = "" if elite.candidate_id is None else f" of candidate {elite.candidate_id}"
         origin = f"{source}{stones}{cand} ({tuned}); {chain}"
-    lines = [head, f"per object M [%]: {objects}" if objects else "", origin]
+    confirmation = "" if not elite.confirmed or elite.auc is None else (
+        f"confirmed at {elite.confirmed_goals} goals; screened M {elite.auc:.1f} %")
+    lines = [head, f"per object M [%]: {objects}" if objects else "", confirmation, origin]
     return "\n\n".join(line for line in lines if line)
 
 
@@ -112,9 +127,11 @@ class Gallery:
             else:
                 elites = snap.elites[:int(self.show_top.value)]
                 scored = sum(e.auc is not None for e in snap.elites)
+                confirmed = sum(e.confirmed for e in snap.elites)
                 header = (f"Run **{md_escape(snap.name)}** ({snap.status}): "
                           f"{snap.pool_size} elites, "
-                          f"{scored} scored; the best {len(elites)} by M (AUC of S(F)).")
+                          f"{scored} scored, {confirmed} confirmed; the best {len(elites)} by "
+                          f"M (AUC of S(F)), confirmed where marked.")
                 if snap.metric_version != current_metric_version():
                     old = (snap.metric_version or "grasp-v1").split(":")[0]
                     header += (f" **Scored under an older metric ({md_escape(old)}): not "

@@ -66,17 +66,17 @@ def run_policies(runs: Mapping[str, RunSnapshot], design: HandDesign,
     x = design.normalized()
     for name in sorted(runs):
         snap = runs[name]
-        pool = sorted((e for e in snap.elites if e.id in snap.verified and e.auc is not None
+        pool = sorted((e for e in snap.elites if e.id in snap.verified and e.score is not None
                        and len(e.vector) == x.size), key=lambda e: e.id)  # ties: the earlier
         if not pool:
             continue
         dist = [float(np.linalg.norm(np.asarray(e.vector) - x)) for e in pool]
         picks = [int(np.argmin(dist))]
-        picks += [i for i in np.argsort([-(e.auc or 0.0) for e in pool], kind="stable")[:limit]
+        picks += [i for i in np.argsort([-(e.score or 0.0) for e in pool], kind="stable")[:limit]
                   if i not in picks]
         for rank, i in enumerate(picks):
             e = pool[int(i)]
             what = "nearest elite" if rank == 0 else "elite"
-            label = f"run {snap.run_dir.name}: {what} #{e.id} (M {float(e.auc or 0.0):.1f} %)"
+            label = f"run {snap.run_dir.name}: {what} #{e.id} (M {float(e.score or 0.0):.1f} %)"
             out[label] = str(snap.run_dir / e.policy)
     return out
