@@ -29,7 +29,7 @@ from studio.search import (
     run_search,
     start_run,
 )
-from studio.search.chain import run_task
+from studio.search.chain import ChainTask, run_task
 from studio.search.messages import StoneDone
 
 
@@ -129,6 +129,10 @@ def test_tiny_search_on_ray_matches_local(ray_module, experts, tmp_path):
         assert da.success_at_zero.tolist() == db.success_at_zero.tolist()
         assert da.per_object.tolist() == db.per_object.tolist()
         assert da.curve.tolist() == db.curve.tolist()
+        # the same designs confirmed, to the same scores (the top K: tiny's 1)
+        assert da.confirmed.equals(db.confirmed) and da.confirmed.sum() >= 1
+        assert np.array_equal(da.score, db.score, equal_nan=True)
+        assert da.confirmed_per_goal.tolist() == db.confirmed_per_goal.tolist()
         assert (a.events().kind.value_counts().to_dict()
                 == b.events().kind.value_counts().to_dict())
     assert local["pool_size"] == on_ray["pool_size"]
@@ -150,7 +154,11 @@ def _wait_committed(run: Path, key: str, timeout: float = 120.0) -> None:
 
 def dies_after_its_first_stone(task, emit, should_stop):
     """run_task, but the first chain to record a stone kills its own Ray worker (SIGKILL) as
-    soon as the run process has committed that stone."""
+    soon as the run process has committed that stone (seeds and confirmations run as they
+    are)."""
+    if not isinstance(task, ChainTask):
+        run_task(task, emit, should_stop)
+        return
     run = Path(task.out_dir).parents[2]  # DIR/policies/cNNNN/fromKK
     marker = run / "killed-worker.pid"
 

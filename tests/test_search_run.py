@@ -182,7 +182,7 @@ def test_algorithm_1_with_a_stand_in_simulation(tmp_path, seed_policies):
                 assert np.allclose(chain.vector.iloc[-1], c.vector)  # the last stone is the candidate
             else:
                 assert (chain.status.iloc[-2:] == "failed").all()  # 2 failures in a row
-        assert summary["best"]["auc"] == pytest.approx(designs.auc.max())
+        assert summary["best"]["score"] == pytest.approx(designs.score.max())
 
 
 def test_infeasible_candidates_are_recorded_and_never_pooled(tmp_path, seed_policies):
@@ -636,8 +636,8 @@ def test_runs_show_and_top_json(fake_run, capsys):
     top = json.loads(capsys.readouterr().out)
     assert len(top) == 3
     assert all({"id", "auc", "parameters", "source_id", "stones", "in_pool"} <= set(r) for r in top)
-    assert [r["auc"] for r in top] == sorted((r["auc"] for r in top), reverse=True)
-    assert top[0]["auc"] == show["best"]["auc"] and top[0]["id"] == show["best"]["id"]
+    assert [r["score"] for r in top] == sorted((r["score"] for r in top), reverse=True)
+    assert top[0]["score"] == show["best"]["score"] and top[0]["id"] == show["best"]["id"]
     assert main(["runs", "list", str(fake_run.parent), "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert [(r["status"], r["N"]) for r in rows] == [("finished", 6)]

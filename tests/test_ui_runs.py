@@ -317,7 +317,7 @@ def test_launch_a_run_see_its_elites_live_load_and_export_one(launched, runs_dir
     panel = runs_panel(studio)
     shown = panel.gallery.shown
     assert any(e.name == "c1s1" for e in shown)
-    assert [e.auc for e in shown] == sorted((e.auc for e in shown), key=lambda m: -(m or -1))
+    assert [e.score for e in shown] == sorted((e.score for e in shown), key=lambda m: -(m or -1))
     wait_until(lambda: all(c.thumb is not None for c in panel.gallery._cards if c.elite),
                30, "thumbnails")
     assert any(p.suffix == ".png" for p in (folder / "thumbnails").iterdir())
@@ -472,7 +472,7 @@ def test_two_tabs_share_the_run_which_outlives_tabs_and_server(launched, runs_di
         fresh.get_by_text(status, exact=True).first.wait_for(timeout=10000)
         select_option(fresh, "run", "t1")
         tab(fresh, "Gallery")
-        fresh.get_by_text(f"#1 · M {top.auc.iloc[0]:.1f} %", exact=False).first.wait_for(
+        fresh.get_by_text(f"#1 · M {top.score.iloc[0]:.1f} %", exact=False).first.wait_for(
             timeout=10000)
         panel = runs_panel(again)
         assert [e.id for e in panel.gallery.shown[:3]] == top.id.tolist()
