@@ -37,7 +37,7 @@ def test_json_output(capsys: pytest.CaptureFixture[str]) -> None:
                             {"force": 1.0, "success": 0.0}]
     assert doc["episodes"] == 6 and doc["wall_s"] > 0
     assert doc["level"] == "grasp"
-    assert doc["metric_version"] == "grasp-v3:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s"
+    assert doc["metric_version"] == "grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s"
     assert doc["design"] == "v5" and doc["policy"] == "none"
     assert doc["auc_se"] == 0.0 and doc["auc_ci95"] == [0.0, 0.0]
     assert doc["force_onset_s"] == 3.0 and doc["ablate"] == []
@@ -49,7 +49,7 @@ def test_force_onset_and_ablation_are_recorded(capsys: pytest.CaptureFixture[str
     assert rc == 0
     doc = json.loads(out)
     assert doc["force_onset_s"] == 0.0 and doc["ablate"] == ["thumb"]
-    assert doc["metric_version"] == "grasp-v3:pos0.02,rot0.4,lift0.03,ep5s,onset0s,ablate-thumb"
+    assert doc["metric_version"] == "grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset0s,ablate-thumb"
     rc, _, err = _run(capsys, *SMALL, "--policy", "none", "--force-onset", "9")
     assert rc == 2 and "force_onset_s = 9.0; must lie in [0, episode_s = 5) s" in err
 
@@ -64,7 +64,7 @@ def test_compare_prints_the_paired_difference(capsys: pytest.CaptureFixture[str]
     assert doc["a"] == doc["b"] == "v5"
     assert doc["auc_a"] == doc["auc_b"] and doc["diff"] == 0.0 and doc["diff_se"] == 0.0
     assert doc["episodes"] == 1 * 2 * 3
-    assert doc["metric_version"].startswith("grasp-v3:")
+    assert doc["metric_version"].startswith("grasp-v2:")
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "M(B) - M(A) = +0.00 +- 0.00 points (paired SE over 3 goals" in out
@@ -75,7 +75,7 @@ def test_compare_prints_the_paired_difference(capsys: pytest.CaptureFixture[str]
 def test_text_output(capsys: pytest.CaptureFixture[str]) -> None:
     rc, out, _ = _run(capsys, *SMALL, "--policy", "none", "--level", "reorient")
     assert rc == 0
-    assert "level reorient (reorient-v3:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s)" in out
+    assert "level reorient (reorient-v2:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s)" in out
     assert "1 instances x 3 forces x 2 goals = 6 episodes" in out
     assert "M = 0.00 +- 0.00 % (SE over goals)" in out and "S(0) = 0.000" in out
     assert "per object [%]: sphere 0.0" in out

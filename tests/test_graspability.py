@@ -48,9 +48,7 @@ def test_v5_lifts_in_tendon_mode() -> None:
     assert min(rates.values()) == 1.0, rates
 
 
-# cross3d x1's chosen wrap is on a knife edge (M 17 % at the 4 ms step, 0 % at 8 ms:
-# docs/benchmarks.md); x1.25 is the cross whose grasp lifts in the one unperturbed run.
-@pytest.mark.parametrize(("name", "scale"), [("sphere", 1.0), ("cross3d", 1.25)])
+@pytest.mark.parametrize(("name", "scale"), [("sphere", 1.0), ("cross3d", 1.0)])
 def test_the_chosen_grasp_needs_the_thumb(name: str, scale: float) -> None:
     design = PRESETS["v5"]
     inst = get_instance(name, scale)

@@ -129,7 +129,7 @@ def test_goal_scores_worked_example() -> None:
 def _ev(per_goal: list[float], **kw: object) -> Evaluation:
     doc: dict = dict(curves=None, auc=float(np.mean(per_goal)), per_instance={"pen_1": 0.0},
                      per_object={}, forces=(0.0, 1.0), episodes=2 * len(per_goal), wall_s=0.0,
-                     level="grasp", metric_version="grasp-v3:x", goals=len(per_goal), seed=0,
+                     level="grasp", metric_version="grasp-v2:x", goals=len(per_goal), seed=0,
                      per_goal=tuple(per_goal))
     doc.update(kw)
     return Evaluation(**doc)
@@ -172,7 +172,7 @@ def test_held_still_hand_scores_zero(small_task: Task) -> None:
     assert doc["curve"] == [{"force": 0.0, "success": 0.0}, {"force": 0.5, "success": 0.0},
                             {"force": 1.0, "success": 0.0}]
     assert doc["level"] == "grasp"
-    assert doc["metric_version"] == "grasp-v3:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s"
+    assert doc["metric_version"] == "grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s"
     assert doc["per_goal"] == [0.0, 0.0, 0.0]
     assert doc["auc_se"] == 0.0 and doc["auc_ci95"] == [0.0, 0.0]
     assert doc["force_onset_s"] == 3.0 and doc["ablate"] == []

@@ -117,12 +117,12 @@ def test_tendon_layout() -> None:
 def test_config_and_metric_version() -> None:
     c = TaskConfig()
     assert c.episode_steps == 125
-    assert c.metric_version == "grasp-v3:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s"
+    assert c.metric_version == "grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s"
     assert TaskConfig(level="reorient", pos_tol=0.01).metric_version.startswith(
-        "reorient-v3:pos0.01,rot0.4")
+        "reorient-v2:pos0.01,rot0.4")
     # The paper-literal force (on from the first step, no ramp) is a variant of its own.
     assert TaskConfig(force_onset_s=0).metric_version == (
-        "grasp-v3:pos0.02,rot0.4,lift0.03,ep5s,onset0s")
+        "grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset0s")
     assert TaskConfig(force_ramp_s=0.2).metric_version.endswith(",onset3s,ramp0.2s")
     # A moved goal region and an ablation are named in the version.
     assert TaskConfig(goal_center=(0.0, 0.03, 0.0)).metric_version.endswith(

@@ -28,7 +28,7 @@ except Exception:  # noqa: BLE001
 
 PITCH_DOWN = (math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0)  # palm vertical
 OVER_BOARD = (0.009, 0.0, 0.194)  # palm centre 5 cm above the scissor pose [m]
-AT_BOARD = (0.009, 0.0, 0.130)
+AT_BOARD = (0.009, 0.0, 0.144)
 
 
 @pytest.fixture(scope="module")
@@ -139,9 +139,7 @@ def test_board_lifted_by_hand_and_pushed(page, studio):
 
     # Down, then the spread synergy scissors index and ring shut on the board.
     hand.move_mount(AT_BOARD, PITCH_DOWN)
-    # The fingertips meet the table about 7 mm above the commanded height: the mount stops
-    # there and presses (docs/studio.md, "Try by hand").
-    wait_until(lambda: env.sim.state[0, mount_q[2]] < AT_BOARD[2] - 0.2 + 0.010,
+    wait_until(lambda: abs(env.sim.state[0, mount_q[2]] - (AT_BOARD[2] - 0.2)) < 0.003,
                what="the hand down at the board")
     fill(page, "spread", -0.3)
     wait_until(lambda: {"index", "ring"} <= set(hand.contacts), what="index and ring on it")

@@ -7,8 +7,7 @@ records its controls; the raw side replays those controls open loop through a ba
 what the task adds (observations, action mapping, rewards, the MLP). Rounds alternate so a
 busy shared machine slows both sides alike; `ratio` is the median over rounds of
 raw time / policy time (1.0: the policy loop costs nothing on top of the physics).
-`step_vs_4ms_ratio` replays the same controls at metric revision 2's 4 ms step and at the
-model's step, alternately: the time at 4 ms over the time now. `training_steps_per_s` is a
+`training_steps_per_s` is a
 new residual training (PPO over the scripted base, the standard budget's rows) timed over a
 few iterations after a warm-up, beside the raw stepping (`training_vs_raw`).
 `eval_wall_s` is one design's full metric evaluation (18 instances x 11 forces x
@@ -28,10 +27,7 @@ import numpy as np
 
 from studio.design import resolve_design
 
-__all__ = ["REFERENCE_TIMESTEP", "add_arguments", "measure", "run"]
-
-REFERENCE_TIMESTEP = 0.004
-"""The physics step of metric revision 2 [s], the baseline of `step_vs_4ms_ratio`."""
+__all__ = ["add_arguments", "measure", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -104,27 +100,6 @@ def measure(design_ref: str = "v5", envs: int = 576, rounds: int = 5, steps: int
         t_policy, t_raw = t_policy + dt_policy, t_raw + dt_raw
         ratios.append(dt_raw / dt_policy)
         diff = max(diff, float(np.abs(raw.state - env.sim.state).max()))
-    # The same controls replayed at the 4 ms step of metric revision 2 (10 substeps) and at
-    # the model's step, alternately from the same state: what the physics step buys.
-    import copy
-
-    start = env.sim.state.copy()
-    fine = [copy.copy(m) for m in task.scene.models]
-    for m in fine:
-        m.opt.timestep = REFERENCE_TIMESTEP
-    ref = BatchedSim(fine, inst, max(1, round(task.config.control_dt / REFERENCE_TIMESTEP)),
-                     threads)
-    step_ratios = []
-    for _ in range(rounds):
-        times = []
-        for sim in (raw, ref):
-            sim.state[:] = start
-            t0 = time.perf_counter()
-            for c in ctrls:
-                sim.step(c, xfrc)
-            times.append(time.perf_counter() - t0)
-        step_ratios.append(times[1] / times[0])
-    ref.close()
     env.close()
     raw.close()
     n_steps = envs * steps * rounds
@@ -135,7 +110,6 @@ def measure(design_ref: str = "v5", envs: int = 576, rounds: int = 5, steps: int
         "ratio_per_round": [round(r, 3) for r in ratios],
         "physics_steps_per_s": round(n_steps * task.nstep / t_raw, 1),
         "replay_max_diff": diff,
-        "step_vs_4ms_ratio": round(float(np.median(step_ratios)), 3),
     }
     if train_iters > 0:
         from studio.learn.trainer import measure_throughput

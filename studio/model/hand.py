@@ -190,13 +190,13 @@ def _finger(spec: mujoco.MjSpec, palm: mujoco.MjsBody, design: HandDesign, f: st
     spec.add_exclude(bodyname1="palm", bodyname2=f"{f}_proximal")
 
 
-TIMESTEP = 0.008
-"""Physics step [s] (ours), 5 substeps per 40 ms control step. Chosen by measurement
-(docs/benchmarks.md, "Training throughput"): the presets and 54 random designs stay warning-free
-under noisy controls at 8 and 10 ms; the scripted metric at 16 goals moved from 4 ms by
--1.6 +- 1.5 points on v5 and +0.9 +- 0.8 on v3 (paired), inside its SE, while 10 ms cost v3 15
-points; stepping is ~1.5x faster than at 4 ms. Contacts keep their softness: the pads'
-solref time constant (0.02 s) stays above MuJoCo's floor of two steps."""
+TIMESTEP = 0.004
+"""Physics step [s], 10 substeps per 40 ms control step. The presets and random designs stay
+warning-free under noisy controls; 2 ms gave the same scripted metric within 0.2 points at
+1.6x the cost. 8 ms was tried for training throughput (1.55x faster stepping, warning-free)
+and rejected: v7's board x1 grasp went from 100 % to 6 % (docs/benchmarks.md, "Training
+throughput and the physics step"). Part of the metric: changing it bumps
+`studio.task.definition.METRIC_REVISION`."""
 
 
 def _actuators(spec: mujoco.MjSpec, actuation: Actuation, mount: bool) -> None:

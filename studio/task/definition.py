@@ -59,11 +59,11 @@ __all__ = [
     "task_layout",
 ]
 
-METRIC_REVISION = 3
+METRIC_REVISION = 2
 """Revision of the task definition (objects, start, goal, force and success rules, physics
 step) inside metric_version. 1: ballasted objects, goals at each design's grasp centre, force
 from t = 0, 2 s episodes; 2: real object masses, one palm-frame goal region, force onset, 5 s
-episodes (4 ms physics); 3: as 2 with the 8 ms physics step (`studio.model.hand.TIMESTEP`)."""
+episodes (4 ms physics step, `studio.model.hand.TIMESTEP`: changing it bumps this)."""
 FORCE_ONSET_S = 3.0
 """Default time the external force switches on [s] (provisional, measured from the scripted
 grasp: docs/task-and-metric.md); the same for every design and policy."""
@@ -179,7 +179,7 @@ class TaskConfig:
     @property
     def metric_version(self) -> str:
         """Names the task rules a score was measured under, e.g.
-        `grasp-v3:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s`; a goal region other than
+        `grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s`; a goal region other than
         the default adds `,goal...`, an ablation `,ablate-thumb`."""
         force = f",onset{self.force_onset_s:g}s"
         if self.force_onset_s > 0:
