@@ -168,8 +168,9 @@ def editor_views(out: Path) -> None:
             open_folder(page, "Physics preview")
             select_option(page, "object", "sphere x1")
             physics.idle(30)
-            s.client.camera.position = (0.3, 0.15, 0.12)
-            s.client.camera.look_at = (0.06, 0.42, -0.07)
+            # Back far enough for the 50 deg default fov to hold the hand and the lifted object.
+            s.client.camera.position = (0.42, 0.02, 0.24)
+            s.client.camera.look_at = (0.06, 0.40, -0.02)
             open_folder(page, "Play policy")
             select_option(page, "policy", "scripted grasp")
             _scroll_panel_to(page, "play")
