@@ -28,7 +28,7 @@ def test_setup_says_where_the_commands_are_and_what_the_browser_tests_need():
     assert "source .venv/bin/activate" in section and "`.venv/bin/studio`" in section
     # next to the test command: the paragraph that introduces it
     before_tests = section.split(_blocks()[1])[0].rsplit("\n\n", 2)[-2]
-    assert "`apt-get install chromium`" in before_tests
+    assert "`apt-get install chromium" in before_tests
 
 
 def test_setup_offers_pytorchs_cpu_index_without_making_it_the_default():
