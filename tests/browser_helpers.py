@@ -5,9 +5,26 @@ from __future__ import annotations
 
 from typing import Any
 
-from studio.ui.browser import panel_folder
+import pytest
 
-__all__ = ["slider_thumb"]
+from studio.ui.browser import chromium_path, panel_folder
+
+__all__ = ["HAVE_CHROMIUM", "browser", "skip_without_chromium", "slider_thumb"]
+
+try:
+    chromium_path()
+    HAVE_CHROMIUM = True
+except Exception:  # noqa: BLE001 - whatever is missing, the browser tests cannot run
+    HAVE_CHROMIUM = False
+
+browser = pytest.mark.skipif(not HAVE_CHROMIUM, reason="Debian chromium is not installed")
+"""Marks a test that drives Chromium (skipped where Debian's chromium is missing)."""
+
+
+def skip_without_chromium() -> None:
+    """Skip the whole calling test module where Debian's chromium is missing."""
+    if not HAVE_CHROMIUM:
+        pytest.skip("Debian chromium is not installed", allow_module_level=True)
 
 
 def slider_thumb(page: Any, folder: str, label: str) -> Any:

@@ -10,12 +10,11 @@ import zipfile
 import numpy as np
 import pytest
 import trimesh
-from browser_helpers import slider_thumb
+from browser_helpers import skip_without_chromium, slider_thumb
 
 from studio.design import PARAMETERS, PRESETS
 from studio.ui.app import Studio
 from studio.ui.browser import (
-    chromium_path,
     close_notifications,
     headless_page,
     number_field,
@@ -24,10 +23,7 @@ from studio.ui.browser import (
 )
 from studio.ui.editor import CLAMP_AFTER_S, GROUPS
 
-try:
-    chromium_path()
-except Exception:  # noqa: BLE001
-    pytest.skip("Debian chromium is not installed", allow_module_level=True)
+skip_without_chromium()
 
 
 @pytest.fixture(scope="module")

@@ -9,11 +9,11 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
+from browser_helpers import skip_without_chromium  # noqa: E402
 
 from studio.model.hand import HOME
 from studio.ui.app import Studio
 from studio.ui.browser import (
-    chromium_path,
     close_notifications,
     headless_page,
     number_field,
@@ -21,10 +21,7 @@ from studio.ui.browser import (
     select_option,
 )
 
-try:
-    chromium_path()
-except Exception:  # noqa: BLE001
-    pytest.skip("Debian chromium is not installed", allow_module_level=True)
+skip_without_chromium()
 
 PITCH_DOWN = (math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0)  # palm vertical
 OVER_BOARD = (0.009, 0.0, 0.194)  # palm centre 5 cm above the scissor pose [m]

@@ -50,15 +50,7 @@ def test_every_top_level_element_takes_its_order_from_the_table(studio):
 
 
 # ---- the browser ----------------------------------------------------------------------------
-try:
-    from studio.ui.browser import chromium_path
-
-    chromium_path()
-    HAVE_CHROMIUM = True
-except Exception:  # noqa: BLE001
-    HAVE_CHROMIUM = False
-
-browser = pytest.mark.skipif(not HAVE_CHROMIUM, reason="Debian chromium is not installed")
+from browser_helpers import browser  # noqa: E402
 
 
 def _open(page, url: str) -> list[str]:

@@ -90,15 +90,7 @@ def test_progress_plots_count_designs_in_whole_numbers_and_show_the_top_label(bi
 
 
 # ---- the browser -----------------------------------------------------------------------------
-try:
-    from studio.ui.browser import chromium_path
-
-    chromium_path()
-    HAVE_CHROMIUM = True
-except Exception:  # noqa: BLE001
-    HAVE_CHROMIUM = False
-
-browser = pytest.mark.skipif(not HAVE_CHROMIUM, reason="Debian chromium is not installed")
+from browser_helpers import browser  # noqa: E402
 
 
 def field(page, label):

@@ -6,16 +6,13 @@ from __future__ import annotations
 import json
 import time
 
-import pytest
+from browser_helpers import skip_without_chromium  # noqa: E402
 
 from studio.design import PRESETS
 from studio.ui.app import Studio
-from studio.ui.browser import chromium_path, close_notifications, headless_page
+from studio.ui.browser import close_notifications, headless_page
 
-try:
-    chromium_path()
-except Exception:  # noqa: BLE001
-    pytest.skip("Debian chromium is not installed", allow_module_level=True)
+skip_without_chromium()
 
 EVIL = "<img src=x id=pwn onerror=1><a id=pwn2 href=javascript:0>a</a>"  # <= 64 characters
 
