@@ -10,6 +10,7 @@ from studio.commands.json_output import print_json
 from studio.errors import SimError
 from studio.model.actuation import ACTUATIONS
 from studio.progress import Progress
+from studio.task.poses import POSES
 from studio.task.spaces import LEVELS
 
 if TYPE_CHECKING:
@@ -40,7 +41,10 @@ def add_task_arguments(p: argparse.ArgumentParser) -> None:
                         "(default: the shipped expert of a preset design when it was trained "
                         "under the current metric, else scripted)")
     p.add_argument("--level", default="grasp", choices=LEVELS,
-                   help="task level (default grasp)")
+                   help="task level (default grasp; 'poses': the paper's named goal poses)")
+    p.add_argument("--pose", default=None, choices=POSES,
+                   help="level poses only: every episode takes this goal pose (default: the "
+                        "four in turn, with a per-pose table)")
     p.add_argument("--actuation", default="joint", choices=ACTUATIONS,
                    help="hand actuation of the policy (default joint)")
     p.add_argument("--object", action="append", metavar="NAME",
@@ -66,6 +70,7 @@ def task_config(args: argparse.Namespace) -> TaskConfig:
     from studio.task.definition import TaskConfig
 
     return TaskConfig(level=args.level, actuation=args.actuation,
+                      pose=getattr(args, "pose", None),
                       force_onset_s=float(args.force_onset),
                       ablate=tuple(sorted(set(args.ablate or ()))))
 
@@ -164,4 +169,13 @@ def run(args: argparse.Namespace) -> int:
     print("per object [%]: " + "  ".join(f"{k} {v:.1f}" for k, v in ev.per_object.items()))
     print("S(F): " + "  ".join(f"{f:g} N {s:.3f}" for f, s in
                                zip(ev.curve["force"], ev.curve["success"], strict=True)))
+    if ev.per_pose:
+        from studio.task.poses import POSE_LABELS
+
+        print("per goal pose:    M [%]         S(0)   episodes")
+        for name, row in ev.per_pose.items():
+            se = row["auc_se"]
+            print(f"  {POSE_LABELS[name]:<12} {row['auc']:6.2f} +- "
+                  f"{se if se is not None else float('nan'):5.2f}  {row['success_at_zero']:.3f}"
+                  f"  {row['episodes']:>8}")
     return 0

@@ -35,7 +35,7 @@ lie beyond contact, so the force-limited servos squeeze (docs/model.md, drives).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
@@ -53,6 +53,7 @@ __all__ = [
     "grasp_width",
     "opposed_grasp",
     "plan_grasp",
+    "pose_candidates",
 ]
 
 TIP_CLEARANCE = 0.002
@@ -163,8 +164,10 @@ def _lowest(design: HandDesign, rot: np.ndarray, tip: np.ndarray) -> float:
     return float(min((ref + z * z_dir)[2] for z in zs) - end[2])
 
 
-def plan_grasp(design: HandDesign, instance: ObjectInstance) -> GraspPose:
-    """The scissor pinch of `design` on `instance` (kind `scissor`)."""
+def plan_grasp(design: HandDesign, instance: ObjectInstance,
+               pitch: float | None = None) -> GraspPose:
+    """The scissor pinch of `design` on `instance` (kind `scissor`), at mount `pitch`
+    [rad] (default `PITCH` less the fingertip's `TILT`; above 0, fingers pointing down)."""
     width = grasp_width(instance) / MM  # mm
     hc = contact_height(instance) / MM
     length = L.joint_offsets(design)["tip"]
@@ -180,7 +183,10 @@ def plan_grasp(design: HandDesign, instance: ObjectInstance) -> GraspPose:
     base[2] += _jaw_offset(design)
     y_dir = np.array([0.0, 1.0, 0.0])
     centre = np.array([0.0, 0.5 * design.palm_height, 0.0])
-    pitch = PITCH - TILT[design.fingertip]
+    if pitch is None:
+        pitch = PITCH - TILT[design.fingertip]
+    elif not 0.0 < pitch <= PITCH:
+        raise ValueError(f"scissor pitch {pitch!r} rad; allowed: (0, pi/2]")
     rot = _rot_y(pitch) @ PALM_DOWN
     # World offsets from the palm centre (mm): the lowest tip point TIP_CLEARANCE above the
     # table fixes the palm height; the jaw line crossing the contact height fixes the lever.
@@ -353,4 +359,22 @@ def candidate_grasps(design: HandDesign, instance: ObjectInstance) -> tuple[Gras
         for depth in DEPTHS:
             for yaw in _opposed_yaws(instance):
                 out.append(opposed_grasp(design, instance, kind, depth, yaw))
+    return tuple(out)
+
+
+POSE_PITCHES: tuple[float, ...] = (math.radians(90.0), math.radians(45.0), math.radians(30.0))
+"""Mount pitches of the extra scissors the goal-pose planner tries [rad]: the scissor's
+pitch sets the angle of the held object's line in the palm's y-z plane (90 deg: along the
+palm normal; 30 deg: near the fingers' direction)."""
+
+
+def pose_candidates(design: HandDesign, instance: ObjectInstance) -> tuple[GraspPose, ...]:
+    """The grasps the goal-pose planner tries (level `poses`): `candidate_grasps`, then the
+    scissor at each of `POSE_PITCHES` it does not already use."""
+    out = list(candidate_grasps(design, instance))
+    have = out[0].mount[3]
+    for pitch in POSE_PITCHES:
+        if abs(pitch - have) > 1e-6:
+            pose = plan_grasp(design, instance, pitch)
+            out.append(replace(pose, label=f"scissor pitch{math.degrees(pitch):.0f}"))
     return tuple(out)

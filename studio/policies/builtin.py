@@ -32,7 +32,8 @@ class ScriptedPolicy:
     The script is open loop from the object's start pose, so the adapter remembers each
     row's object position and yaw (world frame) from the observation whose `time` is 0 (an
     episode's first) and keeps them for the episode, with the grasp whose hold position is
-    nearest to that observation's goal (`ScriptedGrasp.pick`). Its timeline keeps its natural
+    nearest to that observation's goal (`ScriptedGrasp.pick`); at level `poses`, the grasp
+    the goal-pose planner chose for the observed goal pose (`scripted.pose_grasps`). Its timeline keeps its natural
     length, never squeezed to the episode: after its end the final targets are held to the
     episode's end (a shorter episode cuts it). Mount targets become delta actions from the
     observed `mount_target` (saturating at the task's mount speed); finger joint targets become
@@ -49,7 +50,15 @@ class ScriptedPolicy:
         if task.objects != tuple(i.key for i in INSTANCES):
             raise SimError("the scripted controller needs the benchmark's one-hot object order")
         self.task, lay, cfg = task, task.layout, task.config
-        self.script = ScriptedGrasp(task.design)  # its natural TIMELINE, targets held after
+        # Its natural TIMELINE, targets held after; at level poses the goal-pose planner.
+        self.script = ScriptedGrasp(task.design, level="poses" if cfg.level == "poses"
+                                    else "grasp")
+        self._pose_quat = None
+        if cfg.level == "poses":
+            from studio.task.poses import POSES, pose_quat
+
+            self._pose_quat = np.array([[pose_quat(i.name, p) for p in POSES]
+                                        for i in INSTANCES])  # (18, 4, 4)
         scene = task.scene
         self._nm = scene.n_mount_act
         self._lo, self._hi = scene.ctrlrange[:, 0], scene.ctrlrange[:, 1]
@@ -64,7 +73,7 @@ class ScriptedPolicy:
                     self._hand[i, joints.index(part)] = 1.0
         self._sl = {n: lay.obs_slice(n) for n in ("time", "object_id", "object_pos",
                                                    "object_quat", "mount_qpos", "mount_target",
-                                                   "goal_pos")}
+                                                   "goal_pos", "goal_quat")}
         self._model = scene.models[0]
         self._data = mujoco.MjData(self._model)
         self._site = self._model.site("palm_center").id
@@ -89,6 +98,12 @@ class ScriptedPolicy:
             mujoco.mju_rotVecQuat(x_axis, np.array([1.0, 0.0, 0.0]), q_world)
             self._yaw[r] = np.arctan2(x_axis[1], x_axis[0])
         index = obs[rows, self._sl["object_id"]].argmax(axis=1)
+        if self._pose_quat is not None:
+            # The goal pose is the one whose orientation the observed goal_quat is.
+            goal = obs[rows, self._sl["goal_quat"]]
+            dots = np.abs(np.einsum("bpk,bk->bp", self._pose_quat[index], goal))
+            self._rows[rows] = self.script.pick(index, pose=dots.argmax(axis=1))
+            return
         self._rows[rows] = self.script.pick(index, obs[rows, self._sl["goal_pos"]])
 
     def act(self, obs: np.ndarray) -> np.ndarray:

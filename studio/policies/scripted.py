@@ -30,7 +30,7 @@ from mujoco import rollout
 
 from studio.atomic import write_bytes_atomic
 from studio.design import FINGERS, HandDesign
-from studio.model.grasp_plan import GraspPose, candidate_grasps
+from studio.model.grasp_plan import GraspPose, candidate_grasps, pose_candidates
 from studio.model.hand import HOME, Actuation, actuator_names, check_actuation
 from studio.model.objects import INSTANCES, ObjectInstance
 
@@ -51,6 +51,8 @@ __all__ = [
     "grasp_trials",
     "lift_rates",
     "liftable",
+    "pose_errors",
+    "pose_grasps",
     "run_grasp",
     "thumb_off",
 ]
@@ -128,6 +130,9 @@ class TrialResult:
     """Object centre in the palm frame (`palm_center` site) after the quiet hold [m]."""
     thumb: bool
     """The thumb touches the object after the quiet hold."""
+    hold_quat: tuple[float, float, float, float] | None = None
+    """Object orientation in the palm frame after the quiet hold (w, x, y, z, w >= 0); None
+    in trial caches written before it was recorded."""
 
 
 @dataclass(frozen=True)
@@ -217,13 +222,15 @@ def grasp_trials(design: HandDesign, instance: ObjectInstance,
                                       for k in range(len(FORCE_SWEEP))]
     out = []
     for i, pose in enumerate(poses):
-        rel, touched = [], False
+        rel, touched, quat = [], False, np.array([1.0, 0.0, 0.0, 0.0])
         for j, step in enumerate(at):
             mujoco.mj_setState(model, data, states[i, step], spec)
             mujoco.mj_kinematics(model, data)
             rot = data.site_xmat[site].reshape(3, 3)
             rel.append(rot.T @ (data.xpos[body] - data.site_xpos[site]))
             if j == 0:
+                mujoco.mju_mat2Quat(quat, (rot.T @ data.xmat[body].reshape(3, 3)).ravel())
+                quat *= -1.0 if quat[0] < 0 else 1.0
                 mujoco.mj_forward(model, data)
                 touched = any(
                     {int(model.geom_bodyid[c.geom1]), int(model.geom_bodyid[c.geom2])}
@@ -241,24 +248,36 @@ def grasp_trials(design: HandDesign, instance: ObjectInstance,
         score = (1 + held) / (1 + len(FORCE_SWEEP)) if lifted else 0.0
         out.append(TrialResult(pose.label, pose.kind, lifted, held, score,
                                (float(rel[0][0]), float(rel[0][1]), float(rel[0][2])),
-                               bool(touched)))
+                               bool(touched),
+                               (float(quat[0]), float(quat[1]), float(quat[2]),
+                                float(quat[3]))))
     return tuple(out)
 
 
 def _cache_key(design: HandDesign, timeline: Timeline,
-               instances: Sequence[ObjectInstance]) -> str:
+               instances: Sequence[ObjectInstance], candidates: str = "grasp") -> str:
     """Hash of everything a trial depends on: the design's parameters, the objects, the
-    timeline, the physics step, the planner revision."""
+    timeline, the physics step, the planner revision and the candidate set."""
     from studio.model.hand import TIMESTEP
 
-    doc = {"planner": PLANNER_VERSION, "design": design.parameters(), "timestep": TIMESTEP,
+    doc: dict = {"planner": PLANNER_VERSION, "design": design.parameters(), "timestep": TIMESTEP,
            "timeline": asdict(timeline), "sweep": FORCE_SWEEP, "stage": STAGE_S,
            "settle": SETTLE_S, "start": START_SETTLE_S,
            "objects": [(i.key, i.mass, i.friction, i.dimensions) for i in instances]}
+    if candidates != "grasp":  # the grasp set keeps the keys of the caches written before
+        doc["candidates"] = candidates
     return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:20]
 
 
 _MEMORY: dict[str, tuple[GraspChoice, ...]] = {}
+
+
+def _trial_fields(t: dict) -> dict:
+    """A cached trial's JSON fields with the tuples JSON turned into lists restored."""
+    out = {**t, "hold": tuple(t["hold"])}
+    if out.get("hold_quat") is not None:
+        out["hold_quat"] = tuple(out["hold_quat"])
+    return out
 
 
 def _keep(trials: Sequence[TrialResult]) -> tuple[int, ...]:
@@ -269,13 +288,20 @@ def _keep(trials: Sequence[TrialResult]) -> tuple[int, ...]:
     return tuple(sorted(ok, key=lambda i: (-trials[i].score, trials[i].kind == "scissor", i)))
 
 
+CANDIDATE_SETS = {"grasp": candidate_grasps, "poses": pose_candidates}
+"""Candidate grasp sets by name: the benchmark's, and the goal-pose planner's superset."""
+
+
 def choose_grasps(design: HandDesign, timeline: Timeline = TIMELINE,
                   instances: Sequence[ObjectInstance] = INSTANCES, nthread: int = 1,
-                  cache_dir: str | os.PathLike[str] | None = None) -> tuple[GraspChoice, ...]:
-    """Trials of every candidate grasp of `design` on `instances`, cached in memory and,
-    with `cache_dir` (default: the `STUDIO_GRASP_CACHE` folder if set), on disk as
-    `<key>.json`, the key hashing design, objects, timeline and planner revision."""
-    key = _cache_key(design, timeline, instances)
+                  cache_dir: str | os.PathLike[str] | None = None,
+                  candidates: str = "grasp") -> tuple[GraspChoice, ...]:
+    """Trials of every candidate grasp (`CANDIDATE_SETS[candidates]`) of `design` on
+    `instances`, cached in memory and, with `cache_dir` (default: the `STUDIO_GRASP_CACHE`
+    folder if set), on disk as `<key>.json`, the key hashing design, objects, timeline,
+    planner revision and candidate set."""
+    make = CANDIDATE_SETS[candidates]
+    key = _cache_key(design, timeline, instances, candidates)
     if key in _MEMORY:
         return _MEMORY[key]
     folder = cache_dir if cache_dir is not None else os.environ.get(CACHE_ENV) or None
@@ -285,7 +311,7 @@ def choose_grasps(design: HandDesign, timeline: Timeline = TIMELINE,
         try:
             doc = json.loads(path.read_text(encoding="utf-8"))
             choices = tuple(
-                GraspChoice(c["instance"], tuple(TrialResult(**{**t, "hold": tuple(t["hold"])})
+                GraspChoice(c["instance"], tuple(TrialResult(**_trial_fields(t))
                                                  for t in c["trials"]), tuple(c["kept"]))
                 for c in doc["choices"])
         except (OSError, ValueError, KeyError, TypeError):
@@ -293,8 +319,7 @@ def choose_grasps(design: HandDesign, timeline: Timeline = TIMELINE,
     if choices is None:
         out = []
         for inst in instances:
-            trials = grasp_trials(design, inst, candidate_grasps(design, inst), timeline,
-                                  nthread)
+            trials = grasp_trials(design, inst, make(design, inst), timeline, nthread)
             out.append(GraspChoice(inst.key, trials, _keep(trials)))
         choices = tuple(out)
         if path is not None:
@@ -307,6 +332,55 @@ def choose_grasps(design: HandDesign, timeline: Timeline = TIMELINE,
     return choices
 
 
+POSE_ROT_TOL = 0.4
+"""A trial holds a goal pose when its hold orientation is within this angle of it [rad]:
+the task's default rotation tolerance (`TaskConfig.rot_tol`)."""
+
+
+def pose_errors(instance: ObjectInstance, trials: Sequence[TrialResult]) -> np.ndarray:
+    """Angle from each trial's hold orientation to each goal pose of `instance` modulo its
+    pose symmetry (`studio.task.poses`) [rad], [n_trials, n_poses]; inf where a trial has
+    no recorded orientation."""
+    from studio.model.objects import symmetry_quats
+    from studio.task.poses import POSES, pose_quat, pose_symmetry
+    from studio.task.rotations import symmetric_rotation_error
+
+    out = np.full((len(trials), len(POSES)), np.inf)
+    sym = pose_symmetry(instance.name, symmetry_quats(instance))
+    have = [i for i, t in enumerate(trials) if t.hold_quat is not None]
+    if not have:
+        return out
+    q = np.array([trials[i].hold_quat for i in have], dtype=float)
+    for p, name in enumerate(POSES):
+        if sym.free:
+            out[have, p] = 0.0
+            continue
+        goal = np.tile(pose_quat(instance.name, name), (len(have), 1))
+        out[have, p] = symmetric_rotation_error(q, goal, sym.symmetries, sym.axis)
+    return out
+
+
+def pose_grasps(instance: ObjectInstance, trials: Sequence[TrialResult]) -> tuple[int, ...]:
+    """For each goal pose (`POSES` order), the candidate the scripted controller runs:
+    among the trials that lifted with their hold within `POSE_ROT_TOL` of the pose, the
+    best score (then the smaller angle); if none, the lifted trial nearest the pose; if
+    nothing lifted, candidate 0."""
+    err = pose_errors(instance, trials)
+    lifted = np.array([t.lifted for t in trials])
+    score = np.array([t.score for t in trials])
+    out = []
+    for p in range(err.shape[1]):
+        ok = np.flatnonzero(lifted & (err[:, p] < POSE_ROT_TOL))
+        if ok.size:
+            out.append(int(min(ok.tolist(), key=lambda i: (-score[i], err[i, p]))))
+        elif lifted.any():
+            cand = np.flatnonzero(lifted)
+            out.append(int(cand[np.argmin(err[cand, p])]))
+        else:
+            out.append(0)
+    return tuple(out)
+
+
 class ScriptedGrasp:
     """The scripted controller of one design, for all 18 instances.
 
@@ -316,17 +390,36 @@ class ScriptedGrasp:
     """
 
     def __init__(self, design: HandDesign | None, timeline: Timeline = TIMELINE,
-                 poses: Sequence[GraspPose] | None = None, nthread: int = 1) -> None:
+                 poses: Sequence[GraspPose] | None = None, nthread: int = 1,
+                 level: str = "grasp") -> None:
         self.design = design
         self.timeline = timeline
+        self.level = level
         rows: list[GraspPose] = []
         holds: list[tuple[float, float, float]] = []
         self.choices: tuple[GraspChoice, ...] = ()
         self.rows_of: list[list[int]] = []
+        self.pose_rows: list[tuple[int, ...]] = []
+        """Level `poses`: the table row of each instance's grasp for each goal pose
+        (`studio.task.poses.POSES` order, `pose_grasps`); empty otherwise."""
         if poses is not None:
             rows = list(poses)
             holds = [(0.0, 0.0, 0.0)] * len(rows)
             self.rows_of = [[k] for k in range(len(rows))]
+        elif level == "poses":
+            if design is None:
+                raise ValueError("a ScriptedGrasp needs a design or poses")
+            self.choices = choose_grasps(design, timeline, nthread=nthread, candidates="poses")
+            for inst, choice in zip(INSTANCES, self.choices, strict=True):
+                cands = pose_candidates(design, inst)
+                picks = pose_grasps(inst, choice.trials)
+                used = list(dict.fromkeys(picks))
+                first = len(rows)
+                self.rows_of.append(list(range(first, first + len(used))))
+                self.pose_rows.append(tuple(first + used.index(c) for c in picks))
+                for c in used:
+                    rows.append(cands[c])
+                    holds.append(choice.trials[c].hold)
         else:
             if design is None:
                 raise ValueError("a ScriptedGrasp needs a design or poses")
@@ -353,10 +446,18 @@ class ScriptedGrasp:
         self._yaw_offset = np.array([p.yaw_offset for p in rows])  # (R,)
         self._hover = np.array([p.hover for p in rows])  # (R,)
 
-    def pick(self, index: np.ndarray, goal: np.ndarray | None = None) -> np.ndarray:
-        """Table rows for objects of `index` (B,): the kept grasp whose hold position is
+    def pick(self, index: np.ndarray, goal: np.ndarray | None = None,
+             pose: np.ndarray | None = None) -> np.ndarray:
+        """Table rows for objects of `index` (B,): with `pose` (B,) (level `poses`), the
+        grasp chosen for that goal pose; else the kept grasp whose hold position is
         nearest to `goal` (B, 3) in the palm frame [m], or each instance's best."""
         index = np.asarray(index, dtype=int)
+        if pose is not None:
+            if not self.pose_rows:
+                raise ValueError("this ScriptedGrasp has no goal-pose table (level 'poses')")
+            return np.array([self.pose_rows[k][p] for k, p in
+                             zip(index.tolist(), np.asarray(pose, dtype=int).tolist(),
+                                 strict=True)], dtype=int)
         if goal is None:
             return self.default[index]
         goal = np.asarray(goal, dtype=float)

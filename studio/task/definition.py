@@ -6,14 +6,17 @@ uniform random offset in x, y (+-2 cm) and a random yaw; the goal is a point of 
 fixed in the palm frame (`palm_center` site), the same for every design: `goal_center` moved
 along the palm normal by the instance's rest half-height (`instance_goal_center`), plus a
 uniform offset of +-`goal_range` along each palm axis; at level `reorient` also a uniform
-random orientation. An external force of magnitude F and uniform random direction acts on
+random orientation; at level `poses` one of the paper's named goal poses
+(`studio.task.poses`: horizontal, tilt45, cigarette, vertical, cycling with the episode
+key, or only `pose`) with its own fixed centre (`studio.task.pose_goals`). An external force of magnitude F and uniform random direction acts on
 the object's centre of mass from `force_onset_s`, ramped in over `force_ramp_s`, then
 constant in magnitude and direction to the end (`force_factor`); onset 0 is the paper's
 literal reading, the full force from the first step. Episodes have a fixed length; success
 is judged on the last state only:
 
 - position error `|p_obj - p_goal|` in the palm frame < `pos_tol` (2 cm),
-- rotation error modulo the object's symmetry < `rot_tol` (0.4 rad), `reorient` only,
+- rotation error modulo the object's symmetry < `rot_tol` (0.4 rad), `reorient` and
+  `poses` only (at `poses`, modulo the pose symmetry of `studio.task.poses`),
 - lift: the object's centre at least `lift_min` (3 cm) above its rest height on the table.
 
 Shaped training reward per control step (`reward`), all terms dimensionless:
@@ -21,7 +24,7 @@ Shaped training reward per control step (`reward`), all terms dimensionless:
     r =  0.5 * (1 - tanh(10 * d_reach))            reach: mean fingertip-object distance [m]
        + 1.0 * clip(lift / lift_min, 0, 1)         grasp and lift
        + 2.0 * lifted * (1 - tanh(10 * e_pos))     goal position error [m], once lifted
-       + 1.0 * lifted * (1 - tanh(2 * e_rot))      goal rotation error [rad], reorient only
+       + 1.0 * lifted * (1 - tanh(2 * e_rot))      goal rotation error [rad], reorient, poses
        + 5.0 * success_now                         success bonus, on every step it holds
        - 0.01 * |a|^2                              action size
 
@@ -84,7 +87,11 @@ class TaskConfig:
     """Task level, actuation, timing, tolerances and randomization of the benchmark task."""
 
     level: str = "grasp"
-    """`grasp` (goal position, orientation free) or `reorient` (goal position and rotation)."""
+    """`grasp` (goal position, orientation free), `reorient` (goal position and a random
+    rotation) or `poses` (goal position and one of the named poses)."""
+    pose: str | None = None
+    """Level `poses` only: every episode takes this pose (`studio.task.poses.POSES`); None
+    (the default) cycles through all four."""
     actuation: str = "joint"
     """Hand actuation of the policy: `joint` (16 servos) or `tendon` (12 actuators)."""
     control_dt: float = 0.04
@@ -148,6 +155,13 @@ class TaskConfig:
                 math.isfinite(v) for v in self.goal_center)):
             raise SimError(f"task goal_center = {self.goal_center!r}; needs three finite "
                            "coordinates in the palm frame [m]")
+        if self.pose is not None:
+            from studio.task.poses import pose_index
+
+            if self.level != "poses":
+                raise SimError(f"task pose {self.pose!r} needs level 'poses' (the level is "
+                               f"{self.level!r})")
+            pose_index(self.pose)
         for name in self.ablate:
             if name not in ABLATIONS:
                 raise SimError(f"ablation {name!r} is unknown; allowed: {', '.join(ABLATIONS)}")
@@ -180,7 +194,7 @@ class TaskConfig:
     def metric_version(self) -> str:
         """Names the task rules a score was measured under, e.g.
         `grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s`; a goal region other than
-        the default adds `,goal...`, an ablation `,ablate-thumb`."""
+        the default adds `,goal...`, an ablation `,ablate-thumb`, a single pose `,pose-NAME`."""
         force = f",onset{self.force_onset_s:g}s"
         if self.force_onset_s > 0:
             force += f",ramp{self.force_ramp_s:g}s"
@@ -191,13 +205,20 @@ class TaskConfig:
             r = "/".join(f"{1e3 * v:g}" for v in self.goal_range)
             goal = f",goal{c}+-{r}mm"
         ablate = "".join(f",ablate-{a}" for a in sorted(self.ablate))
+        pose = f",pose-{self.pose}" if self.pose is not None else ""
         return (f"{self.level}-v{METRIC_REVISION}:pos{self.pos_tol:g},rot{self.rot_tol:g},"
-                f"lift{self.lift_min:g},ep{self.episode_s:g}s{force}{goal}{ablate}")
+                f"lift{self.lift_min:g},ep{self.episode_s:g}s{force}{goal}{ablate}{pose}")
 
-    def instance_goal_center(self, key: str, rest_height: float) -> np.ndarray:
+    def instance_goal_center(self, key: str, rest_height: float,
+                             pose: str | None = None) -> np.ndarray:
         """Goal centre of instance `key` in the palm frame [m], (3,): its entry of
-        `GOAL_CENTERS`, or `goal_center` moved along the palm normal (+z) by the instance's
-        rest half-height [m]. It depends on the object only, never on the design."""
+        `GOAL_CENTERS` (at level `poses`, of `POSE_CENTERS` for `pose`), or `goal_center`
+        moved along the palm normal (+z) by the instance's rest half-height [m]. It depends
+        on the object (and pose) only, never on the design."""
+        if self.goal_center is None and pose is not None:
+            from studio.task.pose_goals import POSE_CENTERS
+
+            return np.asarray(POSE_CENTERS[(key, pose)], dtype=float)
         if self.goal_center is None:
             from studio.task.goal_region import GOAL_CENTERS
 
@@ -239,7 +260,7 @@ def success_terms(config: TaskConfig, pos_err: np.ndarray, rot_err: np.ndarray,
                   lift: np.ndarray) -> SuccessTerms:
     """Apply the tolerances of `config` to errors [N]."""
     ok = (pos_err < config.pos_tol) & (lift >= config.lift_min)
-    if config.level == "reorient":
+    if config.level in ("reorient", "poses"):
         ok &= rot_err < config.rot_tol
     else:
         rot_err = np.zeros_like(pos_err)
@@ -253,7 +274,7 @@ def reward(config: TaskConfig, terms: SuccessTerms, reach_dist: np.ndarray,
     r = 0.5 * (1.0 - np.tanh(10.0 * reach_dist))
     r += lifted
     r += 2.0 * lifted * (1.0 - np.tanh(10.0 * terms.pos_err))
-    if config.level == "reorient":
+    if config.level in ("reorient", "poses"):
         r += lifted * (1.0 - np.tanh(2.0 * terms.rot_err))
     r += 5.0 * terms.success
     r -= 0.01 * np.sum(np.square(action), axis=-1)

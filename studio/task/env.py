@@ -8,7 +8,8 @@ and sizes are `Task.layout.obs`):
     mount_target [6]                    the mount's position targets (actions move them)
     object_pos [3], object_quat [4]     object pose (quat w >= 0) [m]
     object_linvel [3]                   object velocity relative to the palm [m/s]
-    goal_pos [3], goal_quat [4]         goal pose; goal_quat is identity at level grasp
+    goal_pos [3], goal_quat [4]         goal pose; goal_quat is identity at level grasp, the
+                                        named pose's orientation at level poses
     tip_pos [12]                        fingertip sites, FINGERS order [m]
     object_id [n_objects]               one-hot instance, `Task.objects` order
     time [1]                            elapsed fraction of the episode, 0..1
@@ -38,6 +39,7 @@ from studio.errors import SimError
 from studio.task.backend import BatchedSim
 from studio.task.definition import SuccessTerms, TaskConfig, reward, success_terms, task_layout
 from studio.task.instances import SceneModels, all_instance_names, benchmark_instances
+from studio.task.poses import episode_pose
 from studio.task.rotations import (
     quat_from_axis_angle,
     quat_mul,
@@ -75,6 +77,21 @@ class Task:
         """Goal centre of each instance in the palm frame [m], [n_instances, 3]: the config's
         `goal_center` moved along the palm normal by the instance's rest half-height; the
         same for every design."""
+        self.pose_center = np.zeros((len(scene.instances), 0, 3))
+        """Level `poses`: goal centre of each instance in each pose [m], [n_instances, 4, 3]."""
+        self.pose_quat = np.zeros((len(scene.instances), 0, 4))
+        """Level `poses`: goal orientation of each instance in each pose, [n_instances, 4, 4]."""
+        self.pose_symmetry: list = []
+        """Level `poses`: each instance's `PoseSymmetry`."""
+        if self.config.level == "poses":
+            from studio.task.poses import POSES, pose_quat, pose_symmetry
+
+            self.pose_center = np.array([[self.config.instance_goal_center(
+                i.name, i.rest_height, p) for p in POSES] for i in scene.instances])
+            self.pose_quat = np.array([[pose_quat(i.object or i.name, p) for p in POSES]
+                                       for i in scene.instances])
+            self.pose_symmetry = [pose_symmetry(i.object or i.name, i.symmetries)
+                                  for i in scene.instances]
         self.layout = task_layout(self.config, scene.n_mount_act, scene.actuators, self.objects)
         dt = scene.models[0].opt.timestep
         self.nstep = max(1, int(round(self.config.control_dt / dt)))
@@ -138,6 +155,8 @@ class TaskEnv:
         self._sim_ctrl = np.zeros((n, len(s.actuators)))  # model order
         self._xfrc = np.zeros((n, self.sim.nbody, 6))
         self.goal_pos, self.goal_quat = np.zeros((n, 3)), np.tile([1.0, 0, 0, 0], (n, 1))
+        self.pose = np.full(n, -1, dtype=int)
+        """Level `poses`: each row's goal pose this episode (`POSES` index); -1 otherwise."""
         self.t = np.zeros(n, dtype=int)  # control steps into the episode
         self.episode = np.full(n, -1, dtype=int)
         self.diverged = np.zeros(n, dtype=bool)
@@ -169,9 +188,16 @@ class TaskEnv:
             state[qo + 3: qo + 7] = quat_mul(quat_from_axis_angle(np.array([0, 0, 1.0]), yaw),
                                              state[qo + 3: qo + 7])
             span = np.asarray(c.goal_range)
-            self.goal_pos[r] = self.task.goal_center[k] + rng.uniform(-span, span)
-            goal_q = random_quat(rng, 1)[0]
-            self.goal_quat[r] = goal_q if c.level == "reorient" else [1.0, 0, 0, 0]
+            offset = rng.uniform(-span, span)
+            goal_q = random_quat(rng, 1)[0]  # drawn at every level: the force stays paired
+            if c.level == "poses":
+                p = episode_pose(int(self.keys[r]), int(self.episode[r]), c.pose)
+                self.pose[r] = p
+                self.goal_pos[r] = self.task.pose_center[k, p] + offset
+                self.goal_quat[r] = self.task.pose_quat[k, p]
+            else:
+                self.goal_pos[r] = self.task.goal_center[k] + offset
+                self.goal_quat[r] = goal_q if c.level == "reorient" else [1.0, 0, 0, 0]
             self._xfrc[r] = 0.0
             self._xfrc[r, s.object_body, :3] = self.force[r] * random_unit_vectors(rng, 1)[0]
             self.sim.state[r, : state.size] = state
@@ -285,7 +311,15 @@ class TaskEnv:
         lift = self.sim.state[:, s.offsets["qpos"] + s.object_qadr + 2] - np.asarray(
             s.rest_z)[self.instance]
         rot_err = np.zeros(self.size)
-        if self.config.level == "reorient":
+        if self.config.level == "poses":
+            quat = self._sens("task_object_quat", 4)
+            for k in np.unique(self.instance).tolist():
+                rows = self.instance == k
+                sym = self.task.pose_symmetry[k]
+                if not sym.free:
+                    rot_err[rows] = symmetric_rotation_error(quat[rows], self.goal_quat[rows],
+                                                             sym.symmetries, sym.axis)
+        elif self.config.level == "reorient":
             quat = self._sens("task_object_quat", 4)
             for k in np.unique(self.instance).tolist():
                 rows = self.instance == k

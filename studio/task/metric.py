@@ -32,7 +32,8 @@ from studio.task.instances import InstanceSpec
 from studio.task.protocol import Policy, layout_of
 from studio.task.spaces import check_layout
 
-__all__ = ["DEFAULT_GOALS", "Evaluation", "evaluate", "goal_scores", "paired_difference", "score"]
+__all__ = ["DEFAULT_GOALS", "Evaluation", "evaluate", "goal_scores", "paired_difference",
+           "pose_scores", "score"]
 
 DEFAULT_GOALS = 32
 """Episodes per instance and force level by default (the paper: 256): 18 x 11 x 32 = 6,336
@@ -75,6 +76,9 @@ class Evaluation:
     """Time the external force switched on [s] (TaskConfig.force_onset_s)."""
     ablate: tuple[str, ...] = ()
     """Diagnostic ablations of the hand (TaskConfig.ablate); empty for a real score."""
+    per_pose: dict[str, dict[str, float]] = field(default_factory=dict)
+    """Level `poses`: per goal pose, `auc` and `auc_se` [%], `success_at_zero` [0..1] and
+    `episodes` (`pose_scores`); empty at the other levels."""
 
     @property
     def auc_se(self) -> float:
@@ -120,6 +124,7 @@ class Evaluation:
             "force_onset_s": self.force_onset_s,
             "ablate": list(self.ablate),
             "per_goal": [round(v, 4) for v in self.per_goal],
+            **({"per_pose": self.per_pose} if self.per_pose else {}),
         }
 
 
@@ -175,13 +180,61 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
             diverged += int(env.diverged.sum())
     curves, per_instance, per_object, m = score(task.scene.instances, grid, ii, ff, success)
     per_goal = goal_scores(grid, ii, ff, gg, success)
+    per_pose: dict[str, dict[str, float]] = {}
+    if task.config.level == "poses":
+        from studio.task.poses import POSES, episode_pose
+
+        pose = np.array([episode_pose(k, 0, task.config.pose) for k in keys.tolist()])
+        per_pose = pose_scores(grid, ii, ff, gg, pose, success, POSES)
     return Evaluation(curves=curves, auc=m, per_instance=per_instance, per_object=per_object,
                       forces=tuple(grid.tolist()), episodes=int(success.size),
                       wall_s=time.perf_counter() - t0, level=task.config.level,
                       metric_version=task.config.metric_version, goals=int(goals), seed=seed,
                       diverged=diverged, per_goal=tuple(per_goal.tolist()),
                       force_onset_s=float(task.config.force_onset_s),
-                      ablate=tuple(task.config.ablate))
+                      ablate=tuple(task.config.ablate), per_pose=per_pose)
+
+
+def pose_scores(forces: Sequence[float] | np.ndarray, instance: np.ndarray,
+                force_index: np.ndarray, goal: np.ndarray, pose: np.ndarray,
+                success: np.ndarray, names: Sequence[str]) -> dict[str, dict[str, float]]:
+    """Scores per goal pose (level `poses`): for pose p, M over the (instance, goal) episodes
+    of that pose, its SE over replicates (the j-th goal of pose p of every instance forms
+    replicate j, as `goal_scores` does for the whole benchmark), S(0) and the episode count.
+
+    Args:
+      forces: the force grid [N], [K].
+      instance, force_index, goal, pose: each episode's instance, force index, goal index
+        and pose index, [E]; an (instance, goal) has one pose at every force.
+      success: each episode's outcome (bool), [E].
+      names: pose names by index.
+    """
+    grid = check_force_grid(forces)
+    instance, force_index, goal, pose = (np.asarray(a, dtype=int) for a in
+                                         (instance, force_index, goal, pose))
+    inst, goals = np.unique(instance), np.unique(goal)
+    table = np.full((inst.size, goals.size, grid.size), np.nan)
+    ik, ig = np.searchsorted(inst, instance), np.searchsorted(goals, goal)
+    table[ik, ig, force_index] = np.asarray(success, dtype=float)
+    which = np.full((inst.size, goals.size), -1)
+    which[ik, ig] = pose
+    area = 100.0 * np.sum(0.5 * (table[..., 1:] + table[..., :-1]) * np.diff(grid),
+                          axis=-1) / grid[-1]  # (instances, goals)
+    out: dict[str, dict[str, float]] = {}
+    for p, name in enumerate(names):
+        cols = [np.flatnonzero(which[k] == p) for k in range(inst.size)]
+        n = min(len(c) for c in cols)
+        if n == 0:
+            continue
+        reps = np.array([np.mean([area[k, c[j]] for k, c in enumerate(cols)])
+                         for j in range(n)])
+        m, se = mean_se(reps)
+        s0 = np.mean([table[k, c[:n], 0].mean() for k, c in enumerate(cols)])
+        out[name] = {"auc": round(float(m), 4),
+                     "auc_se": round(float(se), 4) if math.isfinite(se) else None,
+                     "success_at_zero": round(float(s0), 6),
+                     "episodes": int(n * inst.size * grid.size)}
+    return out
 
 
 def goal_scores(forces: Sequence[float] | np.ndarray, instance: np.ndarray,
