@@ -100,7 +100,6 @@ def evaluate_design(args: argparse.Namespace, design_ref: str, desc: str = "eval
     (design, policy reference, Evaluation)."""
     from studio.design import resolve_design
     from studio.policies.factory import make_policy
-    from studio.task.env import Task
     from studio.task.metric import DEFAULT_GOALS, evaluate
 
     forces = parse_forces(args.forces)
@@ -114,7 +113,9 @@ def evaluate_design(args: argparse.Namespace, design_ref: str, desc: str = "eval
 
     check_feasible(design)  # fingers that overlap each other: refused, one line
     config = task_config(args)
-    task = Task.for_design(design, config, objects=args.object, scales=args.scale)
+    from studio.policies.place import task_for
+
+    task = task_for(design, config, objects=args.object, scales=args.scale)
     policy_ref = args.policy
     if policy_ref == "auto":
         from studio.design import PRESETS

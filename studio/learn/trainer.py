@@ -55,10 +55,11 @@ def _folder(out: Path) -> Path:
 def _make_env(design: HandDesign, envs_per_instance: int, seed: int, base: str = "none",
               task_config: Any = None, residual_scale: dict[str, float] | None = None):
     """The task and the env PPO trains on: a TaskEnv, wrapped as a ResidualEnv for a base."""
+    from studio.policies.place import task_for
     from studio.policies.residual import ResidualEnv, base_policy, scale_vector
-    from studio.task.env import Task, TaskEnv
+    from studio.task.env import TaskEnv
 
-    task = Task.for_design(design, task_config)
+    task = task_for(design, task_config)
     n_inst = len(task.scene.names)
     rows = n_inst * envs_per_instance
     instance = np.arange(rows) % n_inst

@@ -33,12 +33,13 @@ class ScriptedPolicy:
     row's object position and yaw (world frame) from the observation whose `time` is 0 (an
     episode's first) and keeps them for the episode, with the grasp whose hold position is
     nearest to that observation's goal (`ScriptedGrasp.pick`); at level `poses`, the grasp
-    the goal-pose planner chose for the observed goal pose (`scripted.pose_grasps`). Its timeline keeps its natural
-    length, never squeezed to the episode: after its end the final targets are held to the
-    episode's end (a shorter episode cuts it). Mount targets become delta actions from the
-    observed `mount_target` (saturating at the task's mount speed); finger joint targets become
-    absolute hand actions, the tendon mode's PIP-DIP actuator taking the sum of the two joint
-    targets.
+    the goal-pose planner chose for the observed goal pose (`scripted.pose_grasps`); at
+    level `place`, the set-down of `studio.policies.place.PlaceScript`. Its timeline keeps
+    its natural length, never squeezed to the episode: after its end the final targets are
+    held to the episode's end (a shorter episode cuts it). Mount targets become delta actions
+    from the observed `mount_target` (saturating at the task's mount speed); finger joint
+    targets become absolute hand actions, the tendon mode's PIP-DIP actuator taking the sum
+    of the two joint targets.
     """
 
     def __init__(self, task: Task) -> None:
@@ -54,6 +55,12 @@ class ScriptedPolicy:
         self.script = ScriptedGrasp(task.design, level="poses" if cfg.level == "poses"
                                     else "grasp")
         self._pose_quat = None
+        self._place = None
+        if cfg.level == "place":
+            from studio.policies.place import PlaceScript
+
+            self._place = PlaceScript(task)
+            self._start_mount = np.zeros((0, task.scene.n_mount_act))
         if cfg.level == "poses":
             from studio.task.poses import POSES, pose_quat
 
@@ -113,11 +120,18 @@ class ScriptedPolicy:
             self._rows = np.zeros(n, dtype=int)
         t = obs[:, self._sl["time"]][:, 0] * cfg.episode_s
         first = np.flatnonzero(t == 0.0)
-        if first.size:
-            self._capture(first, obs)
         index = obs[:, self._sl["object_id"]].argmax(axis=1)
-        mount, fingers = self.script.targets(index, self._xy, self._yaw, t + cfg.control_dt,
-                                             self._rows)
+        if self._place is not None:
+            if self._start_mount.shape[0] != n:
+                self._start_mount = np.array(obs[:, self._sl["mount_target"]], copy=True)
+            self._start_mount[first] = obs[first, self._sl["mount_target"]]
+            mount, fingers = self._place.targets(index, self._start_mount,
+                                                 t + cfg.control_dt)
+        else:
+            if first.size:
+                self._capture(first, obs)
+            mount, fingers = self.script.targets(index, self._xy, self._yaw,
+                                                 t + cfg.control_dt, self._rows)
         out = np.empty((n, self._lo.size))
         nm = self._nm
         out[:, :nm] = (mount - obs[:, self._sl["mount_target"]]) / self._rate

@@ -54,6 +54,8 @@ __all__ = [
     "pose_errors",
     "pose_grasps",
     "run_grasp",
+    "smoothstep",
+    "timed_targets",
     "thumb_off",
 ]
 
@@ -106,7 +108,8 @@ CACHE_ENV = "STUDIO_GRASP_CACHE"
 """Environment variable naming a folder for the on-disk trial cache (unset: memory only)."""
 
 
-def _smooth(x: np.ndarray) -> np.ndarray:
+def smoothstep(x: np.ndarray) -> np.ndarray:
+    """0 below 0, 1 above 1, the cubic 3x^2 - 2x^3 between: the timeline's ease in and out."""
     x = np.clip(x, 0.0, 1.0)
     return x * x * (3.0 - 2.0 * x)
 
@@ -148,8 +151,8 @@ class GraspChoice:
     tie); the first is the default grasp."""
 
 
-def _timed_targets(pose: GraspPose, timeline: Timeline, t: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray]:
+def timed_targets(pose: GraspPose, timeline: Timeline, t: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """Mount (T, 6) and finger (T, 16) targets of one pose on an object at the origin, as
     the task applies them: sampled once per control step one step ahead and held, the
     mount's moves limited to the task's mount speed and turn rate."""
@@ -191,7 +194,7 @@ def grasp_trials(design: HandDesign, instance: ObjectInstance,
     nu, nbody = model.nu, model.nbody
     control = np.zeros((len(poses), n, nu + 6 * nbody))
     for i, pose in enumerate(poses):
-        mount, fingers = _timed_targets(pose, timeline, t)
+        mount, fingers = timed_targets(pose, timeline, t)
         control[i, :, :nu] = np.concatenate([mount, fingers], axis=1)
         for k, (direction, magnitude) in enumerate(FORCE_SWEEP):
             sl = slice(n_script + n_settle + k * n_stage,
@@ -498,16 +501,16 @@ class ScriptedGrasp:
         px = obj_pos[:, 0] + c * rel[:, 0] - s * rel[:, 1] - HOME[0]
         py = obj_pos[:, 1] + s * rel[:, 0] + c * rel[:, 1] - HOME[1]
         pz = rel[:, 2] - HOME[2]
-        go = _smooth(t / tl.approach)
-        down = _smooth((t - tl.approach) / (tl.descend - tl.approach))
-        up = _smooth((t - tl.close) / (tl.lift - tl.close))
+        go = smoothstep(t / tl.approach)
+        down = smoothstep((t - tl.approach) / (tl.descend - tl.approach))
+        up = smoothstep((t - tl.close) / (tl.lift - tl.close))
         hover = self._hover[row] - HOME[2]
         z = (1.0 - down) * hover + down * pz + tl.lift_height * up
         mount = np.zeros((len(t), 6))
         mount[:, 0], mount[:, 1] = go * px, go * py
         mount[:, 2] = go * z
         mount[:, 3], mount[:, 4] = go * yaw, go * rel[:, 3]
-        shut = _smooth((t - tl.descend) / (tl.close - tl.descend))[:, None]
+        shut = smoothstep((t - tl.descend) / (tl.close - tl.descend))[:, None]
         fingers = go[:, None] * ((1.0 - shut) * self._open[row] + shut * self._closed[row])
         return mount, fingers
 

@@ -8,8 +8,9 @@ along the palm normal by the instance's rest half-height (`instance_goal_center`
 uniform offset of +-`goal_range` along each palm axis; at level `reorient` also a uniform
 random orientation; at level `poses` one of the paper's named goal poses
 (`studio.task.poses`: horizontal, tilt45, cigarette, vertical, cycling with the episode
-key, or only `pose`) with its own fixed centre (`studio.task.pose_goals`). An external force of magnitude F and uniform random direction acts on
-the object's centre of mass from `force_onset_s`, ramped in over `force_ramp_s`, then
+key, or only `pose`) with its own fixed centre (`studio.task.pose_goals`). An external
+force of magnitude F and uniform random direction acts on the object's centre of mass from
+`force_onset_s`, ramped in over `force_ramp_s`, then
 constant in magnitude and direction to the end (`force_factor`); onset 0 is the paper's
 literal reading, the full force from the first step. Episodes have a fixed length; success
 is judged on the last state only:
@@ -32,6 +33,18 @@ where `lifted = clip(lift / lift_min, 0, 1)`. Changing tolerances, episode lengt
 onset, the goal region, an ablation or the level changes `metric_version`, which is recorded
 with every score.
 
+Level `place` (the paper's pose 6, power grasp to table): the episode starts with the object
+held in the design's power grasp above the table (`studio.policies.place.held_starts`);
+success, judged on the last state, is the object released (no contact with the hand),
+resting on the table (touching it, slower than `PLACE_REST_SPEED`), having fallen less than
+`PLACE_DROP_MAX` since the hand last touched it, and held at the start. The external force
+acts only while the hand touches the object (a disturbance of the carry, not a push on the
+placed object), from `PLACE_FORCE_ONSET_S` by default. Its shaped reward:
+
+    r =  1.0 * touching * (1 - tanh(10 * lift))   lower the object while holding it
+       + 2.0 * released * on_table * gentle       set down within the drop limit
+       + 5.0 * success_now - 0.01 * |a|^2
+
 Timing: control at 25 Hz (`control_dt` 0.04 s), the model's 4 ms physics step, so 10
 substeps per control step with the action held; the episode length, force onset and their
 measurements are in docs/task-and-metric.md.
@@ -50,6 +63,11 @@ from studio.task.spaces import LEVELS, TaskLayout
 
 __all__ = [
     "ABLATIONS",
+    "PLACE_DROP_MAX",
+    "PLACE_FORCE_ONSET_S",
+    "PLACE_REST_SPEED",
+    "place_reward",
+    "place_terms",
     "FORCE_ONSET_S",
     "FORCE_RAMP_S",
     "GOAL_CENTER",
@@ -78,6 +96,14 @@ GOAL_RANGE: tuple[float, float, float] = (0.01, 0.01, 0.01)
 """Default half-widths of the uniform goal offset around an instance's goal centre [m] (ours:
 +-1 cm inside the 2 cm tolerance, so a grasp that holds an object at its centre can reach
 every goal, and the noise between goals stays small)."""
+PLACE_FORCE_ONSET_S = 0.2
+"""Level `place`: the force onset a default `force_onset_s` stands for [s]: the force acts
+while the hand carries the object down (it lets go at about 2 s)."""
+PLACE_DROP_MAX = 0.03
+"""Level `place`: the most the object may fall after the hand's last touch [m] (the paper's
+graceful placement: "within 3cm drop height")."""
+PLACE_REST_SPEED = 0.05
+"""Level `place`: the object counts as resting below this speed [m/s]."""
 ABLATIONS: tuple[str, ...] = ("thumb",)
 """Diagnostic ablations of the hand: `thumb` turns off the thumb's collisions."""
 
@@ -88,7 +114,8 @@ class TaskConfig:
 
     level: str = "grasp"
     """`grasp` (goal position, orientation free), `reorient` (goal position and a random
-    rotation) or `poses` (goal position and one of the named poses)."""
+    rotation), `poses` (goal position and one of the named poses) or `place` (set a held
+    object down on the table; the default force onset is then `PLACE_FORCE_ONSET_S`)."""
     pose: str | None = None
     """Level `poses` only: every episode takes this pose (`studio.task.poses.POSES`); None
     (the default) cycles through all four."""
@@ -155,6 +182,8 @@ class TaskConfig:
                 math.isfinite(v) for v in self.goal_center)):
             raise SimError(f"task goal_center = {self.goal_center!r}; needs three finite "
                            "coordinates in the palm frame [m]")
+        if self.level == "place" and self.force_onset_s == FORCE_ONSET_S:
+            object.__setattr__(self, "force_onset_s", PLACE_FORCE_ONSET_S)
         if self.pose is not None:
             from studio.task.poses import pose_index
 
@@ -205,6 +234,9 @@ class TaskConfig:
             r = "/".join(f"{1e3 * v:g}" for v in self.goal_range)
             goal = f",goal{c}+-{r}mm"
         ablate = "".join(f",ablate-{a}" for a in sorted(self.ablate))
+        if self.level == "place":
+            return (f"place-v{METRIC_REVISION}:drop{PLACE_DROP_MAX:g},"
+                    f"rest{PLACE_REST_SPEED:g},ep{self.episode_s:g}s{force}{ablate}")
         pose = f",pose-{self.pose}" if self.pose is not None else ""
         return (f"{self.level}-v{METRIC_REVISION}:pos{self.pos_tol:g},rot{self.rot_tol:g},"
                 f"lift{self.lift_min:g},ep{self.episode_s:g}s{force}{goal}{ablate}{pose}")
@@ -276,6 +308,27 @@ def reward(config: TaskConfig, terms: SuccessTerms, reach_dist: np.ndarray,
     r += 2.0 * lifted * (1.0 - np.tanh(10.0 * terms.pos_err))
     if config.level in ("reorient", "poses"):
         r += lifted * (1.0 - np.tanh(2.0 * terms.rot_err))
+    r += 5.0 * terms.success
+    r -= 0.01 * np.sum(np.square(action), axis=-1)
+    return r
+
+
+def place_terms(held_start: np.ndarray, touching: np.ndarray, on_table: np.ndarray,
+                speed: np.ndarray, drop: np.ndarray, lift: np.ndarray) -> SuccessTerms:
+    """Success terms of level `place` for a batch, each [N]: `pos_err` carries the drop
+    since the hand's last touch [m], `lift` the object's height over its rest [m]."""
+    ok = (held_start & ~touching & on_table & (speed < PLACE_REST_SPEED)
+          & (drop < PLACE_DROP_MAX))
+    return SuccessTerms(drop, np.zeros_like(drop), lift, ok)
+
+
+def place_reward(terms: SuccessTerms, touching: np.ndarray, on_table: np.ndarray,
+                 action: np.ndarray) -> np.ndarray:
+    """Shaped reward of level `place` (module docstring), [N]."""
+    lift = np.maximum(terms.lift, 0.0)
+    gentle = terms.pos_err < PLACE_DROP_MAX
+    r = touching * (1.0 - np.tanh(10.0 * lift))
+    r += 2.0 * (~touching & on_table & gentle)
     r += 5.0 * terms.success
     r -= 0.01 * np.sum(np.square(action), axis=-1)
     return r

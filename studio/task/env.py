@@ -37,7 +37,15 @@ import numpy as np
 from studio.design import HandDesign
 from studio.errors import SimError
 from studio.task.backend import BatchedSim
-from studio.task.definition import SuccessTerms, TaskConfig, reward, success_terms, task_layout
+from studio.task.definition import (
+    SuccessTerms,
+    TaskConfig,
+    place_reward,
+    place_terms,
+    reward,
+    success_terms,
+    task_layout,
+)
 from studio.task.instances import SceneModels, all_instance_names, benchmark_instances
 from studio.task.poses import episode_pose
 from studio.task.rotations import (
@@ -48,7 +56,7 @@ from studio.task.rotations import (
     symmetric_rotation_error,
 )
 
-__all__ = ["StepResult", "Task", "TaskEnv"]
+__all__ = ["PlaceStarts", "StepResult", "Task", "TaskEnv"]
 
 
 class Task:
@@ -92,6 +100,8 @@ class Task:
                                        for i in scene.instances])
             self.pose_symmetry = [pose_symmetry(i.object or i.name, i.symmetries)
                                   for i in scene.instances]
+        self.place: PlaceStarts | None = None
+        """Level `place`: the held start of each instance (`set_place_starts`)."""
         self.layout = task_layout(self.config, scene.n_mount_act, scene.actuators, self.objects)
         dt = scene.models[0].opt.timestep
         self.nstep = max(1, int(round(self.config.control_dt / dt)))
@@ -107,7 +117,15 @@ class Task:
                                         config.ablate)
         if not instances:
             raise SimError("no object instance matches the requested objects and scales")
-        return cls(SceneModels(instances), config, all_instance_names(), design)
+        scene = SceneModels(instances, contacts=config.level == "place")
+        return cls(scene, config, all_instance_names(), design)
+
+    def set_place_starts(self, starts: PlaceStarts) -> None:
+        """Level `place`: the held start states (`studio.policies.place.held_starts`)."""
+        n = len(self.scene.instances)
+        if starts.state.shape[0] != n or starts.ctrl.shape[0] != n or starts.held.size != n:
+            raise SimError(f"place starts for {starts.state.shape[0]} instances; the task has {n}")
+        self.place = starts
 
     def hold_action(self) -> np.ndarray:
         """The action that keeps the hand in its start pose, [act_dim]."""
@@ -115,6 +133,23 @@ class Task:
         a = 2.0 * (self.scene.initial_ctrl[0] - lo) / (hi - lo) - 1.0
         a[: self.scene.n_mount_act] = 0.0
         return np.clip(a, -1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class PlaceStarts:
+    """Level `place`: where each instance's episodes start, the object held above the table."""
+
+    state: np.ndarray
+    """Full physics state (`STATE_SPEC`) of each instance, [n_instances, S]."""
+    ctrl: np.ndarray
+    """Actuator targets in action order at the start, [n_instances, nu]."""
+    held: np.ndarray
+    """The hand holds the object off the table at the start (bool), [n_instances]; an
+    instance it does not hold fails every episode."""
+    grasp: tuple[str, ...] = ()
+    """The grasp that picked each instance up (a `GraspPose.label`)."""
+    lift: np.ndarray | None = None
+    """The object's centre above its rest height at the start [m], [n_instances]."""
 
 
 @dataclass(frozen=True)
@@ -157,6 +192,14 @@ class TaskEnv:
         self.goal_pos, self.goal_quat = np.zeros((n, 3)), np.tile([1.0, 0, 0, 0], (n, 1))
         self.pose = np.full(n, -1, dtype=int)
         """Level `poses`: each row's goal pose this episode (`POSES` index); -1 otherwise."""
+        self._place = self.config.level == "place"
+        if self._place and task.place is None:
+            raise SimError("level place needs the held starts of the task: build it with "
+                           "studio.policies.place.task_for")
+        self.touching = np.zeros(n, dtype=bool)
+        """Level `place`: the hand touches the object (after the last step)."""
+        self.held_z = np.zeros(n)
+        """Level `place`: the object's height when the hand last touched it [m]."""
         self.t = np.zeros(n, dtype=int)  # control steps into the episode
         self.episode = np.full(n, -1, dtype=int)
         self.diverged = np.zeros(n, dtype=bool)
@@ -180,13 +223,17 @@ class TaskEnv:
             self.episode[r] += 1
             rng = np.random.default_rng([self.seed, int(self.keys[r]), int(self.episode[r])])
             k = int(self.instance[r])
-            state = s.initial_state[k].copy()
             dx, dy = rng.uniform(-c.object_xy_range, c.object_xy_range, 2)
             yaw = rng.uniform(-c.object_yaw_range, c.object_yaw_range)
-            state[qo] += dx
-            state[qo + 1] += dy
-            state[qo + 3: qo + 7] = quat_mul(quat_from_axis_angle(np.array([0, 0, 1.0]), yaw),
-                                             state[qo + 3: qo + 7])
+            place = self.task.place
+            if self._place and place is not None:  # held: the start offset, yaw do not apply
+                state = place.state[k].copy()
+            else:
+                state = s.initial_state[k].copy()
+                state[qo] += dx
+                state[qo + 1] += dy
+                state[qo + 3: qo + 7] = quat_mul(
+                    quat_from_axis_angle(np.array([0, 0, 1.0]), yaw), state[qo + 3: qo + 7])
             span = np.asarray(c.goal_range)
             offset = rng.uniform(-span, span)
             goal_q = random_quat(rng, 1)[0]  # drawn at every level: the force stays paired
@@ -201,10 +248,14 @@ class TaskEnv:
             self._xfrc[r] = 0.0
             self._xfrc[r, s.object_body, :3] = self.force[r] * random_unit_vectors(rng, 1)[0]
             self.sim.state[r, : state.size] = state
-            self.ctrl[r] = s.initial_ctrl[k]
+            self.ctrl[r] = (place.ctrl[k] if self._place and place is not None
+                            else s.initial_ctrl[k])
             self.t[r] = 0
             self.diverged[r] = False
             self._forward(r, k, state)
+            if self._place:
+                self.touching[r] = self._sens("task_object_hand", 1)[r, 0] > 0
+                self.held_z[r] = state[qo + 2]
         return self.observe()
 
     def _forward(self, r: int, k: int, state: np.ndarray) -> None:
@@ -276,6 +327,8 @@ class TaskEnv:
         a = self.apply_action(action)
         self._sim_ctrl[:, self.scene.actuator_order] = self.ctrl
         fk = self.config.force_factor(self.t)
+        if self._place:  # the force disturbs the carry only: off once the hand lets go
+            fk = fk * self.touching
         if np.all(fk == 1.0):
             self.sim.step(self._sim_ctrl, self._xfrc)
         else:
@@ -291,11 +344,19 @@ class TaskEnv:
                 k = int(self.instance[r])
                 self.sim.state[r] = self.scene.initial_state[k]
                 self._forward(r, k, self.sim.state[r])
+        if self._place:
+            self.touching = self._sens("task_object_hand", 1)[:, 0] > 0
+            z = self.sim.state[:, self.scene.offsets["qpos"] + self.scene.object_qadr + 2]
+            self.held_z = np.where(self.touching, z, self.held_z)
         terms = self.terms()
         ok = terms.success & ~self.diverged
-        obj = self._sens("task_object_pos", 3)
-        reach = np.linalg.norm(self.tips() - obj[:, None, :], axis=-1).mean(axis=1)
-        rew = reward(self.config, terms, reach, a)
+        if self._place:
+            on_table = self._sens("task_object_table", 1)[:, 0] > 0
+            rew = place_reward(terms, self.touching, on_table, a)
+        else:
+            obj = self._sens("task_object_pos", 3)
+            reach = np.linalg.norm(self.tips() - obj[:, None, :], axis=-1).mean(axis=1)
+            rew = reward(self.config, terms, reach, a)
         done = self.t >= self.config.episode_steps
         if self.auto_reset and done.any():
             obs = self.reset(np.flatnonzero(done))
@@ -310,6 +371,15 @@ class TaskEnv:
         pos_err = np.linalg.norm(obj - self.goal_pos, axis=1)
         lift = self.sim.state[:, s.offsets["qpos"] + s.object_qadr + 2] - np.asarray(
             s.rest_z)[self.instance]
+        if self._place:
+            place = self.task.place
+            assert place is not None
+            z = self.sim.state[:, s.offsets["qpos"] + s.object_qadr + 2]
+            vel = self.sim.state[:, s.offsets["qvel"] + s.object_vadr:
+                                 s.offsets["qvel"] + s.object_vadr + 3]
+            return place_terms(place.held[self.instance], self.touching,
+                               self._sens("task_object_table", 1)[:, 0] > 0,
+                               np.linalg.norm(vel, axis=1), self.held_z - z, lift)
         rot_err = np.zeros(self.size)
         if self.config.level == "poses":
             quat = self._sens("task_object_quat", 4)

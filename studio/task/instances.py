@@ -156,7 +156,7 @@ def all_instance_names() -> tuple[str, ...]:
     return tuple(i.key for i in INSTANCES)
 
 
-def _add_sensors(spec: mujoco.MjSpec) -> None:
+def _add_sensors(spec: mujoco.MjSpec, contacts: bool = False) -> None:
     # XBODY: the body frame itself (mjOBJ_BODY would be its inertial frame, whose axes are
     # the principal axes of inertia: the barbell's quaternion came out turned 90 deg).
     site, body = mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_XBODY
@@ -168,6 +168,15 @@ def _add_sensors(spec: mujoco.MjSpec) -> None:
                        ("linvel", S.mjSENS_FRAMELINVEL)):
         spec.add_sensor(name=f"task_object_{name}", type=kind, objtype=body, objname="object",
                         reftype=site, refname="palm_center")
+    if contacts:
+        # Contact counts (MuJoCo's contact sensor, data "found"): the object against the
+        # hand (the subtree of the mount body) and against the world's geoms (the table).
+        obj, sub = mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_XBODY
+        for name, reftype, ref in (("hand", sub, "mount"), ("table", obj, "world")):
+            sensor = spec.add_sensor(name=f"task_object_{name}", type=S.mjSENS_CONTACT,
+                                     objtype=obj, objname="object", reftype=reftype,
+                                     refname=ref)
+            sensor.intprm[:3] = [1, 0, 1]  # data found, no reduction, one slot
 
 
 def _need(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str, what: str) -> int:
@@ -184,7 +193,8 @@ class SceneModels:
     addresses) are those of the first model and are checked to agree in every other.
     """
 
-    def __init__(self, instances: Sequence[InstanceSpec]) -> None:
+    def __init__(self, instances: Sequence[InstanceSpec], contacts: bool = False) -> None:
+        """`contacts` adds the object-hand and object-table contact sensors (level place)."""
         if not instances:
             raise SimError("a task needs at least one object instance")
         self.instances = tuple(instances)
@@ -195,7 +205,9 @@ class SceneModels:
                                *(("site", f"{f}_tip") for f in FINGERS)):
                 if getattr(spec, kind)(name) is None:
                     raise SimError(f"the scene model has no {kind} {name!r}; the task needs it")
-            _add_sensors(spec)
+            if contacts and spec.body("mount") is None:
+                raise SimError("the scene model has no body 'mount'; level place needs it")
+            _add_sensors(spec, contacts)
             try:
                 self.models.append(spec.compile())
             except ValueError as exc:

@@ -76,7 +76,7 @@ class Evaluation:
     """Time the external force switched on [s] (TaskConfig.force_onset_s)."""
     ablate: tuple[str, ...] = ()
     """Diagnostic ablations of the hand (TaskConfig.ablate); empty for a real score."""
-    per_pose: dict[str, dict[str, float]] = field(default_factory=dict)
+    per_pose: dict[str, dict[str, Any]] = field(default_factory=dict)
     """Level `poses`: per goal pose, `auc` and `auc_se` [%], `success_at_zero` [0..1] and
     `episodes` (`pose_scores`); empty at the other levels."""
 
@@ -180,7 +180,7 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
             diverged += int(env.diverged.sum())
     curves, per_instance, per_object, m = score(task.scene.instances, grid, ii, ff, success)
     per_goal = goal_scores(grid, ii, ff, gg, success)
-    per_pose: dict[str, dict[str, float]] = {}
+    per_pose: dict[str, dict[str, Any]] = {}
     if task.config.level == "poses":
         from studio.task.poses import POSES, episode_pose
 
@@ -197,7 +197,7 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
 
 def pose_scores(forces: Sequence[float] | np.ndarray, instance: np.ndarray,
                 force_index: np.ndarray, goal: np.ndarray, pose: np.ndarray,
-                success: np.ndarray, names: Sequence[str]) -> dict[str, dict[str, float]]:
+                success: np.ndarray, names: Sequence[str]) -> dict[str, dict[str, Any]]:
     """Scores per goal pose (level `poses`): for pose p, M over the (instance, goal) episodes
     of that pose, its SE over replicates (the j-th goal of pose p of every instance forms
     replicate j, as `goal_scores` does for the whole benchmark), S(0) and the episode count.
@@ -220,7 +220,7 @@ def pose_scores(forces: Sequence[float] | np.ndarray, instance: np.ndarray,
     which[ik, ig] = pose
     area = 100.0 * np.sum(0.5 * (table[..., 1:] + table[..., :-1]) * np.diff(grid),
                           axis=-1) / grid[-1]  # (instances, goals)
-    out: dict[str, dict[str, float]] = {}
+    out: dict[str, dict[str, Any]] = {}
     for p, name in enumerate(names):
         cols = [np.flatnonzero(which[k] == p) for k in range(inst.size)]
         n = min(len(c) for c in cols)

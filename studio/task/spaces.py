@@ -17,8 +17,8 @@ __all__ = [
     "check_layout",
 ]
 
-Level = Literal["grasp", "reorient", "poses"]
-LEVELS: tuple[str, ...] = ("grasp", "reorient", "poses")
+Level = Literal["grasp", "reorient", "poses", "place"]
+LEVELS: tuple[str, ...] = ("grasp", "reorient", "poses", "place")
 LAYOUT_VERSION = 1
 """Version of the layout document; a change of meaning of any block bumps it."""
 
@@ -32,7 +32,7 @@ class TaskLayout:
     """
 
     level: str
-    """Task level the policy was built for: grasp, reorient or poses."""
+    """Task level the policy was built for: grasp, reorient, poses or place."""
     action_mode: str
     """Hand actuation: joint (16 finger servos) or tendon (12 finger actuators)."""
     obs: tuple[tuple[str, int], ...]
