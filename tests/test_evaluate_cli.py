@@ -180,3 +180,36 @@ def test_the_shipped_expert_beats_its_script(capsys: pytest.CaptureFixture[str])
     assert main(["evaluate", "--design", "v5", "--policy", "scripted", *common]) == 0
     script = json.loads(capsys.readouterr().out)
     assert expert["auc"] > script["auc"] + 10.0, (expert["auc"], script["auc"])
+
+
+def test_level_poses_prints_a_table_per_pose_and_a_single_pose_names_itself(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    args = ["--design", "v5", "--object", "pen", "--scale", "1", "--forces", "2",
+            "--no-progress", "--policy", "scripted", "--level", "poses"]
+    rc, out, _ = _run(capsys, *args, "--goals", "4")
+    assert rc == 0
+    assert "per goal pose:" in out
+    for label in ("horizontal", "tilt 45 deg", "cigarette", "vertical"):
+        assert f"  {label}" in out
+    rc, out, _ = _run(capsys, *args, "--goals", "1", "--pose", "cigarette", "--json")
+    doc = json.loads(out)
+    assert doc["level"] == "poses" and doc["metric_version"].endswith(",pose-cigarette")
+    assert list(doc["per_pose"]) == ["cigarette"]
+    # v5's scissor holds the pen along the palm normal: the cigarette pose.
+    assert doc["per_pose"]["cigarette"]["success_at_zero"] == 1.0
+
+
+def test_a_pose_without_level_poses_is_one_clear_error(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main(["evaluate", *SMALL, "--pose", "vertical"])
+    err = capsys.readouterr().err
+    assert rc != 0 and "needs level 'poses'" in err and "Traceback" not in err
+
+
+def test_level_place_scores_the_set_down(capsys: pytest.CaptureFixture[str]) -> None:
+    rc, out, _ = _run(capsys, "--design", "v5", "--object", "ring", "--scale", "1",
+                      "--goals", "1", "--forces", "2", "--no-progress", "--policy",
+                      "scripted", "--level", "place", "--json")
+    doc = json.loads(out)
+    assert rc == 0 and doc["metric_version"].startswith("place-v2:drop0.03")
+    assert doc["success_at_zero"] == 1.0
