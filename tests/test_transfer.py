@@ -60,3 +60,17 @@ def test_tiny_transfer_chain(tmp_path):
     recs = transfer(src, policy, target, tmp_path / "chain0", cfg)
     assert all(r.passed and not r.fine_tuned and r.env_steps == 0 for r in recs)
     assert recs[-1].distance_to_target == pytest.approx(0.0, abs=1e-9)
+
+
+def test_the_transfer_benchmark_takes_one_threshold_rule():
+    import argparse
+
+    from studio.bench.transfer import add_arguments, run
+    from studio.errors import SimError
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    with pytest.raises(SimError, match="--q or --q-frac, not both"):
+        run(parser.parse_args(["--q", "20", "--q-frac", "0.9"]))
+    with pytest.raises(SimError, match=r"allowed \(0, 1\]"):
+        run(parser.parse_args(["--q-frac", "1.5"]))

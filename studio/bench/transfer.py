@@ -12,6 +12,10 @@ direction of the search's mutation, all at normalized distance >= 0.3 from the s
   with the same evaluation (goals, seed) before training and every `check_every` steps, until
   M >= q or `max_steps`.
 
+q is absolute (`--q`, default the search's) or relative (`--q-frac F`: F x the source
+expert's own M on the source design, measured first with the same goals and seed), so
+that stones must keep a share of what the expert does rather than clear a low bar.
+
 `step_ratio = max(scratch, floor) / max(transfer, floor)` with `floor` one PPO iteration of
 the stone budget (18 x 8 rows x 50 steps = 7,200), so a side that needs no training counts as
 one iteration; a scratch run that never reaches q gives a lower bound (`scratch_reached`
@@ -40,6 +44,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="comma-separated presets, design files or `far` (default v6,v7,far)")
     parser.add_argument("--q", type=float, default=None,
                         help="pool threshold M [%%] (default: the search's SearchConfig.q)")
+    parser.add_argument("--q-frac", type=float, default=None, metavar="F",
+                        help="relative threshold instead of --q: q = F x the source expert's "
+                             "own M on the source design (same goals and seed), so a stone "
+                             "must keep that share of the expert's score or be fine-tuned")
     parser.add_argument("--xi", type=float, default=0.2, help="stone spacing (default 0.2)")
     parser.add_argument("--eval-goals", type=int, default=4,
                         help="goals per instance and force level of every evaluation")
@@ -82,7 +90,26 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     policy = args.policy or shipped().get(args.source)
     if policy is None:
         raise SimError(f"no shipped expert for {args.source!r}; pass --policy FILE")
-    q = SearchConfig().transfer.q if args.q is None else float(args.q)
+    q_rule = "absolute"
+    source_auc = None
+    if args.q_frac is not None:
+        if args.q is not None:
+            raise SimError("pass --q or --q-frac, not both")
+        if not 0.0 < args.q_frac <= 1.0:
+            raise SimError(f"--q-frac {args.q_frac!r}: allowed (0, 1], a share of the source "
+                           "expert's M")
+        from studio.policies.checkpoint import load_policy
+        from studio.task.env import Task
+        from studio.task.metric import evaluate
+
+        task = Task.for_design(source)
+        ev = evaluate(task, load_policy(Path(policy), task), goals=args.eval_goals,
+                      seed=args.seed)
+        source_auc = round(ev.auc, 2)
+        q = round(args.q_frac * ev.auc, 2)
+        q_rule = f"{args.q_frac:g} x the source expert's own M ({source_auc:g} %)"
+    else:
+        q = SearchConfig().transfer.q if args.q is None else float(args.q)
     targets = [far_target(source) if t == "far" else resolve_design(t)
                for t in args.targets.split(",")]
     b = BUDGETS[args.budget]
@@ -108,6 +135,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "transfer_wall_s": round(t_wall, 1), "stones": len(recs),
             "stones_fine_tuned": sum(r.fine_tuned for r in recs),
             "transfer_auc": round(recs[-1].auc, 2) if recs else None,
+            "transfer_auc_se": (round(recs[-1].auc_se, 2) if recs and recs[-1].auc_se
+                                is not None else None),
             "scratch_reached": scratch.reached, "scratch_steps": scratch.steps,
             "scratch_wall_s": round(scratch.wall_s, 1),
             "scratch_auc": round(scratch.history[-1]["auc"], 2),
@@ -116,10 +145,16 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "parameters": target.parameters(),
         })
     ratios = [r["step_ratio"] for r in rows if r["step_ratio"] is not None]
-    return {"source": args.source, "policy": _portable(Path(policy)), "q": q, "xi": args.xi,
+    from studio.task.definition import TaskConfig
+
+    return {"source": args.source, "policy": _portable(Path(policy)), "q": q,
+            "q_rule": q_rule, "source_auc": source_auc,
+            "metric_version": TaskConfig().metric_version, "xi": args.xi,
             "eval_goals": args.eval_goals, "stone_budget": args.budget,
             "floor_steps": floor, "check_every": args.check_every,
             "max_steps": args.max_steps, "targets": rows,
+            "stones": sum(r["stones"] for r in rows),
+            "stones_fine_tuned": sum(r["stones_fine_tuned"] for r in rows),
             "median_step_ratio": round(statistics.median(ratios), 2) if ratios else None}
 
 
