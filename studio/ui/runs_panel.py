@@ -36,7 +36,7 @@ from studio.ui.compare import Compare
 from studio.ui.export_panel import send_export
 from studio.ui.gallery import EXPORT_KINDS, Gallery
 from studio.ui.markup import md_escape
-from studio.ui.policy_menu import OwnPolicy
+from studio.ui.policy_menu import OwnPolicy, metric_level
 from studio.ui.progress_plots import ProgressPlots
 from studio.ui.run_watch import RunsWatcher
 
@@ -341,7 +341,8 @@ class RunsPanel:
             design = elite.design(snap.name)
             policy = snap.run_dir / elite.policy
             own = OwnPolicy(design, f"own policy of design #{elite.id} (run "
-                                    f"{snap.run_dir.name})", str(policy)) \
+                                    f"{snap.run_dir.name})", str(policy),
+                            metric_level(snap.metric_version)) \
                 if elite.id in snap.verified else None
             with self._lock:
                 self._loaded = (design, policy)
