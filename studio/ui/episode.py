@@ -32,6 +32,8 @@ class EpisodeResult:
     """Object height above its start [m]."""
     goal_error: float
     """Object centre to goal in the palm frame [m]."""
+    rot_error: float = 0.0
+    """Orientation error modulo the symmetry the level uses [rad] (0 at level grasp)."""
 
 
 class LiveEpisode:
@@ -86,7 +88,7 @@ class LiveEpisode:
                 self.done, self._budget = True, 0.0
                 terms = self.env.terms()
                 return EpisodeResult(bool(res.success[0]), float(terms.lift[0]),
-                                     float(terms.pos_err[0]))
+                                     float(terms.pos_err[0]), float(terms.rot_err[0]))
         return None
 
     def object_pos(self) -> np.ndarray:
@@ -118,8 +120,32 @@ class LiveEpisode:
         size = mujoco.mj_stateSize(model, STATE_SPEC)
         mujoco.mj_setState(model, data, self.env.sim.state[0, :size], STATE_SPEC)
         mujoco.mj_kinematics(model, data)
+        return self.goal_pose(model, data)[0]
+
+    def goal_pose(self, model: mujoco.MjModel, data: mujoco.MjData
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """The goal's world pose in `data` (posed by `pose`): the palm-frame goal moved by the
+        `palm_center` site's pose, position [m] (3,) and orientation (w, x, y, z) (4,). At
+        level grasp the orientation is free, so it is the object's own (the ghost then marks
+        only where the object should be)."""
+        from studio.ui.goal_ghost import palm_to_world
+
         site = model.site("palm_center").id
-        return data.site_xpos[site] + data.site_xmat[site].reshape(3, 3) @ self.env.goal_pos[0]
+        pos, quat = palm_to_world(data.site_xpos[site], data.site_xmat[site],
+                                  self.env.goal_pos[0], self.env.goal_quat[0])
+        if self.env.config.level == "grasp":
+            quat = data.xquat[model.body("object").id].copy()
+        return pos, quat
+
+    @property
+    def config(self) -> TaskConfig:
+        """The task's rules."""
+        return self.env.config
+
+    @property
+    def goal_pose_index(self) -> int:
+        """Level poses: the episode's goal pose (index into `POSES`); -1 at other levels."""
+        return int(self.env.pose[0])
 
     def close(self) -> None:
         self.env.close()

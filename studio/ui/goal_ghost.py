@@ -1,0 +1,111 @@
+"""The goal drawn in the physics preview: a translucent green copy of the played object at the
+goal pose, which the task states in the palm frame (`palm_center` site), with a label."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import trimesh
+import viser
+
+from studio.ui.mj_meshes import VISIBLE_GROUPS, geom_trimesh
+
+__all__ = ["GHOST_COLOR", "GHOST_OPACITY", "GoalGhost", "object_meshes", "palm_to_world"]
+
+GHOST_COLOR = (40, 180, 90)
+"""The ghost's colour (green: no object or part of the hand is green)."""
+GHOST_OPACITY = 0.35
+"""The ghost's opacity: the object and the fingers stay visible through it."""
+_LABEL_RISE = 0.03
+"""The label sits this far above the goal [m]."""
+
+
+def palm_to_world(site_pos: np.ndarray, site_mat: np.ndarray, pos: np.ndarray,
+                  quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A pose in the palm frame as a world pose.
+
+    Args:
+      site_pos: the `palm_center` site's world position [m] (3,) (`data.site_xpos`).
+      site_mat: its world rotation, (9,) or (3, 3) (`data.site_xmat`).
+      pos: position in the palm frame [m] (3,) (`TaskEnv.goal_pos` row).
+      quat: orientation in the palm frame (w, x, y, z) (4,) (`TaskEnv.goal_quat` row).
+
+    Returns:
+      World position `site_pos + R @ pos` [m] (3,) and orientation `q_site * quat` (4,),
+      w >= 0.
+    """
+    rot = np.asarray(site_mat, dtype=float).reshape(3, 3)
+    world_pos = np.asarray(site_pos, dtype=float) + rot @ np.asarray(pos, dtype=float)
+    q_site, q = np.zeros(4), np.zeros(4)
+    mujoco.mju_mat2Quat(q_site, rot.ravel())
+    mujoco.mju_mulQuat(q, q_site, np.asarray(quat, dtype=float))
+    q /= np.linalg.norm(q)
+    return world_pos, q if q[0] >= 0 else -q
+
+
+def object_meshes(model: mujoco.MjModel) -> list[trimesh.Trimesh]:
+    """The visible geoms of body `object` as meshes in its body frame [m] (what the scene
+    mirror draws of it)."""
+    body = model.body("object").id
+    out = []
+    for g in range(model.ngeom):
+        if int(model.geom_bodyid[g]) != body or int(model.geom_group[g]) not in VISIBLE_GROUPS \
+                or model.geom_rgba[g][3] == 0:
+            continue
+        mesh = geom_trimesh(model, g)
+        if mesh is not None:
+            out.append(mesh)
+    return out
+
+
+class GoalGhost:
+    """Scene nodes `ROOT/goal` (a frame with the object's meshes, `ROOT/goal/g<k>`) and
+    `ROOT/goal_label`, hidden until `show`. Not thread-safe: its owner serializes calls."""
+
+    def __init__(self, client: viser.ClientHandle, root: str) -> None:
+        self._client, self.root = client, root
+        scene = client.scene
+        self.frame = scene.add_frame(f"{root}/goal", show_axes=False, visible=False)
+        self.meshes: list[viser.MeshHandle] = []
+        self.label = scene.add_label(f"{root}/goal_label", "goal", visible=False,
+                                     anchor="bottom-center", font_screen_scale=0.9)
+
+    def show(self, model: mujoco.MjModel, caption: str) -> None:
+        """Draw the object of `model` (a scene with a body `object`) as the ghost, labelled
+        `goal: <caption>`; it appears at the first `move`."""
+        with self._client.atomic():
+            for mesh in self.meshes:
+                mesh.remove()
+            self.meshes = [
+                self._client.scene.add_mesh_simple(
+                    f"{self.root}/goal/g{k}", m.vertices.astype(np.float32),
+                    m.faces.astype(np.uint32), color=GHOST_COLOR, opacity=GHOST_OPACITY,
+                    cast_shadow=False, receive_shadow=False)
+                for k, m in enumerate(object_meshes(model))]
+        self.caption(caption)
+
+    def caption(self, caption: str) -> None:
+        """Label the ghost `goal: <caption>` (the pose of the next episode)."""
+        text = f"goal: {caption}"
+        if self.label.text != text:
+            self.label.text = text
+
+    def move(self, pos: np.ndarray, wxyz: np.ndarray) -> None:
+        """Put the ghost at world pose (`pos` [m], `wxyz`) of the preview (the frame of
+        `root`) and show it."""
+        with self._client.atomic():
+            self.frame.position = pos
+            self.frame.wxyz = wxyz
+            self.label.position = np.asarray(pos) + np.array([0.0, 0.0, _LABEL_RISE])
+            if not self.frame.visible:
+                self.frame.visible = True
+                self.label.visible = True
+
+    def hide(self) -> None:
+        with self._client.atomic():
+            self.frame.visible = False
+            self.label.visible = False
+
+    @property
+    def visible(self) -> bool:
+        return bool(self.frame.visible)
