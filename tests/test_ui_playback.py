@@ -25,7 +25,7 @@ class _View:
     def __init__(self) -> None:
         self.design = V5
         self.instance = next(i for i in INSTANCES if i.name == "board" and i.scale == 1.0)
-        self.model = self.data = None
+        self.model = self.data = self.built = None
         self.lock = threading.RLock()
 
 

@@ -1,4 +1,5 @@
-"""Evaluate the editor's design on the full metric in a background process; plot S(F)."""
+"""Evaluate the editor's design on the full metric, at a task level (grasp, poses), in a
+background process; plot S(F), and at level poses list M per goal pose."""
 
 from __future__ import annotations
 
@@ -17,12 +18,16 @@ from studio.design import HandDesign
 from studio.ui.actions import guarded
 from studio.ui.job_queue import Job, JobQueue, ordinal
 from studio.ui.layout import panel_order
+from studio.ui.level_menu import LevelMenu
 from studio.ui.markup import md_escape
 from studio.ui.policy_menu import OwnPolicy, RunsSource, policy_choices, update_menu
 
-__all__ = ["EvaluatePanel", "eta_text", "run_evaluation"]
+__all__ = ["EvaluatePanel", "eta_text", "pose_table", "run_evaluation"]
 
 GOALS = ("2", "4", "8", "16", "32")
+POSE_GOALS = ("4", "8", "16", "32")
+"""Goals per level at level poses with every pose: a multiple of 4, so that each instance
+has a goal of each pose (they cycle with the goal index) and every pose gets its score."""
 _PLOT_TITLE = "success rate vs external force"
 
 
@@ -39,19 +44,36 @@ def eta_text(fraction: float, elapsed_s: float) -> str:
     return f"{100.0 * fraction:.0f} %, {when} left"
 
 
+def pose_table(per_pose: dict[str, dict[str, Any]]) -> str:
+    """The per-pose scores of an evaluation (`Evaluation.per_pose`) as a markdown table:
+    pose, M +- SE [%], S(0), episodes; "" when there are none."""
+    from studio.task.poses import POSE_LABELS
+
+    if not per_pose:
+        return ""
+    rows = ["| goal pose | M [%] | S(0) | episodes |", "|---|---|---|---|"]
+    for name, row in per_pose.items():
+        se = f" ± {row['auc_se']:.1f}" if row.get("auc_se") is not None else ""
+        rows.append(f"| {POSE_LABELS.get(name, name)} | {row['auc']:.1f}{se} | "
+                    f"{row['success_at_zero']:.2f} | {row['episodes']} |")
+    return "\n".join(rows)
+
+
 def run_evaluation(design_json: dict[str, Any], policy_ref: str, goals: int,
-                   out: Any) -> None:
-    """Child process: the metric of one design; progress and the result go to `out`."""
+                   level: str, pose: str | None, out: Any) -> None:
+    """Child process: the metric of one design at task level `level` (and goal pose `pose`,
+    None: all four); progress and the result go to `out`."""
     from studio.design import HandDesign
     from studio.errors import StudioError
     from studio.policies.factory import make_policy
     from studio.progress import Progress
+    from studio.task.definition import TaskConfig
     from studio.task.env import Task
     from studio.task.metric import evaluate
 
     try:
         design = HandDesign.from_json(design_json)
-        task = Task.for_design(design)
+        task = Task.for_design(design, TaskConfig(level=level, pose=pose))
         policy = make_policy(policy_ref, task)
         last = [0.0]
 
@@ -115,10 +137,13 @@ class EvaluatePanel:
         with gui.add_folder("Evaluate (AUC of S(F))",
                             order=panel_order("Evaluate (AUC of S(F))")):
             start = design()
+            self.level = LevelMenu(gui, self._level_changed, prefix="eval ")
             self._choices = policy_choices(start, runs)
             self.policy_menu = gui.add_dropdown("eval policy", tuple(self._choices),
                                                 initial_value=next(iter(self._choices)))
-            self.goals = gui.add_dropdown("goals per level", GOALS, initial_value="8")
+            self.goals = gui.add_dropdown("goals per level", GOALS, initial_value="8",
+                                          hint="episodes per instance and force; at level "
+                                               "poses with every pose a multiple of 4")
             self.button = gui.add_button("evaluate design", icon=viser.Icon.CHART_LINE)
             self.progress = gui.add_progress_bar(0.0, visible=False)
             self.result = gui.add_markdown("18 instances x 11 forces (0-1 N), background "
@@ -134,9 +159,20 @@ class EvaluatePanel:
                                      self.result))
 
     def design_changed(self, design: HandDesign) -> None:
-        self._choices = policy_choices(design, self._runs, self.own)
+        self._choices = policy_choices(design, self._runs, self.own, self.level.value)
         update_menu(self.policy_menu, self._choices, self.own)
         self._mark_stale(design)
+
+    def _level_changed(self) -> None:
+        """Offer the policies of the level; at poses with every pose, goals in fours."""
+        config = self.level.config()
+        options = POSE_GOALS if config.level == "poses" and config.pose is None else GOALS
+        if tuple(self.goals.options) != options:
+            value = self.goals.value
+            self.goals.options = options
+            if value not in options:
+                self.goals.value = options[0]  # type: ignore[misc]  # viser types it read-only
+        self.design_changed(self._design())
 
     def offer_own(self, own: OwnPolicy | None) -> None:
         """Offer `own` first (and select it) while the editor's design is its design."""
@@ -169,10 +205,14 @@ class EvaluatePanel:
             if self._job is not None and self._job.state in ("queued", "running"):
                 return
             design = self._design()
+            config = self.level.config()
             label = self.policy_menu.value
-            args = (design.to_json(), self._choices[label], int(self.goals.value))
+            args = (design.to_json(), self._choices[label], int(self.goals.value),
+                    config.level, config.pose)
             self.button.disabled = True
             self._report_on_show = False
+            label = f"{label} at level {self.level.describe()}" if config.level != "grasp" \
+                else label
             self.result.content = (f"Queued **{md_escape(design.name)}** with "
                                    f"{md_escape(label)}...")
             run = guarded(self._client, "Evaluation failed", self._run, self.result)
@@ -235,11 +275,13 @@ class EvaluatePanel:
         self.plot.visible = True
         objects = " · ".join(f"{k} {v:.1f}" for k, v in doc["per_object"].items())
         se = f" ± {doc['auc_se']:.1f}" if doc.get("auc_se") is not None else ""
+        poses = pose_table(doc.get("per_pose") or {})
         report = (
             f"**{md_escape(name)}: M = {doc['auc']:.1f}{se} %**, S(0) = "
             f"{doc['success_at_zero']:.2f}, "
             f"{doc['episodes']} episodes in {wall_s:.0f} s.\n\nPer object M [%]: {objects}\n\n"
-            f"{md_escape(doc['metric_version'], code=True)}")
+            + (f"{poses}\n\n" if poses else "")
+            + f"{md_escape(doc['metric_version'], code=True)}")
         with self._lock:
             self._shown = (design, report)
             self._report_on_show = True

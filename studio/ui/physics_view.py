@@ -103,7 +103,7 @@ class PhysicsView:
             slider.on_update(safe(lambda _: self._kick()))
         from studio.ui.playback import Player
 
-        self.player = Player(client, self, design, runs)
+        self.player = Player(client, self, design, runs, root=SIM_ROOT)
         self._builder: LatestWorker[tuple[HandDesign, ObjectInstance]] = LatestWorker(
             guarded(client, "Physics preview not built", self._build, self.status),
             "physics-build", delay=0.3)

@@ -1,7 +1,9 @@
-"""Live policy playback in the physics preview: one episode at a time, real time or faster."""
+"""Live policy playback in the physics preview: one episode at a time, real time or faster, at
+a task level (grasp, poses), with the goal drawn as a ghost of the object."""
 
 from __future__ import annotations
 
+import math
 import threading
 from typing import Protocol
 
@@ -11,13 +13,16 @@ import viser
 from studio.design import HandDesign
 from studio.errors import StudioError
 from studio.model.objects import ObjectInstance
+from studio.task.definition import TaskConfig
 from studio.ui.actions import guarded
 from studio.ui.episode import EpisodeResult, LiveEpisode
+from studio.ui.goal_ghost import GoalGhost
 from studio.ui.layout import panel_order
+from studio.ui.level_menu import LevelMenu, pose_label
 from studio.ui.markup import md_escape
 from studio.ui.policy_menu import OwnPolicy, RunsSource, policy_choices, update_menu
 
-__all__ = ["SPEEDS", "Player", "PreviewModel"]
+__all__ = ["SPEEDS", "Player", "PreviewModel", "goal_legend"]
 
 SPEEDS = {"1x": 1.0, "2x": 2.0, "4x": 4.0, "0.5x": 0.5}
 _PAUSE_S = 1.0  # pause on the last frame of an episode before the next one [s]
@@ -35,16 +40,30 @@ class PreviewModel(Protocol):
     model: mujoco.MjModel | None
     data: mujoco.MjData | None
     lock: threading.RLock
+    built: tuple[HandDesign, ObjectInstance] | None
+    """The design and object `model` was built for."""
+
+
+def goal_legend(config: TaskConfig) -> str:
+    """What the green ghost means at the level of `config` (the Play panel's legend)."""
+    tol = f"centre within {config.pos_tol * 100:g} cm"
+    if config.level == "grasp":
+        return (f"**Green ghost: the goal** position ({tol}). The orientation is free at "
+                "level grasp, so the ghost takes the object's own.")
+    return (f"**Green ghost: the goal** pose in the palm frame ({tol}, orientation within "
+            f"{math.degrees(config.rot_tol):.0f} deg); it moves with the hand.")
 
 
 class Player:
     """Plays a policy on the preview's design and object; the preview draws its state.
 
-    Success counts are kept per (object, force, policy), so changing any of them starts a
-    new count."""
+    Success counts are kept per (object, force, policy, level and pose), so changing any of
+    them starts a new count."""
 
     def __init__(self, client: viser.ClientHandle, view: PreviewModel, design: HandDesign,
-                 runs: RunsSource | None = None) -> None:
+                 runs: RunsSource | None = None, root: str = "/sim") -> None:
+        """`root`: the scene path the preview draws under (`physics_view.SIM_ROOT`); the
+        goal ghost goes there too."""
         self._client, self._view, self._runs = client, view, runs
         self._lock = threading.Lock()
         self.playing = False
@@ -52,12 +71,13 @@ class Player:
         self._pause = 0.0
         self.episodes = 0
         """Episodes played since the tab opened (seeds the next episode)."""
-        self._counts: dict[tuple[str, float, str], list[int]] = {}
+        self._counts: dict[tuple[str, float, str, str], list[int]] = {}
         self.object_travel = 0.0
         self.own: OwnPolicy | None = None
         """The policy the editor's design was loaded with (see `offer_own`)."""
         gui = client.gui
         with gui.add_folder("Play policy", order=panel_order("Play policy")):
+            self.level = LevelMenu(gui, self._level_changed)
             self._choices = policy_choices(design, runs)
             self.policy_menu = gui.add_dropdown("policy", tuple(self._choices),
                                                 initial_value=next(iter(self._choices)))
@@ -66,13 +86,21 @@ class Player:
             self.speed = gui.add_dropdown("speed", tuple(SPEEDS), initial_value="1x")
             self.button = gui.add_button("play", icon=viser.Icon.PLAYER_PLAY)
             self.result = gui.add_markdown("")
+            self.legend = gui.add_markdown(goal_legend(TaskConfig()))
         self.button.on_click(guarded(client, "Cannot play", lambda _: self.toggle(), self.result))
-        self._goal = client.scene.add_icosphere("/sim/goal", radius=0.02, color=(40, 180, 90),
-                                                opacity=0.35, visible=False)
+        self.ghost = GoalGhost(client, root)
+        """The goal of the episode playing, drawn as a ghost of its object."""
 
     def refresh_choices(self, design: HandDesign) -> None:
-        self._choices = policy_choices(design, self._runs, self.own)
+        """Offer the policies that run on `design` at the selected level."""
+        self._choices = policy_choices(design, self._runs, self.own, self.level.value)
         update_menu(self.policy_menu, self._choices, self.own)
+
+    def _level_changed(self) -> None:
+        """Another level or pose: the episode playing is of the old rules, so it stops."""
+        self.stop()
+        self.refresh_choices(self._view.design)
+        self.legend.content = goal_legend(self.level.config())
 
     def offer_own(self, own: OwnPolicy | None) -> None:
         """Offer `own` first (and select it) while the preview's design is its design."""
@@ -87,10 +115,11 @@ class Player:
 
     def start(self) -> None:
         view = self._view
+        config = self.level.config()
         try:
             episode = LiveEpisode(view.design, view.instance,
                                   self._choices[self.policy_menu.value],
-                                  float(self.force.value), seed=self.episodes)
+                                  float(self.force.value), seed=self.episodes, config=config)
         except StudioError as exc:
             self.result.content = f"**Cannot play:** {md_escape(exc)}"
             return
@@ -98,10 +127,12 @@ class Player:
             if self.episode is not None:
                 self.episode.close()
             self.episode, self._pause = episode, 0.0
+            self.ghost.show(episode.env.scene.models[0],
+                            pose_label(config, episode.goal_pose_index))
+        self.legend.content = goal_legend(config)
         self.playing = True
         self.button.label = "stop"
         self.button.icon = viser.Icon.PLAYER_STOP
-        self._goal.visible = True
 
     def stop(self) -> None:
         self.playing = False
@@ -111,14 +142,15 @@ class Player:
             if self.episode is not None:
                 self.episode.close()
             self.episode = None
+            self.ghost.hide()
 
     def close(self) -> None:
         self.stop()
 
-    def _key(self) -> tuple[str, float, str]:
+    def _key(self) -> tuple[str, float, str, str]:
         inst = self._view.instance
         return (f"{inst.name} x{inst.scale:g}", round(float(self.force.value), 3),
-                str(self.policy_menu.value))
+                str(self.policy_menu.value), self.level.describe())
 
     def tick(self, dt: float) -> bool:
         """Advance by `dt` of wall time; returns whether the preview state changed."""
@@ -128,32 +160,46 @@ class Player:
                 return False
             if self._pause > 0:
                 self._pause -= dt
-                if self._pause <= 0:
-                    ep.reset(self.episodes, float(self.force.value))
-                return True
-            result = ep.advance(dt * SPEEDS[self.speed.value])
-            if result is not None:
-                self._finish(result)
+                if self._pause > 0:
+                    return False  # the last frame of the episode stays on show
+                ep.reset(self.episodes, float(self.force.value))
+                self.ghost.caption(pose_label(ep.config, ep.goal_pose_index))
+            else:
+                result = ep.advance(dt * SPEEDS[self.speed.value])
+                if result is not None:
+                    self._finish(result, ep)
             self.object_travel = ep.object_travel
             self._draw(ep)
             return True
 
-    def _finish(self, res: EpisodeResult) -> None:
+    def _finish(self, res: EpisodeResult, ep: LiveEpisode | None = None) -> None:
         self.episodes += 1
         count = self._counts.setdefault(self._key(), [0, 0])
         count[0] += int(res.success)
         count[1] += 1
         verdict = "**success**" if res.success else "**failure**"
-        name, force, policy = self._key()
+        name, force, policy, level = self._key()
+        pose = ""
+        rot = ""
+        if ep is not None and ep.config.level == "poses":
+            pose = f" (goal pose {pose_label(ep.config, ep.goal_pose_index)})"
+            rot = f", orientation error {math.degrees(res.rot_error):.0f} deg"
+        at = "" if level == "grasp" else f" at level {level}"
         self.result.content = (
-            f"Episode {self.episodes}: {verdict} (goal error {res.goal_error * 100:.1f} cm, "
-            f"lift {res.lift * 100:.1f} cm). {count[0]}/{count[1]} succeeded at {force:.2f} N "
-            f"on {md_escape(name)} with {md_escape(policy)}.")
+            f"Episode {self.episodes}{pose}: {verdict} (goal error "
+            f"{res.goal_error * 100:.1f} cm{rot}, lift {res.lift * 100:.1f} cm). "
+            f"{count[0]}/{count[1]} succeeded at {force:.2f} N on {md_escape(name)} with "
+            f"{md_escape(policy)}{at}.")
         self._pause = _PAUSE_S
 
     def _draw(self, ep: LiveEpisode) -> None:
+        """Pose the preview at the episode's state and the ghost at its goal (the palm-frame
+        goal moved by the palm's pose in this frame)."""
         view = self._view
         with view.lock:
-            if view.model is None or view.data is None:
-                return
-            self._goal.position = ep.pose(view.model, view.data)
+            if view.model is None or view.data is None or view.built != (ep.design,
+                                                                          ep.instance):
+                return  # the preview is still building this design or object
+            ep.pose(view.model, view.data)
+            pos, wxyz = ep.goal_pose(view.model, view.data)
+        self.ghost.move(pos, wxyz)
