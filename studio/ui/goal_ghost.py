@@ -12,7 +12,7 @@ from studio.ui.mj_meshes import VISIBLE_GROUPS, geom_trimesh
 
 __all__ = ["GHOST_COLOR", "GHOST_OPACITY", "GoalGhost", "object_meshes", "palm_to_world"]
 
-GHOST_COLOR = (40, 180, 90)
+GHOST_COLOR = (20, 160, 60)
 """The ghost's colour (green: no object or part of the hand is green)."""
 GHOST_OPACITY = 0.35
 """The ghost's opacity: the object and the fingers stay visible through it."""
@@ -67,8 +67,7 @@ class GoalGhost:
         scene = client.scene
         self.frame = scene.add_frame(f"{root}/goal", show_axes=False, visible=False)
         self.meshes: list[viser.MeshHandle] = []
-        self.label = scene.add_label(f"{root}/goal_label", "goal", visible=False,
-                                     anchor="bottom-center", font_screen_scale=0.9)
+        self.label = self._add_label("goal", (0.0, 0.0, 0.0), False)
 
     def show(self, model: mujoco.MjModel, caption: str) -> None:
         """Draw the object of `model` (a scene with a body `object`) as the ghost, labelled
@@ -84,11 +83,19 @@ class GoalGhost:
                 for k, m in enumerate(object_meshes(model))]
         self.caption(caption)
 
+    def _add_label(self, text: str, position: np.ndarray | tuple[float, float, float],
+                   visible: bool) -> viser.LabelHandle:
+        return self._client.scene.add_label(f"{self.root}/goal_label", text,
+                                            position=position, visible=visible,
+                                            anchor="bottom-center", font_screen_scale=0.9)
+
     def caption(self, caption: str) -> None:
         """Label the ghost `goal: <caption>` (the pose of the next episode)."""
         text = f"goal: {caption}"
         if self.label.text != text:
-            self.label.text = text
+            # A new node rather than a new text: a label's text sent while it was hidden was
+            # seen not to show in Chromium until a later update.
+            self.label = self._add_label(text, self.label.position, self.label.visible)
 
     def move(self, pos: np.ndarray, wxyz: np.ndarray) -> None:
         """Put the ghost at world pose (`pos` [m], `wxyz`) of the preview (the frame of

@@ -71,6 +71,7 @@ class Player:
         self._pause = 0.0
         self.episodes = 0
         """Episodes played since the tab opened (seeds the next episode)."""
+        self._held = False
         self._counts: dict[tuple[str, float, str, str], list[int]] = {}
         self.object_travel = 0.0
         self.own: OwnPolicy | None = None
@@ -126,7 +127,7 @@ class Player:
         with self._lock:
             if self.episode is not None:
                 self.episode.close()
-            self.episode, self._pause = episode, 0.0
+            self.episode, self._pause, self._held = episode, 0.0, False
             self.ghost.show(episode.env.scene.models[0],
                             pose_label(config, episode.goal_pose_index))
         self.legend.content = goal_legend(config)
@@ -152,11 +153,17 @@ class Player:
         return (f"{inst.name} x{inst.scale:g}", round(float(self.force.value), 3),
                 str(self.policy_menu.value), self.level.describe())
 
+    def hold(self, held: bool) -> None:
+        """Keep the episode on its current frame while `held` (tests and screenshots look at
+        a still scene); once this returns, no frame is being drawn."""
+        with self._lock:
+            self._held = bool(held)
+
     def tick(self, dt: float) -> bool:
         """Advance by `dt` of wall time; returns whether the preview state changed."""
         with self._lock:
             ep = self.episode
-            if ep is None:
+            if ep is None or self._held:
                 return False
             if self._pause > 0:
                 self._pause -= dt
