@@ -9,7 +9,7 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
-from browser_helpers import skip_without_chromium  # noqa: E402
+from browser_helpers import project, skip_without_chromium  # noqa: E402
 
 from studio.model.hand import HOME
 from studio.ui.app import Studio
@@ -48,18 +48,6 @@ def wait_until(test: Callable[[], bool], timeout: float = 30.0, what: str = "") 
     while not test():
         assert time.monotonic() < end, f"timed out waiting for {what}"
         time.sleep(0.05)
-
-
-def project(camera, point: np.ndarray, width: int = 1400, height: int = 900) -> tuple[float, float]:
-    """Pixel of a world point in the tab's view (pinhole camera of viser's vertical fov)."""
-    pos, look = np.asarray(camera.position), np.asarray(camera.look_at)
-    fwd = (look - pos) / np.linalg.norm(look - pos)
-    right = np.cross(fwd, np.asarray(camera.up_direction))
-    right /= np.linalg.norm(right)
-    up = np.cross(right, fwd)
-    d = np.asarray(point) - pos
-    f = 0.5 * height / math.tan(0.5 * camera.fov)
-    return 0.5 * width + f * (d @ right) / (d @ fwd), 0.5 * height - f * (d @ up) / (d @ fwd)
 
 
 def drag(page, start: tuple[float, float], offset: tuple[float, float], hold=None) -> None:

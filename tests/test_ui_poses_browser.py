@@ -1,0 +1,113 @@
+"""Level poses in a real browser: Play at level poses draws the goal as a translucent ghost of
+the object at the palm-frame goal moved by the palm's pose, and the page shows it there."""
+
+from __future__ import annotations
+
+import io
+import time
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+from browser_helpers import project, skip_without_chromium
+from PIL import Image
+
+from studio.task.definition import TaskConfig
+from studio.ui.app import Studio
+from studio.ui.browser import close_notifications, headless_page, open_folder, select_option
+from studio.ui.goal_ghost import GHOST_OPACITY, palm_to_world
+from studio.ui.physics_view import SIM_OFFSET
+
+skip_without_chromium()
+
+WIDTH, HEIGHT = 1400, 900
+
+
+@pytest.fixture(scope="module")
+def studio():
+    st = Studio(port=0, runs_dir=None)
+    yield st
+    st.stop()
+
+
+@pytest.fixture(scope="module")
+def page(studio):
+    with headless_page(f"http://127.0.0.1:{studio.port}", WIDTH, HEIGHT) as page:
+        page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
+        close_notifications(page)
+        yield page
+
+
+def wait_until(test: Callable[[], bool], timeout: float = 60.0, what: str = "") -> None:
+    end = time.monotonic() + timeout
+    while not test():
+        assert time.monotonic() < end, f"timed out waiting for {what}"
+        time.sleep(0.05)
+
+
+def shot(page) -> np.ndarray:
+    return np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB"), dtype=int)
+
+
+@pytest.mark.slow
+def test_play_at_level_poses_shows_the_goal_ghost_at_the_palm_frame_goal(page, studio):
+    wait_until(lambda: len(studio.sessions) == 1, what="the tab's session")
+    (s,) = studio.sessions.values()
+    physics = s.physics
+    assert physics is not None
+    player = physics.player
+    open_folder(page, "Physics preview")
+    select_option(page, "object", "pen x1")
+    wait_until(lambda: physics.built is not None and physics.built[1].name == "pen",
+               what="the preview of the pen")
+    open_folder(page, "Play policy")
+    select_option(page, "level", "poses")
+    select_option(page, "pose", "vertical")  # shown once the level is poses
+    assert not [o for o in player.policy_menu.options if o.startswith("expert")]
+    select_option(page, "policy", "scripted grasp")
+    root = np.asarray(physics.root.position)
+    camera = s.client.camera
+    camera.position, camera.look_at = root + (0.06, 0.38, 0.20), root + (0.01, 0.0, 0.11)
+    page.get_by_role("button", name="play", exact=True).click()
+    wait_until(lambda: player.episode is not None and player.episode.env.t[0] >= 3,
+               what="the episode's first frames")
+    player.hold(True)  # the scene stands still while we look
+    try:
+        ep = player.episode
+        assert ep is not None and ep.config == TaskConfig(level="poses", pose="vertical")
+        ghost = player.ghost
+        # Server side: the ghost is the palm-frame goal moved by the palm's pose drawn now.
+        model, data = physics.model, physics.data
+        site = model.site("palm_center").id
+        pos, quat = palm_to_world(data.site_xpos[site], data.site_xmat[site],
+                                  ep.env.goal_pos[0], ep.env.goal_quat[0])
+        assert ghost.frame.name == "/sim/goal" and ghost.visible
+        assert np.asarray(ghost.frame.position) == pytest.approx(pos, abs=1e-6)
+        assert abs(abs(float(np.dot(ghost.frame.wxyz, quat))) - 1.0) < 1e-6
+        assert ghost.meshes and all(m.opacity == GHOST_OPACITY for m in ghost.meshes)
+        assert ghost.label.visible and ghost.label.text == "goal: vertical"
+        page.get_by_text("Green ghost: the goal", exact=False).first.wait_for(timeout=10000)
+
+        # In the page: hiding the ghost changes the pixels around where it projects.
+        page.wait_for_timeout(2500)
+        with_ghost = shot(page)
+        ghost.frame.visible = False
+        page.wait_for_timeout(2500)
+        without = shot(page)
+        ghost.frame.visible = True
+        changed = np.abs(with_ghost - without).max(axis=2) > 20
+        ys, xs = np.nonzero(changed)
+        assert xs.size > 300, f"only {xs.size} pixels changed"
+        # The hand stands still, so only the ghost's pixels changed (the label stays).
+        u, v = project(camera, np.asarray(SIM_OFFSET) + pos, WIDTH, HEIGHT)
+        # The pen's frame is its centre: the changed pixels centre on its projection (a
+        # run gave x 192-523, y 247-293 px around (371, 270)).
+        for lo, hi, at in ((xs.min(), xs.max(), u), (ys.min(), ys.max(), v)):
+            assert abs(at - 0.5 * (lo + hi)) < 0.25 * (hi - lo) + 10, (lo, hi, at)
+        green_minus_red = [img[ys, xs, 1] - img[ys, xs, 0] for img in (with_ghost, without)]
+        greener = green_minus_red[0] > green_minus_red[1]
+        assert greener.mean() > 0.9  # where it changed, the ghost made it greener
+    finally:
+        player.hold(False)
+    page.get_by_role("button", name="stop", exact=True).click()
+    wait_until(lambda: not player.playing and not player.ghost.visible, 10, "the stop")
