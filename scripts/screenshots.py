@@ -6,6 +6,7 @@ Run: `python scripts/screenshots.py` (writes screenshots/*.png). Needs Debian's 
 run in it, or one made here: a tiny-trained expert for both seeds, then a tiny-budget run of
 10 candidates with q = 25 %, a few minutes). `--views tabs` takes the control panels of eight
 tabs opened one after another, side by side (`panel_order_tabs.png`): the same order in each.
+`--views poses` takes only `poses_goal.png`: a level poses episode with its goal ghost.
 """
 
 from __future__ import annotations
@@ -74,11 +75,12 @@ def tiny_run(runs_dir: Path) -> Path:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=OUT)
-    parser.add_argument("--views", choices=("all", "editor", "by-hand", "runs", "tabs"),
+    parser.add_argument("--views", choices=("all", "editor", "by-hand", "poses", "runs", "tabs"),
                         default="all",
-                        help="editor: editor, physics, S(F), export and by-hand; by-hand: "
-                             "the board lifted by hand; runs: gallery, compare, progress; "
-                             "tabs: the panel order of eight tabs")
+                        help="editor: editor, physics, S(F), export, by-hand and poses; "
+                             "by-hand: the board lifted by hand; poses: a level poses episode "
+                             "with its goal ghost; runs: gallery, compare, progress; tabs: the "
+                             "panel order of eight tabs")
     parser.add_argument("--runs-dir", type=Path,
                         help="a runs folder with a finished run (default: make a tiny one)")
     args = parser.parse_args()
@@ -92,6 +94,8 @@ def main() -> None:
             editor_views(args.out)
         if args.views in ("all", "editor", "by-hand"):
             by_hand_view(args.out)
+        if args.views in ("all", "editor", "poses"):
+            poses_view(args.out)
         if args.views in ("all", "runs"):
             assert runs_dir is not None
             runs_views(args.out, runs_dir)
@@ -238,6 +242,42 @@ def by_hand_view(out: Path) -> None:
             _scroll_panel_to(page, "release push")
             page.wait_for_timeout(1500)
             page.screenshot(path=str(out / "by_hand.png"))
+    finally:
+        studio.stop()
+
+
+def poses_view(out: Path) -> None:
+    """Play at level poses: v5's scripted grasp of the pen for pose tilt 45 deg, held still
+    at its start (the pen on the table), the goal ghost in the hand at 45 deg to the palm."""
+    studio = Studio(port=0, runs_dir=None)
+    try:
+        with headless_page(f"http://127.0.0.1:{studio.port}", 1500, 950) as page:
+            page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
+            _wait(lambda: len(studio.sessions) == 1, 60)
+            (s,) = studio.sessions.values()
+            physics = s.physics
+            player = physics.player
+            close_notifications(page)
+            _collapse_folders(page)
+            open_folder(page, "Physics preview")
+            select_option(page, "object", "pen x1")
+            _wait(lambda: physics.built is not None and physics.built[1].name == "pen", 60)
+            panel_folder(page, "Physics preview").locator("xpath=./div").first.click()
+            open_folder(page, "Play policy")
+            select_option(page, "level", "poses")
+            select_option(page, "pose", "tilt 45 deg")
+            select_option(page, "policy", "scripted grasp")
+            root = physics.root.position
+            # Beside the hand, along palm x: the tilt lies in the plane of the picture.
+            s.client.camera.position = (root[0] + 0.06, root[1] + 0.38, root[2] + 0.20)
+            s.client.camera.look_at = (root[0] + 0.01, root[1], root[2] + 0.11)
+            page.get_by_role("button", name="play", exact=True).click()
+            _wait(lambda: player.episode is not None and player.episode.env.t[0] >= 3, 60)
+            player.hold(True)  # the ghost's first frames: the hand still at home
+            _scroll_panel_to(page, "play")
+            page.wait_for_timeout(2500)
+            page.screenshot(path=str(out / "poses_goal.png"))
+            player.hold(False)
     finally:
         studio.stop()
 
