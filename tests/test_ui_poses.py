@@ -19,7 +19,14 @@ from studio.design import PRESETS
 from studio.model.objects import INSTANCES
 from studio.search.snapshot import Elite, RunSnapshot
 from studio.task.definition import TaskConfig
-from studio.ui.goal_ghost import GHOST_OPACITY, object_meshes, palm_to_world
+from studio.ui.goal_ghost import (
+    GHOST_COLOR,
+    GHOST_COLOR_ON_GREEN,
+    GHOST_OPACITY,
+    ghost_color,
+    object_meshes,
+    palm_to_world,
+)
 from studio.ui.level_menu import ANY_POSE, task_config
 from studio.ui.policy_menu import OwnPolicy, metric_level, policy_choices
 
@@ -101,15 +108,27 @@ def test_at_level_grasp_the_ghost_takes_the_objects_orientation():
         assert np.array_equal(quat, data.xquat[model.body("object").id])
 
 
-def test_the_ghost_is_the_mesh_the_scene_mirror_draws_of_the_object(pen_episode):
+def test_the_ghost_is_the_mesh_the_scene_mirror_draws_in_a_colour_unlike_the_objects(
+        pen_episode):
+    from studio.model.scene import scene_spec
     from studio.ui.mj_meshes import body_meshes
 
     model = pen_episode.env.scene.models[0]
     ghost = object_meshes(model)
-    mirror = [m for m, _ in body_meshes(model)[model.body("object").id]]
+    mirror = body_meshes(model)[model.body("object").id]
     assert len(ghost) == len(mirror) >= 1
-    for a, b in zip(ghost, mirror, strict=True):
+    for (a, rgb_a), (b, rgb_b) in zip(ghost, mirror, strict=True):
         assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
+        assert rgb_a == rgb_b
+    colours = {}
+    for inst in INSTANCES:
+        if inst.scale == 1.0:
+            (_, rgb), *_ = object_meshes(scene_spec(V5, inst).compile())
+            colours[inst.name] = ghost_color(rgb)
+    # Green, but magenta for the one green object: never the object's own colour.
+    assert colours == {"barbell": GHOST_COLOR, "board": GHOST_COLOR,
+                       "cross3d": GHOST_COLOR_ON_GREEN, "pen": GHOST_COLOR,
+                       "ring": GHOST_COLOR, "sphere": GHOST_COLOR}
 
 
 # ---- levels and the policies offered -----------------------------------------------------
@@ -202,6 +221,7 @@ def test_play_at_level_poses_draws_the_goal_ghost_at_the_palm_frame_goal(server)
         assert np.asarray(ghost.frame.position) == pytest.approx(want_pos, abs=1e-6)
         assert same_rotation(np.asarray(ghost.frame.wxyz), want_quat)
         assert "orientation within 23 deg" in player.legend.content
+        assert all(m.color == GHOST_COLOR for m in ghost.meshes)
         player.level.level.value = "grasp"  # other rules: the episode stops
         assert not player.playing and not ghost.visible
         assert "orientation is free" in player.legend.content

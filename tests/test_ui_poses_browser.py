@@ -86,7 +86,7 @@ def test_play_at_level_poses_shows_the_goal_ghost_at_the_palm_frame_goal(page, s
         assert abs(abs(float(np.dot(ghost.frame.wxyz, quat))) - 1.0) < 1e-6
         assert ghost.meshes and all(m.opacity == GHOST_OPACITY for m in ghost.meshes)
         assert ghost.label.visible and ghost.label.text == "goal: vertical"
-        page.get_by_text("Green ghost: the goal", exact=False).first.wait_for(timeout=10000)
+        page.get_by_text("Translucent ghost: the goal", exact=False).first.wait_for(timeout=10000)
 
         # In the page: hiding the ghost changes the pixels around where it projects.
         page.wait_for_timeout(2500)

@@ -137,7 +137,8 @@ class EvaluatePanel:
         with gui.add_folder("Evaluate (AUC of S(F))",
                             order=panel_order("Evaluate (AUC of S(F))")):
             start = design()
-            self.level = LevelMenu(gui, self._level_changed, prefix="eval ")
+            self.level = LevelMenu(gui, guarded(client, "Level not changed",
+                                                self._level_changed), prefix="eval ")
             self._choices = policy_choices(start, runs)
             self.policy_menu = gui.add_dropdown("eval policy", tuple(self._choices),
                                                 initial_value=next(iter(self._choices)))

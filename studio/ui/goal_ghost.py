@@ -8,12 +8,15 @@ import numpy as np
 import trimesh
 import viser
 
-from studio.ui.mj_meshes import VISIBLE_GROUPS, geom_trimesh
+from studio.ui.mj_meshes import body_meshes
 
-__all__ = ["GHOST_COLOR", "GHOST_OPACITY", "GoalGhost", "object_meshes", "palm_to_world"]
+__all__ = ["GHOST_COLOR", "GHOST_COLOR_ON_GREEN", "GHOST_OPACITY", "GoalGhost", "ghost_color",
+           "object_meshes", "palm_to_world"]
 
 GHOST_COLOR = (20, 160, 60)
-"""The ghost's colour (green: no object or part of the hand is green)."""
+"""The ghost's colour: green, apart from the hand's blues and greys and the table's brown."""
+GHOST_COLOR_ON_GREEN = (200, 40, 190)
+"""The ghost's colour for a green object (cross3d): magenta."""
 GHOST_OPACITY = 0.35
 """The ghost's opacity: the object and the fingers stay visible through it."""
 _LABEL_RISE = 0.03
@@ -43,19 +46,17 @@ def palm_to_world(site_pos: np.ndarray, site_mat: np.ndarray, pos: np.ndarray,
     return world_pos, q if q[0] >= 0 else -q
 
 
-def object_meshes(model: mujoco.MjModel) -> list[trimesh.Trimesh]:
-    """The visible geoms of body `object` as meshes in its body frame [m] (what the scene
-    mirror draws of it)."""
-    body = model.body("object").id
-    out = []
-    for g in range(model.ngeom):
-        if int(model.geom_bodyid[g]) != body or int(model.geom_group[g]) not in VISIBLE_GROUPS \
-                or model.geom_rgba[g][3] == 0:
-            continue
-        mesh = geom_trimesh(model, g)
-        if mesh is not None:
-            out.append(mesh)
-    return out
+def ghost_color(rgb: tuple[int, ...]) -> tuple[int, int, int]:
+    """The ghost's colour for an object of colour `rgb` (0-255): `GHOST_COLOR`, or
+    `GHOST_COLOR_ON_GREEN` where green is the object's strongest channel."""
+    r, g, b = rgb[:3]
+    return GHOST_COLOR_ON_GREEN if g > r and g > b else GHOST_COLOR
+
+
+def object_meshes(model: mujoco.MjModel) -> list[tuple[trimesh.Trimesh, tuple[int, ...]]]:
+    """The visible geoms of body `object` as (mesh in its body frame [m], rgb 0-255): what
+    the scene mirror draws of it (`body_meshes`)."""
+    return body_meshes(model).get(model.body("object").id, [])
 
 
 class GoalGhost:
@@ -78,9 +79,9 @@ class GoalGhost:
             self.meshes = [
                 self._client.scene.add_mesh_simple(
                     f"{self.root}/goal/g{k}", m.vertices.astype(np.float32),
-                    m.faces.astype(np.uint32), color=GHOST_COLOR, opacity=GHOST_OPACITY,
+                    m.faces.astype(np.uint32), color=ghost_color(rgb), opacity=GHOST_OPACITY,
                     cast_shadow=False, receive_shadow=False)
-                for k, m in enumerate(object_meshes(model))]
+                for k, (m, rgb) in enumerate(object_meshes(model))]
         self.caption(caption)
 
     def _add_label(self, text: str, position: np.ndarray | tuple[float, float, float],

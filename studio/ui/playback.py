@@ -45,12 +45,12 @@ class PreviewModel(Protocol):
 
 
 def goal_legend(config: TaskConfig) -> str:
-    """What the green ghost means at the level of `config` (the Play panel's legend)."""
+    """What the ghost means at the level of `config` (the Play panel's legend)."""
     tol = f"centre within {config.pos_tol * 100:g} cm"
     if config.level == "grasp":
-        return (f"**Green ghost: the goal** position ({tol}). The orientation is free at "
+        return (f"**Translucent ghost: the goal** position ({tol}). The orientation is free at "
                 "level grasp, so the ghost takes the object's own.")
-    return (f"**Green ghost: the goal** pose in the palm frame ({tol}, orientation within "
+    return (f"**Translucent ghost: the goal** pose in the palm frame ({tol}, orientation within "
             f"{math.degrees(config.rot_tol):.0f} deg); it moves with the hand.")
 
 
@@ -78,7 +78,8 @@ class Player:
         """The policy the editor's design was loaded with (see `offer_own`)."""
         gui = client.gui
         with gui.add_folder("Play policy", order=panel_order("Play policy")):
-            self.level = LevelMenu(gui, self._level_changed)
+            self.level = LevelMenu(gui, guarded(client, "Level not changed",
+                                                self._level_changed))
             self._choices = policy_choices(design, runs)
             self.policy_menu = gui.add_dropdown("policy", tuple(self._choices),
                                                 initial_value=next(iter(self._choices)))
