@@ -229,6 +229,32 @@ def test_play_at_level_poses_draws_the_goal_ghost_at_the_palm_frame_goal(server)
         player.close()
 
 
+def test_play_at_any_pose_takes_the_four_poses_in_turn(server):
+    from studio.task.poses import POSE_LABELS, POSES
+    from studio.ui.playback import Player
+
+    view = _View()
+    player = Player(server, view, V5)  # type: ignore[arg-type]
+    player.level.level.value = "poses"  # pose: any
+    player.policy_menu.value = "hold still"
+    player.start()
+    try:
+        seen = []
+        for _ in range(4):
+            ep = player.episode
+            assert ep is not None
+            seen.append(ep.goal_pose_index)
+            assert player.ghost.label.text == f"goal: {POSE_LABELS[POSES[seen[-1]]]}"
+            assert player.tick(6.0)  # past the episode's 5 s: it ends
+            assert "(goal pose " in player.result.content
+            assert player.tick(1.5)  # past the pause: the next episode starts
+        assert sorted(seen) == [0, 1, 2, 3]
+        assert "0/4 succeeded" in player.result.content and "at level poses (any pose)" in \
+            player.result.content
+    finally:
+        player.close()
+
+
 DOC = {"curve": [{"force": 0.0, "success": 1.0}, {"force": 1.0, "success": 0.0}],
        "per_object": {"pen": 50.0}, "auc": 50.0, "auc_se": 1.5, "success_at_zero": 1.0,
        "episodes": 8, "metric_version": "poses-v2:test",
