@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 
 import numpy as np
 import pytest
-from browser_helpers import project, skip_without_chromium  # noqa: E402
+from browser_helpers import project, skip_without_chromium
+from ws_helpers import wait_for  # noqa: E402
 
 from studio.model.hand import HOME
 from studio.ui.app import Studio
@@ -43,13 +43,6 @@ def page(studio):
         yield page
 
 
-def wait_until(test: Callable[[], bool], timeout: float = 30.0, what: str = "") -> None:
-    end = time.monotonic() + timeout
-    while not test():
-        assert time.monotonic() < end, f"timed out waiting for {what}"
-        time.sleep(0.05)
-
-
 def drag(page, start: tuple[float, float], offset: tuple[float, float], hold=None) -> None:
     """Press at `start` [px], move by `offset` in steps, run `hold()` and release."""
     page.mouse.move(*start)
@@ -69,7 +62,7 @@ def fill(page, label: str, value: float) -> None:
 
 
 def test_board_lifted_by_hand_and_pushed(page, studio):
-    wait_until(lambda: len(studio.sessions) == 1, what="the tab's session")
+    wait_for(lambda: len(studio.sessions) == 1, what="the tab's session")
     (s,) = studio.sessions.values()
     physics, hand = s.physics, s.by_hand
     assert physics is not None and hand is not None
@@ -77,7 +70,7 @@ def test_board_lifted_by_hand_and_pushed(page, studio):
     select_option(page, "object", "board x1")
     open_folder(page, "Try by hand")
     page.get_by_role("button", name="start by hand", exact=True).click()
-    wait_until(lambda: hand.active and physics.built == (hand.episode.design,
+    wait_for(lambda: hand.active and physics.built == (hand.episode.design,
                                                          hand.episode.instance),
                what="the by-hand episode on board x1")
     assert hand.gizmo.visible
@@ -93,46 +86,46 @@ def test_board_lifted_by_hand_and_pushed(page, studio):
     camera.position, camera.look_at = root + (0.4, -0.3, 0.15), root + (0.0, 0.0, 0.05)
     page.wait_for_timeout(1000)
     drag(page, project(camera, root + np.asarray(HOME) + (0, 0, 0.06)), (0, -50))
-    wait_until(lambda: hand.command().position[2] > HOME[2] + 0.01, what="the gizmo dragged up")
-    wait_until(lambda: env.sim.state[0, mount_q[2]] > 0.01, what="the mount to rise")
-    wait_until(lambda: palm_frame.position[2] > palm_before[2] + 0.01, what="the drawn palm")
+    wait_for(lambda: hand.command().position[2] > HOME[2] + 0.01, what="the gizmo dragged up")
+    wait_for(lambda: env.sim.state[0, mount_q[2]] > 0.01, what="the mount to rise")
+    wait_for(lambda: palm_frame.position[2] > palm_before[2] + 0.01, what="the drawn palm")
 
     # A mouse drag on the board pulls it: a force toward the pointer, drawn from the grab
     # point, released with the button.
     def pulled() -> None:
-        wait_until(lambda: hand.push.arrow.visible and abs(env.object_wrench()[0, :3]).max() > 0.05,
+        wait_for(lambda: hand.push.arrow.visible and abs(env.object_wrench()[0, :3]).max() > 0.05,
                    what="the drag's pull")
 
     drag(page, project(camera, root + hand.episode.object_pos()), (-60, 0), hold=pulled)
-    wait_until(lambda: not hand.push.arrow.visible and not env.object_wrench().any(),
+    wait_for(lambda: not hand.push.arrow.visible and not env.object_wrench().any(),
                what="the pull released")
     assert np.linalg.norm(hand.episode.object_pos()[:2]) > 0.005  # the board moved
 
     # Reset: the board back at rest, the hand home.
     page.get_by_role("button", name="reset hand and object", exact=True).click()
-    wait_until(lambda: np.linalg.norm(hand.episode.object_pos()[:2]) < 1e-6
+    wait_for(lambda: np.linalg.norm(hand.episode.object_pos()[:2]) < 1e-6
                and hand.command().position == HOME, what="the reset")
 
     # The gizmo's pose, set from the server (exact numbers): palm vertical above the board.
     hand.move_mount(OVER_BOARD, PITCH_DOWN)
     fill(page, "spread", 1)  # index and ring open wide
     fill(page, "middle", 1)  # the middle finger folds out of the way
-    wait_until(lambda: abs(env.sim.state[0, mount_q[4]] - math.pi / 2) < 0.02
+    wait_for(lambda: abs(env.sim.state[0, mount_q[4]] - math.pi / 2) < 0.02
                and abs(env.sim.state[0, mount_q[2]] - (OVER_BOARD[2] - 0.2)) < 0.003,
                what="the mount at the gizmo's pose")
     assert hand.command().spread == 1.0 and hand.command().fingers[1] == 1.0
 
     # Down, then the spread synergy scissors index and ring shut on the board.
     hand.move_mount(AT_BOARD, PITCH_DOWN)
-    wait_until(lambda: abs(env.sim.state[0, mount_q[2]] - (AT_BOARD[2] - 0.2)) < 0.003,
+    wait_for(lambda: abs(env.sim.state[0, mount_q[2]] - (AT_BOARD[2] - 0.2)) < 0.003,
                what="the hand down at the board")
     fill(page, "spread", -0.3)
-    wait_until(lambda: {"index", "ring"} <= set(hand.contacts), what="index and ring on it")
+    wait_for(lambda: {"index", "ring"} <= set(hand.contacts), what="index and ring on it")
 
     # Up 5 cm: the board comes along, at least 3 cm above its rest.
     rest = float(env.scene.rest_z[0])
     hand.move_mount(OVER_BOARD, PITCH_DOWN)
-    wait_until(lambda: hand.episode.lift >= 0.03, what="the board lifted 3 cm")
+    wait_for(lambda: hand.episode.lift >= 0.03, what="the board lifted 3 cm")
     assert hand.episode.object_pos()[2] >= rest + 0.03
     page.get_by_text("(lifted:", exact=False).first.wait_for(timeout=10000)
 
@@ -141,7 +134,7 @@ def test_board_lifted_by_hand_and_pushed(page, studio):
     fill(page, "push azimuth [deg]", 90)
     fill(page, "push elevation [deg]", 0)
     page.get_by_role("button", name="push", exact=True).click()
-    wait_until(lambda: hand.push.arrow.visible, what="the push arrow")
+    wait_for(lambda: hand.push.arrow.visible, what="the push arrow")
     assert hand.episode.env.object_wrench()[0] == pytest.approx([0, 0.5, 0, 0, 0, 0], abs=1e-9)
     start, end = np.asarray(hand.push.arrow.points[0], dtype=float)
     assert end - start == pytest.approx([0.0, 0.05, 0.0], abs=1e-6)  # 0.1 m per N
@@ -152,6 +145,6 @@ def test_board_lifted_by_hand_and_pushed(page, studio):
     assert hand.episode.lift >= 0.03, "the grasp let go under 0.5 N"
 
     page.get_by_role("button", name="release push", exact=True).click()
-    wait_until(lambda: not hand.push.arrow.visible, what="the arrow to go")
+    wait_for(lambda: not hand.push.arrow.visible, what="the arrow to go")
     page.get_by_role("button", name="stop by hand", exact=True).click()
-    wait_until(lambda: not hand.active and not hand.gizmo.visible, what="by hand to stop")
+    wait_for(lambda: not hand.active and not hand.gizmo.visible, what="by hand to stop")

@@ -4,13 +4,12 @@ the object at the palm-frame goal moved by the palm's pose, and the page shows i
 from __future__ import annotations
 
 import io
-import time
-from collections.abc import Callable
 
 import numpy as np
 import pytest
 from browser_helpers import project, skip_without_chromium
 from PIL import Image
+from ws_helpers import wait_for
 
 from studio.task.definition import TaskConfig
 from studio.ui.app import Studio
@@ -38,28 +37,21 @@ def page(studio):
         yield page
 
 
-def wait_until(test: Callable[[], bool], timeout: float = 60.0, what: str = "") -> None:
-    end = time.monotonic() + timeout
-    while not test():
-        assert time.monotonic() < end, f"timed out waiting for {what}"
-        time.sleep(0.05)
-
-
 def shot(page) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB"), dtype=int)
 
 
 @pytest.mark.slow
 def test_play_at_level_poses_shows_the_goal_ghost_at_the_palm_frame_goal(page, studio):
-    wait_until(lambda: len(studio.sessions) == 1, what="the tab's session")
+    wait_for(lambda: len(studio.sessions) == 1, 60, "the tab's session")
     (s,) = studio.sessions.values()
     physics = s.physics
     assert physics is not None
     player = physics.player
     open_folder(page, "Physics preview")
     select_option(page, "object", "pen x1")
-    wait_until(lambda: physics.built is not None and physics.built[1].name == "pen",
-               what="the preview of the pen")
+    wait_for(lambda: physics.built is not None and physics.built[1].name == "pen",
+             60, "the preview of the pen")
     open_folder(page, "Play policy")
     select_option(page, "level", "poses")
     select_option(page, "pose", "vertical")  # shown once the level is poses
@@ -69,8 +61,8 @@ def test_play_at_level_poses_shows_the_goal_ghost_at_the_palm_frame_goal(page, s
     camera = s.client.camera
     camera.position, camera.look_at = root + (0.06, 0.38, 0.20), root + (0.01, 0.0, 0.11)
     page.get_by_role("button", name="play", exact=True).click()
-    wait_until(lambda: player.episode is not None and player.episode.env.t[0] >= 3,
-               what="the episode's first frames")
+    wait_for(lambda: player.episode is not None and player.episode.env.t[0] >= 3,
+             60, "the episode's first frames")
     player.hold(True)  # the scene stands still while we look
     try:
         ep = player.episode
@@ -110,4 +102,4 @@ def test_play_at_level_poses_shows_the_goal_ghost_at_the_palm_frame_goal(page, s
     finally:
         player.hold(False)
     page.get_by_role("button", name="stop", exact=True).click()
-    wait_until(lambda: not player.playing and not player.ghost.visible, 10, "the stop")
+    wait_for(lambda: not player.playing and not player.ghost.visible, 10, "the stop")
