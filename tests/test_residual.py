@@ -116,11 +116,11 @@ def test_a_new_residual_starts_at_its_script_with_the_noise_of_each_block(pen_ta
     """The hand's cap is its whole range, yet the untrained policy is the script exactly and
     its exploration noise on the correction is RESIDUAL_INIT_STD, block by block."""
     from studio.learn.ppo import new_state
-    from studio.learn.trainer import _default_ppo
+    from studio.learn.trainer import default_ppo
     from studio.policies.residual import RESIDUAL_INIT_STD, RESIDUAL_SCALE, scale_vector
 
     assert RESIDUAL_SCALE["hand"] == 1.0
-    config = _default_ppo("scripted", pen_task.layout)
+    config = default_ppo("scripted", pen_task.layout)
     model = new_state(pen_task.layout.obs_dim, pen_task.layout.act_dim, config).model
     obs = np.random.default_rng(0).normal(size=(5, pen_task.layout.obs_dim))
     assert np.all(model.act(obs) == 0.0)
@@ -129,7 +129,7 @@ def test_a_new_residual_starts_at_its_script_with_the_noise_of_each_block(pen_ta
     assert noise[:nm] == pytest.approx(RESIDUAL_INIT_STD["mount"], rel=1e-5)
     assert noise[nm:] == pytest.approx(RESIDUAL_INIT_STD["hand"], rel=1e-5)
     # The network-alone policy keeps PPO's defaults.
-    assert _default_ppo("none", pen_task.layout).init_log_std == -0.7
+    assert default_ppo("none", pen_task.layout).init_log_std == -0.7
 
 
 def test_fine_tuning_keeps_the_residual_scale_of_its_init(tmp_path, pen_task):

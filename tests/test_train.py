@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -121,3 +122,24 @@ def test_fine_tune_needs_a_ppo_checkpoint(tmp_path):
 
     save_ppo_policy(tmp_path / "p.pt", model, task.layout.to_json())
     assert load_ppo_model(tmp_path / "p.pt", task.layout).hidden == (8,)
+
+
+def test_critic_warmup_trains_the_critic_alone(sphere_task):
+    """During `critic_warmup` iterations the actor and its noise keep their values, the
+    learning rate does not adapt, and the critic moves; afterwards the actor trains."""
+    from studio.task.env import TaskEnv
+
+    env = TaskEnv(sphere_task, np.zeros(16, dtype=int), force=0.0, seed=0)
+    config = PPOConfig(total_steps=16 * 50 * 2, seed=0, critic_warmup=2)
+    state = new_state(sphere_task.layout.obs_dim, sphere_task.layout.act_dim, config)
+    actor = [p.detach().clone() for p in state.model.actor.parameters()]
+    critic = [p.detach().clone() for p in state.model.critic.parameters()]
+    log_std = state.model.log_std.detach().clone()
+    state = train(env, config, state)
+    assert all(torch.equal(a, b) for a, b in zip(actor, state.model.actor.parameters()))
+    assert torch.equal(log_std, state.model.log_std)
+    assert not all(torch.equal(a, b) for a, b in zip(critic, state.model.critic.parameters()))
+    assert state.lr == config.lr
+    state = train(env, replace(config, total_steps=16 * 50 * 3), state)  # iteration 3
+    assert not all(torch.equal(a, b) for a, b in zip(actor, state.model.actor.parameters()))
+    env.close()

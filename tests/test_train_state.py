@@ -15,7 +15,7 @@ import torch
 from studio.design import PRESETS
 from studio.errors import SimError
 from studio.learn.ppo import PPOConfig, new_state
-from studio.learn.trainer import BUDGETS, _default_ppo, _save
+from studio.learn.trainer import BUDGETS, _save, default_ppo
 from studio.policies.networks import ActorCritic
 
 PACKAGE = Path(__file__).resolve().parents[1] / "studio"
@@ -36,7 +36,7 @@ def _training_folder(tmp_path: Path) -> Path:
     folder = tmp_path / "v5.pt.train"
     folder.mkdir()
     b = BUDGETS["tiny"]
-    config = replace(_default_ppo("none", None), total_steps=b.total_steps, seed=0)
+    config = replace(default_ppo("none", None), total_steps=b.total_steps, seed=0)
     meta = {"design": PRESETS["v5"].to_json(), "budget": "tiny", "seed": 0, "init": None,
             "ppo": asdict(config), "envs_per_instance": b.envs_per_instance,
             "checkpoint_every": b.checkpoint_every, "base": "scripted",

@@ -69,6 +69,10 @@ class PPOConfig:
     """Gain of the actor's output layer at initialization (0: the mean starts at 0)."""
     seed: int = 0
     """Seed of the torch RNG (weights, sampling)."""
+    critic_warmup: int = 0
+    """Iterations at the start that train the critic alone (the actor and its noise stay
+    as they are, the learning rate does not adapt): an untrained critic's advantages are
+    noise, and a residual that starts at its base should not follow them."""
 
 
 @dataclass
@@ -189,6 +193,7 @@ def train(env: VecEnv, config: PPOConfig, state: TrainState, *,
         b_adv, b_ret, b_val = adv.reshape(-1), ret.reshape(-1), val.reshape(-1)
         # ---- update ----------------------------------------------------------------------
         torch.set_num_threads(2)
+        warming = state.iteration < config.critic_warmup
         batch = b_obs.shape[0]
         mb = max(1, batch // config.minibatches)
         kls, pgs, vfs = [], [], []
@@ -203,7 +208,10 @@ def train(env: VecEnv, config: PPOConfig, state: TrainState, *,
                 pg, vf, kl = ppo_losses(new_logp, b_logp[idx], a, model.value(b_obs[idx]),
                                         b_val[idx], b_ret[idx], config.clip)
                 ent = dist.entropy().sum(-1).mean()
-                loss = pg + config.vf_coef * vf - config.ent_coef * ent
+                if warming:
+                    loss = config.vf_coef * vf
+                else:
+                    loss = pg + config.vf_coef * vf - config.ent_coef * ent
                 opt.zero_grad()
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(model.parameters(), config.max_grad_norm)
@@ -213,7 +221,9 @@ def train(env: VecEnv, config: PPOConfig, state: TrainState, *,
                 vfs.append(float(vf.detach()))
             # KL-adaptive learning rate, once per epoch on its mean KL (rsl_rl's schedule)
             epoch_kl = float(np.mean(kls[-config.minibatches:]))
-            if epoch_kl > 2.0 * config.target_kl:
+            if warming:
+                pass
+            elif epoch_kl > 2.0 * config.target_kl:
                 state.lr = max(config.lr_range[0], state.lr / 1.5)
             elif epoch_kl < 0.5 * config.target_kl:
                 state.lr = min(config.lr_range[1], state.lr * 1.5)

@@ -29,7 +29,7 @@ from studio.progress import Progress, ProgressFn
 
 __all__ = ["BUDGETS", "STATE_FORMAT", "Budget", "ThresholdResult", "TrainResult", "load_state",
            "measure_throughput", "read_train_config", "resume", "train_design",
-           "train_to_threshold"]
+           "train_to_threshold", "default_ppo"]
 
 
 TRAIN_FORCE_MAX = 1.0
@@ -71,7 +71,7 @@ def _make_env(design: HandDesign, envs_per_instance: int, seed: int, base: str =
     return task, env
 
 
-def _default_ppo(base: str, layout: Any) -> PPOConfig:
+def default_ppo(base: str, layout: Any) -> PPOConfig:
     """PPO settings of a new training: a residual policy starts at its base exactly (zero
     actor output) with the residual's exploration noise per action block."""
     from studio.policies.residual import RESIDUAL_ACTOR_GAIN, init_log_std
@@ -221,7 +221,7 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
     b = BUDGETS[budget]
     task, env = _make_env(design, b.envs_per_instance, seed, base, TaskConfig(level=level),
                           scale)
-    config = replace(ppo or _default_ppo(base, task.layout), total_steps=b.total_steps,
+    config = replace(ppo or default_ppo(base, task.layout), total_steps=b.total_steps,
                      seed=seed)
     meta = {"design": design.to_json(), "budget": budget, "seed": seed,
             "init": None if init is None else str(init), "ppo": asdict(config),
@@ -343,7 +343,7 @@ def measure_throughput(design: HandDesign, budget: str = "standard", iterations:
     b = BUDGETS[budget]
     task, env = _make_env(design, b.envs_per_instance, seed, DEFAULT_BASE)
     per_it = len(task.scene.names) * b.envs_per_instance * PPOConfig.rollout_steps
-    config = replace(_default_ppo(DEFAULT_BASE, task.layout), total_steps=per_it, seed=seed)
+    config = replace(default_ppo(DEFAULT_BASE, task.layout), total_steps=per_it, seed=seed)
     state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
     state = train(env, config, state)  # warm-up: thread pools, torch kernels, grasp trials
     t0 = time.perf_counter()
@@ -391,7 +391,7 @@ def train_to_threshold(design: HandDesign, q: float, *, check_every: int = 72_00
     t0 = time.perf_counter()
     rows = envs_per_instance or BUDGETS["stone"].envs_per_instance
     task, env = _make_env(design, rows, seed, base)
-    config = replace(_default_ppo(base, task.layout), total_steps=max_steps, seed=seed)
+    config = replace(default_ppo(base, task.layout), total_steps=max_steps, seed=seed)
     state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
     doc = {"base": base, "residual_scale": dict(RESIDUAL_SCALE)}
     history: list[dict[str, float]] = []
