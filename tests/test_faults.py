@@ -304,9 +304,19 @@ def test_kill_9_of_a_search_at_random_points_then_resume(tmp_path):
     proc.communicate()
     if not (run / "run.sqlite").exists():  # killed while creating the run: nothing there
         assert not run.exists() or not any(run.iterdir())
-        r = _run(driver, "search", "--run-dir", str(run), "--budget", "tiny", "--config",
-                 str(cfg))
-        assert r.returncode == 0, r.stderr
+        # Start again and kill it once the run exists, so the resumes below have work left
+        # (running this one to its end left them nothing to be killed in).
+        proc = _spawn(driver, "search", "--run-dir", str(run), "--budget", "tiny",
+                      "--config", str(cfg))
+        end = time.monotonic() + 120
+        while not (run / "run.sqlite").exists() and proc.poll() is None:
+            assert time.monotonic() < end, "the search never created its run"
+            time.sleep(0.05)
+        time.sleep(rng.uniform(0.2, 1.0))
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        assert (run / "run.sqlite").exists()
     killed_running = 0
     for _ in range(4):
         _store_sound(run)
