@@ -12,10 +12,12 @@ tabs opened one after another, side by side (`panel_order_tabs.png`): the same o
 from __future__ import annotations
 
 import argparse
+import contextlib
 import io
 import math
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 from PIL import Image, ImageDraw, ImageFont
@@ -42,6 +44,23 @@ def _wait(pred, timeout: float = 120.0) -> None:
             raise TimeoutError("screenshot state not reached")
         time.sleep(0.2)
 
+
+
+@contextlib.contextmanager
+def _one_tab(runs_dir: str | Path | None,
+             height: int = 950) -> Iterator[tuple[object, object]]:
+    """A studio with one tab open in headless Chromium at 1500 x `height`, its sliders shown
+    and its session registered, notifications closed: yields (page, session)."""
+    studio = Studio(port=0, runs_dir=runs_dir)
+    try:
+        with headless_page(f"http://127.0.0.1:{studio.port}", 1500, height) as page:
+            page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
+            _wait(lambda: len(studio.sessions) == 1, 60)
+            (session,) = studio.sessions.values()
+            close_notifications(page)
+            yield page, session
+    finally:
+        studio.stop()
 
 def _scroll_panel_to(page, text: str) -> None:
     page.get_by_text(text, exact=True).first.scroll_into_view_if_needed()
@@ -106,180 +125,148 @@ def main() -> None:
 
 def runs_views(out: Path, runs_dir: Path) -> None:
     """The gallery of a run, two elites compared (and played), the progress plots."""
-    studio = Studio(port=0, runs_dir=runs_dir)
-    try:
-        with headless_page(f"http://127.0.0.1:{studio.port}", 1500, 1000) as page:
-            page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
-            _wait(lambda: len(studio.sessions) == 1, 60)
-            (s,) = studio.sessions.values()
-            runs = s.runs
-            close_notifications(page)
-            s.physics.show.value = False
-            # 1. The gallery, its best design loaded into the editor's CAD.
-            page.get_by_text("Gallery", exact=True).first.click()
-            _wait(lambda: len(runs.gallery.shown) >= 3)
-            page.get_by_role("button", name="load", exact=True).first.click()
-            _wait(lambda: all(c.thumb is not None for c in runs.gallery._cards if c.elite), 60)
-            s.cad.idle(30)
-            s.cad.set_housing_visible(False)
-            s.client.camera.position = (0.3, -0.17, 0.3)
-            s.client.camera.look_at = (0.07, 0.1, 0.0)
-            page.wait_for_timeout(2000)
-            page.screenshot(path=str(out / "gallery.png"))
-            # 2. Designs #1 and #2 compared, both playing under the same force.
-            page.get_by_text("Compare", exact=True).first.click()
-            _wait(lambda: all(runs.compare.picked()))
-            page.get_by_text("play A and B together", exact=True).click()
-            player = runs.compare.player
-            _wait(lambda: player is not None and player.frames_sent > 40, 60)
-            page.wait_for_timeout(800)
-            page.screenshot(path=str(out / "compare.png"))
-            page.get_by_text("stop playing", exact=True).click()
-            _wait(lambda: player is not None and not player.playing)
-            # 3. The progress plots.
-            page.get_by_text("Progress", exact=True).first.click()
-            page.wait_for_timeout(1500)
-            page.screenshot(path=str(out / "progress.png"))
-    finally:
-        studio.stop()
+    with _one_tab(runs_dir, 1000) as (page, s):
+        runs = s.runs
+        s.physics.show.value = False
+        # 1. The gallery, its best design loaded into the editor's CAD.
+        page.get_by_text("Gallery", exact=True).first.click()
+        _wait(lambda: len(runs.gallery.shown) >= 3)
+        page.get_by_role("button", name="load", exact=True).first.click()
+        _wait(lambda: all(c.thumb is not None for c in runs.gallery._cards if c.elite), 60)
+        s.cad.idle(30)
+        s.cad.set_housing_visible(False)
+        s.client.camera.position = (0.3, -0.17, 0.3)
+        s.client.camera.look_at = (0.07, 0.1, 0.0)
+        page.wait_for_timeout(2000)
+        page.screenshot(path=str(out / "gallery.png"))
+        # 2. Designs #1 and #2 compared, both playing under the same force.
+        page.get_by_text("Compare", exact=True).first.click()
+        _wait(lambda: all(runs.compare.picked()))
+        page.get_by_text("play A and B together", exact=True).click()
+        player = runs.compare.player
+        _wait(lambda: player is not None and player.frames_sent > 40, 60)
+        page.wait_for_timeout(800)
+        page.screenshot(path=str(out / "compare.png"))
+        page.get_by_text("stop playing", exact=True).click()
+        _wait(lambda: player is not None and not player.playing)
+        # 3. The progress plots.
+        page.get_by_text("Progress", exact=True).first.click()
+        page.wait_for_timeout(1500)
+        page.screenshot(path=str(out / "progress.png"))
 
 
 def editor_views(out: Path) -> None:
     """Editor with CAD, physics preview in a grasp, S(F) plot, export panel."""
-    studio = Studio(port=0)
-    try:
-        with headless_page(f"http://127.0.0.1:{studio.port}", 1500, 950) as page:
-            page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
-            _wait(lambda: len(studio.sessions) == 1, 60)
-            (s,) = studio.sessions.values()
-            physics, evaluate = s.physics, s.evaluate
-            close_notifications(page)
-            # 1. Editor with the printable CAD of v7 and its print report.
-            select_option(page, "preset", "v7")
-            s.cad.idle(30)
-            physics.show.value = False
-            s.cad.set_housing_visible(False)
-            s.client.camera.position = (0.17, -0.06, 0.2)
-            s.client.camera.look_at = (0.0, 0.08, 0.01)
-            open_folder(page, "Index placement")
-            page.wait_for_timeout(1500)
-            page.screenshot(path=str(out / "editor_cad.png"))
-            # 2. Physics preview in the middle of v5's scripted grasp of the sphere (a wrap).
-            s.cad.set_housing_visible(True)
-            select_option(page, "preset", "v5")
-            s.cad.idle(30)
-            physics.show.value = True
-            open_folder(page, "Physics preview")
-            select_option(page, "object", "sphere x1")
-            physics.idle(30)
-            # Back far enough for the 50 deg default fov to hold the hand and the lifted object.
-            s.client.camera.position = (0.42, 0.02, 0.24)
-            s.client.camera.look_at = (0.06, 0.40, -0.02)
-            open_folder(page, "Play policy")
-            select_option(page, "policy", "scripted grasp")
-            _scroll_panel_to(page, "play")
-            page.get_by_text("play", exact=True).click()
-            _wait(lambda: physics.player.object_travel > 0.05, 30)
-            page.screenshot(path=str(out / "physics_grasp.png"))
-            page.get_by_text("stop", exact=True).click()
-            # 3. The S(F) plot of a background evaluation.
-            open_folder(page, "Evaluate (AUC of S(F))")
-            select_option(page, "eval policy", "scripted grasp")
-            select_option(page, "goals per level", "4")
-            page.get_by_text("evaluate design", exact=True).click()
-            _wait(lambda: evaluate.last is not None, 300)
-            page.wait_for_timeout(1500)
-            _scroll_panel_to(page, "evaluate design")
-            page.screenshot(path=str(out / "sf_plot.png"))
-            # 4. The export panel.
-            _scroll_panel_to(page, "MJCF (zip)")
-            s.client.camera.position = (0.2, -0.13, 0.2)
-            s.client.camera.look_at = (0.0, 0.07, 0.0)
-            field = number_field(page, "Phalanges", "proximal [mm]")
-            field.fill("52")
-            field.press("Enter")
-            s.cad.idle(30)
-            _scroll_panel_to(page, "MJCF (zip)")
-            page.wait_for_timeout(1200)
-            page.screenshot(path=str(out / "export_panel.png"))
-    finally:
-        studio.stop()
+    with _one_tab("runs") as (page, s):
+        physics, evaluate = s.physics, s.evaluate
+        # 1. Editor with the printable CAD of v7 and its print report.
+        select_option(page, "preset", "v7")
+        s.cad.idle(30)
+        physics.show.value = False
+        s.cad.set_housing_visible(False)
+        s.client.camera.position = (0.17, -0.06, 0.2)
+        s.client.camera.look_at = (0.0, 0.08, 0.01)
+        open_folder(page, "Index placement")
+        page.wait_for_timeout(1500)
+        page.screenshot(path=str(out / "editor_cad.png"))
+        # 2. Physics preview in the middle of v5's scripted grasp of the sphere (a wrap).
+        s.cad.set_housing_visible(True)
+        select_option(page, "preset", "v5")
+        s.cad.idle(30)
+        physics.show.value = True
+        open_folder(page, "Physics preview")
+        select_option(page, "object", "sphere x1")
+        physics.idle(30)
+        # Back far enough for the 50 deg default fov to hold the hand and the lifted object.
+        s.client.camera.position = (0.42, 0.02, 0.24)
+        s.client.camera.look_at = (0.06, 0.40, -0.02)
+        open_folder(page, "Play policy")
+        select_option(page, "policy", "scripted grasp")
+        _scroll_panel_to(page, "speed")  # the button reads "stop" while it plays
+        page.get_by_text("play", exact=True).click()
+        _wait(lambda: physics.player.object_travel > 0.05, 30)
+        page.screenshot(path=str(out / "physics_grasp.png"))
+        page.get_by_text("stop", exact=True).click()
+        # 3. The S(F) plot of a background evaluation.
+        open_folder(page, "Evaluate (AUC of S(F))")
+        select_option(page, "eval policy", "scripted grasp")
+        select_option(page, "goals per level", "4")
+        page.get_by_text("evaluate design", exact=True).click()
+        _wait(lambda: evaluate.last is not None, 300)
+        page.wait_for_timeout(1500)
+        _scroll_panel_to(page, "evaluate design")
+        page.screenshot(path=str(out / "sf_plot.png"))
+        # 4. The export panel.
+        _scroll_panel_to(page, "MJCF (zip)")
+        s.client.camera.position = (0.2, -0.13, 0.2)
+        s.client.camera.look_at = (0.0, 0.07, 0.0)
+        field = number_field(page, "Phalanges", "proximal [mm]")
+        field.fill("52")
+        field.press("Enter")
+        s.cad.idle(30)
+        _scroll_panel_to(page, "MJCF (zip)")
+        page.wait_for_timeout(1200)
+        page.screenshot(path=str(out / "export_panel.png"))
 
 
 def by_hand_view(out: Path) -> None:
     """Try by hand: v5 holds the board it lifted by hand (palm vertical, index and ring
     scissored shut) under a 0.5 N push drawn as an arrow; the gizmo on the mount."""
-    studio = Studio(port=0, runs_dir=None)
-    try:
-        with headless_page(f"http://127.0.0.1:{studio.port}", 1500, 950) as page:
-            page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
-            _wait(lambda: len(studio.sessions) == 1, 60)
-            (s,) = studio.sessions.values()
-            physics, hand = s.physics, s.by_hand
-            close_notifications(page)
-            open_folder(page, "Physics preview")
-            select_option(page, "object", "board x1")
-            open_folder(page, "Try by hand")
-            page.get_by_role("button", name="start by hand", exact=True).click()
-            _wait(lambda: hand.active and physics.built == (hand.episode.design,
-                                                            hand.episode.instance), 60)
-            pitch = (math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0)  # palm vertical
-            steps = [((0.009, 0.0, 0.194), "spread", 1.0), ((0.009, 0.0, 0.144), "middle", 1.0),
-                     ((0.009, 0.0, 0.144), "spread", -0.3), ((0.009, 0.0, 0.194), "", 0.0)]
-            for position, label, value in steps:  # the recipe of docs/studio.md
-                hand.move_mount(position, pitch)
-                if label:
-                    field = number_field(page, "Try by hand", label)
-                    field.fill(f"{value:g}")
-                    field.press("Enter")
-                page.wait_for_timeout(1200)
-            _wait(lambda: hand.episode.lift >= 0.03, 30)
-            page.get_by_role("button", name="push", exact=True).click()  # 0.5 N along +y
-            _wait(lambda: hand.push.arrow.visible, 10)
-            root = physics.root.position
-            s.client.camera.position = (root[0] + 0.32, root[1] + 0.05, root[2] + 0.15)
-            s.client.camera.look_at = (root[0], root[1], root[2] + 0.08)
-            _scroll_panel_to(page, "release push")
-            page.wait_for_timeout(1500)
-            page.screenshot(path=str(out / "by_hand.png"))
-    finally:
-        studio.stop()
+    with _one_tab(None) as (page, s):
+        physics, hand = s.physics, s.by_hand
+        open_folder(page, "Physics preview")
+        select_option(page, "object", "board x1")
+        open_folder(page, "Try by hand")
+        page.get_by_role("button", name="start by hand", exact=True).click()
+        _wait(lambda: hand.active and physics.built == (hand.episode.design,
+                                                        hand.episode.instance), 60)
+        pitch = (math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0)  # palm vertical
+        steps = [((0.009, 0.0, 0.194), "spread", 1.0), ((0.009, 0.0, 0.144), "middle", 1.0),
+                 ((0.009, 0.0, 0.144), "spread", -0.3), ((0.009, 0.0, 0.194), "", 0.0)]
+        for position, label, value in steps:  # the recipe of docs/studio.md
+            hand.move_mount(position, pitch)
+            if label:
+                field = number_field(page, "Try by hand", label)
+                field.fill(f"{value:g}")
+                field.press("Enter")
+            page.wait_for_timeout(1200)
+        _wait(lambda: hand.episode.lift >= 0.03, 30)
+        page.get_by_role("button", name="push", exact=True).click()  # 0.5 N along +y
+        _wait(lambda: hand.push.arrow.visible, 10)
+        root = physics.root.position
+        s.client.camera.position = (root[0] + 0.32, root[1] + 0.05, root[2] + 0.15)
+        s.client.camera.look_at = (root[0], root[1], root[2] + 0.08)
+        _scroll_panel_to(page, "release push")
+        page.wait_for_timeout(1500)
+        page.screenshot(path=str(out / "by_hand.png"))
 
 
 def poses_view(out: Path) -> None:
     """Play at level poses: v5's scripted grasp of the pen for pose tilt 45 deg, held still
     at its start (the pen on the table), the goal ghost in the hand at 45 deg to the palm."""
-    studio = Studio(port=0, runs_dir=None)
-    try:
-        with headless_page(f"http://127.0.0.1:{studio.port}", 1500, 950) as page:
-            page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
-            _wait(lambda: len(studio.sessions) == 1, 60)
-            (s,) = studio.sessions.values()
-            physics = s.physics
-            player = physics.player
-            close_notifications(page)
-            _collapse_folders(page)
-            open_folder(page, "Physics preview")
-            select_option(page, "object", "pen x1")
-            _wait(lambda: physics.built is not None and physics.built[1].name == "pen", 60)
-            panel_folder(page, "Physics preview").locator("xpath=./div").first.click()
-            open_folder(page, "Play policy")
-            select_option(page, "level", "poses")
-            select_option(page, "pose", "tilt 45 deg")
-            select_option(page, "policy", "scripted grasp")
-            root = physics.root.position
-            # Beside the hand, along palm x: the tilt lies in the plane of the picture.
-            s.client.camera.position = (root[0] + 0.06, root[1] + 0.38, root[2] + 0.20)
-            s.client.camera.look_at = (root[0] + 0.01, root[1], root[2] + 0.11)
-            page.get_by_role("button", name="play", exact=True).click()
-            _wait(lambda: player.episode is not None and player.episode.env.t[0] >= 3, 60)
-            player.hold(True)  # the ghost's first frames: the hand still at home
-            _scroll_panel_to(page, "play")
-            page.wait_for_timeout(2500)
-            page.screenshot(path=str(out / "poses_goal.png"))
-            player.hold(False)
-    finally:
-        studio.stop()
+    with _one_tab(None) as (page, s):
+        physics = s.physics
+        player = physics.player
+        _collapse_folders(page)
+        open_folder(page, "Physics preview")
+        select_option(page, "object", "pen x1")
+        _wait(lambda: physics.built is not None and physics.built[1].name == "pen", 60)
+        panel_folder(page, "Physics preview").locator("xpath=./div").first.click()
+        open_folder(page, "Play policy")
+        select_option(page, "level", "poses")
+        select_option(page, "pose", "tilt 45 deg")
+        select_option(page, "policy", "scripted grasp")
+        root = physics.root.position
+        # Beside the hand, along palm x: the tilt lies in the plane of the picture.
+        s.client.camera.position = (root[0] + 0.06, root[1] + 0.38, root[2] + 0.20)
+        s.client.camera.look_at = (root[0] + 0.01, root[1], root[2] + 0.11)
+        page.get_by_role("button", name="play", exact=True).click()
+        _wait(lambda: player.episode is not None and player.episode.env.t[0] >= 3, 60)
+        player.hold(True)  # the ghost's first frames: the hand still at home
+        _scroll_panel_to(page, "speed")  # the button reads "stop" while it plays
+        page.wait_for_timeout(2500)
+        page.screenshot(path=str(out / "poses_goal.png"))
+        player.hold(False)
 
 
 def _collapse_folders(page) -> None:
