@@ -30,8 +30,7 @@ VARIANTS = ("default", "kl05", "lrfix", "std3x", "warm10", "warm10kl05")
 def _config(name: str, base):
     changes = {"default": {}, "kl05": {"target_kl": 0.05},
                "lrfix": {"lr": 3e-4, "lr_range": (3e-4, 3e-4)},
-               "std3x": {"init_log_std": tuple(float(v + np.log(3.0))
-                                               for v in base.init_log_std)},
+               "std3x": {"init_log_std": float(np.log(3.0))},  # log std in act_units
                "warm10": {"critic_warmup": 10},
                "warm10kl05": {"critic_warmup": 10, "target_kl": 0.05}}[name]
     return replace(base, **changes), changes

@@ -124,7 +124,10 @@ def test_a_new_residual_starts_at_its_script_with_the_noise_of_each_block(pen_ta
     model = new_state(pen_task.layout.obs_dim, pen_task.layout.act_dim, config).model
     obs = np.random.default_rng(0).normal(size=(5, pen_task.layout.obs_dim))
     assert np.all(model.act(obs) == 0.0)
-    noise = model.log_std.detach().exp().numpy() * scale_vector(pen_task.layout)
+    sigma = model.dist(torch.as_tensor(obs, dtype=torch.float32)).stddev[0].detach().numpy()
+    noise = sigma * scale_vector(pen_task.layout)
+    # The network works in units of its noise: log std 0, so Adam's steps are order 1.
+    assert np.all(model.log_std.detach().numpy() == 0.0)
     nm = dict(pen_task.layout.act)["mount"]
     assert noise[:nm] == pytest.approx(RESIDUAL_INIT_STD["mount"], rel=1e-5)
     assert noise[nm:] == pytest.approx(RESIDUAL_INIT_STD["hand"], rel=1e-5)

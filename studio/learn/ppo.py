@@ -2,8 +2,9 @@
 
 GAE with the value bootstrapped where a rollout is cut; the task's episodes have a fixed length
 and observe their elapsed time, so an episode's true end is terminal (no bootstrap) while a
-rollout cut mid-episode bootstraps from V(s_T). Clipped surrogate, clipped value loss,
-KL-adaptive learning rate, minibatch epochs. `train` is one function with a progress callback
+rollout cut mid-episode bootstraps from V(s_T). Clipped surrogate, clipped value loss on
+PopArt-normalized returns, a KL-adaptive learning rate for the actor and a fixed one for the
+critic, minibatch epochs. `train` is one function with a progress callback
 (brax's `progress_fn`, `studio.progress`) that serves the CLI, the tests, the transfer and the
 UI.
 """
@@ -67,6 +68,14 @@ class PPOConfig:
     """Initial log standard deviation of the Gaussian policy: one value, or one per action."""
     actor_gain: float = 0.01
     """Gain of the actor's output layer at initialization (0: the mean starts at 0)."""
+    act_unit: float | tuple[float, ...] = 1.0
+    """Unit of the actor network's output per action (`ActorCritic`): the mean and the std
+    are the network's outputs times it. A residual sets it to its initial noise."""
+    critic_lr: float = 5e-4
+    """Adam learning rate of the critic, fixed: the KL-adaptive rate is the actor's alone
+    (shared, a residual's small KL budget starved the critic, its advantages stayed noise)."""
+    value_norm: bool = True
+    """Train the critic on returns normalized by their running statistics (PopArt)."""
     seed: int = 0
     """Seed of the torch RNG (weights, sampling)."""
     critic_warmup: int = 0
@@ -131,10 +140,14 @@ def ppo_losses(new_logp: torch.Tensor, old_logp: torch.Tensor, adv: torch.Tensor
 def new_state(obs_dim: int, act_dim: int, config: PPOConfig,
               init: ActorCritic | None = None) -> TrainState:
     torch.manual_seed(config.seed)
-    model = ActorCritic(obs_dim, act_dim, config.hidden, config.init_log_std, config.actor_gain)
+    model = ActorCritic(obs_dim, act_dim, config.hidden, config.init_log_std, config.actor_gain,
+                        config.act_unit)
     if init is not None:
         model.load_state_dict(init.state_dict())
-    opt = torch.optim.Adam(model.parameters(), lr=config.lr, eps=1e-5)
+    # Two parameter groups: the actor's learning rate adapts to the KL, the critic's is fixed.
+    opt = torch.optim.Adam([{"params": model.actor_parameters(), "lr": config.lr},
+                            {"params": list(model.critic.parameters()),
+                             "lr": config.critic_lr}], eps=1e-5)
     return TrainState(model, opt, config.lr)
 
 
@@ -191,6 +204,11 @@ def train(env: VecEnv, config: PPOConfig, state: TrainState, *,
         b_obs = torch.cat(buf_obs)
         b_act, b_logp = torch.cat(buf_act), torch.cat(buf_logp)
         b_adv, b_ret, b_val = adv.reshape(-1), ret.reshape(-1), val.reshape(-1)
+        if config.value_norm:
+            model.update_value_stats(b_ret)
+        # The critic learns normalized targets (with value_norm off, v_mean 0 and v_std 1).
+        v_mean, v_std = float(model.v_mean), float(model.v_std)
+        b_ret, b_val = (b_ret - v_mean) / v_std, (b_val - v_mean) / v_std
         # ---- update ----------------------------------------------------------------------
         torch.set_num_threads(2)
         warming = state.iteration < config.critic_warmup
@@ -205,8 +223,9 @@ def train(env: VecEnv, config: PPOConfig, state: TrainState, *,
                 new_logp = dist.log_prob(b_act[idx]).sum(-1)
                 a = b_adv[idx]
                 a = (a - a.mean()) / (a.std() + 1e-8)
-                pg, vf, kl = ppo_losses(new_logp, b_logp[idx], a, model.value(b_obs[idx]),
-                                        b_val[idx], b_ret[idx], config.clip)
+                pg, vf, kl = ppo_losses(new_logp, b_logp[idx], a,
+                                        model.value_normalized(b_obs[idx]), b_val[idx],
+                                        b_ret[idx], config.clip)
                 ent = dist.entropy().sum(-1).mean()
                 if warming:
                     loss = config.vf_coef * vf
@@ -227,8 +246,7 @@ def train(env: VecEnv, config: PPOConfig, state: TrainState, *,
                 state.lr = max(config.lr_range[0], state.lr / 1.5)
             elif epoch_kl < 0.5 * config.target_kl:
                 state.lr = min(config.lr_range[1], state.lr * 1.5)
-            for g in opt.param_groups:
-                g["lr"] = state.lr
+            opt.param_groups[0]["lr"] = state.lr  # the actor's; the critic's stays fixed
         model.norm.update(b_obs)  # after the update, so stored log-probs stay consistent
         state.iteration += 1
         state.steps += steps_per_it

@@ -73,12 +73,14 @@ def _make_env(design: HandDesign, envs_per_instance: int, seed: int, base: str =
 
 def default_ppo(base: str, layout: Any) -> PPOConfig:
     """PPO settings of a new training: a residual policy starts at its base exactly (zero
-    actor output) with the residual's exploration noise per action block."""
-    from studio.policies.residual import RESIDUAL_ACTOR_GAIN, init_log_std
+    actor output) with the residual's exploration noise per action block, its network's
+    output in units of that noise (`ActorCritic`'s act_unit, log std 0)."""
+    from studio.policies.residual import RESIDUAL_ACTOR_GAIN, init_act_unit
 
     if base == "none":
         return PPOConfig()
-    return PPOConfig(init_log_std=init_log_std(layout), actor_gain=RESIDUAL_ACTOR_GAIN)
+    return PPOConfig(init_log_std=0.0, act_unit=init_act_unit(layout),
+                     actor_gain=RESIDUAL_ACTOR_GAIN)
 
 
 STATE_FORMAT = "dash-train-state"
@@ -258,8 +260,8 @@ def resume(folder: str | Path, *, progress_fn: ProgressFn | None = None,
         ppo = meta["ppo"]
         config = PPOConfig(**{**ppo, "hidden": tuple(ppo["hidden"]),
                               "lr_range": tuple(ppo["lr_range"]),
-                              **({"init_log_std": tuple(ppo["init_log_std"])}
-                                 if isinstance(ppo.get("init_log_std"), list) else {})})
+                              **{k: tuple(ppo[k]) for k in ("init_log_std", "act_unit")
+                                 if isinstance(ppo.get(k), list)}})
         b = Budget(int(meta["envs_per_instance"]), config.total_steps,
                    int(meta["checkpoint_every"]), int(meta.get("eval_every", 0)),
                    int(meta.get("eval_goals", 4)))

@@ -63,41 +63,112 @@ def _mlp(inp: int, hidden: tuple[int, ...], out: int, out_gain: float) -> nn.Seq
 
 
 class ActorCritic(nn.Module):
-    """Gaussian policy N(mu(s), diag(exp(log_std))) and value V(s) on normalized observations.
+    """Gaussian policy N(mu(s), diag(sigma)) and value V(s) on normalized observations.
 
     Actions are sampled unbounded; the task clips them to [-1, 1]. The deterministic action
     used for evaluation is the clipped mean.
+
+    Units. The actor's network works in units of `act_unit` per action: mu = act_unit *
+    actor(s) and sigma = act_unit * exp(log_std). A residual policy whose noise must be small
+    (0.01 of a joint's range) sets `act_unit` to that noise, so its network, its log std (0)
+    and Adam's step sizes all live at order 1: in raw units, Adam's smallest steps moved such
+    a mean by several sigma per update and the KL-adaptive learning rate sat at its floor.
+    The critic predicts returns normalized by their running mean and std (`v_mean`, `v_std`,
+    PopArt: van Hasselt et al. 2016, which rescales the output layer whenever the statistics
+    move, so V(s) itself does not jump). Old checkpoints without these buffers load with
+    unit scales (their networks were trained in raw units).
     """
 
+    act_unit: torch.Tensor
+    v_mean: torch.Tensor
+    v_std: torch.Tensor
+    v_updates: torch.Tensor
+    OPTIONAL_BUFFERS = ("act_unit", "v_mean", "v_std", "v_updates")
+    """Buffers a checkpoint may lack (written before they existed); defaults: 1, 0, 1, 0."""
+
     def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...] = (256, 256),
-                 init_log_std: float | Sequence[float] = -0.7, actor_gain: float = 0.01
-                 ) -> None:
-        """`init_log_std`: one value for every action or one per action; `actor_gain`: gain
-        of the actor's output layer (0: the mean action starts at exactly 0)."""
+                 init_log_std: float | Sequence[float] = -0.7, actor_gain: float = 0.01,
+                 act_unit: float | Sequence[float] = 1.0) -> None:
+        """`init_log_std`: one value for every action or one per action (in `act_unit`s);
+        `actor_gain`: gain of the actor's output layer (0: the mean action starts at
+        exactly 0); `act_unit`: one value or one per action (class docstring)."""
         super().__init__()
         self.obs_dim, self.act_dim, self.hidden = obs_dim, act_dim, tuple(hidden)
         self.norm = RunningNorm(obs_dim)
         self.actor = _mlp(obs_dim, self.hidden, act_dim, actor_gain)
         self.critic = _mlp(obs_dim, self.hidden, 1, 1.0)
-        log_std = torch.as_tensor(init_log_std, dtype=torch.float32)
-        if log_std.ndim == 0:
-            log_std = log_std.expand(act_dim)
-        if log_std.shape != (act_dim,):
-            raise ValueError(f"init_log_std has {log_std.numel()} values for {act_dim} actions")
-        self.log_std = nn.Parameter(log_std.clone())
+        self.log_std = nn.Parameter(self._per_action(init_log_std, "init_log_std").clone())
+        unit = self._per_action(act_unit, "act_unit")
+        if not bool(torch.all(unit > 0)):
+            raise ValueError("act_unit must be > 0 for every action")
+        self.register_buffer("act_unit", unit.clone())
+        self.register_buffer("v_mean", torch.zeros((), dtype=torch.float64))
+        self.register_buffer("v_std", torch.ones((), dtype=torch.float64))
+        self.register_buffer("v_updates", torch.zeros((), dtype=torch.int64))
+
+    def _per_action(self, value: float | Sequence[float], name: str) -> torch.Tensor:
+        t = torch.as_tensor(value, dtype=torch.float32)
+        if t.ndim == 0:
+            t = t.expand(self.act_dim)
+        if t.shape != (self.act_dim,):
+            raise ValueError(f"{name} has {t.numel()} values for {self.act_dim} actions")
+        return t
+
+    def load_state_dict(self, state_dict: Any, strict: bool = True, assign: bool = False
+                        ) -> Any:
+        """As nn.Module's, with `OPTIONAL_BUFFERS` defaulted when the dict lacks them."""
+        sd = dict(state_dict)
+        for name in self.OPTIONAL_BUFFERS:
+            if name not in sd:
+                like = getattr(self, name)
+                sd[name] = torch.zeros_like(like) if name in ("v_mean", "v_updates") \
+                    else torch.ones_like(like)
+        return super().load_state_dict(sd, strict=strict, assign=assign)
 
     def dist(self, obs: torch.Tensor) -> torch.distributions.Normal:
-        mu = self.actor(self.norm(obs))
-        return torch.distributions.Normal(mu, self.log_std.exp().expand_as(mu))
+        mu = self.actor(self.norm(obs)) * self.act_unit
+        sigma = (self.log_std.exp() * self.act_unit).expand_as(mu)
+        return torch.distributions.Normal(mu, sigma)
+
+    def value_normalized(self, obs: torch.Tensor) -> torch.Tensor:
+        """The critic's output: (V(s) - v_mean) / v_std, [N]."""
+        return self.critic(self.norm(obs)).squeeze(-1)
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.critic(self.norm(obs)).squeeze(-1)
+        """V(s) in return units, [N]."""
+        v = self.value_normalized(obs)
+        return v * self.v_std.to(v.dtype) + self.v_mean.to(v.dtype)
+
+    @torch.no_grad()
+    def update_value_stats(self, returns: torch.Tensor, decay: float = 0.99) -> None:
+        """Fold a batch of return targets into `v_mean`/`v_std` (exponential moving average,
+        `decay` per update; the first batch sets them) and rescale the critic's output layer
+        so V(s) is unchanged (PopArt's preserving step)."""
+        r = returns.to(torch.float64)
+        w = 0.0 if int(self.v_updates) == 0 else decay
+        mean = w * self.v_mean + (1 - w) * r.mean()
+        sq = w * (self.v_std ** 2 + self.v_mean ** 2) + (1 - w) * (r ** 2).mean()
+        std = torch.sqrt(torch.clamp(sq - mean ** 2, min=1e-4))
+        last = self.critic[-1]
+        assert isinstance(last, nn.Linear)
+        old_mean, old_std = self.v_mean.clone(), self.v_std.clone()
+        last.weight.mul_((old_std / std).to(last.weight.dtype))
+        last.bias.copy_(((old_std * last.bias.to(torch.float64) + old_mean - mean) / std)
+                        .to(last.bias.dtype))
+        self.v_mean.copy_(mean)
+        self.v_std.copy_(std)
+        self.v_updates += 1
+
+    def actor_parameters(self) -> list[nn.Parameter]:
+        """What the policy loss trains: the actor's weights and the log std."""
+        return [*self.actor.parameters(), self.log_std]
 
     @torch.no_grad()
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Deterministic action for evaluation: the clipped mean, [N, act_dim]."""
         x = torch.as_tensor(np.asarray(obs, dtype=np.float32))
-        return torch.clamp(self.actor(self.norm(x)), -1.0, 1.0).numpy().astype(float)
+        mu = self.actor(self.norm(x)) * self.act_unit
+        return torch.clamp(mu, -1.0, 1.0).numpy().astype(float)
 
     def config(self) -> dict[str, Any]:
         return {"obs_dim": self.obs_dim, "act_dim": self.act_dim, "hidden": list(self.hidden)}

@@ -27,7 +27,8 @@ if TYPE_CHECKING:
     from studio.task.env import StepResult, Task, TaskEnv
 
 __all__ = ["BASES", "DEFAULT_BASE", "RESIDUAL_ACTOR_GAIN", "RESIDUAL_INIT_STD", "RESIDUAL_SCALE",
-           "ResidualEnv", "ResidualPolicy", "base_policy", "check_base", "init_log_std",
+           "ResidualEnv", "ResidualPolicy", "base_policy", "check_base", "init_act_unit",
+           "init_log_std",
            "scale_vector"]
 
 BASES: tuple[str, ...] = ("none", "scripted")
@@ -41,13 +42,16 @@ RESIDUAL_SCALE: dict[str, float] = {"mount": 0.25, "hand": 1.0}
 script's start (grasp-v1's 0.1, about +-5 % of each range, could add a squeeze but never move
 the thumb into another grasp). What keeps the start at the script's score is the
 exploration noise, not the cap: `RESIDUAL_INIT_STD`."""
-RESIDUAL_INIT_STD: dict[str, float] = {"mount": 0.09, "hand": 0.04}
+RESIDUAL_INIT_STD: dict[str, float] = {"mount": 0.03, "hand": 0.01}
 """Initial exploration noise of a residual policy, as the standard deviation of the correction
 itself (after scaling), by action block; PPO then learns it per action. The scissor pinch is
 force-limited (0.87 N m abduction drives, kp 3 N m/rad), so 1 deg of abduction jitter changes
-the pinch by ~0.9 N against a 1.5 N object weight: measured on v5 under grasp-v1, white noise
-of 0.05 on the hand actions alone cut the script's success from 0.29 to 0.08, the same on the
-mount actions to 0.25. The actor's last layer starts at zero (`RESIDUAL_ACTOR_GAIN`), so the
+the pinch by ~0.9 N against a 1.5 N object weight, and mount noise is a random walk of the
+hand (0.03 of the mount speed: ~0.5 cm over an episode). Measured on v5 under grasp-v2 at
+zero force (18 instances x 8 goals): the script succeeds in 0.86 of the episodes; white noise
+of 0.04 on the hand actions alone cuts that to 0.60, 0.01 to 0.81; 0.09 on the mount actions
+to 0.78, 0.03 to 0.81 (the previous 0.09/0.04 left training rows at 0.53 success, under
+forces). The actor's last layer starts at zero (`RESIDUAL_ACTOR_GAIN`), so the
 mean correction is exactly 0 and training starts from the script's score."""
 RESIDUAL_ACTOR_GAIN = 0.0
 """Initial gain of the actor's output layer of a residual policy: 0, the script exactly."""
@@ -76,16 +80,24 @@ def scale_vector(layout: Any, scale: dict[str, float] | None = None) -> np.ndarr
     return np.concatenate([np.full(k, float(scale[name])) for name, k in layout.act])
 
 
-def init_log_std(layout: Any, scale: dict[str, float] | None = None,
-                 std: dict[str, float] | None = None) -> tuple[float, ...]:
-    """Initial log std [act_dim] of a residual policy's Gaussian over the network's output:
-    log(RESIDUAL_INIT_STD / RESIDUAL_SCALE) per action, so the correction's noise is
-    `RESIDUAL_INIT_STD` whatever the cap (the network-alone policy starts at PPOConfig's
-    -0.7)."""
+def init_act_unit(layout: Any, scale: dict[str, float] | None = None,
+                  std: dict[str, float] | None = None) -> tuple[float, ...]:
+    """Initial noise [act_dim] of a residual policy's Gaussian over the network's output:
+    RESIDUAL_INIT_STD / RESIDUAL_SCALE per action, so the correction's noise is
+    `RESIDUAL_INIT_STD` whatever the cap. The trainer makes it the network's output unit
+    (`ActorCritic`'s act_unit) with a log std of 0; the network-alone policy keeps unit 1
+    and PPOConfig's log std of -0.7."""
     std = RESIDUAL_INIT_STD if std is None else std
     sv = scale_vector(layout, scale)
     noise = scale_vector(layout, std)
-    return tuple(float(v) for v in np.log(noise / sv))
+    return tuple(float(v) for v in noise / sv)
+
+
+def init_log_std(layout: Any, scale: dict[str, float] | None = None,
+                 std: dict[str, float] | None = None) -> tuple[float, ...]:
+    """log(init_act_unit): the same initial noise as a log std in the network's raw units
+    (the parametrization of policies trained before act_unit existed)."""
+    return tuple(float(v) for v in np.log(init_act_unit(layout, scale, std)))
 
 
 class ResidualEnv:
