@@ -143,3 +143,23 @@ def test_critic_warmup_trains_the_critic_alone(sphere_task):
     state = train(env, replace(config, total_steps=16 * 50 * 3), state)  # iteration 3
     assert not all(torch.equal(a, b) for a, b in zip(actor, state.model.actor.parameters()))
     env.close()
+
+
+def test_the_critic_keeps_its_own_learning_rate_and_learns_normalized_returns(sphere_task):
+    """The KL-adaptive rate moves the actor's parameter group only; the critic's stays at
+    `critic_lr`, and the value statistics follow the returns (PopArt)."""
+    from studio.task.env import TaskEnv
+
+    env = TaskEnv(sphere_task, np.zeros(16, dtype=int), force=0.0, seed=0)
+    # A target KL this small makes the actor's rate fall at every epoch.
+    config = PPOConfig(total_steps=16 * 50 * 2, seed=0, target_kl=1e-9, critic_lr=7e-4)
+    state = new_state(sphere_task.layout.obs_dim, sphere_task.layout.act_dim, config)
+    actor_group, critic_group = state.optimizer.param_groups
+    assert {id(p) for p in actor_group["params"]} == {id(p) for p in
+                                                       state.model.actor_parameters()}
+    state = train(env, config, state)
+    assert state.lr < config.lr and actor_group["lr"] == state.lr
+    assert critic_group["lr"] == 7e-4
+    assert int(state.model.v_updates) == 2
+    assert float(state.model.v_mean) != 0.0 and float(state.model.v_std) != 1.0
+    env.close()

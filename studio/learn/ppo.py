@@ -260,7 +260,7 @@ def train(env: VecEnv, config: PPOConfig, state: TrainState, *,
             "losses/policy": float(np.mean(pgs)),
             "losses/value": float(np.mean(vfs)),
             "losses/approx_kl": float(np.mean(kls)),
-            "losses/std": float(model.log_std.detach().exp().mean()),
+            "losses/std": float((model.log_std.detach().exp() * model.act_unit).mean()),
             "time/wall_s": state.wall_s,
         }
         state.curve.append(metrics)

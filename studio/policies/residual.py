@@ -37,7 +37,11 @@ DEFAULT_BASE = "scripted"
 """Base of the experts `studio train` makes unless told otherwise."""
 RESIDUAL_SCALE: dict[str, float] = {"mount": 0.25, "hand": 1.0}
 """Largest correction the network can add to the base action, by action block (actions lie in
-[-1, 1]). Mount: 0.25 of the mount speed follows an object pushed at up to ~12 cm/s. Hand:
+[-1, 1]). Mount: 0.25 of the mount speed. The script servoes the mount target onto its
+planned path every step (its action is plan minus target over the rate), so a mount
+correction is not integrated: it offsets the target from the plan by at most 0.25 x 0.5 m/s
+x 0.04 s = 5 mm and 1.1 deg of turn. Goals are in the palm frame, so moving the whole hand
+cannot bring a held object to its goal anyway; that takes the fingers. Hand:
 1.0, the whole joint range, so a policy can move the thumb and the fingers anywhere from the
 script's start (grasp-v1's 0.1, about +-5 % of each range, could add a squeeze but never move
 the thumb into another grasp). What keeps the start at the script's score is the
@@ -46,8 +50,8 @@ RESIDUAL_INIT_STD: dict[str, float] = {"mount": 0.03, "hand": 0.01}
 """Initial exploration noise of a residual policy, as the standard deviation of the correction
 itself (after scaling), by action block; PPO then learns it per action. The scissor pinch is
 force-limited (0.87 N m abduction drives, kp 3 N m/rad), so 1 deg of abduction jitter changes
-the pinch by ~0.9 N against a 1.5 N object weight, and mount noise is a random walk of the
-hand (0.03 of the mount speed: ~0.5 cm over an episode). Measured on v5 under grasp-v2 at
+the pinch by ~0.9 N against a 1.5 N object weight, and mount noise jitters the hand's target
+(0.03 of the mount speed: 0.6 mm per step). Measured on v5 under grasp-v2 at
 zero force (18 instances x 8 goals): the script succeeds in 0.86 of the episodes; white noise
 of 0.04 on the hand actions alone cuts that to 0.60, 0.01 to 0.81; 0.09 on the mount actions
 to 0.78, 0.03 to 0.81 (the previous 0.09/0.04 left training rows at 0.53 success, under
