@@ -213,3 +213,21 @@ def test_level_place_scores_the_set_down(capsys: pytest.CaptureFixture[str]) -> 
     doc = json.loads(out)
     assert rc == 0 and doc["metric_version"].startswith("place-v2:drop0.03")
     assert doc["success_at_zero"] == 1.0
+
+
+def test_against_prints_the_paired_difference_to_another_policy(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """The script against the still hand on the same episodes: the difference is the
+    script's own M (the still hand scores 0 on every episode), per instance too."""
+    rc, out, _ = _run(capsys, *SMALL, "--policy", "scripted", "--against", "none", "--json")
+    assert rc == 0
+    doc = json.loads(out)
+    assert doc["against"]["policy"] == "none" and doc["against"]["auc"] == 0.0
+    assert doc["against"]["paired"]["diff"] == pytest.approx(doc["auc"], abs=1e-3)
+    assert doc["against"]["paired"]["goals"] == 2
+    assert doc["against"]["per_instance_diff"] == {"sphere_1": pytest.approx(doc["auc"],
+                                                                             abs=0.01)}
+    rc, out, _ = _run(capsys, *SMALL, "--policy", "scripted", "--against", "none")
+    assert rc == 0 and "against none: M = 0.00" in out and "paired M(policy) - M(against)" in out
+    rc, _, err = _run(capsys, *SMALL, "--policy", "scripted", "--against", "nothing.pt")
+    assert rc == 2 and "nothing.pt" in err and "Traceback" not in err

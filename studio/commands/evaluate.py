@@ -26,6 +26,10 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     p = sub.add_parser("evaluate", help=help_text, description=help_text)
     p.add_argument("--design", default="v5", help="preset (v3, v5, v6, v7) or design JSON file")
     add_task_arguments(p)
+    p.add_argument("--against", default=None, metavar="POLICY",
+                   help="also score POLICY (same forms as --policy, e.g. 'scripted') on the "
+                        "same design and episodes, and print the paired difference "
+                        "M(policy) - M(POLICY) with its SE, per instance too")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run)
@@ -156,6 +160,19 @@ def evaluate_design(args: argparse.Namespace, design_ref: str, desc: str = "eval
 def run(args: argparse.Namespace) -> int:
     design, args.policy, ev = evaluate_design(args, args.design)
     doc = {"design": design.name, "policy": args.policy, **ev.to_json()}
+    against = None
+    if args.against is not None:
+        from studio.task.metric import paired_difference
+
+        base_args = argparse.Namespace(**{**vars(args), "policy": args.against})
+        _, against_ref, base = evaluate_design(base_args, args.design, desc="against")
+        paired = paired_difference(base, ev)
+        per_instance = {k: round(ev.per_instance[k] - base.per_instance[k], 2)
+                        for k in ev.per_instance}
+        against = {"policy": against_ref, "auc": round(base.auc, 4),
+                   "auc_se": round(base.auc_se, 4), "paired": paired,
+                   "per_instance_diff": per_instance}
+        doc["against"] = against
     if args.json:
         print_json(args, doc)
         return 0
@@ -179,4 +196,13 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {POSE_LABELS[name]:<12} {row['auc']:6.2f} +- "
                   f"{se if se is not None else float('nan'):5.2f}  {row['success_at_zero']:.3f}"
                   f"  {row['episodes']:>8}")
+    if against is not None:
+        d = against["paired"]
+        se = d["diff_se"]
+        print(f"against {against['policy']}: M = {against['auc']:.2f} +- "
+              f"{against['auc_se']:.2f} %; paired M(policy) - M(against) = {d['diff']:+.2f}"
+              f" +- {se if se is not None else float('nan'):.2f} (SE over {d['goals']} goals)")
+        moved = {k: v for k, v in against["per_instance_diff"].items() if v != 0}
+        print("per instance, policy - against [points]: " + (
+            "  ".join(f"{k} {v:+.1f}" for k, v in moved.items()) if moved else "no change"))
     return 0
