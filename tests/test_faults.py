@@ -252,10 +252,15 @@ def test_kill_9_of_exports_and_transfers_at_random_points(tmp_path):
         proc.kill()
         proc.communicate()
         _parts_whole_or_absent(out, None)
-        chain = tmp_path / f"chain{kills % 2}"
+        chain = tmp_path / f"chain{kills}"  # fresh: its appearance marks the start
         proc = _spawn(driver, "transfer", "--from", "v5", "--to", "v6", "--out", str(chain),
                       "--xi", "0.05", "--q", "0")
-        time.sleep(rng.uniform(0.5, 4.0))
+        # The random point counts from the chain's start (the folder appears), not from the
+        # spawn: on a loaded machine the imports alone can outlast a fixed delay.
+        started = time.monotonic()
+        while not chain.exists() and proc.poll() is None and time.monotonic() - started < 30:
+            time.sleep(0.05)
+        time.sleep(rng.uniform(0.2, 3.0))
         proc.kill()
         proc.communicate()
         for stone in chain.glob("stone_*.pt") if chain.exists() else []:

@@ -124,10 +124,12 @@ def test_a_saved_state_reads_back_exactly(tmp_path):
                                                                              "success_rate"])
     for k, v in state.model.state_dict().items():
         assert torch.equal(doc["model"][k], v)
-    again = ActorCritic(6, 3, (8,))
-    again.load_state_dict(doc["model"])
-    opt = torch.optim.Adam(again.parameters(), lr=1e-3, eps=1e-5)
+    again = new_state(6, 3, PPOConfig(hidden=(8,)))  # the actor's and the critic's groups
+    again.model.load_state_dict(doc["model"])
+    opt = again.optimizer
     opt.load_state_dict(doc["optimizer"])
+    assert [g["lr"] for g in opt.param_groups] == [g["lr"] for g in
+                                                   state.optimizer.param_groups]
     for a, b in zip(opt.state.values(), state.optimizer.state.values(), strict=True):
         assert torch.equal(a["exp_avg"], b["exp_avg"])
         assert torch.equal(a["exp_avg_sq"], b["exp_avg_sq"])
