@@ -16,7 +16,6 @@ from studio.design import PRESETS
 from studio.errors import SimError
 from studio.learn.ppo import PPOConfig, new_state
 from studio.learn.trainer import BUDGETS, _save, default_ppo
-from studio.policies.networks import ActorCritic
 
 PACKAGE = Path(__file__).resolve().parents[1] / "studio"
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from studio.commands.json_output import print_json
 from studio.errors import SimError
@@ -160,7 +160,7 @@ def evaluate_design(args: argparse.Namespace, design_ref: str, desc: str = "eval
 def run(args: argparse.Namespace) -> int:
     design, args.policy, ev = evaluate_design(args, args.design)
     doc = {"design": design.name, "policy": args.policy, **ev.to_json()}
-    against = None
+    against: dict[str, Any] | None = None
     if args.against is not None:
         from studio.task.metric import paired_difference
 

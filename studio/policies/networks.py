@@ -83,8 +83,8 @@ class ActorCritic(nn.Module):
     v_mean: torch.Tensor
     v_std: torch.Tensor
     v_updates: torch.Tensor
-    OPTIONAL_BUFFERS = ("act_unit", "v_mean", "v_std", "v_updates")
-    """Buffers a checkpoint may lack (written before they existed); defaults: 1, 0, 1, 0."""
+    OPTIONAL_BUFFERS = {"act_unit": 1.0, "v_mean": 0.0, "v_std": 1.0, "v_updates": 0}
+    """Buffers a checkpoint may lack (written before they existed), with their defaults."""
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...] = (256, 256),
                  init_log_std: float | Sequence[float] = -0.7, actor_gain: float = 0.01,
@@ -118,11 +118,9 @@ class ActorCritic(nn.Module):
                         ) -> Any:
         """As nn.Module's, with `OPTIONAL_BUFFERS` defaulted when the dict lacks them."""
         sd = dict(state_dict)
-        for name in self.OPTIONAL_BUFFERS:
+        for name, default in self.OPTIONAL_BUFFERS.items():
             if name not in sd:
-                like = getattr(self, name)
-                sd[name] = torch.zeros_like(like) if name in ("v_mean", "v_updates") \
-                    else torch.ones_like(like)
+                sd[name] = torch.full_like(getattr(self, name), default)
         return super().load_state_dict(sd, strict=strict, assign=assign)
 
     def dist(self, obs: torch.Tensor) -> torch.distributions.Normal:

@@ -28,7 +28,6 @@ if TYPE_CHECKING:
 
 __all__ = ["BASES", "DEFAULT_BASE", "RESIDUAL_ACTOR_GAIN", "RESIDUAL_INIT_STD", "RESIDUAL_SCALE",
            "ResidualEnv", "ResidualPolicy", "base_policy", "check_base", "init_act_unit",
-           "init_log_std",
            "scale_vector"]
 
 BASES: tuple[str, ...] = ("none", "scripted")
@@ -50,13 +49,10 @@ RESIDUAL_INIT_STD: dict[str, float] = {"mount": 0.03, "hand": 0.01}
 """Initial exploration noise of a residual policy, as the standard deviation of the correction
 itself (after scaling), by action block; PPO then learns it per action. The scissor pinch is
 force-limited (0.87 N m abduction drives, kp 3 N m/rad), so 1 deg of abduction jitter changes
-the pinch by ~0.9 N against a 1.5 N object weight, and mount noise jitters the hand's target
-(0.03 of the mount speed: 0.6 mm per step). Measured on v5 under grasp-v2 at
-zero force (18 instances x 8 goals): the script succeeds in 0.86 of the episodes; white noise
-of 0.04 on the hand actions alone cuts that to 0.60, 0.01 to 0.81; 0.09 on the mount actions
-to 0.78, 0.03 to 0.81 (the previous 0.09/0.04 left training rows at 0.53 success, under
-forces). The actor's last layer starts at zero (`RESIDUAL_ACTOR_GAIN`), so the
-mean correction is exactly 0 and training starts from the script's score."""
+the pinch by ~0.9 N against a 1.5 N object weight, and mount noise jitters the hand's target.
+What each noise level costs the script is measured in docs/policies.md (residual PPO).
+The actor's last layer starts at zero (`RESIDUAL_ACTOR_GAIN`), so the mean correction is
+exactly 0 and training starts from the script's score."""
 RESIDUAL_ACTOR_GAIN = 0.0
 """Initial gain of the actor's output layer of a residual policy: 0, the script exactly."""
 
@@ -95,13 +91,6 @@ def init_act_unit(layout: Any, scale: dict[str, float] | None = None,
     sv = scale_vector(layout, scale)
     noise = scale_vector(layout, std)
     return tuple(float(v) for v in noise / sv)
-
-
-def init_log_std(layout: Any, scale: dict[str, float] | None = None,
-                 std: dict[str, float] | None = None) -> tuple[float, ...]:
-    """log(init_act_unit): the same initial noise as a log std in the network's raw units
-    (the parametrization of policies trained before act_unit existed)."""
-    return tuple(float(v) for v in np.log(init_act_unit(layout, scale, std)))
 
 
 class ResidualEnv:
