@@ -1,13 +1,19 @@
-"""Score the shipped experts and their scripted bases; write the README's table and S(F) plot.
+"""Score the shipped experts against their scripted bases; write the metric files, the README's
+table and the S(F) plot.
 
-    .venv/bin/python scripts/expert_report.py [--designs v3,v5,v6,v7] [--goals 8]
+    .venv/bin/python scripts/expert_report.py [--designs v3,v5,v6,v7] [--goals 32] [--seed 0]
+    .venv/bin/python scripts/expert_report.py --from-evaluate v5=FILE.json
 
 For each preset this runs the full metric (18 instances x 11 forces x `goals`, seed 0) of its
-shipped expert (studio/policies/experts/<preset>.pt; a preset without one plays its nearest seed's
-expert, transferred as the studio does) and of the scripted grasp it is a residual of; writes
-`studio/policies/experts/<preset>.metric.json` (the `studio evaluate --json`
-document of the expert, plus the script's), `studio/policies/experts/sf_curves.png` (S(F) of every
-expert, the scripts dashed) and prints a Markdown table.
+shipped expert (studio/policies/experts/<preset>.pt) and of the scripted grasp it is a
+residual of, on the same episodes, and writes `studio/policies/experts/<preset>.metric.json`:
+the `studio evaluate --json --against scripted` document of the expert (its `against` block
+holds the script's scores and the paired difference M(expert) - M(script) with its SE), plus
+its training record and gate. `--from-evaluate NAME=FILE` takes such a document already
+measured (`studio evaluate --design NAME --policy studio/policies/experts/NAME.pt --against
+scripted --json > FILE`) instead of measuring it again. Then it redraws
+`studio/policies/experts/sf_curves.png` (S(F) of every expert with a current metric file, the
+scripts dashed) and prints a Markdown table.
 """
 
 from __future__ import annotations
@@ -16,6 +22,8 @@ import argparse
 import io
 import json
 import sys
+from pathlib import Path
+from typing import Any
 
 from studio.atomic import write_bytes_atomic
 from studio.design import PRESETS
@@ -25,78 +33,116 @@ from studio.errors import StudioError
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--designs", default="v3,v5,v6,v7")
-    parser.add_argument("--goals", type=int, default=8)
+    parser.add_argument("--goals", type=int, default=32)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--from-evaluate", action="append", default=[], metavar="NAME=FILE")
     args = parser.parse_args(argv)
     try:
-        rows = _score(args.designs.split(","), args.goals, args.seed)
-    except StudioError as exc:
+        if args.from_evaluate:
+            for item in args.from_evaluate:
+                name, _, file = item.partition("=")
+                _write(name, _checked(name, json.loads(Path(file).read_text("utf-8"))))
+        else:
+            for name in args.designs.split(","):
+                _write(name, _measure(name, args.goals, args.seed))
+        docs = _current()
+    except (StudioError, OSError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print("| design | policy | training steps | S(0) | M [%] | " +
-          " | ".join(rows[0]["expert"]["per_object"]) + " |")
-    print("|---|---|---|---|---|" + "---|" * len(rows[0]["expert"]["per_object"]))
-    for r in rows:
-        for label, doc in ((r["label"], r["expert"]), ("scripted base", r["scripted"])):
-            objs = " | ".join(f"{v:.1f}" for v in doc["per_object"].values())
-            steps = f"{r['steps']:,}" if label != "scripted base" else "-"
-            print(f"| {r['design']} | {label} | {steps} | {doc['success_at_zero']:.2f} | "
-                  f"{doc['auc']:.1f} | {objs} |")
+    _table(docs)
+    _plot(docs, _policy_dir() / "sf_curves.png")
     return 0
 
 
-def _score(designs: list[str], goals: int, seed: int) -> list[dict]:
+def _policy_dir() -> Path:
+    from studio.policies.experts import POLICY_DIR
+
+    return POLICY_DIR
+
+
+def _measure(name: str, goals: int, seed: int) -> dict[str, Any]:
+    from studio.commands.evaluate import run
+
+    path = _policy_dir() / f"{name}.pt"
+    if not path.is_file():
+        raise StudioError(f"no shipped expert {path} (train one: docs/policies.md)")
+    ns = argparse.Namespace(
+        design=name, policy=str(path), against="scripted", level="grasp", pose=None,
+        actuation="joint", object=None, scale=None, goals=goals, forces="11",
+        force_onset=3.0, ablate=None, seed=seed, threads=None, json=True, no_progress=False)
+    buf = io.StringIO()
+    ns.json_stream = buf  # where print_json writes the document
+    run(ns)
+    return _checked(name, json.loads(buf.getvalue()))
+
+
+def _checked(name: str, doc: dict[str, Any]) -> dict[str, Any]:
     import torch
-    from tqdm import tqdm
 
-    from studio.policies.builtin import ScriptedPolicy
-    from studio.policies.experts import POLICY_DIR, nearest_seed_policy, shipped
-    from studio.policies.factory import make_policy
-    from studio.task.env import Task
-    from studio.task.metric import evaluate
+    from studio.task.definition import TaskConfig
 
-    experts = shipped()
-    if not experts:
-        raise StudioError("no shipped expert (train one with scripts/train_experts.sh v5)")
-    rows = []
-    for name in tqdm(designs, desc="designs", file=sys.stderr):
-        task = Task.for_design(PRESETS[name])
-        # a design without an expert of its own plays its nearest seed's (as the studio does)
-        own = name in experts
-        path = experts[name] if own else nearest_seed_policy(PRESETS[name])
-        assert path is not None
-        expert = evaluate(task, make_policy(str(path), task), goals=goals, seed=seed)
-        script = evaluate(task, ScriptedPolicy(task), goals=goals, seed=seed)
-        doc = torch.load(path, weights_only=True)
-        steps = int(doc.get("training", {}).get("steps", 0))
-        out = {**expert.to_json(), "design": name, "policy": path.name, "own_expert": own,
-               "training": doc.get("training", {}), "scripted_base": script.to_json()}
-        write_bytes_atomic(POLICY_DIR / f"{name}.metric.json",
-                           (json.dumps(out, indent=2) + "\n").encode())
-        rows.append({"design": name, "steps": steps, "expert": expert.to_json(),
-                     "scripted": script.to_json(),
-                     "label": "expert" if own else f"{path.stem} expert, transferred"})
-    _plot(rows, POLICY_DIR / "sf_curves.png")
-    return rows
+    if doc.get("design") != name or (doc.get("against") or {}).get("policy") != "scripted":
+        raise StudioError(f"the document for {name} is not `studio evaluate --design {name} "
+                          f"--against scripted --json`")
+    if doc.get("metric_version") != TaskConfig().metric_version:
+        raise StudioError(f"the document for {name} was measured under "
+                          f"{doc.get('metric_version')!r}, not {TaskConfig().metric_version!r}")
+    path = _policy_dir() / f"{name}.pt"
+    ckpt = torch.load(path, weights_only=True)
+    gate = ckpt.get("gate") or {}
+    return {**doc, "policy": path.name, "training": ckpt.get("training", {}),
+            "gate_on": list(gate.get("on", [])), "gate_seed": gate.get("seed")}
 
 
-def _plot(rows: list[dict], path) -> None:  # type: ignore[no-untyped-def]
+def _write(name: str, doc: dict[str, Any]) -> None:
+    write_bytes_atomic(_policy_dir() / f"{name}.metric.json",
+                       (json.dumps(doc, indent=2) + "\n").encode())
+
+
+def _current() -> list[dict[str, Any]]:
+    """The metric files of the presets measured under the current metric (with `against`)."""
+    from studio.task.definition import TaskConfig
+
+    docs = []
+    for name in PRESETS:
+        p = _policy_dir() / f"{name}.metric.json"
+        if p.is_file():
+            doc = json.loads(p.read_text("utf-8"))
+            if doc.get("metric_version") == TaskConfig().metric_version and "against" in doc:
+                docs.append(doc)
+    return docs
+
+
+def _table(docs: list[dict[str, Any]]) -> None:
+    print("| design | expert M [%] | script M [%] | paired diff | S(0) expert / script | "
+          "training steps | wall [s] | correction on |")
+    print("|---|---|---|---|---|---|---|---|")
+    for d in docs:
+        a, p, t = d["against"], d["against"]["paired"], d["training"]
+        print(f"| {d['design']} | {d['auc']:.1f} +- {d['auc_se']:.1f} | {a['auc']:.1f} +- "
+              f"{a['auc_se']:.1f} | {p['diff']:+.2f} +- {p['diff_se']:.2f} | "
+              f"{d['success_at_zero']:.2f} / {a['success_at_zero']:.2f} | "
+              f"{int(t.get('steps', 0)):,} | {float(t.get('wall_s', 0)):.0f} | "
+              f"{', '.join(d['gate_on']) or '-'} |")
+
+
+def _plot(docs: list[dict[str, Any]], path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    for k, r in enumerate(rows):
+    for k, d in enumerate(docs):
         color = f"C{k}"
-        for doc, style, label in ((r["expert"], "-", f"{r['design']} {r['label']}"),
-                                  (r["scripted"], "--", f"{r['design']} scripted base")):
+        for doc, style, label in ((d, "-", f"{d['design']} expert"),
+                                  (d["against"], "--", f"{d['design']} scripted base")):
             f = [c["force"] for c in doc["curve"]]
             s = [c["success"] for c in doc["curve"]]
             ax.plot(f, s, style, color=color, marker="o" if style == "-" else None, ms=3,
                     label=f"{label} (M {doc['auc']:.1f} %)")
     ax.set(xlabel="external force F [N]", ylabel="success rate S(F)", ylim=(0, 1),
-           title="S(F) of the shipped experts, grasp level, 18 instances")
+           title="S(F) of the shipped experts and their scripts, grasp level")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()

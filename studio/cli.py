@@ -22,6 +22,7 @@ _COMMANDS: dict[str, str] = {
     "evaluate": "Score a design's policy on the benchmark (AUC of success vs external force).",
     "compare": "Paired difference of M between two designs on the same episodes, with its SE.",
     "train": "Train, fine-tune or resume an expert policy for a design (PPO).",
+    "gate": "Keep a residual policy's correction only on the instances where it beats its base.",
     "transfer": "Transfer a policy to another design through stepping stones.",
     "search": "Run, resume or background a co-design search (GA + policy transfer).",
     "runs": "List, show, rank and export the designs of search runs.",

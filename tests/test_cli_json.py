@@ -28,6 +28,8 @@ CHEAP: dict[tuple[str, ...], tuple[str, ...]] = {
     ("export",): ("--design", "v5", "--segments", "16", "--no-slice"),
     ("evaluate",): ("--design", "v5", *_SMALL),
     ("compare",): ("v5", "v3", *_SMALL),
+    ("gate",): ("--design", "v5", "--policy", "{policy}", "--goals", "2", "--out", "{gated}",
+                "--no-progress"),
     ("search",): ("--run-dir", "{run}", "--budget", "tiny", "--config", "{config}"),
     ("runs", "list"): ("{run}",),
     ("runs", "show"): ("{run}",),
@@ -67,7 +69,9 @@ def test_every_json_command_prints_only_json(tmp_path):
     config = tmp_path / "cfg.json"
     config.write_text(json.dumps({"N": 1, "evaluate_seeds": False, "initial_pool": ["v5"],
                                   "executor": "inline"}))
-    names = {"run": str(tmp_path / "run"), "config": str(config)}
+    names = {"run": str(tmp_path / "run"), "config": str(config),
+             "policy": str(_zero_residual(tmp_path / "residual.pt")),
+             "gated": str(tmp_path / "gated.pt")}
     order = sorted(json_commands(parser()), key=lambda c: c[0] == "runs")  # runs after search
     bad = []
     for command in order:
@@ -82,6 +86,18 @@ def test_every_json_command_prints_only_json(tmp_path):
         except json.JSONDecodeError:
             bad.append(f"{line}: stdout is not JSON: {r.stdout[:200]!r}")
     assert not bad, "\n".join(bad)
+
+
+def _zero_residual(path: Path) -> Path:
+    """A residual policy of v5 whose correction is zero (what `studio gate` needs)."""
+    from studio.design import PRESETS
+    from studio.policies.checkpoint import save_ppo_policy
+    from studio.policies.networks import ActorCritic
+    from studio.task.env import Task
+
+    layout = Task.for_design(PRESETS["v5"]).layout
+    model = ActorCritic(layout.obs_dim, layout.act_dim, (8,), actor_gain=0.0)
+    return save_ppo_policy(path, model, layout.to_json(), base="scripted")
 
 
 def test_stdout_of_python_a_child_and_c_code_goes_to_stderr():

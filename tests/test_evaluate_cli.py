@@ -144,21 +144,23 @@ def test_parse_forces() -> None:
 def test_a_preset_is_scored_with_its_shipped_expert(capsys: pytest.CaptureFixture[str],
                                                     tmp_path: Path, monkeypatch) -> None:
     """`studio evaluate --design v5` picks the shipped expert of the preset and level when it
-    was trained under the current metric; a stale one (the v1 experts) is not passed off as
-    the expert: the script is scored and stderr says why; a design file gets the script."""
+    was trained under the current metric; a stale one (v3's, trained under grasp-v1) is not
+    passed off as the expert: the script is scored and stderr says why; a design file gets
+    the script."""
     from studio.policies import experts
     from studio.policies.experts import POLICY_DIR
 
     common = ["--object", "board", "--scale", "1", "--goals", "1", "--forces", "2", "--json",
               "--no-progress"]
-    assert experts.expert_metric_version(POLICY_DIR / "v5.pt").startswith("grasp-v1")
+    assert experts.is_current(POLICY_DIR / "v5.pt")
     assert main(["evaluate", "--design", "v5", *common]) == 0
+    assert json.loads(capsys.readouterr().out)["policy"] == str(POLICY_DIR / "v5.pt")
+    assert experts.expert_metric_version(POLICY_DIR / "v3.pt").startswith("grasp-v1")
+    assert main(["evaluate", "--design", "v3", *common]) == 0
     out = capsys.readouterr()
     assert json.loads(out.out)["policy"] == "scripted"
     assert "trained under grasp-v1" in out.err
     monkeypatch.setattr(experts, "is_current", lambda path, level="grasp": True)
-    assert main(["evaluate", "--design", "v5", *common]) == 0
-    assert json.loads(capsys.readouterr().out)["policy"] == str(POLICY_DIR / "v5.pt")
     assert main(["evaluate", "--design", "v5", "--level", "reorient", *common]) == 0
     assert json.loads(capsys.readouterr().out)["policy"] == str(POLICY_DIR / "reorient" / "v5.pt")
     mine = tmp_path / "mine.json"
@@ -168,18 +170,24 @@ def test_a_preset_is_scored_with_its_shipped_expert(capsys: pytest.CaptureFixtur
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="the shipped experts were trained under grasp-v1 (goals "
-                   "at v5's own grasp centre, 2 s episodes); they need retraining under v2")
-def test_the_shipped_expert_beats_its_script(capsys: pytest.CaptureFixture[str]) -> None:
-    """On the ring and the board the learned residual scores well above the scripted grasp
-    it corrects, on the same episodes."""
-    common = ["--object", "ring", "--object", "board", "--scale", "1", "--goals", "2",
-              "--forces", "6", "--json", "--no-progress"]
-    assert main(["evaluate", "--design", "v5", *common]) == 0
-    expert = json.loads(capsys.readouterr().out)
-    assert main(["evaluate", "--design", "v5", "--policy", "scripted", *common]) == 0
-    script = json.loads(capsys.readouterr().out)
-    assert expert["auc"] > script["auc"] + 10.0, (expert["auc"], script["auc"])
+def test_the_shipped_v5_expert_beats_its_script_where_its_gate_is_on(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """Paired on the same episodes: on cross3d at scale 0.75 (gated on) the learned
+    correction scores well above the scripted grasp; on board at scale 1 (gated off: the
+    ungated correction dropped it) the expert is its script, episode for episode."""
+    from studio.policies.experts import POLICY_DIR
+
+    common = ["--design", "v5", "--goals", "16", "--forces", "3", "--json", "--no-progress",
+              "--against", "scripted", "--seed", "4"]
+    assert main(["evaluate", "--policy", str(POLICY_DIR / "v5.pt"), "--object", "cross3d",
+                 "--scale", "0.75", *common]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    paired = doc["against"]["paired"]
+    assert paired["diff"] > 2 * paired["diff_se"] > 0, paired  # measured: +46.9 +- 12.3
+    assert main(["evaluate", "--policy", str(POLICY_DIR / "v5.pt"), "--object", "board",
+                 "--scale", "1", *common]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["against"]["paired"]["diff"] == 0.0 and doc["against"]["paired"]["diff_se"] == 0.0
 
 
 def test_level_poses_prints_a_table_per_pose_and_a_single_pose_names_itself(
@@ -225,6 +233,8 @@ def test_against_prints_the_paired_difference_to_another_policy(
     assert doc["against"]["policy"] == "none" and doc["against"]["auc"] == 0.0
     assert doc["against"]["paired"]["diff"] == pytest.approx(doc["auc"], abs=1e-3)
     assert doc["against"]["paired"]["goals"] == 2
+    assert doc["against"]["per_instance"] == {"sphere_1": 0.0}  # the still hand's own scores
+    assert [c["success"] for c in doc["against"]["curve"]] == [0.0] * len(doc["curve"])
     assert doc["against"]["per_instance_diff"] == {"sphere_1": pytest.approx(doc["auc"],
                                                                              abs=0.01)}
     rc, out, _ = _run(capsys, *SMALL, "--policy", "scripted", "--against", "none")

@@ -77,8 +77,10 @@ def test_tiny_training_learns(sphere_task):
 
 def test_train_cli_resume_and_layout_errors(cli, tmp_path):
     out = tmp_path / "v5.pt"
-    r = cli("train", "--design", "v5", "--out", str(out), "--budget", "tiny")
+    r = cli("train", "--design", "v5", "--out", str(out), "--budget", "tiny",
+            "--gate-goals", "2")
     assert r.returncode == 0, r.stderr
+    assert "gated: correction on for" in r.stderr
     folder = tmp_path / "v5.pt.train"
     assert {p.name for p in folder.iterdir()} >= {"state.pt", "curve.csv", "curve.png",
                                                   "config.json"}
@@ -92,6 +94,8 @@ def test_train_cli_resume_and_layout_errors(cli, tmp_path):
     assert "norm.mean" in doc["state_dict"] and doc["layout"]["action_mode"] == "joint"
     assert doc["training"]["steps"] == 5400
     assert doc["training"]["metric_version"] == TaskConfig().metric_version  # what it learned
+    # A finished residual is gated on validation episodes (studio.learn.gate).
+    assert doc["gate"]["goals"] == 2 and len(doc["gate"]["per_instance"]) == 18
     # Evaluate refuses it for another action mode.
     r = cli("evaluate", "--design", "v5", "--policy", str(out), "--actuation", "tendon",
             "--object", "sphere", "--goals", "1", "--forces", "2")
@@ -103,11 +107,14 @@ def test_train_cli_resume_and_layout_errors(cli, tmp_path):
     r = cli("train", "--design", "v5", "--out", str(tmp_path / "x.pt"), "--budget", "tiny",
             "--level", "juggle")
     assert r.returncode == 2 and "level 'juggle' is unknown" in r.stderr
+    r = cli("train", "--design", "v5", "--out", str(tmp_path / "x.pt"), "--budget", "tiny",
+            "--gate-goals", "1")
+    assert r.returncode == 2 and "--gate-goals 1: the gate needs at least 2 goals" in r.stderr
     assert not (tmp_path / "x.pt").exists() and not (tmp_path / "x.pt.train").exists()
     # Resume of a finished training continues from its counters (nothing left to do).
-    r = cli("train", "--resume", str(folder))
+    r = cli("train", "--resume", str(folder), "--no-gate")
     assert r.returncode == 0, r.stderr
-    assert "after 5400 steps" in r.stderr
+    assert "after 5400 steps" in r.stderr and "gated" not in r.stderr
 
 
 def test_fine_tune_needs_a_ppo_checkpoint(tmp_path):

@@ -134,6 +134,10 @@ def evaluate_design(args: argparse.Namespace, design_ref: str, desc: str = "eval
             expert = None
         policy_ref = str(expert) if expert is not None else "scripted"
     policy = make_policy(policy_ref, task)
+    gate = getattr(policy, "gate", None)
+    if gate and int(gate.get("seed", -1)) == args.seed:
+        print(f"warning: {policy_ref}'s gate was chosen on the episodes of seed {args.seed}; "
+              f"its score there is biased upward: use another --seed", file=sys.stderr)
     bar = None
     progress = None
     if not args.no_progress:
@@ -169,9 +173,12 @@ def run(args: argparse.Namespace) -> int:
         paired = paired_difference(base, ev)
         per_instance = {k: round(ev.per_instance[k] - base.per_instance[k], 2)
                         for k in ev.per_instance}
+        base_doc = base.to_json()
         against = {"policy": against_ref, "auc": round(base.auc, 4),
                    "auc_se": round(base.auc_se, 4), "paired": paired,
-                   "per_instance_diff": per_instance}
+                   "per_instance_diff": per_instance,
+                   **{k: base_doc[k] for k in ("success_at_zero", "per_object",
+                                               "per_instance", "curve")}}
         doc["against"] = against
     if args.json:
         print_json(args, doc)

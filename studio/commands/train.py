@@ -36,6 +36,13 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
                         "acts alone)")
     p.add_argument("--level", default="grasp",  # checked by TaskConfig: one clear line
                    help=f"task level: {', '.join(LEVELS)} (default grasp)")
+    p.add_argument("--no-gate", action="store_true",
+                   help="a residual policy that finished is gated by default (`studio gate`: "
+                        "its correction kept only on the instances where validation episodes "
+                        "show it beats its base); this skips that")
+    p.add_argument("--gate-goals", type=int, default=None, metavar="G",
+                   help="validation goals per instance and force level of the gate (default "
+                        "that of `studio gate`)")
     p.set_defaults(func=run)
 
 
@@ -46,6 +53,9 @@ def run(args: argparse.Namespace) -> int:
 
     for flag in ("out", "resume", "init"):
         setattr(args, flag, path_arg(getattr(args, flag), f"--{flag}"))
+    if args.gate_goals is not None and args.gate_goals < 2:  # refused before training, not after
+        raise StudioError(f"--gate-goals {args.gate_goals}: the gate needs at least 2 goals "
+                          f"(a paired SE over goal indices)")
 
     from studio.design import resolve_design
     from studio.learn.trainer import resume, train_design
@@ -95,4 +105,37 @@ def run(args: argparse.Namespace) -> int:
     state = "stopped" if stop["flag"] else "finished"
     print(f"{state} after {result.steps} steps in {result.wall_s:.0f} s; policy "
           f"{result.policy_path}; curve {result.folder / 'curve.png'}", file=sys.stderr)
+    if not stop["flag"] and not args.no_gate:
+        _gate(result, args.gate_goals)
     return 0
+
+
+def _gate(result, goals: int | None) -> None:
+    """Gate a finished residual policy in place (studio.learn.gate), with a progress bar."""
+    from tqdm import tqdm
+
+    from studio.design import HandDesign
+    from studio.learn.gate import gate_policy, select_gate
+    from studio.learn.trainer import read_train_config
+    from studio.policies.place import task_for
+    from studio.task.definition import TaskConfig
+
+    meta = read_train_config(result.folder)
+    if meta.get("base", "none") == "none":
+        return
+    design = HandDesign.from_json(meta["design"], source=str(result.folder / "config.json"))
+    task = task_for(design, TaskConfig(level=str(meta.get("level", "grasp"))))
+    with tqdm(total=None, desc="gate", unit="step", file=sys.stderr, leave=False) as bar:
+        def progress(p: Progress) -> None:
+            if bar.total != p.total:
+                bar.reset(total=p.total)
+            bar.n = p.done
+            bar.refresh()
+
+        gate = select_gate(task, result.policy_path, progress_fn=progress,
+                           **({} if goals is None else {"goals": goals}))
+    gate_policy(result.policy_path, gate)
+    print(f"gated: correction on for {len(gate['on'])} of {len(gate['per_instance'])} "
+          f"instances ({', '.join(gate['on']) or 'none'}); ungated M {gate['auc_residual']:.1f} "
+          f"vs base {gate['auc_base']:.1f} at seed {gate['seed']} (`studio gate` prints the "
+          f"table)", file=sys.stderr)

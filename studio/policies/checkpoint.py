@@ -140,12 +140,32 @@ class PPOPolicy:
             if task is None:
                 raise SimError(f"policy base {self.base!r} needs the task it runs on")
             self._residual = ResidualPolicy(base_policy(self.base, task), model,
-                                            scale_vector(layout, doc.get("residual_scale")))
+                                            scale_vector(layout, doc.get("residual_scale")),
+                                            gate_mask(layout, doc.get("gate"), path=None),
+                                            layout.obs_slice("object_id"))
+        self.gate: dict[str, Any] | None = doc.get("gate") if self._residual else None
+        """The gate record of a residual policy (`studio.learn.gate`), None if ungated."""
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         if self._residual is not None:
             return self._residual.act(obs)
         return self.model.act(obs)
+
+
+def gate_mask(layout: TaskLayout, gate: Any, path: str | None = None) -> np.ndarray | None:
+    """The gate record of a checkpoint (`{"on": [instance names], ...}`) as one flag per
+    one-hot instance of `layout`, or None when the checkpoint has no gate."""
+    if gate is None:
+        return None
+    where = f"policy {path!r}" if path else "the policy"
+    on = gate.get("on") if isinstance(gate, dict) else None
+    if not isinstance(on, list) or not all(isinstance(n, str) for n in on):
+        raise SimError(f"{where}: its gate must list instance names under 'on'")
+    unknown = [n for n in on if n not in layout.objects]
+    if unknown:
+        raise SimError(f"{where}: its gate names instance {unknown[0]!r}, which its layout "
+                       f"does not have; instances: {', '.join(layout.objects)}")
+    return np.array([n in on for n in layout.objects], dtype=bool)
 
 
 def checkpoint_base(doc: dict[str, Any]) -> str:

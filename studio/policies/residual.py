@@ -117,10 +117,27 @@ class ResidualEnv:
 
 
 class ResidualPolicy:
-    """A trained residual network run on top of its base, as a Policy (deterministic)."""
+    """A trained residual network run on top of its base, as a Policy (deterministic).
 
-    def __init__(self, base: Any, net: Any, scale: np.ndarray) -> None:
+    `gate`, if given, is one flag per one-hot object instance of the layout (bool
+    [n_objects]): the correction acts only on the rows whose observed instance
+    (`object_id`) is on; the others run the base alone. `studio.learn.gate` chooses it on
+    validation episodes, so a correction that lost an instance to its script does not ship
+    there (docs/policies.md#the-gate)."""
+
+    def __init__(self, base: Any, net: Any, scale: np.ndarray, gate: np.ndarray | None = None,
+                 id_slice: slice | None = None) -> None:
         self.base, self.net, self.scale = base, net, np.asarray(scale, dtype=float)
+        if gate is not None and id_slice is None:
+            raise SimError("a gated residual policy needs the layout's object_id slice")
+        self.gate = None if gate is None else np.asarray(gate, dtype=bool)
+        self._id = id_slice
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        return np.clip(self.base.act(obs) + self.scale * self.net.act(obs), -1.0, 1.0)
+        obs = np.asarray(obs)
+        corr = self.scale * self.net.act(obs)
+        if self.gate is not None:
+            assert self._id is not None
+            on = self.gate[np.argmax(obs[:, self._id], axis=1)]
+            corr = corr * on[:, None]
+        return np.clip(self.base.act(obs) + corr, -1.0, 1.0)

@@ -32,8 +32,8 @@ from studio.task.instances import InstanceSpec
 from studio.task.protocol import Policy, layout_of
 from studio.task.spaces import check_layout
 
-__all__ = ["DEFAULT_GOALS", "Evaluation", "evaluate", "goal_scores", "paired_difference",
-           "pose_scores", "score"]
+__all__ = ["DEFAULT_GOALS", "Evaluation", "evaluate", "goal_scores", "instance_goal_scores",
+           "paired_difference", "pose_scores", "score"]
 
 DEFAULT_GOALS = 32
 """Episodes per instance and force level by default (the paper: 256): 18 x 11 x 32 = 6,336
@@ -79,6 +79,9 @@ class Evaluation:
     per_pose: dict[str, dict[str, Any]] = field(default_factory=dict)
     """Level `poses`: per goal pose, `auc` and `auc_se` [%], `success_at_zero` [0..1] and
     `episodes` (`pose_scores`); empty at the other levels."""
+    per_instance_goal: dict[str, tuple[float, ...]] = field(default_factory=dict, repr=False)
+    """M of each instance at each goal index [%], [goals] per instance (`instance_goal_scores`):
+    what a per-instance paired comparison needs; not in `to_json`."""
 
     @property
     def auc_se(self) -> float:
@@ -179,7 +182,11 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
             success[rows] = out.success
             diverged += int(env.diverged.sum())
     curves, per_instance, per_object, m = score(task.scene.instances, grid, ii, ff, success)
-    per_goal = goal_scores(grid, ii, ff, gg, success)
+    table = instance_goal_scores(grid, ii, ff, gg, success)  # [I, G], ascending index
+    per_goal = table.mean(axis=0)
+    order = np.unique(ii)
+    per_instance_goal = {task.scene.instances[int(k)].name: tuple(table[j].tolist())
+                         for j, k in enumerate(order.tolist())}
     per_pose: dict[str, dict[str, Any]] = {}
     if task.config.level == "poses":
         from studio.task.poses import POSES, episode_pose
@@ -192,7 +199,8 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
                       metric_version=task.config.metric_version, goals=int(goals), seed=seed,
                       diverged=diverged, per_goal=tuple(per_goal.tolist()),
                       force_onset_s=float(task.config.force_onset_s),
-                      ablate=tuple(task.config.ablate), per_pose=per_pose)
+                      ablate=tuple(task.config.ablate), per_pose=per_pose,
+                      per_instance_goal=per_instance_goal)
 
 
 def pose_scores(forces: Sequence[float] | np.ndarray, instance: np.ndarray,
@@ -237,10 +245,11 @@ def pose_scores(forces: Sequence[float] | np.ndarray, instance: np.ndarray,
     return out
 
 
-def goal_scores(forces: Sequence[float] | np.ndarray, instance: np.ndarray,
-                force_index: np.ndarray, goal: np.ndarray, success: np.ndarray) -> np.ndarray:
-    """M of each goal index [%], [G]: per instance the AUC of its single-episode curve at that
-    goal, averaged over the instances; the mean over goals is the evaluation's M.
+def instance_goal_scores(forces: Sequence[float] | np.ndarray, instance: np.ndarray,
+                         force_index: np.ndarray, goal: np.ndarray, success: np.ndarray
+                         ) -> np.ndarray:
+    """M of each instance at each goal index [%], [I, G] (instances and goals in ascending
+    index order): the AUC of the single-episode curve of that instance at that goal.
 
     Args:
       forces: the force grid [N], [K].
@@ -260,7 +269,15 @@ def goal_scores(forces: Sequence[float] | np.ndarray, instance: np.ndarray,
         raise SimError("goal_scores needs one episode per instance, goal and force level")
     s = table
     area = np.sum(0.5 * (s[..., 1:] + s[..., :-1]) * np.diff(grid), axis=-1) / grid[-1]
-    return 100.0 * area.mean(axis=0)
+    return 100.0 * area
+
+
+def goal_scores(forces: Sequence[float] | np.ndarray, instance: np.ndarray,
+                force_index: np.ndarray, goal: np.ndarray, success: np.ndarray) -> np.ndarray:
+    """M of each goal index [%], [G]: per instance the AUC of its single-episode curve at that
+    goal (`instance_goal_scores`), averaged over the instances; the mean over goals is the
+    evaluation's M."""
+    return instance_goal_scores(forces, instance, force_index, goal, success).mean(axis=0)
 
 
 def paired_difference(a: Evaluation, b: Evaluation) -> dict[str, Any]:
