@@ -76,10 +76,10 @@ def select_gate(task: Any, policy_path: str | Path, *, goals: int = GATE_GOALS,
     if not (np.isfinite(margin_se) and margin_se >= 0):
         raise SimError(f"gate margin = {margin_se!r} standard errors; must be finite and >= 0")
     policy = load_policy(policy_path, task)
-    if not isinstance(policy, PPOPolicy) or policy._residual is None:
+    if not isinstance(policy, PPOPolicy) or policy.residual is None:
         raise SimError(f"policy {str(policy_path)!r} is not a residual policy (a ppo "
                        f"checkpoint with a base); only a residual has a correction to gate")
-    policy._residual.gate = None  # validate the correction everywhere
+    policy.residual.gate = None  # validate the correction everywhere
     base = base_policy(policy.base, task)
     results = {}
     for i, (label, pol) in enumerate((("residual", policy), ("base", base))):

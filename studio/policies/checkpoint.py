@@ -135,20 +135,22 @@ class PPOPolicy:
         self.training = doc.get("training", {})
         self.base = checkpoint_base(doc)
         """Base controller of a residual policy (`none`: the network acts alone)."""
-        self._residual = None
+        self.residual: ResidualPolicy | None = None
+        """The base plus correction of a residual policy (its `gate` may be cleared to run the
+        correction everywhere); None when the network acts alone."""
         if self.base != "none":
             if task is None:
                 raise SimError(f"policy base {self.base!r} needs the task it runs on")
-            self._residual = ResidualPolicy(base_policy(self.base, task), model,
-                                            scale_vector(layout, doc.get("residual_scale")),
-                                            gate_mask(layout, doc.get("gate"), path=None),
-                                            layout.obs_slice("object_id"))
-        self.gate: dict[str, Any] | None = doc.get("gate") if self._residual else None
+            self.residual = ResidualPolicy(base_policy(self.base, task), model,
+                                           scale_vector(layout, doc.get("residual_scale")),
+                                           gate_mask(layout, doc.get("gate")),
+                                           layout.obs_slice("object_id"))
+        self.gate: dict[str, Any] | None = doc.get("gate") if self.residual else None
         """The gate record of a residual policy (`studio.learn.gate`), None if ungated."""
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        if self._residual is not None:
-            return self._residual.act(obs)
+        if self.residual is not None:
+            return self.residual.act(obs)
         return self.model.act(obs)
 
 
