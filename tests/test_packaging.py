@@ -39,10 +39,9 @@ def test_the_wheel_in_a_fresh_venv_finds_the_shipped_expert(tmp_path):
                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600,
                          check=False)
     assert run.returncode == 0, run.stderr
-    json.loads(run.stdout)
-    # The shipped v5 expert is found inside the venv (it is a grasp-v1 policy, so `auto`
-    # names it and scores the script instead; the note gives its installed path).
+    doc = json.loads(run.stdout)
+    # The shipped v5 expert (current: `auto` plays it) is found inside the venv.
     installed = str(env_dir.resolve())
-    found = [w for w in run.stderr.split() if w.endswith("experts/v5.pt")]
-    assert found and found[0].startswith(installed), run.stderr
-    assert str(ROOT) not in found[0]
+    assert doc["policy"].endswith("experts/v5.pt"), doc["policy"]
+    assert os.path.realpath(doc["policy"]).startswith(installed), doc["policy"]
+    assert str(ROOT) not in doc["policy"]
