@@ -9,7 +9,6 @@ from typing import TYPE_CHECKING, Any
 from studio.commands.json_output import print_json
 from studio.errors import SimError
 from studio.model.actuation import ACTUATIONS
-from studio.progress import Progress
 from studio.task.poses import POSES
 from studio.task.spaces import LEVELS
 
@@ -138,26 +137,11 @@ def evaluate_design(args: argparse.Namespace, design_ref: str, desc: str = "eval
     if gate and int(gate.get("seed", -1)) == args.seed:
         print(f"warning: {policy_ref}'s gate was chosen on the episodes of seed {args.seed}; "
               f"its score there is biased upward: use another --seed", file=sys.stderr)
-    bar = None
-    progress = None
-    if not args.no_progress:
-        from tqdm import tqdm
+    from studio.commands.bars import step_bar
 
-        bar = tqdm(total=None, desc=desc, unit="step", file=sys.stderr, disable=None,
-                   leave=False)
-
-        def progress(p: Progress) -> None:
-            if bar.total != p.total:
-                bar.reset(total=p.total)
-            bar.n = p.done
-            bar.refresh()
-
-    try:
+    with step_bar(desc, not args.no_progress) as progress:
         ev = evaluate(task, policy, forces=forces, goals=goals, seed=args.seed,
                       nthread=args.threads, progress_fn=progress)
-    finally:
-        if bar is not None:
-            bar.close()
     return design, policy_ref, ev
 
 

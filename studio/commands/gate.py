@@ -4,11 +4,9 @@ helps (studio.learn.gate)."""
 from __future__ import annotations
 
 import argparse
-import sys
 
 from studio.commands.json_output import print_json
 from studio.errors import SimError
-from studio.progress import Progress
 from studio.task.spaces import LEVELS
 
 
@@ -39,6 +37,7 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from studio.commands.bars import step_bar
     from studio.commands.paths import path_arg
     from studio.design import resolve_design
     from studio.learn.gate import gate_policy, select_gate
@@ -51,26 +50,9 @@ def run(args: argparse.Namespace) -> int:
         raise SimError(f"--policy {str(policy)!r} does not exist or is not a file")
     design = resolve_design(args.design)
     task = task_for(design, TaskConfig(level=args.level))
-    bar = None
-    progress = None
-    if not args.no_progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=None, desc="gate", unit="step", file=sys.stderr, disable=None,
-                   leave=False)
-
-        def progress(p: Progress) -> None:
-            if bar.total != p.total:
-                bar.reset(total=p.total)
-            bar.n = p.done
-            bar.refresh()
-
-    try:
+    with step_bar("gate", not args.no_progress) as progress:
         gate = select_gate(task, policy, goals=args.goals, seed=args.seed,
                            margin_se=args.margin, progress_fn=progress)
-    finally:
-        if bar is not None:
-            bar.close()
     written = gate_policy(policy, gate, out)
     if args.json:
         print_json(args, {"design": design.name, "policy": str(written), **gate})

@@ -112,8 +112,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _gate(result, goals: int | None) -> None:
     """Gate a finished residual policy in place (studio.learn.gate), with a progress bar."""
-    from tqdm import tqdm
-
+    from studio.commands.bars import step_bar
     from studio.design import HandDesign
     from studio.learn.gate import gate_policy, select_gate
     from studio.learn.trainer import read_train_config
@@ -125,13 +124,7 @@ def _gate(result, goals: int | None) -> None:
         return
     design = HandDesign.from_json(meta["design"], source=str(result.folder / "config.json"))
     task = task_for(design, TaskConfig(level=str(meta.get("level", "grasp"))))
-    with tqdm(total=None, desc="gate", unit="step", file=sys.stderr, leave=False) as bar:
-        def progress(p: Progress) -> None:
-            if bar.total != p.total:
-                bar.reset(total=p.total)
-            bar.n = p.done
-            bar.refresh()
-
+    with step_bar("gate") as progress:
         gate = select_gate(task, result.policy_path, progress_fn=progress,
                            **({} if goals is None else {"goals": goals}))
     gate_policy(result.policy_path, gate)
