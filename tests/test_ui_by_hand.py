@@ -95,6 +95,10 @@ def test_board_lifted_by_hand_and_pushed(page, studio):
     def pulled() -> None:
         wait_for(lambda: hand.push.arrow.visible and abs(env.object_wrench()[0, :3]).max() > 0.05,
                    what="the drag's pull")
+        # Held until the pull has moved the board (how far it goes per second depends on
+        # how fast this machine steps the physics).
+        wait_for(lambda: np.linalg.norm(hand.episode.object_pos()[:2]) > 0.008,
+                 what="the pulled board to move")
 
     drag(page, project(camera, root + hand.episode.object_pos()), (-60, 0), hold=pulled)
     wait_for(lambda: not hand.push.arrow.visible and not env.object_wrench().any(),

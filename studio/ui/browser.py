@@ -98,8 +98,13 @@ def open_runs_window(page: Any, timeout_ms: float = 60000) -> None:
     page.wait_for_function(f"() => ({_CANVAS_X})() > 0", timeout=timeout_ms)
     if not page.get_by_text("launch search", exact=True).is_visible():
         page.get_by_text("Runs", exact=True).first.click(timeout=timeout_ms)
-    page.wait_for_function(f"() => ({_CANVAS_X})() > 100", timeout=timeout_ms)
     page.get_by_text("launch search", exact=True).wait_for(timeout=timeout_ms)
+    # The window slides open: wait until the canvas edge has stood still for 0.5 s.
+    page.wait_for_function(f"""() => {{
+        const x = ({_CANVAS_X})(), now = performance.now(), w = window;
+        if (x <= 100 || x !== w.__runsX) {{ w.__runsX = x; w.__runsSince = now; return false; }}
+        return now - w.__runsSince > 500;
+    }}""", timeout=timeout_ms, polling=100)
 
 
 def top_level_order(page: Any) -> list[str]:
