@@ -170,3 +170,36 @@ def test_the_critic_keeps_its_own_learning_rate_and_learns_normalized_returns(sp
     assert int(state.model.v_updates) == 2
     assert float(state.model.v_mean) != 0.0 and float(state.model.v_std) != 1.0
     env.close()
+
+
+class _NoiseEnv:
+    """Rewards that no action changes: every advantage PPO sees is noise."""
+
+    def __init__(self, rows: int = 64, obs_dim: int = 4, seed: int = 0) -> None:
+        self.rng, self.rows, self.obs_dim, self.t = np.random.default_rng(seed), rows, obs_dim, 0
+
+    def reset(self) -> np.ndarray:
+        return self.rng.normal(size=(self.rows, self.obs_dim))
+
+    def step(self, action: np.ndarray):
+        from types import SimpleNamespace
+
+        self.t += 1
+        done = np.full(self.rows, self.t % 50 == 0)
+        return SimpleNamespace(obs=self.reset(), reward=self.rng.normal(size=self.rows),
+                               done=done, success=np.zeros(self.rows, dtype=bool))
+
+
+@pytest.mark.parametrize("coef", [0.0, 0.5])
+def test_the_mean_penalty_keeps_a_residual_at_its_base_when_nothing_pays(coef):
+    """On advantages that are pure noise the KL-adaptive rate still takes a full step per
+    update, so a residual's mean random-walks away from 0; the L2 penalty on the mean (in
+    noise units) holds it near 0. The metric `losses/mean_rms` reports the distance."""
+    config = PPOConfig(total_steps=64 * 50 * 12, seed=0, init_log_std=0.0, actor_gain=0.0,
+                       act_unit=0.01, hidden=(32, 32), mean_coef=coef)
+    state = train(_NoiseEnv(), config, new_state(4, 2, config))
+    rms = [row["losses/mean_rms"] for row in state.curve]
+    if coef == 0.0:
+        assert rms[-1] > 0.2  # the unpenalized mean drifted by a fifth of its noise or more
+    else:
+        assert max(rms) < 0.08

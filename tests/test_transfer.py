@@ -39,7 +39,9 @@ def test_bad_config():
 
 
 def test_tiny_transfer_chain(tmp_path):
+    from studio.learn.gate import gate_policy
     from studio.learn.trainer import train_design
+    from studio.policies.checkpoint import load_checkpoint
     from studio.search.transfer import transfer
 
     src = PRESETS["v5"]
@@ -47,8 +49,13 @@ def test_tiny_transfer_chain(tmp_path):
     target = src.from_normalized(np.clip(src.normalized() + 0.03, 0, 1), fingertip="flat")
     # q = 101 % cannot pass: every stone fine-tunes, and the chain stops after 2 failures.
     cfg = TransferConfig(xi=0.1, q=101.0, stone_budget="tiny", eval_goals=1, max_failed=2)
+    gate_policy(policy, {"on": ["board_1"], "seed": 1009, "goals": 16, "margin_se": 2.0})
     recs = transfer(src, policy, target, tmp_path / "chain", cfg)
     assert [r.index for r in recs] == [1, 2]
+    # A stone fine-tuned from a gated parent keeps the parent's gate, marked inherited.
+    for rec, parent in zip(recs, [str(policy), recs[0].policy]):
+        gate = load_checkpoint(rec.policy)[1]["gate"]
+        assert gate["on"] == ["board_1"] and gate["inherited_from"] == parent
     assert all(r.fine_tuned and not r.passed and r.env_steps == 5400 for r in recs)
     # Each record carries the stone's S(F) and per-object scores (no second evaluation).
     assert [c["force"] for c in recs[0].curve] == pytest.approx([0.1 * k for k in range(11)])

@@ -82,6 +82,12 @@ class PPOConfig:
     """Iterations at the start that train the critic alone (the actor and its noise stay
     as they are, the learning rate does not adapt): an untrained critic's advantages are
     noise, and a residual that starts at its base should not follow them."""
+    mean_coef: float = 0.0
+    """Weight of an L2 penalty on the actor's mean in its own units (`act_unit`, the
+    residual's initial noise): coef x mean over the batch of the sum of squares. It pulls a
+    residual's correction back toward 0 (its base) unless the advantages keep paying for it,
+    so noise in the advantages no longer random-walks the policy away from its script; the
+    correction settles where E[A eps] = 2 coef u (eps the sampled noise, in std units)."""
 
 
 @dataclass
@@ -231,6 +237,9 @@ def train(env: VecEnv, config: PPOConfig, state: TrainState, *,
                     loss = config.vf_coef * vf
                 else:
                     loss = pg + config.vf_coef * vf - config.ent_coef * ent
+                    if config.mean_coef > 0.0:
+                        unit_mean = dist.mean / model.act_unit
+                        loss = loss + config.mean_coef * unit_mean.square().sum(-1).mean()
                 opt.zero_grad()
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(model.parameters(), config.max_grad_norm)
@@ -247,6 +256,8 @@ def train(env: VecEnv, config: PPOConfig, state: TrainState, *,
             elif epoch_kl < 0.5 * config.target_kl:
                 state.lr = min(config.lr_range[1], state.lr * 1.5)
             opt.param_groups[0]["lr"] = state.lr  # the actor's; the critic's stays fixed
+        with torch.no_grad():  # how far the mean has moved from 0, in its own units
+            mean_rms = float(model.actor(model.norm(b_obs)).square().mean().sqrt())
         model.norm.update(b_obs)  # after the update, so stored log-probs stay consistent
         state.iteration += 1
         state.steps += steps_per_it
@@ -261,6 +272,7 @@ def train(env: VecEnv, config: PPOConfig, state: TrainState, *,
             "losses/value": float(np.mean(vfs)),
             "losses/approx_kl": float(np.mean(kls)),
             "losses/std": float((model.log_std.detach().exp() * model.act_unit).mean()),
+            "losses/mean_rms": mean_rms,
             "time/wall_s": state.wall_s,
         }
         state.curve.append(metrics)

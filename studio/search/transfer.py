@@ -29,7 +29,7 @@ from studio.progress import Progress, ProgressFn
 from studio.search.checks import check_int, check_number
 from studio.task.auc import passes_q
 
-__all__ = ["StoneRecord", "TransferConfig", "stepping_stones", "transfer"]
+__all__ = ["StoneRecord", "TransferConfig", "inherit_gate", "stepping_stones", "transfer"]
 
 
 @dataclass(frozen=True)
@@ -155,6 +155,7 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
                                   seed=config.seed + config.index_offset + k,
                                   should_stop=should_stop)
             steps, tuned = result.steps, True
+            inherit_gate(policy, stone_policy)
             ev = score(stone_policy)
         else:
             copy_file_atomic(policy, stone_policy)  # whole or not at all
@@ -175,6 +176,21 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
         if failed >= config.max_failed or (should_stop is not None and should_stop()):
             break
     return records
+
+
+def inherit_gate(parent: Path, child: Path) -> None:
+    """Give a stone fine-tuned from a gated `parent` its parent's gate, marked inherited.
+
+    The parent's gate refused its correction on the instances where validation episodes
+    showed it losing to the script; a few hundred thousand steps of fine-tuning from it do not
+    re-validate that, so the child plays its script there too. Re-gating each stone would be
+    the exact rule, at 3 minutes a stone (docs/policies.md#the-gate)."""
+    from studio.learn.gate import gate_policy
+    from studio.policies.checkpoint import load_checkpoint
+
+    gate = load_checkpoint(parent)[1].get("gate")
+    if gate is not None:
+        gate_policy(child, {**gate, "inherited_from": str(parent)})
 
 
 def records_json(records: list[StoneRecord]) -> list[dict[str, Any]]:
