@@ -116,7 +116,7 @@ def test_a_new_residual_starts_at_its_script_with_the_noise_of_each_block(pen_ta
     """The hand's cap is its whole range, yet the untrained policy is the script exactly and
     its exploration noise on the correction is RESIDUAL_INIT_STD, block by block."""
     from studio.learn.ppo import new_state
-    from studio.learn.trainer import default_ppo
+    from studio.learn.trainer import RESIDUAL_MEAN_COEF, default_ppo
     from studio.policies.residual import RESIDUAL_INIT_STD, RESIDUAL_SCALE, scale_vector
 
     assert RESIDUAL_SCALE["hand"] == 1.0
@@ -133,6 +133,14 @@ def test_a_new_residual_starts_at_its_script_with_the_noise_of_each_block(pen_ta
     assert noise[nm:] == pytest.approx(RESIDUAL_INIT_STD["hand"], rel=1e-5)
     # The network-alone policy keeps PPO's defaults.
     assert default_ppo("none", pen_task.layout).init_log_std == -0.7
+    # A residual is pulled toward its script; a new one warms its critic up for 30
+    # iterations, at most a tenth of its training; a fine-tuning (trained critic) does not.
+    assert config.mean_coef == RESIDUAL_MEAN_COEF > 0
+    assert default_ppo("scripted", pen_task.layout, 6_000_000, 252).critic_warmup == 30
+    assert default_ppo("scripted", pen_task.layout, 300_000, 144).critic_warmup == 4
+    assert default_ppo("scripted", pen_task.layout, 6_000_000, 252,
+                       fine_tune=True).critic_warmup == 0
+    assert default_ppo("none", pen_task.layout, 6_000_000, 252).critic_warmup == 0
 
 
 def test_fine_tuning_keeps_the_residual_scale_of_its_init(tmp_path, pen_task):

@@ -203,3 +203,42 @@ def test_the_mean_penalty_keeps_a_residual_at_its_base_when_nothing_pays(coef):
         assert rms[-1] > 0.2  # the unpenalized mean drifted by a fifth of its noise or more
     else:
         assert max(rms) < 0.08
+
+
+def test_focus_rows_weigh_the_instances_the_script_fails():
+    from studio.learn.trainer import focus_rows
+
+    # Weights 0.25, 1.25, 0.75 of 12 rows: 1.33, 6.67, 4.0 -> 1, 7, 4 (largest remainder).
+    assert focus_rows({"a": 100.0, "b": 0.0, "c": 50.0}, 4) == [1, 7, 4]
+    rows = focus_rows({f"i{k}": 100.0 * (k % 2) for k in range(18)}, 14)
+    assert sum(rows) == 18 * 14 and min(rows) >= 1
+    assert all(rows[k] > rows[k + 1] for k in range(0, 18, 2))  # failing ones get more
+
+
+def test_a_focused_training_records_its_rows_and_resumes_with_them(tmp_path, monkeypatch):
+    """--focus: the script's per-instance M on a pre-evaluation sets the rows per instance;
+    the config records them, the env has them, and a resume rebuilds the same env."""
+    import json
+
+    from studio.learn import trainer
+
+    monkeypatch.setattr(trainer, "FOCUS_GOALS", 1)  # 198 pre-evaluation episodes
+    made = []
+    real = trainer._make_env
+
+    def spy(*args, **kw):
+        made.append(args[6] if len(args) > 6 else kw.get("rows_per_instance"))
+        return real(*args, **kw)
+
+    monkeypatch.setattr(trainer, "_make_env", spy)
+    result = trainer.train_design(PRESETS["v5"], tmp_path / "f.pt", "tiny", focus=True)
+    focus = json.loads((result.folder / "config.json").read_text())["focus"]
+    rows = list(focus["rows_per_instance"].values())
+    m = list(focus["base_per_instance"].values())
+    assert sum(rows) == 18 * 2 and result.steps == 18 * 2 * 50 * 3  # the budget's total
+    assert rows == trainer.focus_rows(focus["base_per_instance"], 2)
+    assert rows[int(np.argmin(m))] >= rows[int(np.argmax(m))]
+    trainer.resume(result.folder)
+    assert made == [rows, rows]
+    with pytest.raises(SimError, match="has no script"):
+        trainer.train_design(PRESETS["v5"], tmp_path / "g.pt", "tiny", focus=True, base="none")

@@ -40,6 +40,10 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
                    help="a residual policy that finished is gated by default (`studio gate`: "
                         "its correction kept only on the instances where validation episodes "
                         "show it beats its base); this skips that")
+    p.add_argument("--focus", action="store_true",
+                   help="a new residual spends more of its env rows on the instances its "
+                        "script fails (measured on a short pre-evaluation of the script); the "
+                        "total rows and steps stay the budget's")
     p.add_argument("--gate-goals", type=int, default=None, metavar="G",
                    help="validation goals per instance and force level of the gate (default "
                         "that of `studio gate`)")
@@ -99,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
         design = resolve_design(args.design)
         result = train_design(design, args.out, args.budget, init=args.init, seed=args.seed,
                               progress_fn=progress, should_stop=lambda: stop["flag"],
-                              base=args.base, level=args.level)
+                              base=args.base, level=args.level, focus=args.focus)
     for bar in bars:
         bar.close()
     state = "stopped" if stop["flag"] else "finished"

@@ -27,9 +27,10 @@ from studio.learn.ppo import PPOConfig, TrainState, new_state, train
 from studio.policies.residual import DEFAULT_BASE
 from studio.progress import Progress, ProgressFn
 
-__all__ = ["BUDGETS", "STATE_FORMAT", "Budget", "ThresholdResult", "TrainResult", "load_state",
+__all__ = ["BUDGETS", "FOCUS_FLOOR", "FOCUS_GOALS", "FOCUS_SEED", "STATE_FORMAT", "Budget",
+           "ThresholdResult", "TrainResult", "default_ppo", "focus_rows", "load_state",
            "measure_throughput", "read_train_config", "resume", "train_design",
-           "train_to_threshold", "default_ppo"]
+           "train_to_threshold"]
 
 
 TRAIN_FORCE_MAX = 1.0
@@ -52,17 +53,50 @@ def _folder(out: Path) -> Path:
     return out.with_name(out.name + ".train")
 
 
+FOCUS_SEED = 2003
+"""Episode seed of the script's pre-evaluation that `focus` allocates rows by (no report or
+gate uses it)."""
+FOCUS_GOALS = 2
+"""Goals per instance and force level of that pre-evaluation (18 x 11 x 2 = 396 episodes)."""
+FOCUS_FLOOR = 0.25
+"""Row weight of an instance its script always solves; one it never solves weighs
+FOCUS_FLOOR + 1 (5x). Every instance keeps rows, so the policy still sees all of them."""
+
+
+def focus_rows(per_instance: dict[str, float], envs_per_instance: int) -> list[int]:
+    """Env rows per instance, in `per_instance`'s order, for a residual training that spends
+    its samples where its script fails: weight FOCUS_FLOOR + (1 - M_i / 100) from the
+    script's M_i [%], the same total as `envs_per_instance` rows each, at least 1 each."""
+    m = np.array([float(v) for v in per_instance.values()])
+    total = envs_per_instance * len(m)
+    w = FOCUS_FLOOR + 1.0 - np.clip(m, 0.0, 100.0) / 100.0
+    rows = np.maximum(1, np.floor(total * w / w.sum())).astype(int)
+    order = np.argsort(-(total * w / w.sum() - rows))  # largest remainders first
+    for k in range(total - int(rows.sum())):
+        rows[order[k % len(rows)]] += 1
+    return [int(r) for r in rows]
+
+
 def _make_env(design: HandDesign, envs_per_instance: int, seed: int, base: str = "none",
-              task_config: Any = None, residual_scale: dict[str, float] | None = None):
-    """The task and the env PPO trains on: a TaskEnv, wrapped as a ResidualEnv for a base."""
+              task_config: Any = None, residual_scale: dict[str, float] | None = None,
+              rows_per_instance: list[int] | None = None):
+    """The task and the env PPO trains on: a TaskEnv, wrapped as a ResidualEnv for a base.
+    `rows_per_instance` (one count per instance) replaces `envs_per_instance` rows each."""
     from studio.policies.place import task_for
     from studio.policies.residual import ResidualEnv, base_policy, scale_vector
     from studio.task.env import TaskEnv
 
     task = task_for(design, task_config)
     n_inst = len(task.scene.names)
-    rows = n_inst * envs_per_instance
-    instance = np.arange(rows) % n_inst
+    if rows_per_instance is None:
+        rows = n_inst * envs_per_instance
+        instance = np.arange(rows) % n_inst
+    else:
+        if len(rows_per_instance) != n_inst or min(rows_per_instance) < 1:
+            raise SimError(f"rows_per_instance needs {n_inst} counts of at least 1, got "
+                           f"{rows_per_instance!r}")
+        instance = np.repeat(np.arange(n_inst), rows_per_instance)
+        rows = len(instance)
     force = np.linspace(0.0, TRAIN_FORCE_MAX, rows)[np.random.default_rng(seed).permutation(rows)]
     env: Any = TaskEnv(task, instance, force, seed=seed)
     if base != "none":
@@ -71,16 +105,37 @@ def _make_env(design: HandDesign, envs_per_instance: int, seed: int, base: str =
     return task, env
 
 
-def default_ppo(base: str, layout: Any) -> PPOConfig:
-    """PPO settings of a new training: a residual policy starts at its base exactly (zero
-    actor output) with the residual's exploration noise per action block, its network's
-    output in units of that noise (`ActorCritic`'s act_unit, log std 0)."""
+RESIDUAL_MEAN_COEF = 0.1
+"""`PPOConfig.mean_coef` of a residual: the L2 pull of its correction toward its script.
+Measured on v3 (750k steps, 16 validation goals paired with the script): without it the
+correction's RMS grew to 0.45 of its noise and M fell 0.5 below the script (6M steps of the
+old recipe: 3.7 below); with it the RMS stayed near 0.09 and M rose 1.6 above, with no
+instance worse by more than 0.6 (docs/policies.md#the-residual-recipe)."""
+RESIDUAL_CRITIC_WARMUP = 30
+"""Iterations a new residual trains its critic alone (`PPOConfig.critic_warmup`), at most a
+tenth of the training: its value loss starts near 10 and falls under 0.05 by iteration 30;
+before that the advantages are noise."""
+
+
+def default_ppo(base: str, layout: Any, total_steps: int | None = None,
+                rows: int | None = None, fine_tune: bool = False) -> PPOConfig:
+    """PPO settings of a training: a residual policy starts at its base exactly (zero actor
+    output) with the residual's exploration noise per action block, its network's output in
+    units of that noise (`ActorCritic`'s act_unit, log std 0), an L2 pull of the correction
+    toward the script (RESIDUAL_MEAN_COEF) and, when new (not `fine_tune`) and `total_steps`
+    and `rows` are given, a critic warm-up of RESIDUAL_CRITIC_WARMUP iterations (at most a
+    tenth of them)."""
     from studio.policies.residual import RESIDUAL_ACTOR_GAIN, init_act_unit
 
     if base == "none":
         return PPOConfig()
+    warmup = 0
+    if total_steps is not None and rows and not fine_tune:
+        iterations = total_steps // (rows * PPOConfig.rollout_steps)
+        warmup = min(RESIDUAL_CRITIC_WARMUP, iterations // 10)
     return PPOConfig(init_log_std=0.0, act_unit=init_act_unit(layout),
-                     actor_gain=RESIDUAL_ACTOR_GAIN)
+                     actor_gain=RESIDUAL_ACTOR_GAIN, mean_coef=RESIDUAL_MEAN_COEF,
+                     critic_warmup=warmup)
 
 
 STATE_FORMAT = "dash-train-state"
@@ -194,15 +249,17 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
                  progress_fn: ProgressFn | None = None,
                  should_stop: Callable[[], bool] | None = None,
                  ppo: PPOConfig | None = None, base: str = DEFAULT_BASE,
-                 level: str = "grasp", residual_scale: dict[str, float] | None = None
-                 ) -> TrainResult:
+                 level: str = "grasp", residual_scale: dict[str, float] | None = None,
+                 focus: bool = False) -> TrainResult:
     """Train (or fine-tune from `init`, a policy file) an expert for `design`.
 
     `base` is the controller the policy is a residual of (`studio.policies.residual`): `scripted`
     (default) or `none` (the network acts alone). A fine-tuning keeps the base of `init`.
     `level` is the task level (`grasp` or `reorient`, `studio.task.definition.TaskConfig`).
     `residual_scale` overrides `RESIDUAL_SCALE` for a new residual (ablations); a fine-tuning
-    keeps its init's.
+    keeps its init's. `focus` (a residual only) gives the instances its script fails on more
+    of the env rows (`focus_rows`, on a pre-evaluation of the script at FOCUS_SEED); the total
+    is the budget's, so a step costs what it did.
     """
     from studio.policies.residual import RESIDUAL_SCALE, check_base
     from studio.task.definition import TaskConfig
@@ -221,16 +278,35 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
     out = Path(out)
     folder = _folder(out)
     b = BUDGETS[budget]
+    rows, focus_doc = None, None
+    if focus:
+        if base == "none":
+            raise SimError("focus allocates rows by a script's failures; a policy with base "
+                           "'none' has no script")
+        from studio.policies.place import task_for
+        from studio.policies.residual import base_policy
+        from studio.task.metric import evaluate
+
+        pre_task = task_for(design, TaskConfig(level=level))
+        pre = evaluate(pre_task, base_policy(base, pre_task), goals=FOCUS_GOALS,
+                       seed=FOCUS_SEED)
+        rows = focus_rows(pre.per_instance, b.envs_per_instance)
+        focus_doc = {"seed": FOCUS_SEED, "goals": FOCUS_GOALS, "floor": FOCUS_FLOOR,
+                     "base_per_instance": {k: round(float(v), 2)
+                                           for k, v in pre.per_instance.items()},
+                     "rows_per_instance": dict(zip(pre.per_instance, rows))}
     task, env = _make_env(design, b.envs_per_instance, seed, base, TaskConfig(level=level),
-                          scale)
-    config = replace(ppo or default_ppo(base, task.layout), total_steps=b.total_steps,
-                     seed=seed)
+                          scale, rows)
+    n_rows = sum(rows) if rows is not None else b.envs_per_instance * len(task.scene.names)
+    config = replace(ppo or default_ppo(base, task.layout, b.total_steps, n_rows,
+                                        fine_tune=init is not None),
+                     total_steps=b.total_steps, seed=seed)
     meta = {"design": design.to_json(), "budget": budget, "seed": seed,
             "init": None if init is None else str(init), "ppo": asdict(config),
             "envs_per_instance": b.envs_per_instance, "checkpoint_every": b.checkpoint_every,
             "eval_every": b.eval_every, "eval_goals": b.eval_goals,
             "base": base, "residual_scale": scale if base != "none" else None,
-            "level": task.config.level}
+            "level": task.config.level, "focus": focus_doc}
     meta["layout"] = task.layout.to_json()
     meta["metric_version"] = task.config.metric_version
     init_model = None
@@ -272,7 +348,7 @@ def resume(folder: str | Path, *, progress_fn: ProgressFn | None = None,
 
     task, env = _make_env(design, b.envs_per_instance, meta["seed"], meta.get("base", "none"),
                           TaskConfig(level=meta.get("level", "grasp")),
-                          meta.get("residual_scale"))
+                          meta.get("residual_scale"), _focus_counts(meta, cfg_path))
     state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
     try:
         state.model.load_state_dict(doc["model"])
@@ -290,6 +366,19 @@ def resume(folder: str | Path, *, progress_fn: ProgressFn | None = None,
     out = folder.with_name(folder.name.removesuffix(".train"))
     return _run(task, env, config, state, folder, out, meta, b, progress_fn,
                 should_stop)
+
+
+def _focus_counts(meta: dict[str, Any], cfg_path: Path) -> list[int] | None:
+    """The rows per instance a focused training recorded (None: even rows)."""
+    focus = meta.get("focus")
+    if focus is None:
+        return None
+    try:
+        counts = [int(v) for v in focus["rows_per_instance"].values()]
+    except (KeyError, TypeError, ValueError, AttributeError):
+        raise SimError(f"{str(cfg_path)!r}: its focus record lacks rows_per_instance; start "
+                       f"the training again") from None
+    return counts
 
 
 EVAL_SEED = 0
@@ -393,7 +482,8 @@ def train_to_threshold(design: HandDesign, q: float, *, check_every: int = 72_00
     t0 = time.perf_counter()
     rows = envs_per_instance or BUDGETS["stone"].envs_per_instance
     task, env = _make_env(design, rows, seed, base)
-    config = replace(default_ppo(base, task.layout), total_steps=max_steps, seed=seed)
+    config = replace(default_ppo(base, task.layout, max_steps, rows * len(task.scene.names)),
+                     total_steps=max_steps, seed=seed)
     state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
     doc = {"base": base, "residual_scale": dict(RESIDUAL_SCALE)}
     history: list[dict[str, float]] = []
