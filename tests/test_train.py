@@ -242,3 +242,28 @@ def test_a_focused_training_records_its_rows_and_resumes_with_them(tmp_path, mon
     assert made == [rows, rows]
     with pytest.raises(SimError, match="has no script"):
         trainer.train_design(PRESETS["v5"], tmp_path / "g.pt", "tiny", focus=True, base="none")
+
+
+def test_learning_curve_points_are_paired_with_the_script(sphere_task, tmp_path):
+    """A residual's curve point carries M - M(script) with its paired SE on the same
+    episodes; the untrained residual is its script exactly (difference 0); the plot gets a
+    fourth panel for it."""
+    import pandas as pd
+
+    from studio.learn.trainer import default_ppo, evaluate_point, script_point, write_curve
+    from studio.policies.residual import RESIDUAL_SCALE
+
+    layout = sphere_task.layout
+    model = new_state(layout.obs_dim, layout.act_dim, default_ppo("scripted", layout)).model
+    meta = {"base": "scripted", "residual_scale": dict(RESIDUAL_SCALE)}
+    script = script_point(sphere_task, meta, 2)
+    row = evaluate_point(sphere_task, model, meta, 0, 2, script)
+    assert row["eval/auc"] == pytest.approx(script.auc)
+    assert row["eval/vs_script"] == 0.0 and row["eval/vs_script_se"] == 0.0
+    assert script_point(sphere_task, {"base": "none"}, 2) is None
+    later = {**row, "global_step": 100.0, "eval/vs_script": 2.5, "eval/vs_script_se": 1.0,
+             "charts/success_rate": 0.5, "charts/episodic_return": 300.0}
+    write_curve([row, later], tmp_path)
+    curve = pd.read_csv(tmp_path / "curve.csv")
+    assert curve["eval/vs_script"].tolist() == [0.0, 2.5]
+    assert (tmp_path / "curve.png").stat().st_size > 10_000

@@ -223,7 +223,9 @@ def write_curve(curve: list[dict[str, float]], folder: Path) -> None:
     import matplotlib.pyplot as plt
 
     evals = df.dropna(subset=["eval/auc"]) if "eval/auc" in df else df.iloc[:0]
-    fig, ax = plt.subplots(1, 3 if len(evals) else 2, figsize=(13 if len(evals) else 9, 3.2))
+    paired = "eval/vs_script" in evals and evals["eval/vs_script"].notna().any()
+    panels = 2 + bool(len(evals)) + bool(paired)
+    fig, ax = plt.subplots(1, panels, figsize=(4.4 * panels, 3.2))
     train_rows = df.dropna(subset=["charts/success_rate"]) if "charts/success_rate" in df \
         else df.iloc[:0]
     ax[0].plot(train_rows["global_step"], train_rows["charts/success_rate"], color="tab:blue")
@@ -235,6 +237,13 @@ def write_curve(curve: list[dict[str, float]], folder: Path) -> None:
         ax[2].errorbar(evals["global_step"], evals["eval/auc"], yerr=evals["eval/auc_se"],
                        color="tab:green", marker="o", capsize=3)
         ax[2].set(xlabel="policy steps", ylabel="M [%] (deterministic, +- SE)", ylim=(0, 100))
+    if paired:
+        rows = evals.dropna(subset=["eval/vs_script"])
+        ax[3].axhline(0.0, color="grey", lw=1)
+        ax[3].errorbar(rows["global_step"], rows["eval/vs_script"],
+                       yerr=rows["eval/vs_script_se"].fillna(0.0), color="tab:purple",
+                       marker="o", capsize=3)
+        ax[3].set(xlabel="policy steps", ylabel="M - M(script) [points] (+- paired SE)")
     for a in ax:
         a.grid(alpha=0.3)
     fig.tight_layout()
@@ -386,15 +395,32 @@ EVAL_SEED = 0
 
 
 def evaluate_point(task: Any, model: Any, meta: dict[str, Any], steps: int,
-                   goals: int) -> dict[str, float]:
-    """M of the training's deterministic policy now, as a learning-curve row."""
+                   goals: int, script: Any = None) -> dict[str, float]:
+    """M of the training's deterministic policy now, as a learning-curve row; with `script`
+    (the base's Evaluation on the same episodes, `script_point`) also M - M(script) and its
+    paired SE (`eval/vs_script`, `eval/vs_script_se`)."""
     from studio.policies.checkpoint import PPOPolicy
-    from studio.task.metric import evaluate
+    from studio.task.metric import evaluate, paired_difference
 
     doc = {"base": meta.get("base", "none"), "residual_scale": meta.get("residual_scale")}
     ev = evaluate(task, PPOPolicy(task.layout, model, doc, task), goals=goals, seed=EVAL_SEED)
-    return {"global_step": float(steps), "eval/auc": float(ev.auc),
-            "eval/auc_se": float(ev.auc_se), "eval/success_at_zero": float(ev.success_at_zero)}
+    row = {"global_step": float(steps), "eval/auc": float(ev.auc),
+           "eval/auc_se": float(ev.auc_se), "eval/success_at_zero": float(ev.success_at_zero)}
+    if script is not None:
+        d = paired_difference(script, ev)
+        row["eval/vs_script"] = float(d["diff"])
+        row["eval/vs_script_se"] = float(d["diff_se"] if d["diff_se"] is not None else "nan")
+    return row
+
+
+def script_point(task: Any, meta: dict[str, Any], goals: int) -> Any:
+    """The base controller's Evaluation on the learning curve's episodes (None without a
+    base), so each curve point of a residual is paired with its script."""
+    from studio.policies.residual import base_policy
+    from studio.task.metric import evaluate
+
+    base = base_policy(meta.get("base", "none"), task)
+    return None if base is None else evaluate(task, base, goals=goals, seed=EVAL_SEED)
 
 
 def _run(task, env, config, state, folder, out, meta, b, progress_fn, should_stop
@@ -406,15 +432,22 @@ def _run(task, env, config, state, folder, out, meta, b, progress_fn, should_sto
         return not done or st.steps - max(done) >= b.eval_every or \
             (st.steps >= config.total_steps and max(done) < st.steps)
 
+    script: list[Any] = []  # the base's scores on the curve's episodes, measured once
+
+    def point(st: TrainState) -> dict[str, float]:
+        if not script:
+            script.append(script_point(task, meta, b.eval_goals))
+        return evaluate_point(task, st.model, meta, st.steps, b.eval_goals, script[0])
+
     def on_iter(st: TrainState) -> None:
         if due(st):
-            st.curve[-1].update(evaluate_point(task, st.model, meta, st.steps, b.eval_goals))
+            st.curve[-1].update(point(st))
         if st.iteration % b.checkpoint_every == 0:
             _save(st, folder, out, meta)
 
     if b.eval_every > 0 and not state.curve:
         # The start of the curve: the untrained policy (a residual's is its base).
-        state.curve.append(evaluate_point(task, state.model, meta, 0, b.eval_goals))
+        state.curve.append(point(state))
     state = train(env, config, state, progress_fn=progress_fn, on_iteration=on_iter,
                   should_stop=should_stop)
     _save(state, folder, out, meta)
