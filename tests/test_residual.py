@@ -133,9 +133,9 @@ def test_a_new_residual_starts_at_its_script_with_the_noise_of_each_block(pen_ta
     assert noise[nm:] == pytest.approx(RESIDUAL_INIT_STD["hand"], rel=1e-5)
     # The network-alone policy keeps PPO's defaults.
     assert default_ppo("none", pen_task.layout).init_log_std == -0.7
-    # A residual is pulled toward its script; a new one warms its critic up for 30
-    # iterations, at most a tenth of its training; a fine-tuning (trained critic) does not.
-    assert config.mean_coef == RESIDUAL_MEAN_COEF > 0
+    # A new residual warms its critic up for 30 iterations, at most a tenth of its
+    # training; a fine-tuning (trained critic) does not. No L2 pull by default (measured).
+    assert config.mean_coef == RESIDUAL_MEAN_COEF == 0.0
     assert default_ppo("scripted", pen_task.layout, 6_000_000, 252).critic_warmup == 30
     assert default_ppo("scripted", pen_task.layout, 300_000, 144).critic_warmup == 4
     assert default_ppo("scripted", pen_task.layout, 6_000_000, 252,

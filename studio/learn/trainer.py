@@ -105,12 +105,11 @@ def _make_env(design: HandDesign, envs_per_instance: int, seed: int, base: str =
     return task, env
 
 
-RESIDUAL_MEAN_COEF = 0.1
-"""`PPOConfig.mean_coef` of a residual: the L2 pull of its correction toward its script.
-Measured on v3 (750k steps, 16 validation goals paired with the script): without it the
-correction's RMS grew to 0.45 of its noise and M fell 0.5 below the script (6M steps of the
-old recipe: 3.7 below); with it the RMS stayed near 0.09 and M rose 1.6 above, with no
-instance worse by more than 0.6 (docs/policies.md#the-residual-recipe)."""
+RESIDUAL_MEAN_COEF = 0.0
+"""`PPOConfig.mean_coef` of a residual by default: none. Measured on v3 (docs/policies.md#the-
+residual-recipe): 0.1 held the correction at 0.08 of its noise for 6M steps, and the policy
+stayed its script on 13 of 18 instances and lost or gained nothing beyond 1.3 SE on the rest;
+losses are the gate's job, and a pull that strong also stops the gains the gate would keep."""
 RESIDUAL_CRITIC_WARMUP = 30
 """Iterations a new residual trains its critic alone (`PPOConfig.critic_warmup`), at most a
 tenth of the training: its value loss starts near 10 and falls under 0.05 by iteration 30;
