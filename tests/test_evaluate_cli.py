@@ -170,24 +170,29 @@ def test_a_preset_is_scored_with_its_shipped_expert(capsys: pytest.CaptureFixtur
 
 
 @pytest.mark.slow
-def test_the_shipped_v5_expert_beats_its_script_where_its_gate_is_on(
+@pytest.mark.parametrize("design, on, off", [
+    ("v5", ("cross3d", "0.75"), ("board", "1")),  # measured: +46.9 +- 12.3
+    ("v6", ("pen", "0.75"), ("barbell", "1")),  # measured: +31.3 +- 5.8
+])
+def test_a_shipped_expert_beats_its_script_where_its_gate_is_on(
+        design: str, on: tuple[str, str], off: tuple[str, str],
         capsys: pytest.CaptureFixture[str]) -> None:
-    """Paired on the same episodes: on cross3d at scale 0.75 (gated on) the learned
-    correction scores well above the scripted grasp; on board at scale 1 (gated off: the
-    ungated correction dropped it) the expert is its script, episode for episode."""
+    """Paired on the same episodes: on an instance its gate turned on the learned
+    correction scores well above the scripted grasp; on one it refused (the ungated
+    correction lost there) the expert is its script, episode for episode."""
     from studio.policies.experts import POLICY_DIR
 
-    common = ["--design", "v5", "--goals", "16", "--forces", "3", "--json", "--no-progress",
+    common = ["--design", design, "--goals", "16", "--forces", "3", "--json", "--no-progress",
               "--against", "scripted", "--seed", "4"]
-    assert main(["evaluate", "--policy", str(POLICY_DIR / "v5.pt"), "--object", "cross3d",
-                 "--scale", "0.75", *common]) == 0
-    doc = json.loads(capsys.readouterr().out)
-    paired = doc["against"]["paired"]
-    assert paired["diff"] > 2 * paired["diff_se"] > 0, paired  # measured: +46.9 +- 12.3
-    assert main(["evaluate", "--policy", str(POLICY_DIR / "v5.pt"), "--object", "board",
-                 "--scale", "1", *common]) == 0
-    doc = json.loads(capsys.readouterr().out)
-    assert doc["against"]["paired"]["diff"] == 0.0 and doc["against"]["paired"]["diff_se"] == 0.0
+    policy = str(POLICY_DIR / f"{design}.pt")
+    assert main(["evaluate", "--policy", policy, "--object", on[0], "--scale", on[1],
+                 *common]) == 0
+    paired = json.loads(capsys.readouterr().out)["against"]["paired"]
+    assert paired["diff"] > 2 * paired["diff_se"] > 0, paired
+    assert main(["evaluate", "--policy", policy, "--object", off[0], "--scale", off[1],
+                 *common]) == 0
+    paired = json.loads(capsys.readouterr().out)["against"]["paired"]
+    assert paired["diff"] == 0.0 and paired["diff_se"] == 0.0
 
 
 def test_level_poses_prints_a_table_per_pose_and_a_single_pose_names_itself(
