@@ -106,14 +106,12 @@ def _make_env(design: HandDesign, envs_per_instance: int, seed: int, base: str =
 
 
 RESIDUAL_MEAN_COEF = 0.0
-"""`PPOConfig.mean_coef` of a residual by default: none. Measured on v3 (docs/policies.md#the-
-residual-recipe): 0.1 held the correction at 0.08 of its noise for 6M steps, and the policy
-stayed its script on 13 of 18 instances and lost or gained nothing beyond 1.3 SE on the rest;
-losses are the gate's job, and a pull that strong also stops the gains the gate would keep."""
+"""`PPOConfig.mean_coef` of a residual by default: none. The pull made v3's residual inert
+and stops the gains the gate would keep (measured: docs/policies.md#the-residual-recipe)."""
 RESIDUAL_CRITIC_WARMUP = 30
 """Iterations a new residual trains its critic alone (`PPOConfig.critic_warmup`), at most a
-tenth of the training: its value loss starts near 10 and falls under 0.05 by iteration 30;
-before that the advantages are noise."""
+tenth of the training: before the critic has learned, its advantages are noise
+(docs/policies.md#the-residual-recipe)."""
 
 
 def default_ppo(base: str, layout: Any, total_steps: int | None = None,
