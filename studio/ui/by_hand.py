@@ -232,9 +232,10 @@ class ByHandPanel:
                 return
             if self.episode is not None:
                 self.episode.close()
+            # The gizmo shows before the episode is published: whoever sees `active` sees it.
+            self.gizmo.visible = True
             self.episode, self._applied = episode, None
             self._send_command()
-        self.gizmo.visible = True
 
     def _show(self, ep: LiveEpisode, push: Push, height: float) -> None:
         """The readout: the object's height, lift and contacts, and the push."""
