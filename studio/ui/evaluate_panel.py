@@ -286,8 +286,7 @@ class EvaluatePanel:
         with self._lock:
             self._shown = (design, report)
             self._report_on_show = True
-            self.result.content = report
-            self._mark_stale(self._design())
+            self._mark_stale(self._design())  # sets `stale`, then the report (marked if so)
 
     def close(self) -> None:
         """The tab closed: its queued evaluation leaves the queue, a running one ends."""
