@@ -173,6 +173,7 @@ def test_a_preset_is_scored_with_its_shipped_expert(capsys: pytest.CaptureFixtur
 @pytest.mark.parametrize("design, on, off", [
     ("v5", ("cross3d", "0.75"), ("board", "1")),  # measured: +46.9 +- 12.3
     ("v6", ("pen", "0.75"), ("barbell", "1")),  # measured: +31.3 +- 5.8
+    ("v7", ("pen", "0.75"), ("pen", "1")),  # measured: +20.3 +- 6.5
 ])
 def test_a_shipped_expert_beats_its_script_where_its_gate_is_on(
         design: str, on: tuple[str, str], off: tuple[str, str],
