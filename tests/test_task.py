@@ -211,6 +211,39 @@ def test_batched_stepping_matches_a_plain_mujoco_loop(task: Task) -> None:
     env.close()
 
 
+def test_batched_sim_is_the_same_on_any_thread_count_and_row_order(task: Task) -> None:
+    """Rows of two models interleaved, stepped on 2 worker threads (tasks pulled as they
+    free up), equal bit for bit the same rows sorted and stepped serially; one model's 9 rows
+    are split into pieces over the threads and equal them too."""
+    rng = np.random.default_rng(1)
+    interleaved = np.array([1, 0, 0, 1, 0, 1, 1, 0, 1])
+    order = np.argsort(interleaved, kind="stable")
+    a = BatchedSim(task.scene.models, interleaved, task.nstep, nthread=2)
+    b = BatchedSim(task.scene.models, interleaved[order], task.nstep, nthread=1)
+    c = BatchedSim(task.scene.models, np.zeros(9, dtype=int), task.nstep, nthread=2)
+    assert len(c._tasks) > 1  # one model's rows spread over both threads
+    c.state[:] = b.state[0]
+    d = BatchedSim(task.scene.models, np.zeros(9, dtype=int), task.nstep, nthread=1)
+    d.state[:] = c.state
+    nu = task.scene.models[0].nu
+    for _ in range(3):
+        ctrl = rng.uniform(-1, 1, (9, nu))
+        xfrc = np.zeros((9, a.nbody, 6))
+        xfrc[:, -1, :3] = rng.normal(0, 0.3, (9, 3))
+        a.step(ctrl, xfrc)
+        b.step(ctrl[order], xfrc[order])
+        c.step(ctrl, xfrc)
+        d.step(ctrl, xfrc)
+    assert np.array_equal(a.state[order], b.state)
+    assert np.array_equal(a.sensordata[order], b.sensordata)
+    assert np.array_equal(c.state, d.state) and np.array_equal(c.sensordata, d.sensordata)
+    assert not np.array_equal(c.state[0], c.state[1])  # different controls, different rows
+    for sim in (a, b, c, d):
+        sim.close()
+    with pytest.raises(SimError, match="closed"):
+        a.step(ctrl, xfrc)
+
+
 def test_batched_sim_rejects_bad_input(task: Task) -> None:
     with pytest.raises(SimError, match="refers to models outside 0..1"):
         BatchedSim(task.scene.models, np.array([0, 2]), 5)

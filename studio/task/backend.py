@@ -2,8 +2,8 @@
 
 This is the one physics backend of the task (docs/architecture.md): a GPU backend (MuJoCo Warp,
 MJX) replaces this class behind the same four members: `state`, `sensordata`, `step`, `close`.
-Each simulation has a compiled model (one per object instance); the simulations of one model
-run in one rollout call on the pool's threads. Controls and the
+Each simulation has a compiled model (one per object instance); worker threads run the
+simulations of each model in serial rollout calls, one barrier per step. Controls and the
 external body force are held constant over the `nstep` physics substeps of one control step,
 by passing them to rollout as `mjSTATE_CTRL | mjSTATE_XFRC_APPLIED` controls.
 """
@@ -11,7 +11,9 @@ by passing them to rollout as `mjSTATE_CTRL | mjSTATE_XFRC_APPLIED` controls.
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import mujoco
@@ -47,14 +49,19 @@ def _signature(m: mujoco.MjModel) -> tuple[int, ...]:
 
 
 @dataclass
-class _Group:
-    """The simulations of one model: rows, per-thread MjData and output buffers."""
+class _Task:
+    """Rows `lo:hi` of the model-sorted batch, all of one model, run in one serial rollout
+    call by whichever worker thread is free (each worker has its own MjData per model)."""
 
-    sel: slice | np.ndarray
-    models: list[mujoco.MjModel]
-    data: list[mujoco.MjData]
-    out_state: np.ndarray  # (n, nstep, nstate)
-    out_sens: np.ndarray  # (n, nstep, nsensordata)
+    model: int
+    lo: int
+    hi: int
+
+
+TASKS_PER_THREAD = 4
+"""A model's rows are split into pieces of at most `N / (nthread * TASKS_PER_THREAD)` rows, so
+a batch of one model still spreads over the threads (a batch of many models is one task per
+model: fewer rollout calls)."""
 
 
 class BatchedSim:
@@ -64,6 +71,11 @@ class BatchedSim:
       state: full-physics states, [N, nstate]; write into it to reset simulations.
       sensordata: sensor values of the last substep, [N, nsensordata] (MuJoCo computes them
         at the start of that substep, so they lag the state by one physics timestep).
+
+    The rows are sorted by model internally; `nthread` persistent workers each run serial
+    rollout calls (one per model, or per piece of a large one), taking the next task as they
+    finish one, so a step has one barrier, not one per model. Every row's result is that of
+    stepping it alone: which thread runs a row does not change a bit of it.
     """
 
     def __init__(self, models: Sequence[mujoco.MjModel], model_index: np.ndarray, nstep: int,
@@ -91,24 +103,31 @@ class BatchedSim:
         self.state = np.zeros((n, nstate))
         self.sensordata = np.zeros((n, m0.nsensordata))
         self._control = np.zeros((n, self.nstep, self.ncontrol))
-        # One rollout call per model: an MjData is sized by its model (geoms differ between
-        # objects), so each model gets its own per-thread MjData. Rows of one model that are
-        # contiguous are passed as views, without copies.
-        self._groups: list[_Group] = []
-        for k in dict.fromkeys(self.model_index.tolist()):
-            rows = np.flatnonzero(self.model_index == k)
-            contiguous = rows[-1] - rows[0] + 1 == rows.size
-            sel: slice | np.ndarray = slice(int(rows[0]), int(rows[-1]) + 1) if contiguous \
-                else rows
-            model = self.models[k]
-            self._groups.append(_Group(
-                sel=sel, models=[model] * rows.size,
-                data=[mujoco.MjData(model) for _ in range(self.nthread)],
-                out_state=np.zeros((rows.size, self.nstep, nstate)),
-                out_sens=np.zeros((rows.size, self.nstep, m0.nsensordata))))
-            self.reset_to_initial(rows, model)
-        self._pool: rollout.Rollout | None = rollout.Rollout(
-            nthread=self.nthread if self.nthread > 1 else 0)
+        # Sorted by model (stable): each model's rows are one contiguous block of the sorted
+        # buffers, passed to rollout as views. `_order` is None when the rows already are.
+        order = np.argsort(self.model_index, kind="stable")
+        self._order = None if np.array_equal(order, np.arange(n)) else order
+        self._s0 = np.zeros((n, nstate))
+        self._c = np.zeros((n, self.nstep, self.ncontrol))
+        self._out_state = np.zeros((n, self.nstep, nstate))
+        self._out_sens = np.zeros((n, self.nstep, m0.nsensordata))
+        sorted_index = self.model_index[order]
+        piece = max(1, -(-n // (self.nthread * TASKS_PER_THREAD)))
+        self._tasks: list[_Task] = []
+        for k in dict.fromkeys(sorted_index.tolist()):
+            rows = np.flatnonzero(sorted_index == k)
+            for lo in range(int(rows[0]), int(rows[-1]) + 1, piece):
+                self._tasks.append(_Task(k, lo, min(int(rows[-1]) + 1, lo + piece)))
+            self.reset_to_initial(np.flatnonzero(self.model_index == k), self.models[k])
+        # One MjData per worker and model (an MjData is sized by its model: geoms differ
+        # between objects); one serial Rollout per worker.
+        self._data = {k: [mujoco.MjData(self.models[k]) for _ in range(self.nthread)]
+                      for k in dict.fromkeys(t.model for t in self._tasks)}
+        self._rollouts = [rollout.Rollout(nthread=0) for _ in range(self.nthread)]
+        self._local = threading.local()
+        self._workers: ThreadPoolExecutor | None = None
+        self._workers_pid = 0
+        self._closed = False
 
     @property
     def size(self) -> int:
@@ -130,7 +149,7 @@ class BatchedSim:
           xfrc: Cartesian force and torque per body in the world frame, [N, nbody, 6]
             (MuJoCo's `xfrc_applied`); None means no external force.
         """
-        if self._pool is None:
+        if self._closed:
             raise SimError("the batched simulation is closed")
         n = self.size
         self._control[:, :, : self.nu] = ctrl[:, None, :]
@@ -138,20 +157,61 @@ class BatchedSim:
             self._control[:, :, self.nu:] = 0.0
         else:
             self._control[:, :, self.nu:] = xfrc.reshape(n, 1, 6 * self.nbody)
-        for g in self._groups:
-            state0 = self.state[g.sel]
-            control = self._control[g.sel]
-            self._pool.rollout(g.models, g.data, state0, control, control_spec=CONTROL_SPEC,
-                               skip_checks=True, nstep=self.nstep, state=g.out_state,
-                               sensordata=g.out_sens)
-            self.state[g.sel] = g.out_state[:, -1]
-            self.sensordata[g.sel] = g.out_sens[:, -1]
+        order = self._order
+        if order is None:
+            self._s0[:] = self.state
+            self._c[:] = self._control
+        else:
+            np.take(self.state, order, axis=0, out=self._s0)
+            np.take(self._control, order, axis=0, out=self._c)
+        if self.nthread == 1 or len(self._tasks) == 1:
+            for task in self._tasks:
+                self._run(task, 0)
+        else:
+            for _ in self._pool().map(self._run_on_worker, self._tasks):
+                pass
+        if order is None:
+            self.state[:] = self._out_state[:, -1]
+            self.sensordata[:] = self._out_sens[:, -1]
+        else:
+            self.state[order] = self._out_state[:, -1]
+            self.sensordata[order] = self._out_sens[:, -1]
+
+    def _pool(self) -> ThreadPoolExecutor:
+        """The worker threads, started on first use (and again in a forked child, which
+        inherits the executor but not its threads)."""
+        if self._workers is None or self._workers_pid != os.getpid():
+            counter = iter(range(self.nthread))
+            lock = threading.Lock()
+
+            def name_worker() -> None:
+                with lock:
+                    self._local.index = next(counter)
+
+            self._workers = ThreadPoolExecutor(self.nthread, thread_name_prefix="batched-sim",
+                                               initializer=name_worker)
+            self._workers_pid = os.getpid()
+        return self._workers
+
+    def _run_on_worker(self, task: _Task) -> None:
+        self._run(task, self._local.index)
+
+    def _run(self, task: _Task, worker: int) -> None:
+        lo, hi = task.lo, task.hi
+        self._rollouts[worker].rollout(
+            [self.models[task.model]] * (hi - lo), self._data[task.model][worker:worker + 1],
+            self._s0[lo:hi], self._c[lo:hi], control_spec=CONTROL_SPEC, skip_checks=True,
+            nstep=self.nstep, state=self._out_state[lo:hi], sensordata=self._out_sens[lo:hi])
 
     def close(self) -> None:
-        """Stop the thread pool; the object is unusable afterwards."""
-        if self._pool is not None:
-            self._pool.close()
-            self._pool = None
+        """Stop the worker threads; the object is unusable afterwards."""
+        self._closed = True
+        if self._workers is not None and self._workers_pid == os.getpid():
+            self._workers.shutdown(wait=True)
+        self._workers = None
+        for r in self._rollouts:
+            r.close()
+        self._rollouts = []
 
     def __enter__(self) -> BatchedSim:
         return self
