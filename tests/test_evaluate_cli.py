@@ -247,3 +247,18 @@ def test_against_prints_the_paired_difference_to_another_policy(
     assert rc == 0 and "against none: M = 0.00" in out and "paired M(policy) - M(against)" in out
     rc, _, err = _run(capsys, *SMALL, "--policy", "scripted", "--against", "nothing.pt")
     assert rc == 2 and "nothing.pt" in err and "Traceback" not in err
+
+
+def test_the_nearest_seed_expert_can_leave_out_a_stale_one() -> None:
+    """A design at v3 is nearest to v3; v3's shipped expert was trained under grasp-v1, so
+    where a current policy is needed (a search started from the editor) the next nearest
+    current expert is taken."""
+    from studio.policies.experts import is_current, nearest_seed_policy, shipped
+
+    experts = shipped()
+    assert not is_current(experts["v3"])
+    assert nearest_seed_policy(PRESETS["v3"]) == experts["v3"]
+    near = nearest_seed_policy(PRESETS["v3"], current_only=True)
+    assert near is not None and near != experts["v3"] and is_current(near)
+    assert nearest_seed_policy(PRESETS["v3"], experts={"v3": experts["v3"]},
+                               current_only=True) is None

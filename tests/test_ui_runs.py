@@ -417,7 +417,8 @@ def test_seed_a_new_run_with_an_edited_elite(launched, runs_dir, monkeypatch):
     edited = session.history.current
     # an edited design starts from the expert of its nearest seed (here: the tiny expert,
     # so that the test does not depend on the shipped experts)
-    monkeypatch.setattr("studio.policies.experts.nearest_seed_policy", lambda design: policy)
+    monkeypatch.setattr("studio.policies.experts.nearest_seed_policy",
+                        lambda design, **_: policy)
     tab(page, "Runs")
     for label, handle, value in (("pool: v3", panel.pool_v3, False),
                                  ("pool: v5", panel.pool_v5, False),

@@ -3,6 +3,7 @@ level's in `experts/reorient/`) and the nearest seed's expert."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from importlib.resources import files
 from pathlib import Path
 
@@ -23,9 +24,15 @@ def shipped(level: str = "grasp") -> dict[str, Path]:
     return {p.stem: p for p in sorted(folder.glob("*.pt")) if p.stem in PRESETS}
 
 
-def nearest_seed_policy(design: HandDesign) -> Path | None:
-    """The shipped expert of the seed design nearest to `design` (normalized distance)."""
-    experts = shipped()
+def nearest_seed_policy(design: HandDesign, level: str = "grasp",
+                        experts: Mapping[str, Path] | None = None,
+                        current_only: bool = False) -> Path | None:
+    """The expert of the seed design nearest to `design` (normalized distance) among
+    `experts` (preset -> file; default the shipped ones of `level`); `current_only` leaves
+    out those trained under an older metric than `level`'s."""
+    experts = dict(shipped(level) if experts is None else experts)
+    if current_only:
+        experts = {k: p for k, p in experts.items() if is_current(p, level)}
     if not experts:
         return None
     x = design.normalized()

@@ -85,15 +85,10 @@ def _layout_level(path: Path) -> str | None:
 
 
 def _nearest(design: HandDesign, experts: Mapping[str, Path]) -> Path | None:
-    """The expert of the seed design nearest to `design` (normalized distance), as
-    `studio.policies.experts.nearest_seed_policy` picks it, among `experts`."""
-    from studio.design import PRESETS
+    """The expert of the seed design nearest to `design` among `experts`."""
+    from studio.policies.experts import nearest_seed_policy
 
-    if not experts:
-        return None
-    x = design.normalized()
-    best = min(experts, key=lambda k: float(np.linalg.norm(PRESETS[k].normalized() - x)))
-    return experts[best]
+    return nearest_seed_policy(design, experts=experts)
 
 
 def policy_choices(design: HandDesign, runs: RunsSource | None = None,

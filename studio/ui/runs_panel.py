@@ -210,10 +210,11 @@ class RunsPanel:
         if self._loaded is not None and self._loaded[0] == design and \
                 self._loaded[1].is_file():
             return self._loaded[1]
-        near = nearest_seed_policy(design)
+        near = nearest_seed_policy(design, current_only=True)
         if near is None:
             raise SearchError("the editor design has no expert to start from: no shipped "
-                              "expert in studio/policies/experts; give its policy with pool JSON")
+                              "expert in studio/policies/experts trained under the current "
+                              "metric; give its policy with pool JSON")
         return near
 
     def _launch(self) -> None:
