@@ -79,14 +79,16 @@ def focus_rows(per_instance: dict[str, float], envs_per_instance: int) -> list[i
 
 def _make_env(design: HandDesign, envs_per_instance: int, seed: int, base: str = "none",
               task_config: Any = None, residual_scale: dict[str, float] | None = None,
-              rows_per_instance: list[int] | None = None):
+              rows_per_instance: list[int] | None = None, task: Any = None):
     """The task and the env PPO trains on: a TaskEnv, wrapped as a ResidualEnv for a base.
-    `rows_per_instance` (one count per instance) replaces `envs_per_instance` rows each."""
+    `rows_per_instance` (one count per instance) replaces `envs_per_instance` rows each;
+    `task`, if given, is `design`'s task at `task_config` already built (not built again)."""
     from studio.policies.place import task_for
     from studio.policies.residual import ResidualEnv, base_policy, scale_vector
     from studio.task.env import TaskEnv
 
-    task = task_for(design, task_config)
+    if task is None:
+        task = task_for(design, task_config)
     n_inst = len(task.scene.names)
     if rows_per_instance is None:
         rows = n_inst * envs_per_instance
@@ -284,7 +286,7 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
     out = Path(out)
     folder = _folder(out)
     b = BUDGETS[budget]
-    rows, focus_doc = None, None
+    rows, focus_doc, pre_task = None, None, None
     if focus:
         if base == "none":
             raise SimError("focus allocates rows by a script's failures; a policy with base "
@@ -302,7 +304,7 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
                                            for k, v in pre.per_instance.items()},
                      "rows_per_instance": dict(zip(pre.per_instance, rows))}
     task, env = _make_env(design, b.envs_per_instance, seed, base, TaskConfig(level=level),
-                          scale, rows)
+                          scale, rows, task=pre_task)
     n_rows = sum(rows) if rows is not None else b.envs_per_instance * len(task.scene.names)
     config = replace(ppo or default_ppo(base, task.layout, b.total_steps, n_rows,
                                         fine_tune=init is not None),
