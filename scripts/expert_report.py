@@ -3,6 +3,7 @@ table and the S(F) plot.
 
     .venv/bin/python scripts/expert_report.py [--designs v3,v5,v6,v7] [--goals 32] [--seed 0]
     .venv/bin/python scripts/expert_report.py --from-evaluate v5=FILE.json
+    .venv/bin/python scripts/expert_report.py --tables-only
 
 For each preset this runs the full metric (18 instances x 11 forces x `goals`, seed 0) of its
 shipped expert (studio/policies/experts/<preset>.pt) and of the scripted grasp it is a
@@ -13,7 +14,9 @@ its training record and gate. `--from-evaluate NAME=FILE` takes such a document 
 measured (`studio evaluate --design NAME --policy studio/policies/experts/NAME.pt --against
 scripted --json > FILE`) instead of measuring it again. Then it redraws
 `studio/policies/experts/sf_curves.png` (S(F) of every expert with a current metric file, the
-scripts dashed) and prints a Markdown table.
+scripts dashed) and prints two Markdown tables: each expert against its script, and the
+paired differences between the presets' experts (from their per-goal M: every design plays
+the same episodes at a seed).
 """
 
 from __future__ import annotations
@@ -36,8 +39,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--goals", type=int, default=32)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--from-evaluate", action="append", default=[], metavar="NAME=FILE")
+    parser.add_argument("--tables-only", action="store_true",
+                        help="measure nothing, write nothing: print the tables of the metric "
+                             "files there are")
     args = parser.parse_args(argv)
     try:
+        if args.tables_only:
+            _table(_current())
+            _between(_current())
+            return 0
         if args.from_evaluate:
             for item in args.from_evaluate:
                 name, _, file = item.partition("=")
@@ -50,6 +60,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     _table(docs)
+    _between(docs)
     _plot(docs, _policy_dir() / "sf_curves.png")
     return 0
 
@@ -124,6 +135,24 @@ def _table(docs: list[dict[str, Any]]) -> None:
               f"{d['success_at_zero']:.2f} / {a['success_at_zero']:.2f} | "
               f"{int(t.get('steps', 0)):,} | {float(t.get('wall_s', 0)):.0f} | "
               f"{', '.join(d['gate_on']) or '-'} |")
+
+
+def _between(docs: list[dict[str, Any]]) -> None:
+    """Paired differences M(B) - M(A) between the presets' experts, from the per-goal M of
+    their metric files (every design plays the same episodes at a seed and goal count)."""
+    import numpy as np
+
+    from studio.task.auc import mean_se
+
+    print("\n| A | B | M(B) - M(A) | SE | in SE |")
+    print("|---|---|---|---|---|")
+    for i, a in enumerate(docs):
+        for b in docs[i + 1:]:
+            if (a["seed"], a["goals"]) != (b["seed"], b["goals"]):
+                continue  # not the same episodes: no paired difference
+            diff, se = mean_se(np.asarray(b["per_goal"]) - np.asarray(a["per_goal"]))
+            print(f"| {a['design']} | {b['design']} | {diff:+.2f} | {se:.2f} | "
+                  f"{diff / se:+.1f} |")
 
 
 def _plot(docs: list[dict[str, Any]], path: Path) -> None:
