@@ -151,8 +151,8 @@ def _between(docs: list[dict[str, Any]]) -> None:
             if (a["seed"], a["goals"]) != (b["seed"], b["goals"]):
                 continue  # not the same episodes: no paired difference
             diff, se = mean_se(np.asarray(b["per_goal"]) - np.asarray(a["per_goal"]))
-            print(f"| {a['design']} | {b['design']} | {diff:+.2f} | {se:.2f} | "
-                  f"{diff / se:+.1f} |")
+            ratio = f"{diff / se:+.1f}" if se > 0 else "-"
+            print(f"| {a['design']} | {b['design']} | {diff:+.2f} | {se:.2f} | {ratio} |")
 
 
 def _plot(docs: list[dict[str, Any]], path: Path) -> None:

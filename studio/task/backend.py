@@ -107,8 +107,9 @@ class BatchedSim:
         # buffers, passed to rollout as views. `_order` is None when the rows already are.
         order = np.argsort(self.model_index, kind="stable")
         self._order = None if np.array_equal(order, np.arange(n)) else order
-        self._s0 = np.zeros((n, nstate))
-        self._c = np.zeros((n, self.nstep, self.ncontrol))
+        # Already sorted: rollout reads the caller's arrays in place (no copies per step).
+        self._s0 = self.state if self._order is None else np.zeros((n, nstate))
+        self._c = self._control if self._order is None else np.zeros_like(self._control)
         self._out_state = np.zeros((n, self.nstep, nstate))
         self._out_sens = np.zeros((n, self.nstep, m0.nsensordata))
         sorted_index = self.model_index[order]
@@ -158,10 +159,7 @@ class BatchedSim:
         else:
             self._control[:, :, self.nu:] = xfrc.reshape(n, 1, 6 * self.nbody)
         order = self._order
-        if order is None:
-            self._s0[:] = self.state
-            self._c[:] = self._control
-        else:
+        if order is not None:
             np.take(self.state, order, axis=0, out=self._s0)
             np.take(self._control, order, axis=0, out=self._c)
         if self.nthread == 1 or len(self._tasks) == 1:

@@ -13,7 +13,7 @@ import numpy as np
 import viser
 
 from studio.design import HandDesign
-from studio.policies.experts import shipped
+from studio.policies.experts import nearest_seed_policy, shipped
 from studio.search.snapshot import RunSnapshot
 
 __all__ = ["RUN_POLICY_LIMIT", "OwnPolicy", "RunsSource", "metric_level", "policy_choices",
@@ -84,13 +84,6 @@ def _layout_level(path: Path) -> str | None:
         return None
 
 
-def _nearest(design: HandDesign, experts: Mapping[str, Path]) -> Path | None:
-    """The expert of the seed design nearest to `design` among `experts`."""
-    from studio.policies.experts import nearest_seed_policy
-
-    return nearest_seed_policy(design, experts=experts)
-
-
 def policy_choices(design: HandDesign, runs: RunsSource | None = None,
                    own: OwnPolicy | None = None, level: str = "grasp") -> dict[str, str]:
     """Dropdown label -> policy reference for `studio.policies.factory.make_policy`, of the
@@ -104,7 +97,7 @@ def policy_choices(design: HandDesign, runs: RunsSource | None = None,
     if own is not None and own.design == design and own.level == level:
         out[own.label] = own.path
     experts = {k: p for k, p in shipped(level).items() if _layout_level(p) == level}
-    near = _nearest(design, experts)
+    near = nearest_seed_policy(design, experts=experts)
     if near is not None and _current(near, level):
         out[f"expert of nearest seed ({near.stem})"] = str(near)
     out["scripted grasp"] = "scripted"
