@@ -13,7 +13,13 @@ from ws_helpers import wait_for
 
 from studio.task.definition import TaskConfig
 from studio.ui.app import Studio
-from studio.ui.browser import close_notifications, headless_page, open_folder, select_option
+from studio.ui.browser import (
+    close_notifications,
+    headless_page,
+    open_folder,
+    overlay_boxes,
+    select_option,
+)
 from studio.ui.goal_ghost import GHOST_OPACITY, palm_to_world
 from studio.ui.physics_view import SIM_OFFSET
 
@@ -39,6 +45,31 @@ def page(studio):
 
 def shot(page) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB"), dtype=int)
+
+
+def solid(mask: np.ndarray, r: int = 2) -> np.ndarray:
+    """`mask` eroded by a (2r+1)-square: true where every pixel within r is true."""
+    h, w = mask.shape
+    pad = np.zeros((h + 2 * r, w + 2 * r), bool)
+    pad[r:r + h, r:r + w] = mask
+    out = np.ones_like(mask)
+    for dy in range(2 * r + 1):
+        for dx in range(2 * r + 1):
+            out &= pad[dy:dy + h, dx:dx + w]
+    return out
+
+
+def settled_shot(page, timeout_s: float = 30.0) -> np.ndarray:
+    """A screenshot once two taken 0.5 s apart agree (fewer than 20 pixels differ)."""
+    page.wait_for_timeout(1000)
+    last = shot(page)
+    for _ in range(int(timeout_s / 0.5)):
+        page.wait_for_timeout(500)
+        now = shot(page)
+        if int((np.abs(now - last).max(axis=2) > 20).sum()) < 20:
+            return now
+        last = now
+    raise AssertionError(f"the view did not settle in {timeout_s} s")
 
 
 @pytest.mark.slow
@@ -80,14 +111,17 @@ def test_play_at_level_poses_shows_the_goal_ghost_at_the_palm_frame_goal(page, s
         assert ghost.label.visible and ghost.label.text == "goal: vertical"
         page.get_by_text("Translucent ghost: the goal", exact=False).first.wait_for(timeout=10000)
 
-        # In the page: hiding the ghost changes the pixels around where it projects.
-        page.wait_for_timeout(2500)
-        with_ghost = shot(page)
+        # In the page: hiding the ghost changes the pixels around where it projects. Each shot
+        # waits for the view to settle; the control panel's pixels do not count, and neither
+        # do thin lines: a CI run saw every edge of the scene change by its anti-aliasing
+        # when the ghost was hidden, so only solid areas (5 x 5 px all changed) count.
+        with_ghost = settled_shot(page)
         ghost.frame.visible = False
-        page.wait_for_timeout(2500)
-        without = shot(page)
+        without = settled_shot(page)
         ghost.frame.visible = True
-        changed = np.abs(with_ghost - without).max(axis=2) > 20
+        changed = solid(np.abs(with_ghost - without).max(axis=2) > 20)
+        for x, y, w, h in overlay_boxes(page):
+            changed[max(int(y), 0):int(y + h) + 1, max(int(x), 0):int(x + w) + 1] = False
         ys, xs = np.nonzero(changed)
         assert xs.size > 300, f"only {xs.size} pixels changed"
         # The hand stands still, so only the ghost's pixels changed (the label stays).

@@ -120,6 +120,21 @@ def top_level_order(page: Any) -> list[str]:
     }""")
 
 
+def overlay_boxes(page: Any) -> list[tuple[float, float, float, float]]:
+    """Where the page draws over the 3D canvas, as (x, y, width, height) [px]: the control
+    panel (the container of the Design folder) and any visible notification."""
+    return [tuple(b) for b in page.evaluate("""() => {
+        const title = p => p.firstElementChild ? p.firstElementChild.textContent.trim() : '';
+        const design = [...document.querySelectorAll('.mantine-Paper-root')]
+            .find(p => title(p) === 'Design');
+        const els = [...document.querySelectorAll('.mantine-Notification-root')];
+        if (design) els.push(design.parentElement);
+        return els.map(e => e.getBoundingClientRect())
+            .filter(r => r.width > 0 && r.height > 0)
+            .map(r => [r.x, r.y, r.width, r.height]);
+    }""")]
+
+
 def select_option(page: Any, label: str, option: str) -> None:
     """Pick `option` in the dropdown labelled `label`."""
     target = page.locator(f"xpath=//label[normalize-space(text())='{label}']").first
