@@ -30,7 +30,7 @@ from studio.progress import Progress, ProgressFn
 __all__ = ["BUDGETS", "FOCUS_FLOOR", "FOCUS_GOALS", "FOCUS_SEED", "STATE_FORMAT", "Budget",
            "ThresholdResult", "TrainResult", "default_ppo", "focus_rows", "load_state",
            "measure_throughput", "read_train_config", "resume", "train_design",
-           "train_to_threshold"]
+           "train_to_threshold", "untrained_residual"]
 
 
 TRAIN_FORCE_MAX = 1.0
@@ -327,6 +327,28 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
     state = new_state(task.layout.obs_dim, task.layout.act_dim, config, init_model)
     return _run(task, env, config, state, folder, out, meta, b, progress_fn,
                 should_stop)
+
+
+def untrained_residual(design: HandDesign, out: str | Path, level: str = "grasp",
+                       seed: int = 0) -> Path:
+    """Write a residual policy of `design` that has not trained: its actor's last layer is 0
+    (`RESIDUAL_ACTOR_GAIN`), so it plays the design's scripted grasp exactly, with the
+    exploration noise and units a new residual starts from. The seed of a search from a
+    design with no current expert: its chains fine-tune from the script, not from a policy
+    scored under an older metric. Atomic; its training record has 0 steps."""
+    from studio.policies.checkpoint import save_ppo_policy
+    from studio.policies.place import task_for
+    from studio.policies.residual import RESIDUAL_SCALE
+    from studio.task.definition import TaskConfig
+
+    task = task_for(design, TaskConfig(level=level))
+    config = replace(default_ppo(DEFAULT_BASE, task.layout), seed=seed)
+    state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
+    return save_ppo_policy(out, state.model, task.layout.to_json(), design=design.to_json(),
+                           training={"steps": 0, "wall_s": 0.0, "budget": None, "seed": seed,
+                                     "init": None, "untrained": True,
+                                     "metric_version": task.config.metric_version},
+                           base=DEFAULT_BASE, residual_scale=dict(RESIDUAL_SCALE))
 
 
 def resume(folder: str | Path, *, progress_fn: ProgressFn | None = None,

@@ -17,9 +17,12 @@ from studio.search.store import STORE_FILE, RunStore, sha256_file
 __all__ = ["confine_entry", "create_run", "design_json", "entry_policy"]
 
 
-def entry_policy(entry: PoolEntry) -> Path:
-    """The expert file of a pool entry: its own, or the shipped expert of a preset."""
-    from studio.policies.experts import POLICY_DIR
+def entry_policy(entry: PoolEntry) -> Path | None:
+    """The expert file of a pool entry: its own, or the shipped expert of a preset; None when
+    the preset's shipped expert was trained under an older metric than this studio scores
+    (today v3's): the run then seeds that design with its script (`untrained_residual`), so
+    its chains never fine-tune from a policy the current metric has not measured."""
+    from studio.policies.experts import POLICY_DIR, is_current
 
     if entry.policy is not None:
         path = Path(entry.policy)
@@ -32,7 +35,7 @@ def entry_policy(entry: PoolEntry) -> Path:
         raise SearchError(f"initial pool entry {entry.design!r} has no policy: there is no "
                           f"shipped expert {str(shipped)!r}; give one as "
                           f"{{\"design\": {entry.design!r}, \"policy\": FILE}}")
-    return shipped
+    return shipped if is_current(shipped) else None
 
 
 def confine_entry(entry: PoolEntry, roots: Sequence[Path], source: str) -> PoolEntry:
@@ -86,7 +89,9 @@ def create_run(run_dir: str | Path, config: SearchConfig) -> RunStore:
 
     Every entry is checked before anything is written: its design resolves, its policy file
     exists and is a readable policy checkpoint. The experts are copied (atomically) into
-    `DIR/policies/seeds/`, so the run does not depend on files outside its folder.
+    `DIR/policies/seeds/`, so the run does not depend on files outside its folder; a preset
+    whose shipped expert predates the current metric gets an untrained residual there (its
+    script exactly, `entry_policy`).
     """
     from studio.atomic import replace_folder
     from studio.policies.checkpoint import load_checkpoint
@@ -99,6 +104,9 @@ def create_run(run_dir: str | Path, config: SearchConfig) -> RunStore:
         except StudioError as exc:
             raise SearchError(f"initial pool entry {entry.design!r}: {exc}") from None
         policy = entry_policy(entry)
+        if policy is None:  # a stale shipped expert: the design's script seeds it
+            seeds.append((k, design, None))
+            continue
         try:
             load_checkpoint(policy)
         except StudioError as exc:
@@ -137,14 +145,21 @@ def _populate(folder: Path, config: SearchConfig, seeds: list[Any]) -> RunStore:
                                           .encode()))
         for k, design, policy in seeds:
             rel = Path("policies") / "seeds" / f"{k:02d}_{_safe(design.name)}.pt"
-            written.append(copy_file_atomic(policy, folder / rel))
+            if policy is None:
+                from studio.learn.trainer import untrained_residual
+
+                written.append(untrained_residual(design, folder / rel, seed=config.seed))
+                source = "its script (the shipped expert predates the metric)"
+            else:
+                written.append(copy_file_atomic(policy, folder / rel))
+                source = str(policy)
             store.add_design({
                 "key": f"seed:{k}", "kind": "seed", "name": design.name, "stone": 0,
                 "lineage": [], "vector": design.normalized().tolist(),
                 "parameters": design.parameters(), "policy": str(rel),
                 "policy_sha256": sha256_file(folder / rel), "status": "seed", "in_pool": True,
                 "env_steps": 0, "fine_tuned": False,
-            }, event=f"seed {design.name} from {policy}")
+            }, event=f"seed {design.name} from {source}")
     except BaseException:
         # A run that could not be created whole (a full disk) is not left half-made.
         store.close()
