@@ -44,6 +44,11 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
                    help="a new residual spends more of its env rows on the instances its "
                         "script fails (measured on a short pre-evaluation of the script); the "
                         "total rows and steps stay the budget's")
+    p.add_argument("--choose-grasps", action="store_true",
+                   help="a new residual first chooses its script's grasps from episodes "
+                        "(studio.learn.grasp_choice: a candidate replaces the planner's pick "
+                        "on an instance only where it wins by > 2 paired SE) and trains on "
+                        "that script")
     p.add_argument("--gate-goals", type=int, default=None, metavar="G",
                    help="validation goals per instance and force level of the gate (default "
                         "that of `studio gate`)")
@@ -101,9 +106,11 @@ def run(args: argparse.Namespace) -> int:
             raise StudioError(f"--budget {args.budget!r} is unknown; allowed: "
                               f"{', '.join(BUDGETS)}")
         design = resolve_design(args.design)
+        choice = _choose(design, args) if args.choose_grasps else None
         result = train_design(design, args.out, args.budget, init=args.init, seed=args.seed,
                               progress_fn=progress, should_stop=lambda: stop["flag"],
-                              base=args.base, level=args.level, focus=args.focus)
+                              base=args.base, level=args.level, focus=args.focus,
+                              grasp_choice=choice)
     for bar in bars:
         bar.close()
     state = "stopped" if stop["flag"] else "finished"
@@ -112,6 +119,30 @@ def run(args: argparse.Namespace) -> int:
     if not stop["flag"] and not args.no_gate:
         _gate(result, args.gate_goals)
     return 0
+
+
+def _choose(design, args: argparse.Namespace) -> dict:
+    """The grasp choice of a new residual (studio.learn.grasp_choice), with a progress bar."""
+    from studio.commands.bars import step_bar
+    from studio.learn.grasp_choice import select_grasps
+    from studio.policies.place import task_for
+    from studio.policies.residual import check_base
+    from studio.task.definition import TaskConfig
+
+    if args.init is not None:
+        raise StudioError("--choose-grasps is for a new residual: a fine-tuning (--init) "
+                          "keeps the grasp choice of the policy it starts from")
+    if check_base(args.base) == "none":
+        raise StudioError("--choose-grasps needs a script to choose for: --base scripted")
+    task = task_for(design, TaskConfig(level=args.level))
+    with step_bar("grasp choice") as progress:
+        record = select_grasps(task, progress_fn=progress)
+    chosen = record["choice"]
+    print(f"grasp choice: {len(chosen)} of {len(record['per_cell'])} cells replace the "
+          f"planner's pick ({', '.join(f'{k}: {v}' for k, v in chosen.items()) or 'none'}); "
+          f"script M {record['auc_planner']:.1f} -> {record['auc_chosen']:.1f} at seed "
+          f"{record['seed']}", file=sys.stderr)
+    return record
 
 
 def _gate(result, goals: int | None) -> None:

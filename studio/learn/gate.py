@@ -80,7 +80,7 @@ def select_gate(task: Any, policy_path: str | Path, *, goals: int = GATE_GOALS,
         raise SimError(f"policy {str(policy_path)!r} is not a residual policy (a ppo "
                        f"checkpoint with a base); only a residual has a correction to gate")
     policy.residual.gate = None  # validate the correction everywhere
-    base = base_policy(policy.base, task)
+    base = base_policy(policy.base, task, policy.grasp_choice)  # its own script's grasps
     results = {}
     for i, (label, pol) in enumerate((("residual", policy), ("base", base))):
         def fn(p: Progress, i: int = i) -> None:

@@ -79,10 +79,12 @@ def focus_rows(per_instance: dict[str, float], envs_per_instance: int) -> list[i
 
 def _make_env(design: HandDesign, envs_per_instance: int, seed: int, base: str = "none",
               task_config: Any = None, residual_scale: dict[str, float] | None = None,
-              rows_per_instance: list[int] | None = None, task: Any = None):
+              rows_per_instance: list[int] | None = None, task: Any = None,
+              grasp_choice: dict[str, Any] | None = None):
     """The task and the env PPO trains on: a TaskEnv, wrapped as a ResidualEnv for a base.
     `rows_per_instance` (one count per instance) replaces `envs_per_instance` rows each;
-    `task`, if given, is `design`'s task at `task_config` already built (not built again)."""
+    `task`, if given, is `design`'s task at `task_config` already built (not built again);
+    `grasp_choice` (a `studio.learn.grasp_choice` record) sets the base script's grasps."""
     from studio.policies.place import task_for
     from studio.policies.residual import ResidualEnv, base_policy, scale_vector
     from studio.task.env import TaskEnv
@@ -102,7 +104,7 @@ def _make_env(design: HandDesign, envs_per_instance: int, seed: int, base: str =
     force = np.linspace(0.0, TRAIN_FORCE_MAX, rows)[np.random.default_rng(seed).permutation(rows)]
     env: Any = TaskEnv(task, instance, force, seed=seed)
     if base != "none":
-        env = ResidualEnv(env, base_policy(base, task),
+        env = ResidualEnv(env, base_policy(base, task, grasp_choice),
                           scale_vector(task.layout, residual_scale))
     return task, env
 
@@ -205,7 +207,9 @@ def _save(state: TrainState, folder: Path, out: Path, meta: dict[str, Any]) -> N
                               "budget": meta["budget"], "seed": meta["seed"],
                               "init": meta.get("init"),
                               "metric_version": meta.get("metric_version")},
-                    base=meta.get("base", "none"), residual_scale=meta.get("residual_scale"))
+                    base=meta.get("base", "none"), residual_scale=meta.get("residual_scale"),
+                    **({"grasp_choice": meta["grasp_choice"]} if meta.get("grasp_choice")
+                       else {}))
 
 
 def write_curve(curve: list[dict[str, float]], folder: Path) -> None:
@@ -258,7 +262,8 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
                  should_stop: Callable[[], bool] | None = None,
                  ppo: PPOConfig | None = None, base: str = DEFAULT_BASE,
                  level: str = "grasp", residual_scale: dict[str, float] | None = None,
-                 focus: bool = False) -> TrainResult:
+                 focus: bool = False, grasp_choice: dict[str, Any] | None = None
+                 ) -> TrainResult:
     """Train (or fine-tune from `init`, a policy file) an expert for `design`.
 
     `base` is the controller the policy is a residual of (`studio.policies.residual`): `scripted`
@@ -267,7 +272,9 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
     `residual_scale` overrides `RESIDUAL_SCALE` for a new residual (ablations); a fine-tuning
     keeps its init's. `focus` (a residual only) gives the instances its script fails on more
     of the env rows (`focus_rows`, on a pre-evaluation of the script at FOCUS_SEED); the total
-    is the budget's, so a step costs what it did.
+    is the budget's, so a step costs what it did. `grasp_choice` (a new residual only; a
+    `studio.learn.grasp_choice.select_grasps` record) sets the grasps of the script the
+    residual trains on; a fine-tuning keeps its init's.
     """
     from studio.policies.residual import RESIDUAL_SCALE, check_base
     from studio.task.definition import TaskConfig
@@ -281,12 +288,23 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
 
         init_doc = load_checkpoint(init)[1]
         base = checkpoint_base(init_doc)
-        # A fine-tuning keeps the residual scale its network was trained with.
+        # A fine-tuning keeps the residual scale its network was trained with, and its grasps.
         scale = dict(init_doc.get("residual_scale") or scale)
+        if grasp_choice is not None:
+            raise SimError("a fine-tuning keeps the grasp choice of the policy it starts from; "
+                           "choose grasps for a new residual only (no --init)")
+        grasp_choice = init_doc.get("grasp_choice")
     out = Path(out)
     folder = _folder(out)
     b = BUDGETS[budget]
     rows, focus_doc, pre_task = None, None, None
+    if grasp_choice is not None:
+        if base == "none":
+            raise SimError("a grasp choice picks a script's grasps; a policy with base 'none' "
+                           "has no script")
+        from studio.policies.residual import chosen_grasps
+
+        chosen_grasps(grasp_choice)  # its shape, before anything trains
     if focus:
         if base == "none":
             raise SimError("focus allocates rows by a script's failures; a policy with base "
@@ -296,7 +314,7 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
         from studio.task.metric import evaluate
 
         pre_task = task_for(design, TaskConfig(level=level))
-        pre = evaluate(pre_task, base_policy(base, pre_task), goals=FOCUS_GOALS,
+        pre = evaluate(pre_task, base_policy(base, pre_task, grasp_choice), goals=FOCUS_GOALS,
                        seed=FOCUS_SEED)
         rows = focus_rows(pre.per_instance, b.envs_per_instance)
         focus_doc = {"seed": FOCUS_SEED, "goals": FOCUS_GOALS, "floor": FOCUS_FLOOR,
@@ -304,7 +322,7 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
                                            for k, v in pre.per_instance.items()},
                      "rows_per_instance": dict(zip(pre.per_instance, rows))}
     task, env = _make_env(design, b.envs_per_instance, seed, base, TaskConfig(level=level),
-                          scale, rows, task=pre_task)
+                          scale, rows, task=pre_task, grasp_choice=grasp_choice)
     n_rows = sum(rows) if rows is not None else b.envs_per_instance * len(task.scene.names)
     config = replace(ppo or default_ppo(base, task.layout, b.total_steps, n_rows,
                                         fine_tune=init is not None),
@@ -314,7 +332,7 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
             "envs_per_instance": b.envs_per_instance, "checkpoint_every": b.checkpoint_every,
             "eval_every": b.eval_every, "eval_goals": b.eval_goals,
             "base": base, "residual_scale": scale if base != "none" else None,
-            "level": task.config.level, "focus": focus_doc}
+            "level": task.config.level, "focus": focus_doc, "grasp_choice": grasp_choice}
     meta["layout"] = task.layout.to_json()
     meta["metric_version"] = task.config.metric_version
     init_model = None
@@ -378,7 +396,8 @@ def resume(folder: str | Path, *, progress_fn: ProgressFn | None = None,
 
     task, env = _make_env(design, b.envs_per_instance, meta["seed"], meta.get("base", "none"),
                           TaskConfig(level=meta.get("level", "grasp")),
-                          meta.get("residual_scale"), _focus_counts(meta, cfg_path))
+                          meta.get("residual_scale"), _focus_counts(meta, cfg_path),
+                          grasp_choice=meta.get("grasp_choice"))
     state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
     try:
         state.model.load_state_dict(doc["model"])
@@ -423,7 +442,8 @@ def evaluate_point(task: Any, model: Any, meta: dict[str, Any], steps: int,
     from studio.policies.checkpoint import PPOPolicy
     from studio.task.metric import evaluate, paired_difference
 
-    doc = {"base": meta.get("base", "none"), "residual_scale": meta.get("residual_scale")}
+    doc = {"base": meta.get("base", "none"), "residual_scale": meta.get("residual_scale"),
+           "grasp_choice": meta.get("grasp_choice")}
     ev = evaluate(task, PPOPolicy(task.layout, model, doc, task), goals=goals, seed=EVAL_SEED)
     row = {"global_step": float(steps), "eval/auc": float(ev.auc),
            "eval/auc_se": float(ev.auc_se), "eval/success_at_zero": float(ev.success_at_zero)}
@@ -436,7 +456,9 @@ def evaluate_point(task: Any, model: Any, meta: dict[str, Any], steps: int,
 
 def script_point(task: Any, meta: dict[str, Any], goals: int) -> Any:
     """The base controller's Evaluation on the learning curve's episodes (None without a
-    base), so each curve point of a residual is paired with its script."""
+    base), so each curve point of a residual is paired with its script: the planner's, even
+    when the training has a grasp choice, so a curve shows what the policy (choice included)
+    adds over the script it is reported against."""
     from studio.policies.residual import base_policy
     from studio.task.metric import evaluate
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -42,7 +43,7 @@ class ScriptedPolicy:
     of the two joint targets.
     """
 
-    def __init__(self, task: Task) -> None:
+    def __init__(self, task: Task, chosen: Mapping[str, str] | None = None) -> None:
         from studio.model.objects import INSTANCES
         from studio.policies.scripted import ScriptedGrasp
 
@@ -52,8 +53,9 @@ class ScriptedPolicy:
             raise SimError("the scripted controller needs the benchmark's one-hot object order")
         self.task, lay, cfg = task, task.layout, task.config
         # Its natural TIMELINE, targets held after; at level poses the goal-pose planner.
+        # `chosen`: grasps chosen from episodes (`studio.learn.grasp_choice`) over the planner's.
         self.script = ScriptedGrasp(task.design, level="poses" if cfg.level == "poses"
-                                    else "grasp")
+                                    else "grasp", chosen=chosen)
         self._pose_quat = None
         self._place = None
         if cfg.level == "place":

@@ -141,11 +141,16 @@ class PPOPolicy:
         if self.base != "none":
             if task is None:
                 raise SimError(f"policy base {self.base!r} needs the task it runs on")
-            self.residual = ResidualPolicy(base_policy(self.base, task), model,
+            self.residual = ResidualPolicy(base_policy(self.base, task,
+                                                       doc.get("grasp_choice")), model,
                                            scale_vector(layout, doc.get("residual_scale")),
                                            gate_mask(layout, doc.get("gate")),
                                            layout.obs_slice("object_id"))
         self.gate: dict[str, Any] | None = doc.get("gate") if self.residual else None
+        self.grasp_choice: dict[str, Any] | None = (doc.get("grasp_choice") if self.residual
+                                                    else None)
+        """The grasp-choice record its base runs with (`studio.learn.grasp_choice`), None
+        when the base is the planner's script."""
         """The gate record of a residual policy (`studio.learn.gate`), None if ungated."""
 
     def act(self, obs: np.ndarray) -> np.ndarray:

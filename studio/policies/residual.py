@@ -27,8 +27,8 @@ if TYPE_CHECKING:
     from studio.task.env import StepResult, Task, TaskEnv
 
 __all__ = ["BASES", "DEFAULT_BASE", "RESIDUAL_ACTOR_GAIN", "RESIDUAL_INIT_STD", "RESIDUAL_SCALE",
-           "ResidualEnv", "ResidualPolicy", "base_policy", "check_base", "init_act_unit",
-           "scale_vector"]
+           "ResidualEnv", "ResidualPolicy", "base_policy", "check_base", "chosen_grasps",
+           "init_act_unit", "scale_vector"]
 
 BASES: tuple[str, ...] = ("none", "scripted")
 """Base controllers a policy can be a residual of; `none`: the network acts alone."""
@@ -64,11 +64,26 @@ def check_base(base: str) -> str:
     return base
 
 
-def base_policy(base: str, task: Task) -> Any:
-    """The base controller `base` on `task`, or None for `none`."""
+def base_policy(base: str, task: Task, grasp_choice: dict[str, Any] | None = None) -> Any:
+    """The base controller `base` on `task`, or None for `none`; `grasp_choice`, a record of
+    `studio.learn.grasp_choice` (its `choice`), overrides the script's grasps."""
     from studio.policies.builtin import ScriptedPolicy
 
-    return ScriptedPolicy(task) if check_base(base) == "scripted" else None
+    if check_base(base) != "scripted":
+        return None
+    return ScriptedPolicy(task, chosen=chosen_grasps(grasp_choice))
+
+
+def chosen_grasps(grasp_choice: Any) -> dict[str, str] | None:
+    """The {cell: candidate label} of a grasp-choice record (None for none); SimError for a
+    record of another shape."""
+    if grasp_choice is None:
+        return None
+    choice = grasp_choice.get("choice") if isinstance(grasp_choice, dict) else None
+    if not isinstance(choice, dict) or not all(isinstance(k, str) and isinstance(v, str)
+                                               for k, v in choice.items()):
+        raise SimError("a grasp choice record maps cells to candidate labels under 'choice'")
+    return dict(choice) or None
 
 
 def scale_vector(layout: Any, scale: dict[str, float] | None = None) -> np.ndarray:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -384,20 +384,48 @@ def pose_grasps(instance: ObjectInstance, trials: Sequence[TrialResult]) -> tupl
     return tuple(out)
 
 
+def candidate_index(candidates: Sequence[GraspPose], label: str, cell: str) -> int:
+    """Position of the candidate labelled `label` among `candidates` (of cell `cell`: an
+    instance, or instance/pose); SimError naming the labels allowed."""
+    from studio.errors import SimError
+
+    labels = [c.label for c in candidates]
+    if label not in labels:
+        raise SimError(f"grasp choice {cell}: {label!r} is not one of its candidate grasps; "
+                       f"allowed: {', '.join(labels)}")
+    return labels.index(label)
+
+
 class ScriptedGrasp:
     """The scripted controller of one design, for all 18 instances.
 
     Its table holds every kept grasp (`choose_grasps`); row `default[k]` is instance k's
     best. `poses` (one per instance, no trials) replaces the planner, e.g. to run a
-    single candidate.
+    single candidate. `chosen` overrides the planner's pick by candidate label: {instance:
+    label} at level grasp (that grasp alone), {"instance/pose": label} at level poses (the
+    grasp of that goal pose); `studio.learn.grasp_choice` chooses it from episodes.
     """
 
     def __init__(self, design: HandDesign | None, timeline: Timeline = TIMELINE,
                  poses: Sequence[GraspPose] | None = None, nthread: int = 1,
-                 level: str = "grasp") -> None:
+                 level: str = "grasp", chosen: Mapping[str, str] | None = None) -> None:
         self.design = design
         self.timeline = timeline
         self.level = level
+        if chosen:
+            from studio.errors import SimError
+            from studio.task.poses import POSES
+
+            cells = ({f"{i.key}/{p}" for i in INSTANCES for p in POSES} if level == "poses"
+                     else {i.key for i in INSTANCES})
+            bad = sorted(set(chosen) - cells)
+            if poses is not None or level not in ("grasp", "poses"):
+                raise SimError(f"a grasp choice needs the planner (level grasp or poses, no "
+                               f"fixed poses); got level {level!r}")
+            if bad:
+                form = "instance/pose" if level == "poses" else "instance"
+                raise SimError(f"grasp choice names {bad[0]!r}; at level {level!r} it maps "
+                               f"{form} names (e.g. {sorted(cells)[0]!r}) to candidate labels")
         rows: list[GraspPose] = []
         holds: list[tuple[float, float, float]] = []
         self.choices: tuple[GraspChoice, ...] = ()
@@ -412,10 +440,16 @@ class ScriptedGrasp:
         elif level == "poses":
             if design is None:
                 raise ValueError("a ScriptedGrasp needs a design or poses")
+            from studio.task.poses import POSES
+
             self.choices = choose_grasps(design, timeline, nthread=nthread, candidates="poses")
             for inst, choice in zip(INSTANCES, self.choices, strict=True):
                 cands = pose_candidates(design, inst)
-                picks = pose_grasps(inst, choice.trials)
+                picks = list(pose_grasps(inst, choice.trials))
+                for p, pose in enumerate(POSES):
+                    label = (chosen or {}).get(f"{inst.key}/{pose}")
+                    if label is not None:
+                        picks[p] = candidate_index(cands, label, f"{inst.key}/{pose}")
                 used = list(dict.fromkeys(picks))
                 first = len(rows)
                 self.rows_of.append(list(range(first, first + len(used))))
@@ -430,7 +464,10 @@ class ScriptedGrasp:
             for inst, choice in zip(INSTANCES, self.choices, strict=True):
                 cands = candidate_grasps(design, inst)
                 self.rows_of.append([])
-                for c in choice.kept:
+                label = (chosen or {}).get(inst.key)
+                kept = choice.kept if label is None else \
+                    (candidate_index(cands, label, inst.key),)
+                for c in kept:
                     self.rows_of[-1].append(len(rows))
                     rows.append(cands[c])
                     holds.append(choice.trials[c].hold)

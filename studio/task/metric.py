@@ -32,8 +32,8 @@ from studio.task.instances import InstanceSpec
 from studio.task.protocol import Policy, layout_of
 from studio.task.spaces import check_layout
 
-__all__ = ["DEFAULT_GOALS", "Evaluation", "evaluate", "goal_scores", "instance_goal_scores",
-           "paired_difference", "pose_scores", "score"]
+__all__ = ["DEFAULT_GOALS", "Evaluation", "episode_key", "evaluate", "goal_scores",
+           "instance_goal_scores", "paired_difference", "pose_scores", "score"]
 
 DEFAULT_GOALS = 32
 """Episodes per instance and force level by default (the paper: 256): 18 x 11 x 32 = 6,336
@@ -162,7 +162,7 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
     # One row per (instance, force, goal); key = (one-hot index, goal) is shared across forces.
     ii, ff, gg = np.meshgrid(inst, np.arange(grid.size), np.arange(goals), indexing="ij")
     ii, ff, gg = ii.ravel(), ff.ravel(), gg.ravel()
-    keys = task.onehot_index[ii] * 1_000_003 + gg
+    keys = episode_key(task.onehot_index[ii], gg)
     success = np.zeros(ii.size, dtype=bool)
     diverged = 0
     steps = task.config.episode_steps
@@ -201,6 +201,12 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
                       force_onset_s=float(task.config.force_onset_s),
                       ablate=tuple(task.config.ablate), per_pose=per_pose,
                       per_instance_goal=per_instance_goal)
+
+
+def episode_key(onehot: Any, goal: Any) -> Any:
+    """The episode key of an evaluation's row: one-hot instance index and goal index (shared
+    by every force level, so the forces of a goal play the same start, goal and pose)."""
+    return onehot * 1_000_003 + goal
 
 
 def pose_scores(forces: Sequence[float] | np.ndarray, instance: np.ndarray,
