@@ -97,7 +97,7 @@ def create_run(run_dir: str | Path, config: SearchConfig) -> RunStore:
     from studio.policies.checkpoint import load_checkpoint
 
     folder = Path(run_dir)
-    seeds = []
+    seeds: list[tuple[int, HandDesign, Path | None]] = []
     for k, entry in enumerate(config.initial_pool):
         try:
             design = resolve_design(entry.design)
