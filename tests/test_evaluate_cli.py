@@ -171,7 +171,7 @@ def test_a_preset_is_scored_with_its_shipped_expert(capsys: pytest.CaptureFixtur
 
 @pytest.mark.slow
 @pytest.mark.parametrize("design, on, off", [
-    ("v5", ("cross3d", "0.75"), ("board", "1")),  # measured: +46.9 +- 12.3
+    ("v5", ("pen", "0.75"), ("board", "1")),  # measured: +20.3 +- 5.7
     ("v6", ("pen", "0.75"), ("barbell", "1")),  # measured: +31.3 +- 5.8
     ("v7", ("pen", "0.75"), ("pen", "1")),  # measured: +20.3 +- 6.5
 ])
