@@ -3,8 +3,7 @@
 The scripted planner (`studio.policies.scripted`) picks an instance's grasp from one trial per
 candidate: the object at the origin, hand yaw 0, no goal. The benchmark's episodes differ
 (the object anywhere in its start region, at any yaw, under a force), and on some instances
-a candidate the planner ranked lower holds where its pick does not: v3's ring_1.25 scores
-0 % with the planner's pick and 12.5 % with a wrap (16 validation goals).
+a candidate the planner ranked lower holds where its pick does not.
 
 `select_grasps` learns the choice from experience, as a bandit over the planner's candidates:
 
@@ -120,22 +119,20 @@ def select_grasps(task: Any, *, goals: int = CHOICE_GOALS, seed: int = CHOICE_SE
     here = set(task.scene.names)
     labels = {i.key: [c.label for c in make(task.design, i)] for i in INSTANCES if i.key in here}
     width = max(len(v) for v in labels.values())
-    runs: list[tuple[str | None, dict[str, str]]] = [(None, {})]
-    for c in range(width):
-        names = {k: v[c] for k, v in labels.items() if c < len(v)}
-        runs.append((str(c), names))
-    planner: dict[str, list[float]] = {}
-    cands: dict[str, dict[str, list[float]]] = {}
-    auc_planner = float("nan")
-    for r, (tag, names) in enumerate(runs):
-        def fn(p: Progress, r: int = r) -> None:
+    # Run 0 is the planner's script; run c + 1 plays candidate c wherever it exists.
+    runs = [{k: v[c] for k, v in labels.items() if c < len(v)} for c in range(width)]
+
+    def fn(r: int) -> ProgressFn:
+        def report(p: Progress) -> None:
             if progress_fn is not None:
-                progress_fn(Progress(r * p.total + p.done, len(runs) * p.total, p.unit))
-        if tag is None:
-            ev = evaluate(task, ScriptedPolicy(task), goals=goals, seed=seed, forces=forces,
-                          progress_fn=fn)
-            planner, auc_planner = _cells(task, ev), float(ev.auc)
-            continue
+                progress_fn(Progress(r * p.total + p.done, (len(runs) + 1) * p.total, p.unit))
+        return report
+
+    ev = evaluate(task, ScriptedPolicy(task), goals=goals, seed=seed, forces=forces,
+                  progress_fn=fn(0))
+    planner, auc_planner = _cells(task, ev), float(ev.auc)
+    cands: dict[str, dict[str, list[float]]] = {}
+    for r, names in enumerate(runs, start=1):
         if level == "poses":
             from studio.task.poses import POSES
 
@@ -143,7 +140,7 @@ def select_grasps(task: Any, *, goals: int = CHOICE_GOALS, seed: int = CHOICE_SE
         else:
             chosen = dict(names)
         ev = evaluate(task, ScriptedPolicy(task, chosen=chosen), goals=goals, seed=seed,
-                      forces=forces, instances=list(names), progress_fn=fn)
+                      forces=forces, instances=list(names), progress_fn=fn(r))
         for cell, values in _cells(task, ev).items():
             cands.setdefault(cell, {})[names[cell.split("/")[0]]] = values
     choice, per_cell = choose_cells(planner, cands, margin_se)

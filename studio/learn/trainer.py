@@ -355,14 +355,18 @@ def untrained_residual(design: HandDesign, out: str | Path, level: str = "grasp"
     design with no current expert: its chains fine-tune from the script, not from a policy
     scored under an older metric. Atomic; its training record has 0 steps."""
     from studio.policies.checkpoint import save_ppo_policy
+    from studio.policies.networks import ActorCritic
     from studio.policies.place import task_for
     from studio.policies.residual import RESIDUAL_SCALE
     from studio.task.definition import TaskConfig
 
     task = task_for(design, TaskConfig(level=level))
-    config = replace(default_ppo(DEFAULT_BASE, task.layout), seed=seed)
-    state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
-    return save_ppo_policy(out, state.model, task.layout.to_json(), design=design.to_json(),
+    c = default_ppo(DEFAULT_BASE, task.layout)
+    with torch.random.fork_rng():  # its critic's start is the seed's; the caller's RNG stays
+        torch.manual_seed(seed)
+        model = ActorCritic(task.layout.obs_dim, task.layout.act_dim, c.hidden,
+                            c.init_log_std, c.actor_gain, c.act_unit)
+    return save_ppo_policy(out, model, task.layout.to_json(), design=design.to_json(),
                            training={"steps": 0, "wall_s": 0.0, "budget": None, "seed": seed,
                                      "init": None, "untrained": True,
                                      "metric_version": task.config.metric_version},
