@@ -33,3 +33,26 @@ def design_doc(**params: object) -> str:
 @pytest.fixture
 def cli():
     return run_cli
+
+
+@pytest.fixture
+def stale_v3(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """The shipped experts with v3's made stale: a folder holding the other experts as they
+    ship and a copy of v3's without the metric version of its training (a policy trained
+    before versions were recorded reads as grasp-v1), in place of `POLICY_DIR`. Returns the
+    stale file."""
+    import torch
+
+    from studio.policies import experts
+
+    folder = tmp_path / "experts"
+    folder.mkdir()
+    for entry in experts.POLICY_DIR.iterdir():
+        if not entry.name.startswith("v3."):
+            (folder / entry.name).symlink_to(entry)
+    doc = torch.load(experts.POLICY_DIR / "v3.pt", map_location="cpu", weights_only=True)
+    doc["training"] = {k: v for k, v in doc["training"].items() if k != "metric_version"}
+    stale = folder / "v3.pt"
+    torch.save(doc, stale)
+    monkeypatch.setattr(experts, "POLICY_DIR", folder)
+    return stale

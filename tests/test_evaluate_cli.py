@@ -144,22 +144,17 @@ def test_parse_forces() -> None:
 def test_a_preset_is_scored_with_its_shipped_expert(capsys: pytest.CaptureFixture[str],
                                                     tmp_path: Path, monkeypatch) -> None:
     """`studio evaluate --design v5` picks the shipped expert of the preset and level when it
-    was trained under the current metric; a stale one (v3's, trained under grasp-v1) is not
-    passed off as the expert: the script is scored and stderr says why; a design file gets
-    the script."""
+    was trained under the current metric; a design file gets the script."""
     from studio.policies import experts
     from studio.policies.experts import POLICY_DIR
 
     common = ["--object", "board", "--scale", "1", "--goals", "1", "--forces", "2", "--json",
               "--no-progress"]
-    assert experts.is_current(POLICY_DIR / "v5.pt")
+    assert experts.is_current(POLICY_DIR / "v5.pt") and experts.is_current(POLICY_DIR / "v3.pt")
     assert main(["evaluate", "--design", "v5", *common]) == 0
     assert json.loads(capsys.readouterr().out)["policy"] == str(POLICY_DIR / "v5.pt")
-    assert experts.expert_metric_version(POLICY_DIR / "v3.pt").startswith("grasp-v1")
     assert main(["evaluate", "--design", "v3", *common]) == 0
-    out = capsys.readouterr()
-    assert json.loads(out.out)["policy"] == "scripted"
-    assert "trained under grasp-v1" in out.err
+    assert json.loads(capsys.readouterr().out)["policy"] == str(POLICY_DIR / "v3.pt")
     monkeypatch.setattr(experts, "is_current", lambda path, level="grasp": True)
     assert main(["evaluate", "--design", "v5", "--level", "reorient", *common]) == 0
     assert json.loads(capsys.readouterr().out)["policy"] == str(POLICY_DIR / "reorient" / "v5.pt")
@@ -169,8 +164,22 @@ def test_a_preset_is_scored_with_its_shipped_expert(capsys: pytest.CaptureFixtur
     assert json.loads(capsys.readouterr().out)["policy"] == "scripted"
 
 
+def test_a_stale_expert_is_not_passed_off_as_the_preset_s(
+        capsys: pytest.CaptureFixture[str], stale_v3: Path) -> None:
+    """A shipped expert trained under an older metric (grasp-v1, a stale copy of v3's) is not
+    scored as the preset's expert: the script is, and stderr says why."""
+    from studio.policies import experts
+
+    assert experts.expert_metric_version(stale_v3) is None  # read as grasp-v1
+    assert main(["evaluate", "--design", "v3", "--object", "board", "--scale", "1", "--goals",
+                 "1", "--forces", "2", "--json", "--no-progress"]) == 0
+    out = capsys.readouterr()
+    assert json.loads(out.out)["policy"] == "scripted"
+    assert "trained under grasp-v1" in out.err
+
 @pytest.mark.slow
 @pytest.mark.parametrize("design, on, off", [
+    ("v3", ("ring", "1.25"), ("board", "1")),  # measured: +68.8 +- 12.0
     ("v5", ("pen", "0.75"), ("board", "1")),  # measured: +20.3 +- 5.7
     ("v6", ("pen", "0.75"), ("barbell", "1")),  # measured: +31.3 +- 5.8
     ("v7", ("pen", "0.75"), ("pen", "1")),  # measured: +20.3 +- 6.5
@@ -249,13 +258,14 @@ def test_against_prints_the_paired_difference_to_another_policy(
     assert rc == 2 and "nothing.pt" in err and "Traceback" not in err
 
 
-def test_the_nearest_seed_expert_can_leave_out_a_stale_one() -> None:
-    """A design at v3 is nearest to v3; v3's shipped expert was trained under grasp-v1, so
-    where a current policy is needed (a search started from the editor) the next nearest
-    current expert is taken."""
+def test_the_nearest_seed_expert_can_leave_out_a_stale_one(stale_v3: Path) -> None:
+    """A design at v3 is nearest to v3; with v3's expert trained under grasp-v1 (a stale
+    copy), where a current policy is needed (a search started from the editor) the next
+    nearest current expert is taken."""
     from studio.policies.experts import is_current, nearest_seed_policy, shipped
 
     experts = shipped()
+    assert experts["v3"] == stale_v3
     assert not is_current(experts["v3"])
     assert nearest_seed_policy(PRESETS["v3"]) == experts["v3"]
     near = nearest_seed_policy(PRESETS["v3"], current_only=True)

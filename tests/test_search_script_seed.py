@@ -33,16 +33,18 @@ def test_an_untrained_residual_plays_its_script_exactly(tmp_path):
             obs = env.step(a).obs
 
 
-def test_a_stale_shipped_expert_seeds_the_run_with_its_script(tmp_path):
-    assert not is_current(POLICY_DIR / "v3.pt") and is_current(POLICY_DIR / "v5.pt")
+def test_a_stale_shipped_expert_seeds_the_run_with_its_script(tmp_path, stale_v3):
+    shipped_v5 = stale_v3.parent / "v5.pt"
+    assert not is_current(stale_v3) and is_current(shipped_v5)
+    assert is_current(POLICY_DIR / "v3.pt")  # the v3 expert that ships is current
     assert entry_policy(PoolEntry("v3")) is None
-    assert entry_policy(PoolEntry("v5")) == POLICY_DIR / "v5.pt"
+    assert entry_policy(PoolEntry("v5")) == shipped_v5
     config = SearchConfig.for_budget("tiny", initial_pool=(PoolEntry("v3"), PoolEntry("v5")))
     with create_run(tmp_path / "run", config) as store:
         seeds = store.designs().sort_values("key")
         events = " | ".join(store.events().message)
     v3, v5 = (tmp_path / "run" / p for p in seeds.policy)
-    assert sha256_file(v5) == sha256_file(POLICY_DIR / "v5.pt")  # a current expert: copied
+    assert sha256_file(v5) == sha256_file(shipped_v5)  # a current expert: copied
     assert load_checkpoint(v3)[1]["training"]["untrained"] is True
     assert is_current(v3)
     assert "seed v3 from its script" in events
