@@ -155,3 +155,34 @@ def test_studio_gate_prints_its_record_and_evaluate_warns_at_the_gate_seed(tmp_p
     r = cli("gate", "--design", "v5", "--policy", str(tmp_path / "missing.pt"))
     assert r.returncode == 2 and r.stderr.count("\n") == 1
     assert "does not exist" in r.stderr
+
+
+def test_at_level_poses_the_gate_decides_per_cell(tmp_path):
+    """At level poses the unit is an instance and a goal pose: a correction that wins on one
+    pose of an instance and loses on another is kept where it wins, which a gate per instance
+    would refuse; the record lists cells and the policy reads them."""
+    from studio.learn.gate import decide, gate_policy, select_gate
+    from studio.policies.checkpoint import load_policy
+    from studio.task.definition import TaskConfig
+    from studio.task.env import Task
+    from studio.task.metric import cell_goal_scores, episode_key
+    from studio.task.poses import episode_pose
+
+    task = Task.for_design(PRESETS["v5"], TaskConfig(level="poses"), objects=["pen", "ring"],
+                           scales=[1.0])
+    onehot = int(task.onehot_index[task.scene.index("pen_1")])
+    pose = [episode_pose(int(episode_key(onehot, g)), 0) for g in range(16)]
+    base = {"pen_1": [50.0] * 16, "ring_1": [50.0] * 16}
+    # pen_1: +20 at vertical (3), -30 at tilt45 (1), the same elsewhere; ring_1 unchanged.
+    res = {"pen_1": [50.0 + {3: 20.0 + g % 2, 1: -30.0}.get(p, 0.0)
+                     for g, p in enumerate(pose)], "ring_1": [50.0] * 16}
+    assert decide(res, base)[0] == []  # per instance: the loss cancels the gain
+    on, _ = decide(cell_goal_scores(task, res), cell_goal_scores(task, base))
+    assert on == ["pen_1/vertical"]
+    path = _save(tmp_path, task, _bias_model(task, -1.0))
+    gate = select_gate(task, path, goals=4, seed=3, forces=[0.0, 1.0])
+    assert gate["on"] == [] and gate["goals"] == 4 and "per_instance" not in gate
+    assert set(gate["per_cell"]) == {f"{n}_1/{p}" for n in ("pen", "ring")
+                                     for p in ("horizontal", "tilt45", "cigarette", "vertical")}
+    gate_policy(path, {**gate, "on": ["pen_1/vertical"]})
+    assert load_policy(path, task).residual.gate.shape == (len(task.objects), 4)

@@ -11,7 +11,7 @@ from studio.task.spaces import LEVELS
 
 
 def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
-    from studio.learn.gate import GATE_GOALS, GATE_MARGIN_SE, GATE_SEED
+    from studio.learn.gate import GATE_CELL_GOALS, GATE_GOALS, GATE_MARGIN_SE, GATE_SEED
 
     p = sub.add_parser(
         "gate", help=help_text, description=help_text,
@@ -25,8 +25,10 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     p.add_argument("--out", default=None,
                    help="gated policy file to write (default: rewrite --policy in place)")
     p.add_argument("--level", default="grasp", choices=LEVELS, help="task level (default grasp)")
-    p.add_argument("--goals", type=int, default=GATE_GOALS,
-                   help=f"validation goals per instance and force level (default {GATE_GOALS})")
+    p.add_argument("--goals", type=int, default=None,
+                   help=f"validation goals per instance and force level (default {GATE_GOALS}; "
+                        f"{GATE_CELL_GOALS} at level poses, where the gate decides per "
+                        "instance and goal pose)")
     p.add_argument("--seed", type=int, default=GATE_SEED,
                    help=f"validation episode seed (default {GATE_SEED}; not a report's seed)")
     p.add_argument("--margin", type=float, default=GATE_MARGIN_SE,
@@ -60,11 +62,20 @@ def run(args: argparse.Namespace) -> int:
     print(f"design {design.name}, policy {policy} -> {written} ({gate['metric_version']})")
     print(f"validation: seed {gate['seed']}, {gate['goals']} goals; ungated M "
           f"{gate['auc_residual']:.2f} vs base {gate['auc_base']:.2f}")
-    print(f"{'instance':<15} {'residual':>9} {'base':>7} {'diff':>7} {'SE':>6}  gate")
-    for name, row in gate["per_instance"].items():
+    rows, unit = gate_rows(gate)
+    print(f"{unit:<24} {'residual':>9} {'base':>7} {'diff':>7} {'SE':>6}  gate")
+    for name, row in rows.items():
         mark = "on" if name in gate["on"] else "-"
-        print(f"{name:<15} {row['residual']:9.1f} {row['base']:7.1f} {row['diff']:+7.1f} "
+        print(f"{name:<24} {row['residual']:9.1f} {row['base']:7.1f} {row['diff']:+7.1f} "
               f"{row['diff_se']:6.1f}  {mark}")
-    print(f"correction on for {len(gate['on'])} of {len(gate['per_instance'])} instances"
+    print(f"correction on for {len(gate['on'])} of {len(rows)} {unit}s"
           f" (margin {gate['margin_se']:g} SE)")
     return 0
+
+
+def gate_rows(gate: dict) -> tuple[dict, str]:
+    """A gate record's table and what its rows are: (`per_cell`, "cell") at level poses,
+    else (`per_instance`, "instance")."""
+    if "per_cell" in gate:
+        return gate["per_cell"], "cell"
+    return gate["per_instance"], "instance"

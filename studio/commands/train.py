@@ -163,7 +163,10 @@ def _gate(result, goals: int | None) -> None:
         gate = select_gate(task, result.policy_path, progress_fn=progress,
                            **({} if goals is None else {"goals": goals}))
     gate_policy(result.policy_path, gate)
-    print(f"gated: correction on for {len(gate['on'])} of {len(gate['per_instance'])} "
-          f"instances ({', '.join(gate['on']) or 'none'}); ungated M {gate['auc_residual']:.1f} "
+    from studio.commands.gate import gate_rows
+
+    rows, unit = gate_rows(gate)
+    print(f"gated: correction on for {len(gate['on'])} of {len(rows)} "
+          f"{unit}s ({', '.join(gate['on']) or 'none'}); ungated M {gate['auc_residual']:.1f} "
           f"vs base {gate['auc_base']:.1f} at seed {gate['seed']} (`studio gate` prints the "
           f"table)", file=sys.stderr)

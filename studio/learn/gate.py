@@ -11,6 +11,11 @@ each gain and refuses each loss, instance by instance, on episodes of their own:
 - the correction acts on an instance only if mean(d) > `GATE_MARGIN_SE` x its paired SE
   (and > 0); elsewhere the policy is its base.
 
+At level `poses` the unit is a cell, an instance and a goal pose: the pose is observed too
+(`goal_quat`; poses whose goal orientation is the same, cross3d's three axis-aligned ones and
+the sphere's four, are one cell), and a correction may help an instance in one pose and hurt
+it in another.
+
 The instance is observed (`object_id` is one-hot per instance), so a gated policy is a
 policy of its observation like any other. Its score must be measured at another seed: the
 gate chose on `GATE_SEED`'s episodes, so a score there is biased upward. This is safe policy
@@ -28,13 +33,17 @@ import numpy as np
 from studio.errors import SimError
 from studio.progress import ProgressFn
 
-__all__ = ["GATE_GOALS", "GATE_MARGIN_SE", "GATE_SEED", "decide", "gate_policy", "select_gate"]
+__all__ = ["GATE_CELL_GOALS", "GATE_GOALS", "GATE_MARGIN_SE", "GATE_SEED", "decide", "gate_policy",
+           "select_gate"]
 
 GATE_SEED = 1009
 """Episode seed of the gate's validation episodes (never a report's seed)."""
 GATE_GOALS = 16
 """Goal indices per instance and force level of the gate's validation (18 x 11 x 16 = 3,168
 episodes per policy)."""
+GATE_CELL_GOALS = 32
+"""Goal indices of the gate's validation at level `poses`, where it decides per cell: 8 per
+instance and pose (18 x 11 x 32 = 6,336 episodes per policy)."""
 GATE_MARGIN_SE = 2.0
 """An instance's correction is kept only if it beats the base by more than this many paired
 standard errors on the validation episodes."""
@@ -58,18 +67,25 @@ def decide(residual: dict[str, Any], base: dict[str, Any], margin_se: float = GA
     return on, rows
 
 
-def select_gate(task: Any, policy_path: str | Path, *, goals: int = GATE_GOALS,
+def select_gate(task: Any, policy_path: str | Path, *, goals: int | None = None,
                 seed: int = GATE_SEED, margin_se: float = GATE_MARGIN_SE,
                 forces: Any = None, progress_fn: ProgressFn | None = None) -> dict[str, Any]:
     """Validate a residual policy's correction per instance against its base (module
     docstring) and return the gate record: `on` (instance names), `seed`, `goals`,
     `margin_se`, `metric_version` and `per_instance` ({name: residual, base, diff, diff_se}
-    [%]). `forces`: the force grid (default the metric's)."""
+    [%]). At level `poses` (the four poses in turn) it decides per cell instead, an instance
+    and a goal pose its observation tells apart (`cell_goal_scores`): `on` names cells
+    (`pen_1/vertical`) and `per_cell` holds their rows; use a multiple of 4 goals (8 or more
+    give each cell a paired SE of its own). `forces`: the force grid (default the
+    metric's; `goals` defaults to GATE_GOALS, GATE_CELL_GOALS at level `poses`)."""
     from studio.policies.checkpoint import PPOPolicy, load_policy
     from studio.policies.residual import base_policy
     from studio.progress import Progress
-    from studio.task.metric import evaluate
+    from studio.task.metric import cell_goal_scores, evaluate
 
+    cells = task.config.level == "poses" and task.config.pose is None
+    if goals is None:
+        goals = GATE_CELL_GOALS if cells else GATE_GOALS
     if isinstance(goals, bool) or not isinstance(goals, int) or goals < 2:
         raise SimError(f"gate goals = {goals!r}; must be an integer >= 2 (a paired SE needs "
                        f"two goal indices)")
@@ -89,14 +105,24 @@ def select_gate(task: Any, policy_path: str | Path, *, goals: int = GATE_GOALS,
         results[label] = evaluate(task, pol, forces=forces, goals=goals, seed=seed,
                                   progress_fn=fn)
     res, bas = results["residual"], results["base"]
+    record = {"seed": int(seed), "goals": int(goals), "margin_se": float(margin_se),
+              "metric_version": res.metric_version, "base": policy.base,
+              "auc_residual": round(res.auc, 4), "auc_base": round(bas.auc, 4)}
+    if cells:
+        # Per cell (instance and observed goal pose): a correction that helps one pose of an
+        # instance and hurts another is kept where it helps.
+        cell_res = cell_goal_scores(task, res.per_instance_goal)
+        cell_bas = cell_goal_scores(task, bas.per_instance_goal)
+        on, rows = decide(cell_res, cell_bas, margin_se)
+        per_cell = {name: {"residual": round(float(np.mean(cell_res[name])), 4),
+                           "base": round(float(np.mean(cell_bas[name])), 4), **rows[name]}
+                    for name in cell_res}
+        return {"on": on, **record, "per_cell": per_cell}
     on, rows = decide(res.per_instance_goal, bas.per_instance_goal, margin_se)
     per_instance = {name: {"residual": round(res.per_instance[name], 4),
                            "base": round(bas.per_instance[name], 4), **rows[name]}
                     for name in res.per_instance}
-    return {"on": on, "seed": int(seed), "goals": int(goals), "margin_se": float(margin_se),
-            "metric_version": res.metric_version, "base": policy.base,
-            "auc_residual": round(res.auc, 4), "auc_base": round(bas.auc, 4),
-            "per_instance": per_instance}
+    return {"on": on, **record, "per_instance": per_instance}
 
 
 def gate_policy(policy_path: str | Path, gate: dict[str, Any],

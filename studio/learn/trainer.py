@@ -27,10 +27,10 @@ from studio.learn.ppo import PPOConfig, TrainState, new_state, train
 from studio.policies.residual import DEFAULT_BASE
 from studio.progress import Progress, ProgressFn
 
-__all__ = ["BUDGETS", "FOCUS_FLOOR", "FOCUS_GOALS", "FOCUS_SEED", "STATE_FORMAT", "Budget",
-           "ThresholdResult", "TrainResult", "default_ppo", "focus_rows", "load_state",
-           "measure_throughput", "read_train_config", "resume", "train_design",
-           "train_to_threshold", "untrained_residual"]
+__all__ = ["BUDGETS", "FOCUS_CELL_GOALS", "FOCUS_FLOOR", "FOCUS_GOALS", "FOCUS_SEED",
+           "STATE_FORMAT", "Budget", "ThresholdResult", "TrainResult", "cell_rows", "default_ppo",
+           "focus_rows", "load_state", "measure_throughput", "read_train_config", "resume",
+           "train_design", "train_to_threshold", "untrained_residual"]
 
 
 TRAIN_FORCE_MAX = 1.0
@@ -58,17 +58,22 @@ FOCUS_SEED = 2003
 gate uses it)."""
 FOCUS_GOALS = 2
 """Goals per instance and force level of that pre-evaluation (18 x 11 x 2 = 396 episodes)."""
+FOCUS_CELL_GOALS = 8
+"""Goals of that pre-evaluation at level `poses`, where rows go to cells (instance and goal
+pose): 2 per pose (18 x 11 x 8 = 1,584 episodes)."""
 FOCUS_FLOOR = 0.25
 """Row weight of an instance its script always solves; one it never solves weighs
 FOCUS_FLOOR + 1 (5x). Every instance keeps rows, so the policy still sees all of them."""
 
 
-def focus_rows(per_instance: dict[str, float], envs_per_instance: int) -> list[int]:
+def focus_rows(per_instance: dict[str, float], envs_per_instance: int,
+               total: int | None = None) -> list[int]:
     """Env rows per instance, in `per_instance`'s order, for a residual training that spends
     its samples where its script fails: weight FOCUS_FLOOR + (1 - M_i / 100) from the
-    script's M_i [%], the same total as `envs_per_instance` rows each, at least 1 each."""
+    script's M_i [%], the same total as `envs_per_instance` rows each (or `total`), at
+    least 1 each. At level `poses` the keys are cells (instance and goal pose)."""
     m = np.array([float(v) for v in per_instance.values()])
-    total = envs_per_instance * len(m)
+    total = envs_per_instance * len(m) if total is None else int(total)
     w = FOCUS_FLOOR + 1.0 - np.clip(m, 0.0, 100.0) / 100.0
     rows = np.maximum(1, np.floor(total * w / w.sum())).astype(int)
     order = np.argsort(-(total * w / w.sum() - rows))  # largest remainders first
@@ -77,14 +82,41 @@ def focus_rows(per_instance: dict[str, float], envs_per_instance: int) -> list[i
     return [int(r) for r in rows]
 
 
+def cell_rows(task: Any, rows_per_cell: dict[str, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Env rows of a training focused per cell (level `poses`): (scene instance index, goal
+    pose index) per row, from {`instance/pose`: rows} (`cell_goal_scores`' cells). A cell
+    that stands for several poses (cross3d's axis-aligned three, the sphere's four) cycles
+    its rows through them, so every pose keeps its goal position."""
+    from studio.task.poses import POSES, pose_classes
+
+    instance: list[int] = []
+    poses: list[int] = []
+    for cell, n in rows_per_cell.items():
+        name, _, pose = cell.partition("/")
+        if name not in task.scene.names or pose not in POSES or int(n) < 1:
+            raise SimError(f"focus cell {cell!r} with {n!r} rows: need INSTANCE/POSE of this "
+                           f"task ({', '.join(POSES)}) and at least 1 row")
+        k = task.scene.index(name)
+        classes = pose_classes(task.pose_quat[k])
+        members = [p for p in range(len(POSES)) if classes[p] == POSES.index(pose)]
+        if not members:
+            raise SimError(f"focus cell {cell!r}: {pose!r} is not a pose its goal tells apart")
+        instance += [k] * int(n)
+        poses += [members[j % len(members)] for j in range(int(n))]
+    return np.array(instance, dtype=int), np.array(poses, dtype=int)
+
+
 def _make_env(design: HandDesign, envs_per_instance: int, seed: int, base: str = "none",
               task_config: Any = None, residual_scale: dict[str, float] | None = None,
               rows_per_instance: list[int] | None = None, task: Any = None,
-              grasp_choice: dict[str, Any] | None = None):
+              grasp_choice: dict[str, Any] | None = None,
+              rows_per_cell: dict[str, int] | None = None):
     """The task and the env PPO trains on: a TaskEnv, wrapped as a ResidualEnv for a base.
     `rows_per_instance` (one count per instance) replaces `envs_per_instance` rows each;
-    `task`, if given, is `design`'s task at `task_config` already built (not built again);
-    `grasp_choice` (a `studio.learn.grasp_choice` record) sets the base script's grasps."""
+    `rows_per_cell` (level `poses`: {`instance/pose`: rows}, `cell_rows`) fixes each row's
+    goal pose as well; `task`, if given, is `design`'s task at `task_config` already built
+    (not built again); `grasp_choice` (a `studio.learn.grasp_choice` record) sets the base
+    script's grasps."""
     from studio.policies.place import task_for
     from studio.policies.residual import ResidualEnv, base_policy, scale_vector
     from studio.task.env import TaskEnv
@@ -92,7 +124,11 @@ def _make_env(design: HandDesign, envs_per_instance: int, seed: int, base: str =
     if task is None:
         task = task_for(design, task_config)
     n_inst = len(task.scene.names)
-    if rows_per_instance is None:
+    row_pose = None
+    if rows_per_cell is not None:
+        instance, row_pose = cell_rows(task, rows_per_cell)
+        rows = len(instance)
+    elif rows_per_instance is None:
         rows = n_inst * envs_per_instance
         instance = np.arange(rows) % n_inst
     else:
@@ -102,7 +138,7 @@ def _make_env(design: HandDesign, envs_per_instance: int, seed: int, base: str =
         instance = np.repeat(np.arange(n_inst), rows_per_instance)
         rows = len(instance)
     force = np.linspace(0.0, TRAIN_FORCE_MAX, rows)[np.random.default_rng(seed).permutation(rows)]
-    env: Any = TaskEnv(task, instance, force, seed=seed)
+    env: Any = TaskEnv(task, instance, force, seed=seed, poses=row_pose)
     if base != "none":
         env = ResidualEnv(env, base_policy(base, task, grasp_choice),
                           scale_vector(task.layout, residual_scale))
@@ -297,7 +333,9 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
     out = Path(out)
     folder = _folder(out)
     b = BUDGETS[budget]
-    rows, focus_doc, pre_task = None, None, None
+    rows, pre_task = None, None
+    focus_doc: dict[str, Any] | None = None
+    rows_per_cell: dict[str, int] | None = None
     if grasp_choice is not None:
         if base == "none":
             raise SimError("a grasp choice picks a script's grasps; a policy with base 'none' "
@@ -314,16 +352,36 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
         from studio.task.metric import evaluate
 
         pre_task = task_for(design, TaskConfig(level=level))
-        pre = evaluate(pre_task, base_policy(base, pre_task, grasp_choice), goals=FOCUS_GOALS,
+        cells = level == "poses"
+        goals = FOCUS_CELL_GOALS if cells else FOCUS_GOALS
+        pre = evaluate(pre_task, base_policy(base, pre_task, grasp_choice), goals=goals,
                        seed=FOCUS_SEED)
-        rows = focus_rows(pre.per_instance, b.envs_per_instance)
-        focus_doc = {"seed": FOCUS_SEED, "goals": FOCUS_GOALS, "floor": FOCUS_FLOOR,
-                     "base_per_instance": {k: round(float(v), 2)
-                                           for k, v in pre.per_instance.items()},
-                     "rows_per_instance": dict(zip(pre.per_instance, rows))}
+        focus_doc = {"seed": FOCUS_SEED, "goals": goals, "floor": FOCUS_FLOOR}
+        if cells:
+            # Per cell: an instance's poses have grasps of their own, so the rows go to the
+            # (instance, pose) cells the script fails, each row keeping its pose.
+            from studio.task.metric import cell_goal_scores
+
+            per_cell = {k: float(np.mean(v)) for k, v in
+                        cell_goal_scores(pre_task, pre.per_instance_goal).items()}
+            # The budget's rows, or one per cell where it has fewer (the tiny budget).
+            counts = focus_rows(per_cell, b.envs_per_instance,
+                                total=max(len(per_cell),
+                                          b.envs_per_instance * len(pre_task.scene.names)))
+            rows_per_cell = dict(zip(per_cell, counts))
+            focus_doc.update({"base_per_cell": {k: round(v, 2) for k, v in per_cell.items()},
+                              "rows_per_cell": rows_per_cell})
+        else:
+            rows = focus_rows(pre.per_instance, b.envs_per_instance)
+            focus_doc.update({"base_per_instance": {k: round(float(v), 2)
+                                                    for k, v in pre.per_instance.items()},
+                              "rows_per_instance": dict(zip(pre.per_instance, rows))})
     task, env = _make_env(design, b.envs_per_instance, seed, base, TaskConfig(level=level),
-                          scale, rows, task=pre_task, grasp_choice=grasp_choice)
-    n_rows = sum(rows) if rows is not None else b.envs_per_instance * len(task.scene.names)
+                          scale, rows, task=pre_task, grasp_choice=grasp_choice,
+                          rows_per_cell=rows_per_cell)
+    n_rows = (sum(rows_per_cell.values()) if rows_per_cell is not None
+              else sum(rows) if rows is not None
+              else b.envs_per_instance * len(task.scene.names))
     config = replace(ppo or default_ppo(base, task.layout, b.total_steps, n_rows,
                                         fine_tune=init is not None),
                      total_steps=b.total_steps, seed=seed)
@@ -401,7 +459,8 @@ def resume(folder: str | Path, *, progress_fn: ProgressFn | None = None,
     task, env = _make_env(design, b.envs_per_instance, meta["seed"], meta.get("base", "none"),
                           TaskConfig(level=meta.get("level", "grasp")),
                           meta.get("residual_scale"), _focus_counts(meta, cfg_path),
-                          grasp_choice=meta.get("grasp_choice"))
+                          grasp_choice=meta.get("grasp_choice"),
+                          rows_per_cell=_focus_cells(meta, cfg_path))
     state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
     try:
         state.model.load_state_dict(doc["model"])
@@ -421,10 +480,22 @@ def resume(folder: str | Path, *, progress_fn: ProgressFn | None = None,
                 should_stop)
 
 
-def _focus_counts(meta: dict[str, Any], cfg_path: Path) -> list[int] | None:
-    """The rows per instance a focused training recorded (None: even rows)."""
+def _focus_cells(meta: dict[str, Any], cfg_path: Path) -> dict[str, int] | None:
+    """The rows per cell a training focused per cell recorded (None: not per cell)."""
     focus = meta.get("focus")
-    if focus is None:
+    if not isinstance(focus, dict) or "rows_per_cell" not in focus:
+        return None
+    try:
+        return {str(k): int(v) for k, v in focus["rows_per_cell"].items()}
+    except (TypeError, ValueError, AttributeError):
+        raise SimError(f"{str(cfg_path)!r}: its focus record's rows_per_cell is not "
+                       f"{{cell: rows}}; start the training again") from None
+
+
+def _focus_counts(meta: dict[str, Any], cfg_path: Path) -> list[int] | None:
+    """The rows per instance a focused training recorded (None: even rows, or per cell)."""
+    focus = meta.get("focus")
+    if focus is None or (isinstance(focus, dict) and "rows_per_cell" in focus):
         return None
     try:
         counts = [int(v) for v in focus["rows_per_instance"].values()]

@@ -141,11 +141,13 @@ class PPOPolicy:
         if self.base != "none":
             if task is None:
                 raise SimError(f"policy base {self.base!r} needs the task it runs on")
+            mask = gate_mask(layout, doc.get("gate"))
             self.residual = ResidualPolicy(base_policy(self.base, task,
                                                        doc.get("grasp_choice")), model,
                                            scale_vector(layout, doc.get("residual_scale")),
-                                           gate_mask(layout, doc.get("gate")),
-                                           layout.obs_slice("object_id"))
+                                           mask, layout.obs_slice("object_id"))
+            if mask is not None and mask.ndim == 2:
+                self.residual.observe_poses(task.pose_table(), layout.obs_slice("goal_quat"))
         self.gate: dict[str, Any] | None = doc.get("gate") if self.residual else None
         self.grasp_choice: dict[str, Any] | None = (doc.get("grasp_choice") if self.residual
                                                     else None)
@@ -160,19 +162,35 @@ class PPOPolicy:
 
 
 def gate_mask(layout: TaskLayout, gate: Any, path: str | None = None) -> np.ndarray | None:
-    """The gate record of a checkpoint (`{"on": [instance names], ...}`) as one flag per
-    one-hot instance of `layout`, or None when the checkpoint has no gate."""
+    """The gate record of a checkpoint (`{"on": [names], ...}`) as flags: one per one-hot
+    instance of `layout` ([n_objects]), or at level `poses` one per instance and goal pose
+    ([n_objects, 4]; a name `pen_1/vertical` is one cell, a bare instance name all four of
+    its poses); None when the checkpoint has no gate."""
+    from studio.task.poses import POSES
+
     if gate is None:
         return None
     where = f"policy {path!r}" if path else "the policy"
     on = gate.get("on") if isinstance(gate, dict) else None
     if not isinstance(on, list) or not all(isinstance(n, str) for n in on):
         raise SimError(f"{where}: its gate must list instance names under 'on'")
-    unknown = [n for n in on if n not in layout.objects]
-    if unknown:
-        raise SimError(f"{where}: its gate names instance {unknown[0]!r}, which its layout "
-                       f"does not have; instances: {', '.join(layout.objects)}")
-    return np.array([n in on for n in layout.objects], dtype=bool)
+    cells = layout.level == "poses"
+    mask = np.zeros((len(layout.objects), len(POSES)) if cells else len(layout.objects),
+                    dtype=bool)
+    for name in on:
+        inst, _, pose = name.partition("/")
+        if inst not in layout.objects:
+            raise SimError(f"{where}: its gate names instance {inst!r}, which its layout "
+                           f"does not have; instances: {', '.join(layout.objects)}")
+        if pose and (not cells or pose not in POSES):
+            allowed = f"poses: {', '.join(POSES)}" if cells else "no pose at this level"
+            raise SimError(f"{where}: its gate names cell {name!r}; {allowed}")
+        k = layout.objects.index(inst)
+        if pose:
+            mask[k, POSES.index(pose)] = True
+        else:
+            mask[k] = True
+    return mask
 
 
 def checkpoint_base(doc: dict[str, Any]) -> str:

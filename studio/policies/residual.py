@@ -135,10 +135,11 @@ class ResidualPolicy:
     """A trained residual network run on top of its base, as a Policy (deterministic).
 
     `gate`, if given, is one flag per one-hot object instance of the layout (bool
-    [n_objects]): the correction acts only on the rows whose observed instance
-    (`object_id`) is on; the others run the base alone. `studio.learn.gate` chooses it on
-    validation episodes, so a correction that lost an instance to its script does not ship
-    there (docs/policies.md#the-gate)."""
+    [n_objects]), or at level `poses` per instance and goal pose ([n_objects, 4], the pose
+    read from `goal_quat` after `observe_poses`): the correction acts only on the rows whose
+    observed instance (`object_id`) and pose are on; the others run the base alone.
+    `studio.learn.gate` chooses it on validation episodes, so a correction that lost an
+    instance to its script does not ship there (docs/policies.md#the-gate)."""
 
     def __init__(self, base: Any, net: Any, scale: np.ndarray, gate: np.ndarray | None = None,
                  id_slice: slice | None = None) -> None:
@@ -147,12 +148,30 @@ class ResidualPolicy:
             raise SimError("a gated residual policy needs the layout's object_id slice")
         self.gate = None if gate is None else np.asarray(gate, dtype=bool)
         self._id = id_slice
+        self._pose_table: np.ndarray | None = None
+        self._goal: slice | None = None
+
+    def observe_poses(self, table: np.ndarray, goal_quat: slice) -> None:
+        """Make a gate of cells ([n_objects, 4], level `poses`) read each row's goal pose from
+        its observed `goal_quat` (`table`: `Task.pose_table`)."""
+        if self.gate is None or self.gate.ndim != 2:
+            raise SimError("only a gate of instances and goal poses reads the goal pose")
+        self._pose_table, self._goal = np.asarray(table, dtype=float), goal_quat
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs)
         corr = self.scale * self.net.act(obs)
         if self.gate is not None:
             assert self._id is not None
-            on = self.gate[np.argmax(obs[:, self._id], axis=1)]
+            index = np.argmax(obs[:, self._id], axis=1)
+            if self.gate.ndim == 2:
+                if self._goal is None or self._pose_table is None:
+                    raise SimError("a gate of goal poses needs observe_poses first")
+                from studio.task.poses import observed_pose
+
+                on = self.gate[index, observed_pose(self._pose_table, index,
+                                                    obs[:, self._goal])]
+            else:
+                on = self.gate[index]
             corr = corr * on[:, None]
         return np.clip(self.base.act(obs) + corr, -1.0, 1.0)

@@ -120,6 +120,15 @@ class Task:
         scene = SceneModels(instances, contacts=config.level == "place")
         return cls(scene, config, all_instance_names(), design)
 
+    def pose_table(self) -> np.ndarray:
+        """Level `poses`: goal orientation of each one-hot object in each pose, [n_objects,
+        4, 4] (identity for a one-hot object this task's scene lacks): what an observed
+        `goal_quat` is compared with (`studio.task.poses.observed_pose`)."""
+        table = np.tile(np.array([1.0, 0.0, 0.0, 0.0]), (len(self.objects), 4, 1))
+        if self.pose_quat.shape[1] == 4:
+            table[self.onehot_index] = self.pose_quat
+        return table
+
     def set_place_starts(self, starts: PlaceStarts) -> None:
         """Level `place`: the held start states (`studio.policies.place.held_starts`)."""
         n = len(self.scene.instances)
@@ -171,10 +180,22 @@ class TaskEnv:
 
     def __init__(self, task: Task, instance: np.ndarray, force: np.ndarray | float = 0.0, *,
                  seed: int = 0, keys: np.ndarray | None = None, nthread: int | None = None,
-                 auto_reset: bool = True) -> None:
+                 auto_reset: bool = True, poses: np.ndarray | None = None) -> None:
         self.task, self.config, self.scene = task, task.config, task.scene
         self.instance = np.asarray(instance, dtype=int)  # (N,) index into scene
         n = self.instance.size
+        self.row_pose: np.ndarray | None = None
+        """Level `poses`: a fixed goal pose per row (`POSES` index; a training's rows per
+        instance and pose), else None: each episode's pose comes from its key."""
+        if poses is not None:
+            row_pose = np.asarray(poses, dtype=int)
+            if self.config.level != "poses" or self.config.pose is not None:
+                raise SimError("rows with fixed goal poses need level 'poses' with no single "
+                               "--pose")
+            if row_pose.shape != (n,) or np.any(row_pose < 0) or np.any(row_pose > 3):
+                raise SimError(f"row poses: need {n} pose indices in 0..3, got shape "
+                               f"{row_pose.shape}")
+            self.row_pose = row_pose
         self.force = np.broadcast_to(np.asarray(force, dtype=float), (n,)).copy()  # (N,) [N]
         if np.any(self.force < 0) or not np.all(np.isfinite(self.force)):
             raise SimError("external force magnitudes must be finite and >= 0 N")
@@ -238,7 +259,8 @@ class TaskEnv:
             offset = rng.uniform(-span, span)
             goal_q = random_quat(rng, 1)[0]  # drawn at every level: the force stays paired
             if c.level == "poses":
-                p = episode_pose(int(self.keys[r]), int(self.episode[r]), c.pose)
+                p = (int(self.row_pose[r]) if self.row_pose is not None
+                     else episode_pose(int(self.keys[r]), int(self.episode[r]), c.pose))
                 self.pose[r] = p
                 self.goal_pos[r] = self.task.pose_center[k, p] + offset
                 self.goal_quat[r] = self.task.pose_quat[k, p]

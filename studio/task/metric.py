@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -32,7 +32,8 @@ from studio.task.instances import InstanceSpec
 from studio.task.protocol import Policy, layout_of
 from studio.task.spaces import check_layout
 
-__all__ = ["DEFAULT_GOALS", "Evaluation", "episode_key", "evaluate", "goal_scores",
+__all__ = ["DEFAULT_GOALS", "Evaluation", "cell_goal_scores", "episode_key", "evaluate",
+           "goal_scores",
            "instance_goal_scores", "paired_difference", "pose_scores", "score"]
 
 DEFAULT_GOALS = 32
@@ -207,6 +208,30 @@ def episode_key(onehot: Any, goal: Any) -> Any:
     """The episode key of an evaluation's row: one-hot instance index and goal index (shared
     by every force level, so the forces of a goal play the same start, goal and pose)."""
     return onehot * 1_000_003 + goal
+
+
+def cell_goal_scores(task: Task, per_instance_goal: Mapping[str, Sequence[float]]
+                     ) -> dict[str, tuple[float, ...]]:
+    """An evaluation's per-goal M [%] (`Evaluation.per_instance_goal`, {instance: [G]}) per
+    cell: at level `poses` with the four poses in turn, `instance/pose` for each pose class an
+    observation can tell apart (`studio.task.poses.pose_classes`: cross3d's three axis-aligned
+    poses are one cell, the sphere's four are one), each with the M of its goals in goal
+    order; at any other level, or with one --pose, the instances as they are."""
+    if task.config.level != "poses" or task.config.pose is not None:
+        return {k: tuple(v) for k, v in per_instance_goal.items()}
+    from studio.task.poses import POSES, episode_pose, pose_classes
+
+    out: dict[str, tuple[float, ...]] = {}
+    for name, values in per_instance_goal.items():
+        k = task.scene.index(name)
+        classes = pose_classes(task.pose_quat[k])
+        onehot = int(task.onehot_index[k])
+        cell = [int(classes[episode_pose(int(episode_key(onehot, g)), 0)])
+                for g in range(len(values))]
+        for c in sorted(set(cell)):
+            out[f"{name}/{POSES[c]}"] = tuple(float(v) for v, cg in zip(values, cell,
+                                                                        strict=True) if cg == c)
+    return out
 
 
 def pose_scores(forces: Sequence[float] | np.ndarray, instance: np.ndarray,

@@ -36,6 +36,8 @@ __all__ = [
     "POSE_LABELS",
     "PoseSymmetry",
     "episode_pose",
+    "observed_pose",
+    "pose_classes",
     "pose_direction",
     "pose_index",
     "pose_quat",
@@ -71,6 +73,26 @@ def episode_pose(key: int, episode: int, only: str | None = None) -> int:
     if only is not None:
         return pose_index(only)
     return (int(key) + int(episode)) % len(POSES)
+
+
+def pose_classes(quats: np.ndarray) -> np.ndarray:
+    """For each pose of one object (its goal orientations `quats`, [4, 4]), the first pose
+    with the same goal orientation, [4] ints: the pose an observation of the goal can tell.
+    cross3d's horizontal, cigarette and vertical are one class (0), the sphere's four are 0;
+    the axial and flat objects' four poses are their own."""
+    q = np.asarray(quats, dtype=float)
+    same = np.abs(q @ q.T) > 1.0 - 1e-9
+    return np.argmax(same, axis=1)
+
+
+def observed_pose(table: np.ndarray, index: np.ndarray, goal_quat: np.ndarray) -> np.ndarray:
+    """The goal pose rows observe, [B] ints: the first pose of their object (`table`, goal
+    orientations per one-hot object and pose, [n_objects, 4, 4]; `index`, [B]) whose
+    orientation is the observed `goal_quat` ([B, 4]), so poses that look alike read as their
+    class's first (`pose_classes`)."""
+    dots = np.abs(np.einsum("bpk,bk->bp", table[np.asarray(index, dtype=int)],
+                            np.asarray(goal_quat, dtype=float)))
+    return np.argmax(dots > dots.max(axis=1, keepdims=True) - 1e-9, axis=1)
 
 
 def pose_direction(obj: str, pose: str) -> np.ndarray | None:
