@@ -42,8 +42,9 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
                         "show it beats its base); this skips that")
     p.add_argument("--focus", action="store_true",
                    help="a new residual spends more of its env rows on the instances its "
-                        "script fails (measured on a short pre-evaluation of the script); the "
-                        "total rows and steps stay the budget's")
+                        "script fails (at level poses: on the instance and goal pose cells; "
+                        "measured on a short pre-evaluation of the script); the total rows "
+                        "and steps stay the budget's")
     p.add_argument("--choose-grasps", action="store_true",
                    help="a new residual first chooses its script's grasps from episodes "
                         "(studio.learn.grasp_choice: a candidate replaces the planner's pick "
