@@ -742,7 +742,11 @@ def test_a_quick_search_from_the_shipped_v3_and_v5_experts(tmp_path, capsys):
     s = json.loads(capsys.readouterr().out)
     assert s["status"] == "finished" and s["candidates"]["sampled"] == 4
     assert {seed["name"] for seed in s["seeds"]} == {"v3", "v5"}
-    assert s["designs_evaluated"] >= 6 and s["pool_size"] >= 2
+    c = s["candidates"]
+    # Every candidate ends done or refused as infeasible (fingers that overlap: sampled, never
+    # simulated); each done one adds at least one stone to the two seeds.
+    assert c["done"] + c["infeasible"] == 4 and c["done"] >= 2
+    assert s["designs_evaluated"] >= 2 + c["done"] and s["pool_size"] >= 2
     with RunStore.open(tmp_path / "run") as store:
         _no_duplicates_and_sound(store)
         stones = store.designs().query("kind == 'stone'")
