@@ -170,10 +170,35 @@ def test_config_defaults_budgets_and_json_round_trip(tmp_path):
                                              r"\[16, 1024\]"),
     ({"confirm_goals": 4096}, r"confirm_goals = 4096; must be an integer in \[4, 1024\]"),
     ({"confirm_goals": 2.5}, r"confirm_goals = 2.5; must be an integer in \[4, 1024\]"),
+    ({"q_frac": 0}, r"q_frac = 0; must be a fraction of the source's M in \(0, 2\], or null "
+                    r"for the absolute q$"),
+    ({"q_frac": "0.9"}, r"q_frac = '0.9'; must be a fraction"),
+    ({"q_frac": 1.0, "evaluate_seeds": False}, "q_frac needs evaluate_seeds = true"),
 ])
 def test_bad_config_names_the_field(doc, message):
     with pytest.raises(SearchError, match=f"^cfg.json: {message}"):
         config_from_json(doc, "cfg.json")
+
+
+def test_the_standard_budget_asks_each_stone_to_keep_its_source_s_m():
+    from studio.search.config import budget_summary
+    from studio.search.transfer import TransferConfig
+
+    standard = SearchConfig.for_budget("standard")
+    assert standard.transfer.q_frac == 1.0
+    assert "a stone passes at 1 x its source's M" in budget_summary("standard")
+    # a stored config without the field (older runs) reads as written: the absolute q
+    old = SearchConfig().to_json()
+    del old["q_frac"]
+    assert config_from_json(old).transfer.q_frac is None
+    assert config_from_json(standard.to_json()) == standard
+    assert SearchConfig.for_budget("quick").transfer.q_frac is None
+    assert "M >= 20 %" in budget_summary("quick")
+    t = TransferConfig(q=20.0, q_frac=0.95)
+    assert t.threshold(80.0) == pytest.approx(76.0)
+    assert TransferConfig(q=20.0).threshold(None) == 20.0
+    with pytest.raises(SearchError, match="q_frac needs the M of the chain's source"):
+        t.threshold(None)
 
 
 def test_unreadable_config_files(tmp_path):

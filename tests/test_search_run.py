@@ -186,6 +186,28 @@ def test_algorithm_1_with_a_stand_in_simulation(tmp_path, seed_policies):
         assert summary["best"]["score"] == pytest.approx(designs.score.max())
 
 
+def test_a_relative_threshold_pools_the_stones_that_keep_their_source_s_m(tmp_path,
+                                                                            seed_policies):
+    q_frac = 1.02
+    summary = run_search(tmp_path / "run", _config(seed_policies, **{**FAKE, "q_frac": q_frac}),
+                         worker_fn=fake_worker)
+    assert summary["status"] == "finished"
+    with RunStore.open(tmp_path / "run") as store:
+        _no_duplicates_and_sound(store)
+        designs = store.designs().set_index("id", drop=False)
+        stones = designs[designs.kind == "stone"]
+        assert not designs[designs.kind == "seed"].auc.isna().any()  # scored before any chain
+        source_m = designs.loc[stones.source_id, "auc"].to_numpy()
+        assert (stones.in_pool == (stones.auc >= q_frac * source_m)).all()
+        # the stand-in's M falls and rises across the space: some stones keep 102 % of their
+        # source's M, some do not (FAKE's absolute q of -18 % would pass them all)
+        assert 0 < stones.in_pool.sum() < len(stones) and (stones.auc >= FAKE["q"]).all()
+        abandoned = store.candidates().query("status == 'abandoned'")
+        for c in abandoned.itertuples():  # the reason names the chain's own threshold
+            q = q_frac * designs.loc[c.source_id, "auc"]
+            assert f"scored below q = {q:.4g} %" in c.error
+
+
 def test_infeasible_candidates_are_recorded_and_never_pooled(tmp_path, seed_policies):
     from studio.geometry.interference import Interference, Overlap, interference
 

@@ -25,6 +25,9 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
                    help=f"normalized stone spacing (default {d.xi:g})")
     p.add_argument("--q", type=float, default=d.q,
                    help=f"pass threshold, M in %% (default {d.q:g})")
+    p.add_argument("--q-frac", type=float, default=None, metavar="F",
+                   help="pass threshold relative to the source instead: a stone passes at "
+                        "F x the source's M, scored first at the same goals (replaces --q)")
     p.add_argument("--budget", default=d.stone_budget, choices=tuple(BUDGETS),
                    help=f"fine-tuning budget per stone (default {d.stone_budget})")
     p.add_argument("--goals", type=int, default=d.eval_goals,
@@ -50,7 +53,8 @@ def run(args: argparse.Namespace) -> int:
             raise StudioError(f"no shipped expert for {args.source!r} in {POLICY_DIR}; "
                               f"give --policy FILE")
         policy = POLICY_DIR / f"{args.source}.pt"
-    config = TransferConfig(xi=args.xi, q=args.q, stone_budget=args.budget, eval_goals=args.goals)
+    config = TransferConfig(xi=args.xi, q=args.q, q_frac=args.q_frac, stone_budget=args.budget,
+                            eval_goals=args.goals)
     stop = {"flag": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))
     signal.signal(signal.SIGINT, lambda *_: stop.update(flag=True))
@@ -59,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
         rec = p.result
         mark = "pass" if rec.passed else "fail"
         tuned = f"fine-tuned {rec.env_steps} steps" if rec.fine_tuned else "no fine-tuning"
-        print(f"stone {rec.index}/{p.total}: M {rec.auc:.1f} % ({mark}), {tuned}, "
+        print(f"stone {rec.index}/{p.total}: M {rec.auc:.1f} % ({mark} at q "
+              f"{rec.q:.1f}), {tuned}, "
               f"{rec.distance_to_target:.3f} to go, {rec.wall_s:.0f} s", file=sys.stderr)
 
     records = transfer(source, policy, target, args.out, config, progress_fn=progress,

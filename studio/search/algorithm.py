@@ -152,6 +152,8 @@ class _Search:
                     self.stopping = True
                     self.store.add_event("run", "stop requested: finishing the running stones")
                 while not self.stopping and len(self.active) < executor.slots:
+                    if not self.pending and self._seeds_in_hand():
+                        break  # q_frac: no chain starts before the seeds' M are known
                     task = self.pending.popleft() if self.pending else (
                         self._confirmation() or self._sample())
                     if task is None:
@@ -165,6 +167,12 @@ class _Search:
                 executor.poll(self._sink, 0.5)
         finally:
             executor.close()
+
+    def _seeds_in_hand(self) -> bool:
+        """Whether a seed is being scored while the threshold needs the sources' M
+        (`q_frac`): a chain sampled now could start from a seed without its M."""
+        return self.config.transfer.q_frac is not None and any(
+            isinstance(t, SeedTask) for t in self.active.values())
 
     def complete(self) -> bool:
         """Every candidate sampled and ended, every seed scored (when asked for), the pool's
@@ -228,9 +236,10 @@ class _Search:
         if len(stones) >= int(cand["stones_planned"]):
             self.store.finish_candidate(cid, "done")
             return None
+        q = self._chain_q(cand)
         if trailing >= self.config.transfer.max_failed:
             self.store.finish_candidate(cid, "abandoned", f"{trailing} stones in a row "
-                                        f"scored below q = {self.config.transfer.q:g} %")
+                                        f"scored below q = {q:.4g} %")
             return None
         start = self._design_row(cand["source_id"]) if stones.empty else stones.iloc[-1]
         path = self._abs(start["policy"])
@@ -240,7 +249,7 @@ class _Search:
             start["policy_sha256"], design_json(cand["parameters"], f"c{cid}"), len(stones),
             str(self.store.run_dir.resolve() / "policies" / f"c{cid:04d}"
                 / f"from{len(stones):02d}"),
-            asdict(replace(self.config.transfer,
+            asdict(replace(self.config.transfer, q=q, q_frac=None,
                            max_failed=self.config.transfer.max_failed - trailing,
                            index_offset=len(stones))))
         if queue:
@@ -269,7 +278,7 @@ class _Search:
                 else self.store.stones(cid).set_index("stone").loc[k - 1])
         # A stone on the way may have overlapping fingers though both ends have not.
         feasible = interference(HandDesign.from_parameters(rec.parameters, f"c{cid}s{k}")).feasible
-        in_pool = passes_q(rec.auc, self.config.transfer.q) and feasible
+        in_pool = passes_q(rec.auc, self._chain_q(cand)) and feasible
         rid, _ = self.store.add_design({
             "key": f"c{cid}:s{k}", "kind": "stone", "name": f"c{cid}s{k}", "candidate_id": cid,
             "stone": k, "source_id": int(cand["source_id"]), "parent_a": int(cand["parent_a"]),
@@ -335,6 +344,15 @@ class _Search:
     def _candidate(self, cid: int) -> pd.Series:
         cands = self.store.candidates().set_index("id", drop=False)
         return cands.loc[cid]
+
+    def _chain_q(self, cand: pd.Series) -> float:
+        """The q candidate `cand`'s stones must reach: the config's, or with `q_frac` that
+        fraction of its source's screened M (the same goals and seed as its stones')."""
+        t = self.config.transfer
+        if t.q_frac is None:
+            return float(t.q)
+        auc = self._design_row(cand["source_id"])["auc"]
+        return t.threshold(None if pd.isna(auc) else float(auc))
 
     def _design_row(self, design_id: int) -> pd.Series:
         designs = self.store.designs().set_index("id", drop=False)

@@ -47,7 +47,8 @@ class PoolEntry:
 
 @dataclass(frozen=True)
 class SearchConfig:
-    """Algorithm 1 (docs/search.md) with our defaults; the `standard` budget.
+    """Algorithm 1 (docs/search.md) with our defaults; the `standard` budget, but for its
+    relative threshold (`SEARCH_BUDGETS`).
 
     Its JSON is flat: the stepping-stone fields of `transfer` (xi, q, epsilon, stone_budget,
     eval_goals, max_failed) sit beside the others (`to_json`, `with_fields`).
@@ -116,6 +117,9 @@ class SearchConfig:
         if self.executor not in EXECUTORS:
             raise SearchError(f"executor = {self.executor!r} is unknown; allowed: "
                               f"{', '.join(EXECUTORS)}")
+        if self.transfer.q_frac is not None and not self.evaluate_seeds:
+            raise SearchError("q_frac needs evaluate_seeds = true: a chain's threshold is a "
+                              "fraction of its source's M, so the seeds must be scored")
         check_int("workers", self.workers, 1)
         check_int("retries", self.retries, 0)
         check_int("confirm_top", self.confirm_top, 0, MAX_CONFIRM_TOP)
@@ -155,7 +159,7 @@ class SearchConfig:
 
 MAX_CONFIG_BYTES = 1 << 20
 """Largest search config file read [bytes]."""
-TRANSFER_FIELDS = ("xi", "q", "epsilon", "stone_budget", "eval_goals", "max_failed")
+TRANSFER_FIELDS = ("xi", "q", "q_frac", "epsilon", "stone_budget", "eval_goals", "max_failed")
 """TransferConfig fields a search config sets (by the same names, flat in its JSON)."""
 
 SEARCH_BUDGETS: dict[str, dict[str, Any]] = {
@@ -167,8 +171,10 @@ SEARCH_BUDGETS: dict[str, dict[str, Any]] = {
     # apart); the best three confirmed at 8 goals (4x a screen).
     "quick": {"N": 4, "xi": 0.2, "stone_budget": "stone", "eval_goals": 2, "confirm_top": 3,
               "confirm_goals": 8},
-    # The defaults of SearchConfig.
-    "standard": {},
+    # The defaults of SearchConfig, but for the threshold: a stone must keep its chain
+    # source's M (paired, at the same goals), so a stone that loses M is fine-tuned. (q_frac
+    # is not SearchConfig's default, so a stored config without it reads as written.)
+    "standard": {"q_frac": 1.0},
 }
 """Named sets of SearchConfig fields (`studio search --budget NAME`)."""
 DEFAULT_BUDGET = "quick"
@@ -186,9 +192,11 @@ def budget_summary(budget: str) -> str:
     c = SearchConfig.for_budget(budget)
     t = c.transfer
     steps = BUDGETS[t.stone_budget].total_steps
-    return (f"{c.N} candidates, stones {t.xi:g} apart, up to {steps:,} fine-tuning steps a "
-            f"stone, {t.eval_goals} goal{'s' if t.eval_goals != 1 else ''} per evaluation, "
-            f"{BUDGET_WALL_TIME[budget]} on 2 cores")
+    passes = (f"a stone passes at {t.q_frac:g} x its source's M" if t.q_frac is not None
+              else f"a stone passes at M >= {t.q:g} %")
+    return (f"{c.N} candidates, stones {t.xi:g} apart, {passes}, up to {steps:,} fine-tuning "
+            f"steps a stone, {t.eval_goals} goal{'s' if t.eval_goals != 1 else ''} per "
+            f"evaluation, {BUDGET_WALL_TIME[budget]} on 2 cores")
 
 _FIELDS = {f.name for f in fields(SearchConfig)} - {"transfer"} | set(TRANSFER_FIELDS)
 

@@ -40,6 +40,10 @@ class TransferConfig:
     """Stone spacing in the normalized design space (each parameter scaled by its range)."""
     q: float = 20.0
     """Pool threshold [%]: a stone passes, and joins the pool, when `passes_q(M, q)` (M >= q)."""
+    q_frac: float | None = None
+    """The threshold relative to the chain's source instead: a stone passes when its M is at
+    least `q_frac` x the M of the source design with its policy, scored at the same goals and
+    seed (paired: the same episodes); None: the absolute `q`. Replaces `q` when set."""
     epsilon: float = 1e-6
     """Distance at which a stone counts as the target (normalized, below xi)."""
     stone_budget: str = "stone"
@@ -54,6 +58,16 @@ class TransferConfig:
     """Stones of this chain done before (a resumed chain): keeps the fine-tuning seeds of a
     resumed chain equal to those of an uninterrupted one."""
 
+    def threshold(self, source_auc: float | None) -> float:
+        """The q a chain's stones must reach [%]: `q`, or `q_frac` x `source_auc` (the M of
+        the chain's source, needed then)."""
+        if self.q_frac is None:
+            return float(self.q)
+        if source_auc is None or not math.isfinite(source_auc):
+            raise SearchError("q_frac needs the M of the chain's source design; it has none "
+                              "(score the source first, or give an absolute q)")
+        return float(self.q_frac) * float(source_auc)
+
     def __post_init__(self) -> None:
         from studio.learn.budgets import BUDGETS
 
@@ -61,6 +75,9 @@ class TransferConfig:
         check_number("xi", self.xi, f"a normalized distance in (0, {diagonal:.3g}]", 0.0,
                      diagonal, low_open=True)
         check_number("q", self.q, "a finite AUC threshold [%]", -math.inf, math.inf)
+        if self.q_frac is not None:
+            check_number("q_frac", self.q_frac, "a fraction of the source's M in (0, 2], or "
+                         "null for the absolute q", 0.0, 2.0, low_open=True)
         check_number("epsilon", self.epsilon, "a normalized distance in (0, xi)", 0.0, self.xi,
                      low_open=True, high_open=True)
         if self.stone_budget not in BUDGETS:
@@ -102,6 +119,8 @@ class StoneRecord:
     """S(F) of the stone's final policy: [{"force", "success"}]."""
     auc_se: float | None = None
     """Standard error of `auc` over goals [%] (None at one goal)."""
+    q: float | None = None
+    """The threshold the stone had to reach [%] (`TransferConfig.threshold`)."""
 
 
 def stepping_stones(source: np.ndarray, target: np.ndarray, xi: float,
@@ -124,9 +143,12 @@ def stepping_stones(source: np.ndarray, target: np.ndarray, xi: float,
 
 def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
              out_dir: str | Path, config: TransferConfig | None = None, *,
-             progress_fn: ProgressFn | None = None,
+             source_auc: float | None = None, progress_fn: ProgressFn | None = None,
              should_stop: Callable[[], bool] | None = None) -> list[StoneRecord]:
-    """Transfer `source_policy` from `source` to `target`; one record per stone visited."""
+    """Transfer `source_policy` from `source` to `target`; one record per stone visited.
+
+    With `config.q_frac`, `source_auc` is the source's M at the config's goals and seed;
+    None: the source is scored first (one more evaluation)."""
     from studio.learn.trainer import train_design
     from studio.policies.checkpoint import load_policy
     from studio.task.env import Task
@@ -138,6 +160,11 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
     policy = Path(source_policy)
     records: list[StoneRecord] = []
     failed = 0
+    if config.q_frac is not None and source_auc is None:
+        source_task = Task.for_design(source)
+        source_auc = float(evaluate(source_task, load_policy(policy, source_task),
+                                    goals=config.eval_goals, seed=config.seed).auc)
+    q = config.threshold(source_auc)
     stones = stepping_stones(source.normalized(), target.normalized(), config.xi, config.epsilon)
     for k, unit in enumerate(stones, start=1):
         t0 = time.perf_counter()
@@ -150,7 +177,7 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
 
         ev, steps, tuned = score(policy), 0, False
         stone_policy = out / f"stone_{k:02d}.pt"
-        if not passes_q(ev.auc, config.q):
+        if not passes_q(ev.auc, q):
             result = train_design(design, stone_policy, config.stone_budget, init=policy,
                                   seed=config.seed + config.index_offset + k,
                                   should_stop=should_stop)
@@ -160,13 +187,13 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
         else:
             copy_file_atomic(policy, stone_policy)  # whole or not at all
         policy = stone_policy
-        passed = passes_q(ev.auc, config.q)
+        passed = passes_q(ev.auc, q)
         failed = 0 if passed else failed + 1
         doc = ev.to_json()
         rec = StoneRecord(k, design.parameters(), float(np.linalg.norm(target.normalized() - unit)),
                           float(ev.auc), float(ev.success_at_zero), tuned, passed, int(steps),
                           time.perf_counter() - t0, str(stone_policy),
-                          dict(ev.per_object), doc["curve"], doc["auc_se"])
+                          dict(ev.per_object), doc["curve"], doc["auc_se"], q)
         records.append(rec)
         if progress_fn is not None:
             progress_fn(Progress(k, len(stones), "stones",

@@ -137,6 +137,10 @@ class RunsPanel:
                                      hint="stepping-stone spacing (normalized distance)")
             self.q = gui.add_number("q [%]", base.transfer.q, step=0.5,
                                     hint="a stone with M at or above q joins the elite pool")
+            self.q_frac = gui.add_number(
+                "q_frac", base.transfer.q_frac or 0.0, step=0.01, min=0.0, max=2.0,
+                hint="instead of q: a stone passes at this fraction of its chain source's M "
+                     "(the same episodes); 0: the absolute q")
             self.theta = gui.add_number("theta_M", float(base.theta_M), step=0.01,  # type: ignore[arg-type]
                                         hint="mutation range, a fraction of each range")
             self.pool_v3 = gui.add_checkbox("pool: v3", True, hint="v3 with its shipped expert")
@@ -165,6 +169,7 @@ class RunsPanel:
         base = SearchConfig.for_budget(budget)
         self.N.value = base.N
         self.xi.value = base.transfer.xi
+        self.q_frac.value = base.transfer.q_frac or 0.0
         self.budget_size.content = _budget_text(budget)
 
     def config(self, run_dir: Path) -> SearchConfig:
@@ -195,7 +200,8 @@ class RunsPanel:
                               "or give pool JSON")
         return SearchConfig.for_budget(
             self.budget.value, N=_integral(self.N.value), xi=self.xi.value, q=self.q.value,
-            theta_M=self.theta.value, initial_pool=tuple(pool))
+            q_frac=float(self.q_frac.value) or None, theta_M=self.theta.value,
+            initial_pool=tuple(pool))
 
     def _pool_roots(self) -> tuple[Path, ...]:
         """Where pool JSON from the browser may point: the runs folder, the shipped experts."""
