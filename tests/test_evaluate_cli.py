@@ -155,6 +155,9 @@ def test_a_preset_is_scored_with_its_shipped_expert(capsys: pytest.CaptureFixtur
     assert json.loads(capsys.readouterr().out)["policy"] == str(POLICY_DIR / "v5.pt")
     assert main(["evaluate", "--design", "v3", *common]) == 0
     assert json.loads(capsys.readouterr().out)["policy"] == str(POLICY_DIR / "v3.pt")
+    assert experts.is_current(POLICY_DIR / "poses" / "v5.pt", "poses")
+    assert main(["evaluate", "--design", "v5", "--level", "poses", *common]) == 0
+    assert json.loads(capsys.readouterr().out)["policy"] == str(POLICY_DIR / "poses" / "v5.pt")
     monkeypatch.setattr(experts, "is_current", lambda path, level="grasp": True)
     assert main(["evaluate", "--design", "v5", "--level", "reorient", *common]) == 0
     assert json.loads(capsys.readouterr().out)["policy"] == str(POLICY_DIR / "reorient" / "v5.pt")

@@ -773,3 +773,52 @@ def test_a_quick_search_from_the_shipped_v3_and_v5_experts(tmp_path, capsys):
         _no_duplicates_and_sound(store)
         stones = store.designs().query("kind == 'stone'")
         assert (stones.auc > 0).all() and stones.curve.map(len).eq(11).all()
+
+
+def test_bench_search_reports_cost_top_designs_and_preset_ranks(fake_run, tmp_path, capsys):
+    plot = tmp_path / "progress.png"
+    assert main(["bench", "search", "--run-dir", str(fake_run), "--top", "3", "--presets", "",
+                 "--plot", str(plot), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    with RunStore.open(fake_run) as store:
+        designs = store.designs()
+        top = store.top(3, pool_only=True)
+    stones = designs[designs.kind == "stone"]
+    assert doc["designs"] == int(designs.auc.notna().sum()) and doc["stones"] == len(stones)
+    assert doc["stones_fine_tuned"] == int(stones.fine_tuned.sum())
+    assert doc["fine_tune_steps"] == int(stones.env_steps.sum())
+    assert doc["metric_version"] and doc["config"]["N"] == FAKE["N"]
+    assert [r["id"] for r in doc["top"]] == top.id.tolist()
+    best = doc["top"][0]
+    assert best["score"] == ("confirmed" if top.iloc[0].confirmed else "screened")
+    assert set(best["placement"]) == {"thumb_x", "thumb_y", "thumb_yaw", "index_x", "index_y",
+                                      "index_yaw", "middle_x", "middle_y", "middle_yaw",
+                                      "ring_x", "ring_y", "ring_yaw"}
+    assert set(best["vs_seeds"]) == {"v3", "v5"}  # None where a side is not confirmed
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and doc["plot"] == str(plot)
+    assert main(["bench", "search", "--run-dir", str(tmp_path)]) == 2  # a usage error
+    assert "holds no run.sqlite" in capsys.readouterr().err
+
+
+def test_a_preset_ranks_on_its_shipped_scores_when_they_are_the_run_s_episodes():
+    import pandas as pd
+
+    from studio.bench.search import _preset
+    from studio.policies.experts import POLICY_DIR
+
+    shipped = json.loads((POLICY_DIR / "v6.metric.json").read_text())
+
+    class Store:
+        def meta(self, key):
+            return {"metric_version": shipped["metric_version"]}[key]
+
+    per_goal = np.asarray(shipped["per_goal"])
+    pool = pd.DataFrame({"name": ["a", "b"], "confirmed": [True, True],
+                         "confirmed_auc": [shipped["auc"] + 1.0, shipped["auc"] - 1.0],
+                         "confirmed_per_goal": [list(per_goal + 1.0), list(per_goal - 1.0)]})
+    out = _preset("v6", Store(), pool, {"confirm_goals": shipped["goals"],
+                                        "seed": shipped["seed"]})
+    assert out["scores_from"] == "v6.metric.json"  # no new episodes
+    assert out["auc"] == pytest.approx(shipped["auc"], abs=1e-3)
+    assert out["rank_among_confirmed"] == 2 and out["confirmed_in_pool"] == 2
+    assert out["vs_best"] == {"best": "a", "diff": pytest.approx(-1.0), "diff_se": 0.0}

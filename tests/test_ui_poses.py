@@ -17,6 +17,7 @@ import viser
 
 from studio.design import PRESETS
 from studio.model.objects import INSTANCES
+from studio.policies.experts import POLICY_DIR
 from studio.search.snapshot import Elite, RunSnapshot
 from studio.task.definition import TaskConfig
 from studio.ui.goal_ghost import (
@@ -159,9 +160,12 @@ def test_checkpoints_are_offered_only_at_their_level(tmp_path):
     # The scripted grasp and the held-still hand run at both levels.
     for choices in (grasp, poses):
         assert choices["scripted grasp"] == "scripted" and choices["hold still"] == "none"
-    # The shipped experts' layouts are level grasp: offered there only.
-    assert any(k.startswith("expert v5") for k in grasp)
-    assert not any(k.startswith("expert") for k in poses)
+    # Each shipped expert at its own level only: experts/<preset>.pt at grasp,
+    # experts/poses/<preset>.pt at poses.
+    assert grasp["expert v5"] == str(POLICY_DIR / "v5.pt")
+    assert poses["expert v5"] == str(POLICY_DIR / "poses" / "v5.pt")
+    assert poses["expert of nearest seed (v5)"] == poses["expert v5"]
+    assert not any(v == str(POLICY_DIR / "v5.pt") for v in poses.values())
     # A run's elites at its metric's level only.
     assert [k for k in grasp if k.startswith("run")] == ["run g: nearest elite #1 (M 40.0 %)"]
     assert [k for k in poses if k.startswith("run")] == ["run p: nearest elite #1 (M 40.0 %)"]

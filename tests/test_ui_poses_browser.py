@@ -4,6 +4,7 @@ the object at the palm-frame goal moved by the palm's pose, and the page shows i
 from __future__ import annotations
 
 import io
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -86,7 +87,10 @@ def test_play_at_level_poses_shows_the_goal_ghost_at_the_palm_frame_goal(page, s
     open_folder(page, "Play policy")
     select_option(page, "level", "poses")
     select_option(page, "pose", "vertical")  # shown once the level is poses
-    assert not [o for o in player.policy_menu.options if o.startswith("expert")]
+    # At poses only the poses experts are offered (studio/policies/experts/poses/).
+    experts = [o for o in player.policy_menu.options if o.startswith("expert")]
+    assert "expert v5" in experts
+    assert all(Path(player._choices[o]).parent.name == "poses" for o in experts)
     select_option(page, "policy", "scripted grasp")
     root = np.asarray(physics.root.position)
     camera = s.client.camera
