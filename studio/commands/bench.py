@@ -16,6 +16,8 @@ BENCHES = {
     "gallery": "a 500-design run store: new best design committed -> its gallery card in "
                "headless Chromium",
     "transfer": "env steps to reach the pool threshold q: transfer from v5 against scratch",
+    "search": "what a co-design run found: cost per stage, top designs confirmed and paired "
+              "against the seeds, where other presets would rank",
 }
 
 

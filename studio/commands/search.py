@@ -24,7 +24,8 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
                "`studio runs show DIR`.")
     p.add_argument("--run-dir", required=True, help="the run folder")
     p.add_argument("--config", help="search config JSON (SearchConfig fields)")
-    sizes = ", ".join(f"{name} ({budget_summary(name)})" for name in SEARCH_BUDGETS)
+    sizes = ", ".join(f"{name} ({budget_summary(name)})" for name in SEARCH_BUDGETS
+                      ).replace("%", "%%")  # argparse formats help with %
     p.add_argument("--budget", choices=tuple(SEARCH_BUDGETS),
                    help=f"named config the --config file's keys apply to (default "
                         f"{DEFAULT_BUDGET}): {sizes}")

@@ -1,0 +1,234 @@
+"""What a finished (or stopped) co-design search found, from its run store.
+
+`studio bench search --run-dir DIR` (`python benchmarks/run.py search --run-dir DIR` ->
+`benchmarks/results/search.json`) reads a run folder and reports:
+
+- its size and cost: designs evaluated, candidates by status, the run's work time (the sum
+  of its tasks' wall times: seeds, stones, confirmations; with one worker, its wall time),
+  designs per hour, stones fine-tuned and their training steps, and what each stage cost
+  (screening, fine-tuning, confirming);
+- the seeds and the top designs by ranking score, each with M +- SE marked confirmed or
+  screened, S(0), parameters, thumb and finger placements, and each top design's paired
+  difference against each seed (confirmed scores: the same episodes);
+- how other presets with shipped experts (default v6, v7) would rank in the pool: their
+  experts scored at the run's confirmation goals and seed (their shipped metric file when it
+  is that evaluation, else a new one), paired against the best design;
+- a progress plot (best ranking score and every stone's screened M against designs
+  evaluated), written beside the JSON.
+
+Nothing here runs the search; a design without a confirmed score is reported screened.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from studio.errors import SearchError
+
+__all__ = ["add_arguments", "run"]
+
+PLACEMENT = ("thumb_x", "thumb_y", "thumb_yaw", "index_x", "index_y", "index_yaw", "middle_x",
+             "middle_y", "middle_yaw", "ring_x", "ring_y", "ring_yaw")
+"""Parameters that place the thumb and the fingers on the palm (reported per top design)."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--run-dir", required=True, help="the run folder (run.sqlite)")
+    parser.add_argument("--top", type=int, default=5, help="top designs reported (default 5)")
+    parser.add_argument("--presets", default="v6,v7",
+                        help="comma-separated presets to rank in the pool (default v6,v7; "
+                             "'' for none)")
+    parser.add_argument("--plot", default=None,
+                        help="progress plot PNG (default: benchmarks/results/"
+                             "search_progress.png beside the JSON)")
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    from studio.search.store import RunStore
+
+    folder = Path(args.run_dir)
+    if not (folder / "run.sqlite").is_file():
+        raise SearchError(f"--run-dir {str(folder)!r} holds no run.sqlite; give a search's "
+                          f"run folder")
+    if args.top < 1:
+        raise SearchError(f"--top {args.top}: must be at least 1")
+    with RunStore.open(folder) as store:
+        summary = store.summary()
+        designs = store.designs()
+        cands = store.candidates()
+        config = summary["config"]
+        top = store.top(args.top, pool_only=True)
+        pool = store.top(100_000, pool_only=True)
+        seeds = designs[designs.kind == "seed"]
+        doc = _cost(designs, cands, summary)
+        doc["seeds"] = [_design(r) for _, r in seeds.iterrows()]
+        doc["top"] = []
+        for _, r in top.iterrows():
+            row = _design(r)
+            row["vs_seeds"] = {str(s["name"]): _paired(store, int(s["id"]), int(r["id"]))
+                               for _, s in seeds.iterrows()}
+            doc["top"].append(row)
+        doc["presets"] = [_preset(name, store, pool, config)
+                          for name in filter(None, args.presets.split(","))]
+    plot = Path(args.plot) if args.plot else Path("benchmarks/results/search_progress.png")
+    doc["plot"] = str(_plot(designs, plot))
+    return doc
+
+
+def _cost(designs: pd.DataFrame, cands: pd.DataFrame, summary: dict[str, Any]
+          ) -> dict[str, Any]:
+    stones = designs[designs.kind == "stone"]
+    tuned = stones[stones.fine_tuned.astype(bool)]
+    untuned = stones[~stones.fine_tuned.astype(bool)]
+    seeds = designs[designs.kind == "seed"]
+    screen = float(untuned.wall_s.median()) if len(untuned) else math.nan
+    confirm_s = float(designs.confirmed_wall_s.fillna(0.0).sum())
+    stone_s = float(stones.wall_s.fillna(0.0).sum())
+    seed_s = float(seeds.wall_s.fillna(0.0).sum())
+    wall = stone_s + confirm_s + seed_s
+    # a fine-tuned stone is screened twice (before and after) and trained in between
+    tune_s = float((tuned.wall_s - 2 * screen).clip(lower=0.0).sum()) if len(tuned) else 0.0
+    evaluated = int(designs.auc.notna().sum())
+    config = summary["config"]
+    return {
+        "run_dir": summary["run_dir"], "status": summary["status"],
+        "metric_version": summary["metric_version"],
+        "config": {k: config.get(k) for k in ("N", "xi", "q", "q_frac", "theta_M",
+                                              "stone_budget", "eval_goals", "max_failed",
+                                              "confirm_top", "confirm_goals", "seed",
+                                              "workers")},
+        "candidates": summary["candidates"],
+        "designs": evaluated, "stones": len(stones), "pool_size": summary["pool_size"],
+        "designs_confirmed": summary["designs_confirmed"],
+        "wall_s": round(wall, 1),
+        "designs_per_hour": round(3600.0 * evaluated / wall, 1) if wall > 0 else None,
+        "stones_fine_tuned": len(tuned),
+        "fine_tuned_fraction": round(len(tuned) / len(stones), 3) if len(stones) else None,
+        "fine_tune_steps": int(stones.env_steps.fillna(0).sum()),
+        "fine_tuned_passed": int((tuned.status == "passed").sum()),
+        "stage_s": {"seeds": round(seed_s, 1),
+                    "screening": round(stone_s - tune_s, 1),
+                    "fine_tuning": round(tune_s, 1),
+                    "confirming": round(confirm_s, 1),
+                    "screen_median": None if math.isnan(screen) else round(screen, 1)},
+    }
+
+
+def _design(r: pd.Series) -> dict[str, Any]:
+    confirmed = bool(r["confirmed"])
+    auc = r["confirmed_auc"] if confirmed else r["auc"]
+    se = r["confirmed_auc_se"] if confirmed else r["auc_se"]
+    s0 = r["confirmed_success_at_zero"] if confirmed else r["success_at_zero"]
+    params = r["parameters"]
+    return {"id": int(r["id"]), "name": str(r["name"]), "kind": str(r["kind"]),
+            "score": "confirmed" if confirmed else "screened",
+            "auc": _num(auc), "auc_se": _num(se), "success_at_zero": _num(s0),
+            "screened_auc": _num(r["auc"]),
+            "goals": int(r["confirmed_goals"]) if confirmed else None,
+            "fine_tuned": bool(r["fine_tuned"]) if r["kind"] == "stone" else None,
+            "lineage": list(r["lineage"] or []),
+            "placement": {k: params.get(k) for k in PLACEMENT if k in params},
+            "parameters": params}
+
+
+def _paired(store: Any, a: int, b: int) -> dict[str, Any] | None:
+    from studio.search.confirm import paired_difference
+
+    try:
+        p = paired_difference(store, a, b)
+    except SearchError:
+        return None  # one of them is not confirmed (or on other episodes)
+    return {"diff": p["diff"], "diff_se": p["diff_se"],
+            "in_se": round(p["diff"] / p["diff_se"], 2) if p["diff_se"] else None}
+
+
+def _preset(name: str, store: Any, pool: pd.DataFrame, config: dict[str, Any]
+            ) -> dict[str, Any]:
+    """Preset `name`'s expert scored on the run's confirmation episodes, ranked in `pool`."""
+    from studio.design import resolve_design
+    from studio.policies.checkpoint import load_policy
+    from studio.policies.experts import POLICY_DIR
+    from studio.task.auc import mean_se
+    from studio.task.env import Task
+    from studio.task.metric import evaluate
+
+    goals, seed = int(config["confirm_goals"]), int(config["seed"])
+    version = store.meta("metric_version")
+    path = POLICY_DIR / f"{name}.metric.json"
+    shipped = json.loads(path.read_text()) if path.is_file() else {}
+    if (shipped.get("goals"), shipped.get("seed"), shipped.get("metric_version"),
+            shipped.get("level", "grasp")) == (goals, seed, version, "grasp"):
+        per_goal, source = np.asarray(shipped["per_goal"], dtype=float), str(path.name)
+    else:
+        policy = POLICY_DIR / f"{name}.pt"
+        if not policy.is_file():
+            raise SearchError(f"preset {name!r} has no shipped expert to rank")
+        task = Task.for_design(resolve_design(name))
+        ev = evaluate(task, load_policy(policy, task), goals=goals, seed=seed)
+        per_goal, source = np.asarray(ev.per_goal, dtype=float), "evaluated"
+    auc, se = mean_se(per_goal)
+    confirmed = pool[pool.confirmed.astype(bool)]
+    rank = 1 + int((confirmed.confirmed_auc > auc).sum())
+    out: dict[str, Any] = {"name": name, "auc": round(auc, 3), "auc_se": round(se, 3),
+                           "scores_from": source, "rank_among_confirmed": rank,
+                           "confirmed_in_pool": len(confirmed)}
+    if len(confirmed):
+        best = confirmed.sort_values("confirmed_auc", ascending=False).iloc[0]
+        d = per_goal - np.asarray(best["confirmed_per_goal"], dtype=float)
+        diff, dse = mean_se(d)
+        out["vs_best"] = {"best": str(best["name"]), "diff": round(diff, 3),
+                          "diff_se": round(dse, 3)}
+    return out
+
+
+def _plot(designs: pd.DataFrame, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from studio.atomic import write_bytes_atomic
+
+    d = designs[designs.auc.notna()].sort_values("id").reset_index(drop=True)
+    n = np.arange(1, len(d) + 1)
+    score = d.confirmed_auc.where(d.confirmed.astype(bool), d.auc)
+    pooled = d.in_pool.astype(bool)
+    best = pd.Series(np.where(pooled, score, -np.inf)).cummax()
+    fig, ax = plt.subplots(figsize=(7.5, 4.2), dpi=110)
+    tuned = d.fine_tuned.fillna(False).astype(bool)
+    ax.scatter(n[pooled & ~tuned], d.auc[pooled & ~tuned], s=12, c="tab:blue",
+               label="screened M, pooled")
+    ax.scatter(n[pooled & tuned], d.auc[pooled & tuned], s=18, c="tab:green", marker="^",
+               label="screened M, pooled after fine-tuning")
+    ax.scatter(n[~pooled], d.auc[~pooled], s=12, c="tab:gray", marker="x",
+               label="screened M, not pooled")
+    conf = d.confirmed.astype(bool)
+    ax.errorbar(n[conf], d.confirmed_auc[conf], yerr=d.confirmed_auc_se[conf], fmt="o",
+                mfc="none", c="tab:red", ms=6, label="confirmed M +- SE")
+    ax.step(n, best, where="post", c="k", lw=1.2, label="best ranking score in the pool")
+    ax.set_xlabel("designs evaluated (seeds and stones, in order)")
+    ax.set_ylabel("M [%] (AUC of success against force)")
+    ax.legend(fontsize=7, loc="lower right")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    return write_bytes_atomic(path, buf.getvalue())
+
+
+def _num(v: Any) -> float | None:
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return None
+    return None if math.isnan(f) else round(f, 3)
