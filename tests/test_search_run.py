@@ -822,3 +822,39 @@ def test_a_preset_ranks_on_its_shipped_scores_when_they_are_the_run_s_episodes()
     assert out["auc"] == pytest.approx(shipped["auc"], abs=1e-3)
     assert out["rank_among_confirmed"] == 2 and out["confirmed_in_pool"] == 2
     assert out["vs_best"] == {"best": "a", "diff": pytest.approx(-1.0), "diff_se": 0.0}
+
+
+def test_a_packed_demo_is_installed_once_into_an_empty_runs_folder(fake_run, tmp_path, capsys):
+    from studio.search.demo import DEMO_MARK, install_demo, pack_demo
+    from studio.search.store import policy_problem
+
+    demos = tmp_path / "demos"
+    doc = pack_demo(fake_run, demos / "demo-standard", top=2)
+    packed = demos / "demo-standard"
+    shipped = sorted(p.relative_to(packed).as_posix() for p in packed.rglob("*.pt"))
+    # only the policies of the top designs and the seeds
+    assert shipped == sorted(t["policy"] for t in [*doc["top"], *doc["seeds"]])
+    assert {t["name"] for t in doc["seeds"]} <= {"v3", "v5"}
+    assert not (packed / "run.sqlite-wal").exists()
+    with RunStore.open(fake_run) as src, RunStore.open(packed, readonly=True) as copy:
+        assert copy.integrity_check(check_files=False) == []
+        assert len(copy.designs()) == len(src.designs())  # every design and score
+        assert copy.top(2, pool_only=True).id.tolist() == [t["id"] for t in doc["top"]]
+        for _, r in copy.top(2, pool_only=True).iterrows():
+            assert policy_problem(packed / r["policy"], r["policy_sha256"]) is None
+    # a runs folder with runs of its own is left alone
+    own = tmp_path / "own"
+    (own / "mine").mkdir(parents=True)
+    (own / "mine" / "run.sqlite").write_bytes(b"")
+    assert install_demo(own, root=demos) == [] and not (own / DEMO_MARK).exists()
+    # an empty one gets the demo once; deleted, it does not come back
+    runs = tmp_path / "runs"
+    assert install_demo(runs, root=demos) == [runs / "demo-standard"]
+    assert main(["runs", "show", str(runs / "demo-standard"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["designs_evaluated"] == doc["designs"]
+    import shutil
+
+    shutil.rmtree(runs / "demo-standard")
+    assert install_demo(runs, root=demos) == [] and not (runs / "demo-standard").exists()
+    with pytest.raises(SearchError, match="at least 1 design"):
+        pack_demo(fake_run, demos / "x", top=0)

@@ -21,6 +21,9 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     p.add_argument("--runs-dir", type=Path, default=Path("runs"),
                    help="folder of co-design search runs the runs panel lists and starts "
                         "runs in (default ./runs)")
+    p.add_argument("--no-demo", action="store_true",
+                   help="do not copy the shipped demo run into an empty --runs-dir (it is "
+                        "copied once, on the first start with no run there)")
     p.add_argument("--eval-slots", type=int, default=None, metavar="N",
                    help="evaluations the server runs at once, all tabs together; the others "
                         "wait in a queue (default: one per CPU core)")
@@ -37,6 +40,14 @@ def run(args: argparse.Namespace) -> int:
         raise StudioError(f"--runs-dir {str(args.runs_dir)!r} is not a folder")
     if args.eval_slots is not None and args.eval_slots < 1:
         raise StudioError(f"--eval-slots {args.eval_slots} is not allowed; allowed: 1 or more")
+    if not args.no_demo:
+        import sys
+
+        from studio.search.demo import install_demo
+
+        for folder in install_demo(args.runs_dir):
+            print(f"copied the demo run to {folder} (a finished search to look at; delete "
+                  f"it when you like, it is not copied again)", file=sys.stderr)
     serve(args.host, args.port, args.open, design, runs_dir=args.runs_dir,
           eval_slots=args.eval_slots)
     return 0
