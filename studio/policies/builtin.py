@@ -108,10 +108,12 @@ class ScriptedPolicy:
             self._yaw[r] = np.arctan2(x_axis[1], x_axis[0])
         index = obs[rows, self._sl["object_id"]].argmax(axis=1)
         if self._pose_quat is not None:
-            # The goal pose is the one whose orientation the observed goal_quat is.
-            goal = obs[rows, self._sl["goal_quat"]]
-            dots = np.abs(np.einsum("bpk,bk->bp", self._pose_quat[index], goal))
-            self._rows[rows] = self.script.pick(index, pose=dots.argmax(axis=1))
+            # The goal pose is the one whose orientation the observed goal_quat is (poses
+            # that look alike read as their class's first, as the gate and focus read them).
+            from studio.task.poses import observed_pose
+
+            pose = observed_pose(self._pose_quat, index, obs[rows, self._sl["goal_quat"]])
+            self._rows[rows] = self.script.pick(index, pose=pose)
             return
         self._rows[rows] = self.script.pick(index, obs[rows, self._sl["goal_pos"]])
 
