@@ -41,6 +41,7 @@ CHEAP: dict[tuple[str, ...], tuple[str, ...]] = {
     ("bench", "gallery"): ("--designs", "20", "--updates", "1"),
     ("bench", "transfer"): ("--targets", "v5", "--eval-goals", "1", "--budget", "tiny",
                             "--max-steps", "1", "--check-every", "1", "--q", "-100"),
+    ("bench", "search"): ("--run-dir", "{run}", "--presets", "", "--plot", "{plot}"),
 }
 
 
@@ -71,8 +72,10 @@ def test_every_json_command_prints_only_json(tmp_path):
                                   "executor": "inline"}))
     names = {"run": str(tmp_path / "run"), "config": str(config),
              "policy": str(_zero_residual(tmp_path / "residual.pt")),
-             "gated": str(tmp_path / "gated.pt")}
-    order = sorted(json_commands(parser()), key=lambda c: c[0] == "runs")  # runs after search
+             "gated": str(tmp_path / "gated.pt"), "plot": str(tmp_path / "progress.png")}
+    # the commands that read the run after the one that makes it
+    order = sorted(json_commands(parser()),
+                   key=lambda c: c[0] == "runs" or c == ("bench", "search"))
     bad = []
     for command in order:
         args = [a.format(**names) for a in CHEAP[command]]
