@@ -174,6 +174,7 @@ def test_config_defaults_budgets_and_json_round_trip(tmp_path):
                     r"for the absolute q$"),
     ({"q_frac": "0.9"}, r"q_frac = '0.9'; must be a fraction"),
     ({"q_frac": 1.0, "evaluate_seeds": False}, "q_frac needs evaluate_seeds = true"),
+    ({"tune_margin": -1}, r"tune_margin = -1; must be points of M in \[0, 100\], or null"),
 ])
 def test_bad_config_names_the_field(doc, message):
     with pytest.raises(SearchError, match=f"^cfg.json: {message}"):
@@ -185,12 +186,14 @@ def test_the_standard_budget_asks_each_stone_to_keep_its_source_s_m():
     from studio.search.transfer import TransferConfig
 
     standard = SearchConfig.for_budget("standard")
-    assert standard.transfer.q_frac == 1.0
-    assert "a stone passes at 1 x its source's M" in budget_summary("standard")
+    assert (standard.transfer.q_frac, standard.transfer.tune_margin) == (1.0, 2.0)
+    assert ("a stone passes at 1 x its source's M (fine-tuned when within 2 points)"
+            in budget_summary("standard"))
     # a stored config without the field (older runs) reads as written: the absolute q
     old = SearchConfig().to_json()
-    del old["q_frac"]
+    del old["q_frac"], old["tune_margin"]
     assert config_from_json(old).transfer.q_frac is None
+    assert config_from_json(old).transfer.tune_margin is None
     assert config_from_json(standard.to_json()) == standard
     assert SearchConfig.for_budget("quick").transfer.q_frac is None
     assert "M >= 20 %" in budget_summary("quick")

@@ -100,7 +100,8 @@ def _fake_transfer(source, source_policy, target, out_dir, config, *, progress_f
         if not passed and should_stop is not None and should_stop():
             steps //= 2  # fine-tuning cut short by a stop request
         rec = StoneRecord(k, design.parameters(), float(np.linalg.norm(target.normalized() - x)),
-                          auc, 0.5, not passed, passed, steps, 0.0, str(policy))
+                          auc, 0.5, not passed, passed, steps, 0.0, str(policy), q=config.q,
+                          zero_shot_auc=auc - (0.0 if passed else 0.5))
         records.append(rec)
         if progress_fn is not None:
             progress_fn(Progress(k, len(stones), "stones", result=rec))
@@ -796,6 +797,10 @@ def test_bench_search_reports_cost_top_designs_and_preset_ranks(fake_run, tmp_pa
                                       "ring_x", "ring_y", "ring_yaw"}
     assert set(best["vs_seeds"]) == {"v3", "v5"}  # None where a side is not confirmed
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and doc["plot"] == str(plot)
+    # the stand-in's fine-tuning adds 0.5 points to a stone that fails
+    tuned = doc["fine_tuning"]
+    assert tuned["stones_fine_tuned"] == tuned["with_zero_shot_m"] == doc["stones_fine_tuned"] > 0
+    assert tuned["gain_mean"] == pytest.approx(0.5) and tuned["passed_after"] == 0
     assert main(["bench", "search", "--run-dir", str(tmp_path)]) == 2  # a usage error
     assert "holds no run.sqlite" in capsys.readouterr().err
 

@@ -81,3 +81,50 @@ def test_the_transfer_benchmark_takes_one_threshold_rule():
         run(parser.parse_args(["--q", "20", "--q-frac", "0.9"]))
     with pytest.raises(SimError, match=r"allowed \(0, 1\]"):
         run(parser.parse_args(["--q-frac", "1.5"]))
+
+
+
+def test_a_stone_is_fine_tuned_only_within_the_margin_and_records_its_zero_shot_m(tmp_path):
+    """transfer() with the physics stubbed. The source scored 80, q_frac 1 (q = 80), margin
+    1.5 points; a fine-tuned policy scores 3 points more on every later stone too."""
+    from pathlib import Path
+    from types import SimpleNamespace
+    from unittest import mock
+
+    from studio.search import transfer as tr
+
+    base = [79.0, 75.0, 80.0]  # stone k's M with the untuned policy
+    seen: list[int] = []
+
+    def for_design(design):
+        seen.append(len(seen))
+        return SimpleNamespace(k=seen[-1])
+
+    def evaluate(task, policy, goals, seed):
+        tuned = Path(policy.path).read_bytes() == b"tuned"
+        return SimpleNamespace(auc=base[task.k] + (3.0 if tuned else 0.0), success_at_zero=0.5,
+                               per_object={}, to_json=lambda: {"curve": [], "auc_se": None})
+
+    def train_design(design, out, budget, init, seed, should_stop):
+        Path(out).write_bytes(b"tuned")
+        return SimpleNamespace(steps=300)
+
+    src = tmp_path / "src.pt"
+    src.write_bytes(b"source")
+    cfg = TransferConfig(xi=0.3, q_frac=1.0, tune_margin=1.5, max_failed=5)
+    with mock.patch("studio.task.metric.evaluate", evaluate), \
+            mock.patch("studio.policies.checkpoint.load_policy",
+                       lambda path, task: SimpleNamespace(path=path)), \
+            mock.patch("studio.learn.trainer.train_design", train_design), \
+            mock.patch("studio.task.env.Task.for_design", for_design), \
+            mock.patch.object(tr, "inherit_gate", lambda parent, child: None):
+        recs = tr.transfer(PRESETS["v5"], src, PRESETS["v6"], tmp_path / "chain", cfg,
+                           source_auc=80.0)
+    assert len(recs) == 3 and all(r.q == pytest.approx(80.0) for r in recs)
+    one, two, three = recs
+    # 1 point short: fine-tuned, then passes
+    assert (one.zero_shot_auc, one.fine_tuned, one.auc, one.passed) == (79.0, True, 82.0, True)
+    # 2 points short (78 with the tuned policy it inherited): beyond the margin, fails untuned
+    assert (two.zero_shot_auc, two.fine_tuned, two.auc, two.passed) == (78.0, False, 78.0, False)
+    assert two.env_steps == 0
+    assert (three.fine_tuned, three.auc, three.passed) == (False, 83.0, True)

@@ -68,6 +68,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         pool = store.top(100_000, pool_only=True)
         seeds = designs[designs.kind == "seed"]
         doc = _cost(designs, cands, summary)
+        doc["fine_tuning"] = _fine_tuning(designs, store.events())
         doc["seeds"] = [_design(r) for _, r in seeds.iterrows()]
         doc["top"] = []
         for _, r in top.iterrows():
@@ -119,6 +120,32 @@ def _cost(designs: pd.DataFrame, cands: pd.DataFrame, summary: dict[str, Any]
                     "confirming": round(confirm_s, 1),
                     "screen_median": None if math.isnan(screen) else round(screen, 1)},
     }
+
+
+def _fine_tuning(designs: pd.DataFrame, events: pd.DataFrame) -> dict[str, Any]:
+    """What fine-tuning bought: each stone's M before (the inherited policy, from its
+    event's data) and after, for the stones that were fine-tuned."""
+    from studio.task.auc import mean_se
+
+    stones = designs[designs.kind == "stone"].set_index("id")
+    before: dict[int, float] = {}
+    for e in events[events.design_id.notna()].itertuples():
+        data = e.data if isinstance(e.data, dict) else {}
+        if data.get("zero_shot_auc") is not None:
+            before[int(e.design_id)] = float(data["zero_shot_auc"])
+    tuned = stones[stones.fine_tuned.astype(bool)]
+    known = [i for i in tuned.index if i in before]
+    gains = np.array([float(tuned.loc[i, "auc"]) - before[i] for i in known])
+    below = [i for i in stones.index if i in before and not stones.loc[i, "fine_tuned"]
+             and stones.loc[i, "status"] == "failed"]
+    out: dict[str, Any] = {"stones_fine_tuned": len(tuned), "with_zero_shot_m": len(known),
+                           "failed_without_fine_tuning": len(below)}
+    if len(gains):
+        m, se = mean_se(gains)
+        out.update({"gain_mean": round(m, 3), "gain_se": None if math.isnan(se) else round(se, 3),
+                    "gains": [round(g, 2) for g in gains.tolist()],
+                    "passed_after": int((tuned.loc[known, "status"] == "passed").sum())})
+    return out
 
 
 def _design(r: pd.Series) -> dict[str, Any]:

@@ -28,6 +28,10 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     p.add_argument("--q-frac", type=float, default=None, metavar="F",
                    help="pass threshold relative to the source instead: a stone passes at "
                         "F x the source's M, scored first at the same goals (replaces --q)")
+    p.add_argument("--tune-margin", type=float, default=None, metavar="POINTS",
+                   help="fine-tune a stone only when its M is at most POINTS below the "
+                        "threshold; further below it fails at once (default: fine-tune "
+                        "every stone below it)")
     p.add_argument("--budget", default=d.stone_budget, choices=tuple(BUDGETS),
                    help=f"fine-tuning budget per stone (default {d.stone_budget})")
     p.add_argument("--goals", type=int, default=d.eval_goals,
@@ -53,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
             raise StudioError(f"no shipped expert for {args.source!r} in {POLICY_DIR}; "
                               f"give --policy FILE")
         policy = POLICY_DIR / f"{args.source}.pt"
-    config = TransferConfig(xi=args.xi, q=args.q, q_frac=args.q_frac, stone_budget=args.budget,
+    config = TransferConfig(xi=args.xi, q=args.q, q_frac=args.q_frac,
+                            tune_margin=args.tune_margin, stone_budget=args.budget,
                             eval_goals=args.goals)
     stop = {"flag": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))

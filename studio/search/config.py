@@ -159,7 +159,8 @@ class SearchConfig:
 
 MAX_CONFIG_BYTES = 1 << 20
 """Largest search config file read [bytes]."""
-TRANSFER_FIELDS = ("xi", "q", "q_frac", "epsilon", "stone_budget", "eval_goals", "max_failed")
+TRANSFER_FIELDS = ("xi", "q", "q_frac", "tune_margin", "epsilon", "stone_budget", "eval_goals",
+                   "max_failed")
 """TransferConfig fields a search config sets (by the same names, flat in its JSON)."""
 
 SEARCH_BUDGETS: dict[str, dict[str, Any]] = {
@@ -172,9 +173,10 @@ SEARCH_BUDGETS: dict[str, dict[str, Any]] = {
     "quick": {"N": 4, "xi": 0.2, "stone_budget": "stone", "eval_goals": 2, "confirm_top": 3,
               "confirm_goals": 8},
     # The defaults of SearchConfig, but for the threshold: a stone must keep its chain
-    # source's M (paired, at the same goals), so a stone that loses M is fine-tuned. (q_frac
-    # is not SearchConfig's default, so a stored config without it reads as written.)
-    "standard": {"q_frac": 1.0},
+    # source's M (paired, at the same goals); one that falls short by up to 2 points (about
+    # the paired SE of a 4-goal screen) is fine-tuned, one further below fails at once. (These
+    # are not SearchConfig's defaults, so a stored config without them reads as written.)
+    "standard": {"q_frac": 1.0, "tune_margin": 2.0},
 }
 """Named sets of SearchConfig fields (`studio search --budget NAME`)."""
 DEFAULT_BUDGET = "quick"
@@ -194,6 +196,8 @@ def budget_summary(budget: str) -> str:
     steps = BUDGETS[t.stone_budget].total_steps
     passes = (f"a stone passes at {t.q_frac:g} x its source's M" if t.q_frac is not None
               else f"a stone passes at M >= {t.q:g} %")
+    if t.tune_margin is not None:
+        passes += f" (fine-tuned when within {t.tune_margin:g} points)"
     return (f"{c.N} candidates, stones {t.xi:g} apart, {passes}, up to {steps:,} fine-tuning "
             f"steps a stone, {t.eval_goals} goal{'s' if t.eval_goals != 1 else ''} per "
             f"evaluation, {BUDGET_WALL_TIME[budget]} on 2 cores")

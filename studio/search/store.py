@@ -238,8 +238,10 @@ class RunStore:
             self._event("status", f"run {word}" + (f": {reason}" if reason else ""))
 
     # ---- writes (keyed, idempotent) ----------------------------------------------------
-    def add_design(self, row: dict[str, Any], event: str | None = None) -> tuple[int, bool]:
-        """Insert a design row unless its key exists; returns (id, whether inserted)."""
+    def add_design(self, row: dict[str, Any], event: str | None = None,
+                   event_data: Any = None) -> tuple[int, bool]:
+        """Insert a design row unless its key exists; returns (id, whether inserted).
+        `event` (with `event_data`, JSON) is logged with it."""
         with self.transaction() as c:
             cur = c.execute(
                 f"INSERT INTO designs({', '.join(_DESIGN_COLS)}, created_at) VALUES "
@@ -250,7 +252,7 @@ class RunStore:
                                 (row["key"],)).fetchone()[0])
             if inserted and event is not None:
                 self._event("design", event, key=f"design:{row['key']}", design_id=rid,
-                            candidate_id=row.get("candidate_id"))
+                            candidate_id=row.get("candidate_id"), data=event_data)
         return rid, inserted
 
     def set_scores(self, design_id: int, scores: dict[str, Any]) -> None:

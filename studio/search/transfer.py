@@ -44,6 +44,10 @@ class TransferConfig:
     """The threshold relative to the chain's source instead: a stone passes when its M is at
     least `q_frac` x the M of the source design with its policy, scored at the same goals and
     seed (paired: the same episodes); None: the absolute `q`. Replaces `q` when set."""
+    tune_margin: float | None = None
+    """Fine-tune a stone only when its M is below q by at most this many points [%]; one
+    further below fails at once (a stone's fine-tuning moves M by a point or so, and it costs
+    minutes); None: fine-tune every stone below q."""
     epsilon: float = 1e-6
     """Distance at which a stone counts as the target (normalized, below xi)."""
     stone_budget: str = "stone"
@@ -75,6 +79,9 @@ class TransferConfig:
         check_number("xi", self.xi, f"a normalized distance in (0, {diagonal:.3g}]", 0.0,
                      diagonal, low_open=True)
         check_number("q", self.q, "a finite AUC threshold [%]", -math.inf, math.inf)
+        if self.tune_margin is not None:
+            check_number("tune_margin", self.tune_margin, "points of M in [0, 100], or null "
+                         "to fine-tune every stone below q", 0.0, 100.0)
         if self.q_frac is not None:
             check_number("q_frac", self.q_frac, "a fraction of the source's M in (0, 2], or "
                          "null for the absolute q", 0.0, 2.0, low_open=True)
@@ -121,6 +128,9 @@ class StoneRecord:
     """Standard error of `auc` over goals [%] (None at one goal)."""
     q: float | None = None
     """The threshold the stone had to reach [%] (`TransferConfig.threshold`)."""
+    zero_shot_auc: float | None = None
+    """M of the inherited policy on the stone before any fine-tuning [%] (= `auc` when it
+    was not fine-tuned)."""
 
 
 def stepping_stones(source: np.ndarray, target: np.ndarray, xi: float,
@@ -176,8 +186,10 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
                             seed=config.seed)
 
         ev, steps, tuned = score(policy), 0, False
+        zero_shot = float(ev.auc)
         stone_policy = out / f"stone_{k:02d}.pt"
-        if not passes_q(ev.auc, q):
+        within = config.tune_margin is None or q - ev.auc <= config.tune_margin
+        if not passes_q(ev.auc, q) and within:
             result = train_design(design, stone_policy, config.stone_budget, init=policy,
                                   seed=config.seed + config.index_offset + k,
                                   should_stop=should_stop)
@@ -193,7 +205,7 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
         rec = StoneRecord(k, design.parameters(), float(np.linalg.norm(target.normalized() - unit)),
                           float(ev.auc), float(ev.success_at_zero), tuned, passed, int(steps),
                           time.perf_counter() - t0, str(stone_policy),
-                          dict(ev.per_object), doc["curve"], doc["auc_se"], q)
+                          dict(ev.per_object), doc["curve"], doc["auc_se"], q, zero_shot)
         records.append(rec)
         if progress_fn is not None:
             progress_fn(Progress(k, len(stones), "stones",
