@@ -799,7 +799,7 @@ def test_bench_search_reports_cost_top_designs_and_preset_ranks(fake_run, tmp_pa
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and doc["plot"] == str(plot)
     # the stand-in's fine-tuning adds 0.5 points to a stone that fails
     tuned = doc["fine_tuning"]
-    assert tuned["stones_fine_tuned"] == tuned["with_zero_shot_m"] == doc["stones_fine_tuned"] > 0
+    assert tuned["stones_trained"] == tuned["with_zero_shot_m"] == doc["stones_fine_tuned"] > 0
     assert tuned["gain_mean"] == pytest.approx(0.5) and tuned["passed_after"] == 0
     assert main(["bench", "search", "--run-dir", str(tmp_path)]) == 2  # a usage error
     assert "holds no run.sqlite" in capsys.readouterr().err

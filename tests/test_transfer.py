@@ -128,3 +128,37 @@ def test_a_stone_is_fine_tuned_only_within_the_margin_and_records_its_zero_shot_
     assert (two.zero_shot_auc, two.fine_tuned, two.auc, two.passed) == (78.0, False, 78.0, False)
     assert two.env_steps == 0
     assert (three.fine_tuned, three.auc, three.passed) == (False, 83.0, True)
+    assert one.tuned_auc == 82.0 and two.tuned_auc is None
+
+
+def test_a_fine_tuning_that_lowers_m_is_undone(tmp_path):
+    """The fine-tuned policy scores 2 points less than the inherited one on the same
+    episodes: the stone keeps the inherited policy (its file, its M), the steps counted."""
+    from pathlib import Path
+    from types import SimpleNamespace
+    from unittest import mock
+
+    from studio.search import transfer as tr
+
+    def evaluate(task, policy, goals, seed):
+        tuned = Path(policy.path).read_bytes() == b"tuned"
+        return SimpleNamespace(auc=79.0 - (2.0 if tuned else 0.0), success_at_zero=0.5,
+                               per_object={}, to_json=lambda: {"curve": [], "auc_se": None})
+
+    def train_design(design, out, budget, init, seed, should_stop):
+        Path(out).write_bytes(b"tuned")
+        return SimpleNamespace(steps=300)
+
+    src = tmp_path / "src.pt"
+    src.write_bytes(b"source")
+    cfg = TransferConfig(xi=1.0, q=80.0, max_failed=5)
+    with mock.patch("studio.task.metric.evaluate", evaluate), \
+            mock.patch("studio.policies.checkpoint.load_policy",
+                       lambda path, task: SimpleNamespace(path=path)), \
+            mock.patch("studio.learn.trainer.train_design", train_design), \
+            mock.patch("studio.task.env.Task.for_design", lambda d: None), \
+            mock.patch.object(tr, "inherit_gate", lambda parent, child: None):
+        (rec,) = tr.transfer(PRESETS["v5"], src, PRESETS["v6"], tmp_path / "chain", cfg)
+    assert (rec.zero_shot_auc, rec.tuned_auc, rec.auc) == (79.0, 77.0, 79.0)
+    assert not rec.fine_tuned and rec.env_steps == 300 and not rec.passed
+    assert Path(rec.policy).read_bytes() == b"source"

@@ -87,7 +87,8 @@ def _cost(designs: pd.DataFrame, cands: pd.DataFrame, summary: dict[str, Any]
           ) -> dict[str, Any]:
     stones = designs[designs.kind == "stone"]
     tuned = stones[stones.fine_tuned.astype(bool)]
-    untuned = stones[~stones.fine_tuned.astype(bool)]
+    trained = stones[stones.env_steps.fillna(0) > 0]  # fine-tuning ran (kept or undone)
+    untuned = stones[stones.env_steps.fillna(0) == 0]
     seeds = designs[designs.kind == "seed"]
     screen = float(untuned.wall_s.median()) if len(untuned) else math.nan
     confirm_s = float(designs.confirmed_wall_s.fillna(0.0).sum())
@@ -95,7 +96,7 @@ def _cost(designs: pd.DataFrame, cands: pd.DataFrame, summary: dict[str, Any]
     seed_s = float(seeds.wall_s.fillna(0.0).sum())
     wall = stone_s + confirm_s + seed_s
     # a fine-tuned stone is screened twice (before and after) and trained in between
-    tune_s = float((tuned.wall_s - 2 * screen).clip(lower=0.0).sum()) if len(tuned) else 0.0
+    tune_s = float((trained.wall_s - 2 * screen).clip(lower=0.0).sum()) if len(trained) else 0.0
     evaluated = int(designs.auc.notna().sum())
     config = summary["config"]
     return {
@@ -111,9 +112,10 @@ def _cost(designs: pd.DataFrame, cands: pd.DataFrame, summary: dict[str, Any]
         "wall_s": round(wall, 1),
         "designs_per_hour": round(3600.0 * evaluated / wall, 1) if wall > 0 else None,
         "stones_fine_tuned": len(tuned),
+        "stones_trained": len(trained),
         "fine_tuned_fraction": round(len(tuned) / len(stones), 3) if len(stones) else None,
         "fine_tune_steps": int(stones.env_steps.fillna(0).sum()),
-        "fine_tuned_passed": int((tuned.status == "passed").sum()),
+        "fine_tuned_passed": int((trained.status == "passed").sum()),
         "stage_s": {"seeds": round(seed_s, 1),
                     "screening": round(stone_s - tune_s, 1),
                     "fine_tuning": round(tune_s, 1),
@@ -129,22 +131,28 @@ def _fine_tuning(designs: pd.DataFrame, events: pd.DataFrame) -> dict[str, Any]:
 
     stones = designs[designs.kind == "stone"].set_index("id")
     before: dict[int, float] = {}
+    after: dict[int, float] = {}
     for e in events[events.design_id.notna()].itertuples():
         data = e.data if isinstance(e.data, dict) else {}
         if data.get("zero_shot_auc") is not None:
             before[int(e.design_id)] = float(data["zero_shot_auc"])
-    tuned = stones[stones.fine_tuned.astype(bool)]
-    known = [i for i in tuned.index if i in before]
-    gains = np.array([float(tuned.loc[i, "auc"]) - before[i] for i in known])
-    below = [i for i in stones.index if i in before and not stones.loc[i, "fine_tuned"]
+        if data.get("tuned_auc") is not None:
+            after[int(e.design_id)] = float(data["tuned_auc"])
+    trained = stones[stones.env_steps.fillna(0) > 0]
+    known = [i for i in trained.index if i in before]
+    # the fine-tuned policy's M less the inherited one's, on the same episodes (before the
+    # tuned_auc field, a stone's M after fine-tuning was its recorded M)
+    gains = np.array([after.get(i, float(trained.loc[i, "auc"])) - before[i] for i in known])
+    below = [i for i in stones.index if i in before and stones.loc[i, "env_steps"] == 0
              and stones.loc[i, "status"] == "failed"]
-    out: dict[str, Any] = {"stones_fine_tuned": len(tuned), "with_zero_shot_m": len(known),
-                           "failed_without_fine_tuning": len(below)}
+    out: dict[str, Any] = {
+        "stones_trained": len(trained), "kept_fine_tuned": int(trained.fine_tuned.sum()),
+        "with_zero_shot_m": len(known), "failed_without_fine_tuning": len(below),
+        "passed_after": int((trained.status == "passed").sum())}
     if len(gains):
         m, se = mean_se(gains)
         out.update({"gain_mean": round(m, 3), "gain_se": None if math.isnan(se) else round(se, 3),
-                    "gains": [round(g, 2) for g in gains.tolist()],
-                    "passed_after": int((tuned.loc[known, "status"] == "passed").sum())})
+                    "gains": [round(g, 2) for g in gains.tolist()]})
     return out
 
 

@@ -290,7 +290,8 @@ class _Search:
             "fine_tuned": rec.fine_tuned, "distance_to_target": rec.distance_to_target,
             "policy": self._rel(rec.policy), "policy_sha256": msg.policy_sha256,
             "status": "passed" if rec.passed else "failed", "in_pool": in_pool,
-        }, event_data={"q": self._chain_q(cand), "zero_shot_auc": rec.zero_shot_auc},
+        }, event_data={"q": self._chain_q(cand), "zero_shot_auc": rec.zero_shot_auc,
+                       "tuned_auc": rec.tuned_auc},
             event=f"candidate {cid} stone {k}: M {rec.auc:.2f} %"
                  + (" (joins the pool)" if in_pool else "")
                  + ("" if feasible else " (fingers overlap: not pooled)"))

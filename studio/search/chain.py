@@ -134,7 +134,7 @@ def _run_chain(task: ChainTask, emit: Emit, should_stop: Callable[[], bool]) -> 
 
     def on_stone(p: Progress) -> None:
         rec: StoneRecord = p.result
-        if rec.fine_tuned and rec.env_steps < total:
+        if 0 < rec.env_steps < total:
             return  # fine-tuning stopped early: not a finished stone
         design = HandDesign.from_parameters(rec.parameters, name=f"c{task.candidate_id}")
         emit(StoneDone(task.candidate_id, task.offset + rec.index, task.offset, rec,

@@ -131,6 +131,10 @@ class StoneRecord:
     zero_shot_auc: float | None = None
     """M of the inherited policy on the stone before any fine-tuning [%] (= `auc` when it
     was not fine-tuned)."""
+    tuned_auc: float | None = None
+    """M of the fine-tuned policy [%] (None: no fine-tuning ran). The stone keeps it only if
+    it scores at least the inherited policy on the same episodes; else `fine_tuned` is False
+    and the stone plays the inherited policy, its steps still counted in `env_steps`."""
 
 
 def stepping_stones(source: np.ndarray, target: np.ndarray, xi: float,
@@ -185,7 +189,7 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
             return evaluate(task, load_policy(path, task), goals=config.eval_goals,
                             seed=config.seed)
 
-        ev, steps, tuned = score(policy), 0, False
+        ev, steps, tuned, tuned_auc = score(policy), 0, False, None
         zero_shot = float(ev.auc)
         stone_policy = out / f"stone_{k:02d}.pt"
         within = config.tune_margin is None or q - ev.auc <= config.tune_margin
@@ -193,9 +197,16 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
             result = train_design(design, stone_policy, config.stone_budget, init=policy,
                                   seed=config.seed + config.index_offset + k,
                                   should_stop=should_stop)
-            steps, tuned = result.steps, True
+            steps = result.steps
             inherit_gate(policy, stone_policy)
-            ev = score(stone_policy)
+            tuned_ev = score(stone_policy)
+            tuned_auc = float(tuned_ev.auc)
+            # Kept only if it does at least as well on the same episodes: a fine-tuning that
+            # made the policy worse is undone, not passed down the chain.
+            if tuned_ev.auc >= ev.auc:
+                ev, tuned = tuned_ev, True
+            else:
+                copy_file_atomic(policy, stone_policy)
         else:
             copy_file_atomic(policy, stone_policy)  # whole or not at all
         policy = stone_policy
@@ -205,7 +216,8 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
         rec = StoneRecord(k, design.parameters(), float(np.linalg.norm(target.normalized() - unit)),
                           float(ev.auc), float(ev.success_at_zero), tuned, passed, int(steps),
                           time.perf_counter() - t0, str(stone_policy),
-                          dict(ev.per_object), doc["curve"], doc["auc_se"], q, zero_shot)
+                          dict(ev.per_object), doc["curve"], doc["auc_se"], q, zero_shot,
+                          tuned_auc)
         records.append(rec)
         if progress_fn is not None:
             progress_fn(Progress(k, len(stones), "stones",
