@@ -313,3 +313,11 @@ def test_a_store_of_a_newer_schema_is_refused(tmp_path, store):
     store.set_meta(schema_version=3)
     with pytest.raises(SearchError, match=r"has schema_version 3; this studio reads 1, 2"):
         RunStore.open(store.run_dir)
+
+
+def test_a_seed_from_a_shipped_expert_is_logged_by_its_place_in_the_package(tmp_path):
+    from studio.policies.experts import POLICY_DIR
+    from studio.search.pool import _where
+
+    assert _where(POLICY_DIR / "v5.pt") == "the shipped expert studio/policies/experts/v5.pt"
+    assert _where(tmp_path / "mine.pt") == str(tmp_path / "mine.pt")

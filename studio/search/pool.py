@@ -125,6 +125,18 @@ def create_run(run_dir: str | Path, config: SearchConfig) -> RunStore:
     return _populate(folder, config, seeds)
 
 
+def _where(policy: Path) -> str:
+    """How the run's log names a seed's policy: a shipped expert by its place in the package
+    (a run folder, and a demo packed from it, then names no machine's paths), else its path."""
+    from studio.policies.experts import POLICY_DIR
+
+    try:
+        rel = policy.resolve().relative_to(POLICY_DIR.resolve())
+    except ValueError:
+        return str(policy)
+    return f"the shipped expert studio/policies/experts/{rel.as_posix()}"
+
+
 def _populate(folder: Path, config: SearchConfig, seeds: list[Any]) -> RunStore:
     """Write the store, config.json and seed policies of a run into `folder`; on failure
     remove what was written (a run is not left half-made)."""
@@ -152,7 +164,7 @@ def _populate(folder: Path, config: SearchConfig, seeds: list[Any]) -> RunStore:
                 source = "its script (the shipped expert predates the metric)"
             else:
                 written.append(copy_file_atomic(policy, folder / rel))
-                source = str(policy)
+                source = _where(Path(policy))
             store.add_design({
                 "key": f"seed:{k}", "kind": "seed", "name": design.name, "stone": 0,
                 "lineage": [], "vector": design.normalized().tolist(),
