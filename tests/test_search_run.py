@@ -830,6 +830,7 @@ def test_a_preset_ranks_on_its_shipped_scores_when_they_are_the_run_s_episodes()
 
 
 def test_a_packed_demo_is_installed_once_into_an_empty_runs_folder(fake_run, tmp_path, capsys):
+    from studio.policies.experts import POLICY_DIR
     from studio.search.demo import DEMO_MARK, install_demo, pack_demo
     from studio.search.store import policy_problem
 
@@ -841,6 +842,17 @@ def test_a_packed_demo_is_installed_once_into_an_empty_runs_folder(fake_run, tmp
     assert shipped == sorted(t["policy"] for t in [*doc["top"], *doc["seeds"]])
     assert {t["name"] for t in doc["seeds"]} <= {"v3", "v5"}
     assert not (packed / "run.sqlite-wal").exists()
+    import sqlite3
+
+    with sqlite3.connect(packed / "run.sqlite") as conn:  # a log line naming a shipped expert
+        conn.execute("INSERT INTO events(time, kind, message) VALUES (0, 'seed', ?)",
+                     (f"seed v5 from {POLICY_DIR / 'v5.pt'}",))
+    again = tmp_path / "other" / "again"
+    pack_demo(packed, again, top=2)
+    with sqlite3.connect(again / "run.sqlite") as conn:
+        logged = [m for (m,) in conn.execute("SELECT message FROM events")]
+    assert "seed v5 from studio/policies/experts/v5.pt" in logged
+    assert not any(str(POLICY_DIR) in m for m in logged)
     with RunStore.open(fake_run) as src, RunStore.open(packed, readonly=True) as copy:
         assert copy.integrity_check(check_files=False) == []
         assert len(copy.designs()) == len(src.designs())  # every design and score

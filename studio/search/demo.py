@@ -78,6 +78,14 @@ def pack_demo(run_dir: str | Path, out: str | Path, top: int = 5) -> dict[str, A
         dst = sqlite3.connect(tmp / STORE_FILE)
         try:
             src.backup(dst)
+            # The log names no machine's paths: a seed copied from the shipped experts (a
+            # run made before its log said so) by the experts' place in the package.
+            from studio.policies.experts import POLICY_DIR
+
+            for prefix in {str(POLICY_DIR.resolve()), str(POLICY_DIR)}:
+                dst.execute("UPDATE events SET message = replace(message, ?, ?)",
+                            (prefix, "studio/policies/experts"))
+            dst.commit()
             dst.execute("PRAGMA journal_mode=DELETE")  # one file, no -wal beside it
             dst.execute("VACUUM")
             dst.commit()
