@@ -205,7 +205,9 @@ def test_play_at_level_poses_draws_the_goal_ghost_at_the_palm_frame_goal(server)
     assert any(k.startswith("expert v5") for k in player.policy_menu.options)
     player.level.level.value = "poses"
     assert player.level.pose.visible
-    assert not any(k.startswith("expert") for k in player.policy_menu.options)
+    # at poses, the poses expert (experts/poses/), never the grasp one
+    assert player._choices["expert v5"] == str(POLICY_DIR / "poses" / "v5.pt")
+    assert str(POLICY_DIR / "v5.pt") not in player._choices.values()
     player.level.pose.value = "vertical"
     player.policy_menu.value = "scripted grasp"
     player.start()
@@ -305,7 +307,8 @@ def test_evaluate_at_level_poses_passes_the_level_and_lists_m_per_pose(server):
     panel.level.level.value = "poses"
     # Every pose at once: goals in fours, so each instance has a goal of each pose.
     assert panel.goals.options == ("4", "8", "16", "32") and panel.goals.value == "4"
-    assert not any(k.startswith("expert") for k in panel.policy_menu.options)
+    assert panel._choices["expert v5"] == str(POLICY_DIR / "poses" / "v5.pt")
+    assert str(POLICY_DIR / "v5.pt") not in panel._choices.values()
     panel.level.pose.value = "tilt 45 deg"  # one pose: any number of goals
     assert "2" in panel.goals.options
     panel.policy_menu.value = "scripted grasp"
