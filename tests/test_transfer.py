@@ -84,16 +84,17 @@ def test_the_transfer_benchmark_takes_one_threshold_rule():
 
 
 
-def test_a_stone_is_fine_tuned_only_within_the_margin_and_records_its_zero_shot_m(tmp_path):
-    """transfer() with the physics stubbed. The source scored 80, q_frac 1 (q = 80), margin
-    1.5 points; a fine-tuned policy scores 3 points more on every later stone too."""
+
+def _stubbed_transfer(tmp_path, auc, config, **kwargs):
+    """transfer() from v5 to v6 with the physics stubbed: stone k (0-based) scores
+    `auc(k, tuned)`, `tuned` when the policy it plays came out of a fine-tuning (which
+    writes b"tuned" to the stone's policy file)."""
     from pathlib import Path
     from types import SimpleNamespace
     from unittest import mock
 
     from studio.search import transfer as tr
 
-    base = [79.0, 75.0, 80.0]  # stone k's M with the untuned policy
     seen: list[int] = []
 
     def for_design(design):
@@ -102,8 +103,8 @@ def test_a_stone_is_fine_tuned_only_within_the_margin_and_records_its_zero_shot_
 
     def evaluate(task, policy, goals, seed):
         tuned = Path(policy.path).read_bytes() == b"tuned"
-        return SimpleNamespace(auc=base[task.k] + (3.0 if tuned else 0.0), success_at_zero=0.5,
-                               per_object={}, to_json=lambda: {"curve": [], "auc_se": None})
+        return SimpleNamespace(auc=auc(task.k, tuned), success_at_zero=0.5, per_object={},
+                               to_json=lambda: {"curve": [], "auc_se": None})
 
     def train_design(design, out, budget, init, seed, should_stop):
         Path(out).write_bytes(b"tuned")
@@ -111,15 +112,23 @@ def test_a_stone_is_fine_tuned_only_within_the_margin_and_records_its_zero_shot_
 
     src = tmp_path / "src.pt"
     src.write_bytes(b"source")
-    cfg = TransferConfig(xi=0.3, q_frac=1.0, tune_margin=1.5, max_failed=5)
     with mock.patch("studio.task.metric.evaluate", evaluate), \
             mock.patch("studio.policies.checkpoint.load_policy",
                        lambda path, task: SimpleNamespace(path=path)), \
             mock.patch("studio.learn.trainer.train_design", train_design), \
             mock.patch("studio.task.env.Task.for_design", for_design), \
             mock.patch.object(tr, "inherit_gate", lambda parent, child: None):
-        recs = tr.transfer(PRESETS["v5"], src, PRESETS["v6"], tmp_path / "chain", cfg,
-                           source_auc=80.0)
+        return tr.transfer(PRESETS["v5"], src, PRESETS["v6"], tmp_path / "chain", config,
+                           **kwargs)
+
+
+def test_a_stone_is_fine_tuned_only_within_the_margin_and_records_its_zero_shot_m(tmp_path):
+    """The source scored 80, q_frac 1 (q = 80), margin 1.5 points; a fine-tuned policy
+    scores 3 points more on every later stone too."""
+    base = [79.0, 75.0, 80.0]  # stone k's M with the untuned policy
+    cfg = TransferConfig(xi=0.3, q_frac=1.0, tune_margin=1.5, max_failed=5)
+    recs = _stubbed_transfer(tmp_path, lambda k, tuned: base[k] + (3.0 if tuned else 0.0),
+                             cfg, source_auc=80.0)
     assert len(recs) == 3 and all(r.q == pytest.approx(80.0) for r in recs)
     one, two, three = recs
     # 1 point short: fine-tuned, then passes
@@ -135,30 +144,9 @@ def test_a_fine_tuning_that_lowers_m_is_undone(tmp_path):
     """The fine-tuned policy scores 2 points less than the inherited one on the same
     episodes: the stone keeps the inherited policy (its file, its M), the steps counted."""
     from pathlib import Path
-    from types import SimpleNamespace
-    from unittest import mock
 
-    from studio.search import transfer as tr
-
-    def evaluate(task, policy, goals, seed):
-        tuned = Path(policy.path).read_bytes() == b"tuned"
-        return SimpleNamespace(auc=79.0 - (2.0 if tuned else 0.0), success_at_zero=0.5,
-                               per_object={}, to_json=lambda: {"curve": [], "auc_se": None})
-
-    def train_design(design, out, budget, init, seed, should_stop):
-        Path(out).write_bytes(b"tuned")
-        return SimpleNamespace(steps=300)
-
-    src = tmp_path / "src.pt"
-    src.write_bytes(b"source")
     cfg = TransferConfig(xi=1.0, q=80.0, max_failed=5)
-    with mock.patch("studio.task.metric.evaluate", evaluate), \
-            mock.patch("studio.policies.checkpoint.load_policy",
-                       lambda path, task: SimpleNamespace(path=path)), \
-            mock.patch("studio.learn.trainer.train_design", train_design), \
-            mock.patch("studio.task.env.Task.for_design", lambda d: None), \
-            mock.patch.object(tr, "inherit_gate", lambda parent, child: None):
-        (rec,) = tr.transfer(PRESETS["v5"], src, PRESETS["v6"], tmp_path / "chain", cfg)
+    (rec,) = _stubbed_transfer(tmp_path, lambda k, tuned: 79.0 - (2.0 if tuned else 0.0), cfg)
     assert (rec.zero_shot_auc, rec.tuned_auc, rec.auc) == (79.0, 77.0, 79.0)
     assert not rec.fine_tuned and rec.env_steps == 300 and not rec.passed
     assert Path(rec.policy).read_bytes() == b"source"

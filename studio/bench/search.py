@@ -22,6 +22,7 @@ Nothing here runs the search; a design without a confirmed score is reported scr
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import math
 from pathlib import Path
@@ -62,12 +63,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     with RunStore.open(folder) as store:
         summary = store.summary()
         designs = store.designs()
-        cands = store.candidates()
         config = summary["config"]
         top = store.top(args.top, pool_only=True)
         pool = store.top(100_000, pool_only=True)
         seeds = designs[designs.kind == "seed"]
-        doc = _cost(designs, cands, summary)
+        doc = _cost(designs, summary)
         doc["fine_tuning"] = _fine_tuning(designs, store.events())
         doc["seeds"] = [_design(r) for _, r in seeds.iterrows()]
         doc["top"] = []
@@ -83,8 +83,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     return doc
 
 
-def _cost(designs: pd.DataFrame, cands: pd.DataFrame, summary: dict[str, Any]
-          ) -> dict[str, Any]:
+def _cost(designs: pd.DataFrame, summary: dict[str, Any]) -> dict[str, Any]:
     stones = designs[designs.kind == "stone"]
     tuned = stones[stones.fine_tuned.astype(bool)]
     trained = stones[stones.env_steps.fillna(0) > 0]  # fine-tuning ran (kept or undone)
@@ -253,8 +252,6 @@ def _plot(designs: pd.DataFrame, path: Path) -> Path:
     ax.legend(fontsize=7, loc="lower right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    import io
-
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
     plt.close(fig)
