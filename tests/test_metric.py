@@ -151,6 +151,9 @@ def test_paired_difference_worked_example() -> None:
         paired_difference(a, _ev([1.0, 2.0, 3.0, 4.0], seed=1))
     with pytest.raises(SimError, match="needs the same metric_version"):
         paired_difference(a, _ev([1.0, 2.0, 3.0, 4.0], metric_version="grasp-v1:x"))
+    with pytest.raises(SimError, match=r"needs the same physics: MuJoCo 4\.1\.0 vs 4\.2\.0"):
+        paired_difference(_ev([1.0, 2.0], physics="4.1.0"), _ev([1.0, 2.0], physics="4.2.0"))
+    assert paired_difference(_ev([1.0, 2.0], physics="4.1.0"), _ev([2.0, 3.0]))["diff"] == 1.0
 
 
 @pytest.fixture(scope="module")
@@ -176,6 +179,9 @@ def test_held_still_hand_scores_zero(small_task: Task) -> None:
     assert doc["per_goal"] == [0.0, 0.0, 0.0]
     assert doc["auc_se"] == 0.0 and doc["auc_ci95"] == [0.0, 0.0]
     assert doc["force_onset_s"] == 3.0 and doc["ablate"] == []
+    import mujoco
+
+    assert doc["mujoco"] == ev.physics == mujoco.__version__  # the physics it ran on
 
 
 def test_evaluate_is_deterministic_and_reports_progress(small_task: Task) -> None:

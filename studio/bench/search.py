@@ -197,8 +197,13 @@ def _preset(name: str, store: Any, pool: pd.DataFrame, config: dict[str, Any]
     version = store.meta("metric_version")
     path = POLICY_DIR / f"{name}.metric.json"
     shipped = json.loads(path.read_text()) if path.is_file() else {}
+    import mujoco
+
+    # Reused only when measured on these episodes and this physics (a MuJoCo release can
+    # move a score: docs/task-and-metric.md#physics-version).
     if (shipped.get("goals"), shipped.get("seed"), shipped.get("metric_version"),
-            shipped.get("level", "grasp")) == (goals, seed, version, "grasp"):
+            shipped.get("level", "grasp"), shipped.get("mujoco")) == (
+                goals, seed, version, "grasp", mujoco.__version__):
         per_goal, source = np.asarray(shipped["per_goal"], dtype=float), str(path.name)
     else:
         policy = POLICY_DIR / f"{name}.pt"

@@ -21,6 +21,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import mujoco
 import numpy as np
 import pandas as pd
 
@@ -80,6 +81,9 @@ class Evaluation:
     per_pose: dict[str, dict[str, Any]] = field(default_factory=dict)
     """Level `poses`: per goal pose, `auc` and `auc_se` [%], `success_at_zero` [0..1] and
     `episodes` (`pose_scores`); empty at the other levels."""
+    physics: str = ""
+    """MuJoCo version the episodes ran on (`mujoco.__version__`): part of what a score means,
+    since a MuJoCo release can move it (docs/task-and-metric.md#physics-version)."""
     per_instance_goal: dict[str, tuple[float, ...]] = field(default_factory=dict, repr=False)
     """M of each instance at each goal index [%], [goals] per instance (`instance_goal_scores`):
     what a per-instance paired comparison needs; not in `to_json`."""
@@ -128,6 +132,7 @@ class Evaluation:
             "force_onset_s": self.force_onset_s,
             "ablate": list(self.ablate),
             "per_goal": [round(v, 4) for v in self.per_goal],
+            **({"mujoco": self.physics} if self.physics else {}),
             **({"per_pose": self.per_pose} if self.per_pose else {}),
         }
 
@@ -201,7 +206,7 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
                       diverged=diverged, per_goal=tuple(per_goal.tolist()),
                       force_onset_s=float(task.config.force_onset_s),
                       ablate=tuple(task.config.ablate), per_pose=per_pose,
-                      per_instance_goal=per_instance_goal)
+                      physics=mujoco.__version__, per_instance_goal=per_instance_goal)
 
 
 def episode_key(onehot: Any, goal: Any) -> Any:
@@ -315,8 +320,9 @@ def paired_difference(a: Evaluation, b: Evaluation) -> dict[str, Any]:
     """M(B) - M(A) with its paired standard error over goal indices.
 
     Both evaluations must have run the same episodes: the same metric version, seed, goals,
-    force grid and instances (every design sees the same starts, goals and force directions
-    at a seed), so d_g = M_g(B) - M_g(A) are paired and diff_se = sd(d_g) / sqrt(G).
+    force grid, instances and MuJoCo (where both recorded it); every design sees the same
+    starts, goals and force directions at a seed, so d_g = M_g(B) - M_g(A) are paired and
+    diff_se = sd(d_g) / sqrt(G).
     Returns `{"auc_a", "auc_b", "diff", "diff_se", "diff_ci95", "goals", "episodes"}`
     (`episodes`: per design).
     """
@@ -324,6 +330,9 @@ def paired_difference(a: Evaluation, b: Evaluation) -> dict[str, Any]:
         if getattr(a, name) != getattr(b, name):
             raise SimError(f"paired comparison needs the same {name}: "
                            f"{getattr(a, name)!r} vs {getattr(b, name)!r}")
+    if a.physics and b.physics and a.physics != b.physics:
+        raise SimError(f"paired comparison needs the same physics: MuJoCo {a.physics} vs "
+                       f"{b.physics}")
     if list(a.per_instance) != list(b.per_instance):
         raise SimError("paired comparison needs the same object instances: "
                        f"{', '.join(a.per_instance)} vs {', '.join(b.per_instance)}")
