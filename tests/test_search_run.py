@@ -12,9 +12,11 @@ import json
 import sqlite3
 import time
 from pathlib import Path
+from types import SimpleNamespace
 from unittest import mock
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from studio.cli import main
@@ -198,8 +200,11 @@ def test_a_relative_threshold_pools_the_stones_that_keep_their_source_s_m(tmp_pa
         designs = store.designs().set_index("id", drop=False)
         stones = designs[designs.kind == "stone"]
         assert not designs[designs.kind == "seed"].auc.isna().any()  # scored before any chain
+        # (no confirmation moves a score here: the stand-in's confirmed M is its screened M)
         source_m = designs.loc[stones.source_id, "auc"].to_numpy()
         assert (stones.in_pool == (stones.auc >= q_frac * source_m)).all()
+        recorded = [store.event_data(f"candidate:{int(c)}")["q"] for c in stones.candidate_id]
+        assert recorded == pytest.approx(list(q_frac * source_m))
         # the stand-in's M falls and rises across the space: some stones keep 102 % of their
         # source's M, some do not (FAKE's absolute q of -18 % would pass them all)
         assert 0 < stones.in_pool.sum() < len(stones) and (stones.auc >= FAKE["q"]).all()
@@ -207,6 +212,47 @@ def test_a_relative_threshold_pools_the_stones_that_keep_their_source_s_m(tmp_pa
         for c in abandoned.itertuples():  # the reason names the chain's own threshold
             q = q_frac * designs.loc[c.source_id, "auc"]
             assert f"scored below q = {q:.4g} %" in c.error
+
+
+def test_a_chain_s_relative_threshold_comes_from_its_source_s_confirmed_m(tmp_path,
+                                                                          seed_policies):
+    # v5's screened M is 6 points above its true one (what its confirmation shows): chains
+    # sampled from v5 after its confirmation must keep the confirmed M, not the lucky screen.
+    q_frac = 1.0
+    DROP["v5"] = 6.0
+    try:
+        summary = run_search(tmp_path / "run", _config(seed_policies, **{
+            **CONFIRM, "q_frac": q_frac}), worker_fn=fake_worker)
+    finally:
+        DROP.clear()
+    assert summary["status"] == "finished"
+    with RunStore.open(tmp_path / "run") as store:
+        _no_duplicates_and_sound(store)
+        designs = store.designs().set_index("id", drop=False)
+        cands = store.candidates().set_index("id", drop=False)
+        cands = cands[cands.status != "infeasible"]
+        sources = {"confirmed": 0, "screened": 0}
+        for c in cands.itertuples():
+            src = designs.loc[int(c.source_id)]
+            # the chain's q, recorded when the candidate was sampled
+            q = store.event_data(f"candidate:{c.id}")["q"]
+            if pd.notna(src.confirmed_at) and src.confirmed_at <= c.created_at:
+                assert q == pytest.approx(q_frac * src.confirmed_auc)
+                sources["confirmed"] += 1
+            else:  # its source was not confirmed yet: its screened M
+                assert q == pytest.approx(q_frac * src.auc)
+                sources["screened"] += 1
+            chain = designs[designs.candidate_id == c.id]
+            assert (chain.in_pool == (chain.auc >= q)).all()  # pooled when it keeps q
+            stone_q = [store.event_data(f"design:{k}")["q"] for k in chain.key]
+            assert stone_q == pytest.approx([q] * len(chain))  # each stone judged on it
+        assert sources["confirmed"] and sources["screened"]  # both cases happened
+        v5 = designs[designs.name == "v5"].iloc[0]
+        assert v5.confirmed_auc == pytest.approx(v5.auc - 6.0)
+        from_v5 = cands[cands.source_id == v5.id]
+        assert len(from_v5) and all(  # the lucky screen never set a chain's bar
+            store.event_data(f"candidate:{int(c)}")["q"] == pytest.approx(q_frac * v5.confirmed_auc)
+            for c in from_v5.id)
 
 
 def test_infeasible_candidates_are_recorded_and_never_pooled(tmp_path, seed_policies):
@@ -827,6 +873,16 @@ def test_a_preset_ranks_on_its_shipped_scores_when_they_are_the_run_s_episodes()
     assert out["auc"] == pytest.approx(shipped["auc"], abs=1e-3)
     assert out["rank_among_confirmed"] == 2 and out["confirmed_in_pool"] == 2
     assert out["vs_best"] == {"best": "a", "diff": pytest.approx(-1.0), "diff_se": 0.0}
+
+    # Measured on another MuJoCo: the shipped scores are not these episodes' (they are
+    # played again, here by a stand-in evaluation).
+    replayed = SimpleNamespace(per_goal=tuple(per_goal - 2.0))
+    with mock.patch("mujoco.__version__", "9.9.9"), \
+            mock.patch("studio.task.metric.evaluate", lambda *a, **k: replayed):
+        out = _preset("v6", Store(), pool, {"confirm_goals": shipped["goals"],
+                                            "seed": shipped["seed"]})
+    assert out["scores_from"] == "evaluated"
+    assert out["auc"] == pytest.approx(shipped["auc"] - 2.0, abs=1e-3)
 
 
 def test_a_packed_demo_is_installed_once_into_an_empty_runs_folder(fake_run, tmp_path, capsys):

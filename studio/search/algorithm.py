@@ -17,8 +17,10 @@ chains still run (an asynchronous GA).
 
 Confirmation (confirm.py): whenever the pool's top `confirm_top` by ranking score holds a
 design without a confirmed score, a task re-scores it at `confirm_goals` (ahead of new
-candidates); the run is complete only when its top K is confirmed. Confirmations change no
-pool membership, so the GA samples what it would without them.
+candidates); the run is complete only when its top K is confirmed. With an absolute q,
+confirmations change no pool membership, so the GA samples what it would without them; with
+`q_frac` a chain's q comes from its source's confirmed M where the source had one when the
+candidate was sampled (`source_m`), so confirmations set the bar of later chains.
 
 Stopping (`should_stop`): no new candidate; running chains end at the next stone boundary
 (a stone whose fine-tuning was cut is dropped and done again on resume), a running
@@ -45,7 +47,7 @@ from studio.geometry.interference import interference
 from studio.progress import Progress, ProgressFn
 from studio.search.chain import ChainTask, ConfirmTask, SeedTask, Task, run_task
 from studio.search.config import SearchConfig, config_from_json
-from studio.search.confirm import unconfirmed_top
+from studio.search.confirm import source_m, unconfirmed_top
 from studio.search.executors import Executor, WorkerFn, make_executor
 from studio.search.lock import run_lock
 from studio.search.messages import Confirmed, Message, SeedScored, StoneDone, TaskDone
@@ -210,12 +212,14 @@ class _Search:
         x, s = target.normalized(), np.asarray(source.vector)
         t = self.config.transfer
         planned = len(stepping_stones(s, x, t.xi, t.epsilon))
+        q = None if t.q_frac is None else t.threshold(source_m(source))
         self.store.add_candidate({
             "id": i, "parent_a": int(pool.iloc[prop.parents[0]].id),
             "parent_b": int(pool.iloc[prop.parents[1]].id), "source_id": int(source.id),
             "vector": x.tolist(), "parameters": target.parameters(),
             "distance": float(np.linalg.norm(x - s)), "stones_planned": planned,
-            "status": "running"}, dict(self.rng.bit_generator.state))
+            "status": "running"}, dict(self.rng.bit_generator.state),
+            None if q is None else {"q": q})
         self.next_i = i + 1
         return self._continue(i, queue=False)
 
@@ -348,13 +352,18 @@ class _Search:
         return cands.loc[cid]
 
     def _chain_q(self, cand: pd.Series) -> float:
-        """The q candidate `cand`'s stones must reach: the config's, or with `q_frac` that
-        fraction of its source's screened M (the same goals and seed as its stones')."""
+        """The q candidate `cand`'s stones must reach: the config's, or with `q_frac` the one
+        recorded when it was sampled (`q_frac` x its source's M as the store knew it then,
+        `source_m`), so one chain keeps one q across confirmations and resumes."""
         t = self.config.transfer
         if t.q_frac is None:
             return float(t.q)
-        auc = self._design_row(cand["source_id"])["auc"]
-        return t.threshold(None if pd.isna(auc) else float(auc))
+        data = self.store.event_data(f"candidate:{int(cand['id'])}")
+        if isinstance(data, dict) and data.get("q") is not None:
+            return float(data["q"])
+        # A candidate sampled before q was recorded: the source's M at its sampling time.
+        auc = source_m(self._design_row(cand["source_id"]), float(cand["created_at"]))
+        return t.threshold(auc)
 
     def _design_row(self, design_id: int) -> pd.Series:
         designs = self.store.designs().set_index("id", drop=False)

@@ -20,7 +20,7 @@ import pandas as pd
 from studio.errors import SearchError
 from studio.search.store import RunStore
 
-__all__ = ["paired_difference", "unconfirmed_top"]
+__all__ = ["paired_difference", "source_m", "unconfirmed_top"]
 
 
 def unconfirmed_top(store: RunStore, k: int) -> pd.DataFrame:
@@ -30,6 +30,28 @@ def unconfirmed_top(store: RunStore, k: int) -> pd.DataFrame:
         return store.top(0)
     top = store.top(k, pool_only=True)
     return top[~top.confirmed]
+
+
+def source_m(row: pd.Series, at: float | None = None) -> float | None:
+    """The M a chain's threshold is taken from (`q_frac`): design `row`'s confirmed M when it
+    has one (confirmed by time `at`, when given: a candidate's sampling time), else its
+    screened M; None when it has neither.
+
+    The confirmed score, where there is one, because the screened one of a design that made
+    the top K is biased upward (it was chosen for being high: a screened 92.85 confirmed at
+    88.61), and a q taken from it refuses the design's neighbours for the source's luck. The
+    price: a stone's 4-goal screen is then compared with a 32-goal mean, not paired on its
+    own episodes (docs/search.md#the-chains-threshold). A run records each chain's q when it
+    samples the candidate (one chain, one q); `at` recomputes it for a candidate of a store
+    that did not record it.
+    """
+    confirmed_at = row.get("confirmed_at")
+    if confirmed_at is not None and not pd.isna(confirmed_at) \
+            and (at is None or float(confirmed_at) <= at) \
+            and not pd.isna(row.get("confirmed_auc")):
+        return float(row["confirmed_auc"])
+    auc = row.get("auc")
+    return None if auc is None or pd.isna(auc) else float(auc)
 
 
 def paired_difference(store: RunStore, a: int, b: int) -> dict[str, Any]:

@@ -218,6 +218,11 @@ class RunStore:
         row = self._conn.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
         return default if row is None else json.loads(row[0])
 
+    def event_data(self, key: str) -> Any:
+        """The decoded data of the event logged under `key` (None: no such event, or none)."""
+        row = self._conn.execute("SELECT data FROM events WHERE key = ?", (key,)).fetchone()
+        return None if row is None or row[0] is None else json.loads(row[0])
+
     def _set(self, **values: Any) -> None:
         self._conn.executemany(
             "INSERT INTO meta(key, value) VALUES (?, ?) "
@@ -289,8 +294,10 @@ class RunStore:
                             f"{scores['goals']} goals{screened}",
                             key=f"confirmed:{design_id}", design_id=design_id)
 
-    def add_candidate(self, row: dict[str, Any], rng_state: dict[str, Any]) -> None:
-        """Record candidate `row["id"]` with the generator state after sampling it."""
+    def add_candidate(self, row: dict[str, Any], rng_state: dict[str, Any],
+                      event_data: Any = None) -> None:
+        """Record candidate `row["id"]` with the generator state after sampling it;
+        `event_data` (JSON) goes with its event (the chain's threshold `q`)."""
         cols = ("id", "parent_a", "parent_b", "source_id", "vector", "parameters", "distance",
                 "stones_planned", "status")
         with self.transaction() as c:
@@ -300,7 +307,7 @@ class RunStore:
             self._set(rng_state=rng_state, next_candidate=int(row["id"]) + 1)
             self._event("candidate", f"candidate {row['id']}: {row['stones_planned']} stones "
                         f"from design #{row['source_id']}", key=f"candidate:{row['id']}",
-                        candidate_id=row["id"])
+                        candidate_id=row["id"], data=event_data)
 
     def finish_candidate(self, candidate_id: int, status: str, error: str | None = None) -> None:
         with self.transaction() as c:
