@@ -117,6 +117,40 @@ def test_train_cli_resume_and_layout_errors(cli, tmp_path):
     assert "after 5400 steps" in r.stderr and "gated" not in r.stderr
 
 
+def test_a_gated_fine_tune_puts_its_rows_on_the_gate_on_instances(tmp_path, monkeypatch):
+    """gate_focus: one row on each instance the init's gate has off, the rest on those it
+    has on; recorded, and rebuilt by a resume."""
+    import json
+
+    from studio.learn import trainer
+    from studio.learn.gate import gate_policy
+
+    made = []
+    real = trainer._make_env
+
+    def spy(*args, **kw):
+        made.append(args[6] if len(args) > 6 else kw.get("rows_per_instance"))
+        return real(*args, **kw)
+
+    init = trainer.untrained_residual(PRESETS["v5"], tmp_path / "init.pt")
+    with pytest.raises(SimError, match="its init has none"):
+        trainer.train_design(PRESETS["v5"], tmp_path / "u.pt", "tiny", init=init,
+                             gate_focus=True)
+    gate_policy(init, {"on": ["cross3d_0.75", "pen_1"]})
+    monkeypatch.setattr(trainer, "_make_env", spy)
+    result = trainer.train_design(PRESETS["v5"], tmp_path / "g.pt", "tiny", init=init,
+                                  gate_focus=True)
+    rows = json.loads((result.folder / "config.json").read_text())["focus"]["rows_per_instance"]
+    assert rows["cross3d_0.75"] == rows["pen_1"] == 10  # (36 - 16) / 2
+    assert {v for k, v in rows.items() if k not in ("cross3d_0.75", "pen_1")} == {1}
+    assert result.steps == 18 * 2 * 50 * 3  # the budget's total
+    trainer.resume(result.folder)
+    assert made == [list(rows.values())] * 2
+    with pytest.raises(SimError, match="focus and gate_focus"):
+        trainer.train_design(PRESETS["v5"], tmp_path / "h.pt", "tiny", init=init,
+                             gate_focus=True, focus=True)
+
+
 def test_fine_tune_needs_a_ppo_checkpoint(tmp_path):
     from studio.policies.checkpoint import load_ppo_model
     from studio.task.env import Task

@@ -85,10 +85,11 @@ def test_the_transfer_benchmark_takes_one_threshold_rule():
 
 
 
-def _stubbed_transfer(tmp_path, auc, config, **kwargs):
+def _stubbed_transfer(tmp_path, auc, config, gate=None, trained=None, **kwargs):
     """transfer() from v5 to v6 with the physics stubbed: stone k (0-based) scores
     `auc(k, tuned)`, `tuned` when the policy it plays came out of a fine-tuning (which
-    writes b"tuned" to the stone's policy file)."""
+    writes b"tuned" to the stone's policy file). `gate`: what the policies' gate has on
+    (None: ungated); `trained` collects each fine-tuning's `gate_focus`."""
     from pathlib import Path
     from types import SimpleNamespace
     from unittest import mock
@@ -106,7 +107,9 @@ def _stubbed_transfer(tmp_path, auc, config, **kwargs):
         return SimpleNamespace(auc=auc(task.k, tuned), success_at_zero=0.5, per_object={},
                                to_json=lambda: {"curve": [], "auc_se": None})
 
-    def train_design(design, out, budget, init, seed, should_stop):
+    def train_design(design, out, budget, init, seed, should_stop, gate_focus):
+        if trained is not None:
+            trained.append(gate_focus)
         Path(out).write_bytes(b"tuned")
         return SimpleNamespace(steps=300)
 
@@ -117,7 +120,8 @@ def _stubbed_transfer(tmp_path, auc, config, **kwargs):
                        lambda path, task: SimpleNamespace(path=path)), \
             mock.patch("studio.learn.trainer.train_design", train_design), \
             mock.patch("studio.task.env.Task.for_design", for_design), \
-            mock.patch.object(tr, "inherit_gate", lambda parent, child: None):
+            mock.patch.object(tr, "inherit_gate", lambda parent, child: None), \
+            mock.patch.object(tr, "gate_on", lambda policy: gate):
         return tr.transfer(PRESETS["v5"], src, PRESETS["v6"], tmp_path / "chain", config,
                            **kwargs)
 
@@ -150,3 +154,34 @@ def test_a_fine_tuning_that_lowers_m_is_undone(tmp_path):
     assert (rec.zero_shot_auc, rec.tuned_auc, rec.auc) == (79.0, 77.0, 79.0)
     assert not rec.fine_tuned and rec.env_steps == 300 and not rec.passed
     assert Path(rec.policy).read_bytes() == b"source"
+
+
+@pytest.mark.parametrize(("tune_rows", "gate", "want"), [
+    ("all", ["cross3d_1"], [False]),  # every instance's rows, gated or not
+    ("gate", ["cross3d_1"], [True]),  # the rows on the gate-on instances
+    ("gate", None, [False]),  # an ungated policy plays its correction everywhere
+    ("gate", [], []),  # nothing on: no fine-tuning could change the play
+])
+def test_a_stone_s_fine_tuning_puts_its_rows_where_the_gate_plays(tmp_path, tune_rows, gate,
+                                                                  want):
+    trained: list[bool] = []
+    cfg = TransferConfig(xi=1.0, q=80.0, max_failed=5, tune_rows=tune_rows)
+    (rec,) = _stubbed_transfer(tmp_path, lambda k, tuned: 79.0 + (2.0 if tuned else 0.0), cfg,
+                               gate=gate, trained=trained)
+    assert trained == want
+    assert rec.fine_tuned == bool(want) and rec.env_steps == (300 if want else 0)
+    assert rec.passed == bool(want)
+
+
+def test_gate_rows_give_the_gate_on_instances_the_rows():
+    from studio.errors import SimError
+    from studio.learn.trainer import gate_rows
+
+    names = ["a", "b", "c", "d"]
+    assert gate_rows(names, ["b", "d"], 8) == [1, 15, 1, 15]  # 32 rows, 1 on each off one
+    assert gate_rows(names, ["a", "b", "c"], 3) == [4, 4, 3, 1]  # the remainder to the first
+    assert sum(gate_rows(names, ["c"], 8)) == 32
+    with pytest.raises(SimError, match="on nowhere"):
+        gate_rows(names, [], 8)
+    with pytest.raises(SearchError, match="tune_rows = 'most'; allowed: all, gate"):
+        TransferConfig(tune_rows="most")

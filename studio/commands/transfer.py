@@ -10,7 +10,7 @@ import sys
 from studio.errors import StudioError
 from studio.learn.budgets import BUDGETS
 from studio.progress import Progress
-from studio.search.transfer import TransferConfig
+from studio.search.transfer import TUNE_ROWS, TransferConfig
 
 
 def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
@@ -32,6 +32,10 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
                    help="fine-tune a stone only when its M is at most POINTS below the "
                         "threshold; further below it fails at once (default: fine-tune "
                         "every stone below it)")
+    p.add_argument("--tune-rows", default=d.tune_rows, choices=TUNE_ROWS,
+                   help="where a stone's fine-tuning puts its env rows: all (every "
+                        "instance) or gate (a gated policy's gate-on instances; a gate with "
+                        f"nothing on is not fine-tuned); default {d.tune_rows}")
     p.add_argument("--budget", default=d.stone_budget, choices=tuple(BUDGETS),
                    help=f"fine-tuning budget per stone (default {d.stone_budget})")
     p.add_argument("--goals", type=int, default=d.eval_goals,
@@ -58,7 +62,8 @@ def run(args: argparse.Namespace) -> int:
                               f"give --policy FILE")
         policy = POLICY_DIR / f"{args.source}.pt"
     config = TransferConfig(xi=args.xi, q=args.q, q_frac=args.q_frac,
-                            tune_margin=args.tune_margin, stone_budget=args.budget,
+                            tune_margin=args.tune_margin, tune_rows=args.tune_rows,
+                            stone_budget=args.budget,
                             eval_goals=args.goals)
     stop = {"flag": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))

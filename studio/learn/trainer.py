@@ -82,6 +82,24 @@ def focus_rows(per_instance: dict[str, float], envs_per_instance: int,
     return [int(r) for r in rows]
 
 
+def gate_rows(names: list[str], on: list[str], envs_per_instance: int) -> list[int]:
+    """Env rows per instance, in `names`' order, for fine-tuning a gated residual where its
+    gate has the correction on: one row on each other instance (it plays its script there,
+    so what it learns there is thrown away), the rest of `envs_per_instance` rows each shared
+    evenly by the `on` instances (largest first on a remainder: the earliest)."""
+    total, keep = envs_per_instance * len(names), [n in set(on) for n in names]
+    if not any(keep):
+        raise SimError("the gate has the correction on nowhere: fine-tuning cannot change what "
+                       "the policy plays")
+    off = len(names) - sum(keep)
+    share, extra = divmod(total - off, sum(keep))
+    rows, k = [], 0
+    for on_here in keep:
+        rows.append(share + (1 if k < extra else 0) if on_here else 1)
+        k += on_here
+    return rows
+
+
 def cell_rows(task: Any, rows_per_cell: dict[str, int]) -> tuple[np.ndarray, np.ndarray]:
     """Env rows of a training focused per cell (level `poses`): (scene instance index, goal
     pose index) per row, from {`instance/pose`: rows} (`cell_goal_scores`' cells). A cell
@@ -298,8 +316,8 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
                  should_stop: Callable[[], bool] | None = None,
                  ppo: PPOConfig | None = None, base: str = DEFAULT_BASE,
                  level: str = "grasp", residual_scale: dict[str, float] | None = None,
-                 focus: bool = False, grasp_choice: dict[str, Any] | None = None
-                 ) -> TrainResult:
+                 focus: bool = False, grasp_choice: dict[str, Any] | None = None,
+                 gate_focus: bool = False) -> TrainResult:
     """Train (or fine-tune from `init`, a policy file) an expert for `design`.
 
     `base` is the controller the policy is a residual of (`studio.policies.residual`): `scripted`
@@ -310,7 +328,8 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
     of the env rows (`focus_rows`, on a pre-evaluation of the script at FOCUS_SEED); the total
     is the budget's, so a step costs what it did. `grasp_choice` (a new residual only; a
     `studio.learn.grasp_choice.select_grasps` record) sets the grasps of the script the
-    residual trains on; a fine-tuning keeps its init's.
+    residual trains on; a fine-tuning keeps its init's. `gate_focus` (a fine-tuning of a
+    gated residual only) gives the instances its init's gate has on the rows (`gate_rows`).
     """
     from studio.policies.residual import RESIDUAL_SCALE, check_base
     from studio.task.definition import TaskConfig
@@ -336,6 +355,20 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
     rows, pre_task = None, None
     focus_doc: dict[str, Any] | None = None
     rows_per_cell: dict[str, int] | None = None
+    if gate_focus:
+        if focus:
+            raise SimError("focus and gate_focus both allocate the rows; give one")
+        gate = None if init is None else init_doc.get("gate")
+        on = gate.get("on") if isinstance(gate, dict) else None
+        if not isinstance(on, list) or any("/" in str(n) for n in on):
+            raise SimError("gate_focus fine-tunes a residual whose gate lists instances; "
+                           f"{'no --init' if init is None else 'its init has none'}")
+        from studio.policies.place import task_for
+
+        pre_task = task_for(design, TaskConfig(level=level))
+        names = list(pre_task.scene.names)
+        rows = gate_rows(names, [str(n) for n in on], b.envs_per_instance)
+        focus_doc = {"gate_on": list(on), "rows_per_instance": dict(zip(names, rows))}
     if grasp_choice is not None:
         if base == "none":
             raise SimError("a grasp choice picks a script's grasps; a policy with base 'none' "

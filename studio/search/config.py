@@ -159,8 +159,8 @@ class SearchConfig:
 
 MAX_CONFIG_BYTES = 1 << 20
 """Largest search config file read [bytes]."""
-TRANSFER_FIELDS = ("xi", "q", "q_frac", "tune_margin", "epsilon", "stone_budget", "eval_goals",
-                   "max_failed")
+TRANSFER_FIELDS = ("xi", "q", "q_frac", "tune_margin", "tune_rows", "epsilon", "stone_budget",
+                   "eval_goals", "max_failed")
 """TransferConfig fields a search config sets (by the same names, flat in its JSON)."""
 
 SEARCH_BUDGETS: dict[str, dict[str, Any]] = {
@@ -173,15 +173,16 @@ SEARCH_BUDGETS: dict[str, dict[str, Any]] = {
     "quick": {"N": 4, "xi": 0.2, "stone_budget": "stone", "eval_goals": 2, "confirm_top": 3,
               "confirm_goals": 8},
     # The defaults of SearchConfig, but for the threshold: a stone must keep its chain
-    # source's M (paired, at the same goals); one that falls short by up to 2 points (about
-    # the paired SE of a 4-goal screen) is fine-tuned, one further below fails at once. (These
-    # are not SearchConfig's defaults, so a stored config without them reads as written.)
+    # source's M (confirmed where it has one, docs/search.md#the-chains-threshold); one that
+    # falls short by up to 2 points (less than the SE of a 4-goal screen, about 3) is
+    # fine-tuned, one further below fails at once. (These are not SearchConfig's defaults, so
+    # a stored config without them reads as written.)
     "standard": {"q_frac": 1.0, "tune_margin": 2.0},
 }
 """Named sets of SearchConfig fields (`studio search --budget NAME`)."""
 DEFAULT_BUDGET = "quick"
 """The budget `studio search` and the studio's New search form start from."""
-BUDGET_WALL_TIME = {"tiny": "1-2 min", "quick": "2-5 min", "standard": "about 1 h"}
+BUDGET_WALL_TIME = {"tiny": "1-2 min", "quick": "2-5 min", "standard": "3-5 h"}
 """Rough wall time of each budget on 2 cores from the shipped v3 and v5 experts (measured:
 docs/search.md#measured-runs; fine-tuned stones make a run longer)."""
 

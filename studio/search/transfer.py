@@ -29,7 +29,11 @@ from studio.progress import Progress, ProgressFn
 from studio.search.checks import check_int, check_number
 from studio.task.auc import passes_q
 
-__all__ = ["StoneRecord", "TransferConfig", "inherit_gate", "stepping_stones", "transfer"]
+__all__ = ["TUNE_ROWS", "StoneRecord", "TransferConfig", "inherit_gate", "stepping_stones",
+           "transfer"]
+
+TUNE_ROWS = ("all", "gate")
+"""Row allocations of a stone's fine-tuning (`TransferConfig.tune_rows`)."""
 
 
 @dataclass(frozen=True)
@@ -43,11 +47,18 @@ class TransferConfig:
     q_frac: float | None = None
     """The threshold relative to the chain's source instead: a stone passes when its M is at
     least `q_frac` x the M of the source design with its policy, scored at the same goals and
-    seed (paired: the same episodes); None: the absolute `q`. Replaces `q` when set."""
+    seed (paired: the same episodes), or the `source_auc` given to `transfer`; None: the
+    absolute `q`. Replaces `q` when set. (A search gives each chain its q, from the source's
+    confirmed M where it has one: docs/search.md#the-chains-threshold.)"""
     tune_margin: float | None = None
     """Fine-tune a stone only when its M is below q by at most this many points [%]; one
     further below fails at once (a stone's fine-tuning moves M by a point or so, and it costs
     minutes); None: fine-tune every stone below q."""
+    tune_rows: str = "all"
+    """Where a stone's fine-tuning puts its env rows: `all` (the stone budget's rows on every
+    instance) or `gate` (for a gated policy, on the instances its gate has the correction on,
+    `studio.learn.trainer.gate_rows`; a gate with nothing on is not fine-tuned at all, since
+    no instance could change)."""
     epsilon: float = 1e-6
     """Distance at which a stone counts as the target (normalized, below xi)."""
     stone_budget: str = "stone"
@@ -85,6 +96,8 @@ class TransferConfig:
         if self.q_frac is not None:
             check_number("q_frac", self.q_frac, "a fraction of the source's M in (0, 2], or "
                          "null for the absolute q", 0.0, 2.0, low_open=True)
+        if self.tune_rows not in TUNE_ROWS:
+            raise SearchError(f"tune_rows = {self.tune_rows!r}; allowed: {', '.join(TUNE_ROWS)}")
         check_number("epsilon", self.epsilon, "a normalized distance in (0, xi)", 0.0, self.xi,
                      low_open=True, high_open=True)
         if self.stone_budget not in BUDGETS:
@@ -193,10 +206,14 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
         zero_shot = float(ev.auc)
         stone_policy = out / f"stone_{k:02d}.pt"
         within = config.tune_margin is None or q - ev.auc <= config.tune_margin
+        on = gate_on(policy) if config.tune_rows == "gate" else None  # one read a stone
+        gated = on is not None
+        if gated and not on:
+            within = False  # the gate has nothing on: no fine-tuning can change the play
         if not passes_q(ev.auc, q) and within:
             result = train_design(design, stone_policy, config.stone_budget, init=policy,
                                   seed=config.seed + config.index_offset + k,
-                                  should_stop=should_stop)
+                                  should_stop=should_stop, gate_focus=gated)
             steps = result.steps
             inherit_gate(policy, stone_policy)
             tuned_ev = score(stone_policy)
@@ -227,6 +244,15 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
         if failed >= config.max_failed or (should_stop is not None and should_stop()):
             break
     return records
+
+
+def gate_on(policy: Path) -> list[str] | None:
+    """The instances a gated policy's gate has the correction on (None: no gate)."""
+    from studio.policies.checkpoint import load_checkpoint
+
+    gate = load_checkpoint(policy)[1].get("gate")
+    on = gate.get("on") if isinstance(gate, dict) else None
+    return None if on is None else [str(n) for n in on]
 
 
 def inherit_gate(parent: Path, child: Path) -> None:
