@@ -83,10 +83,21 @@ def test_board_lifted_by_hand_and_pushed(page, studio):
     # A mouse drag on the gizmo's z arrow raises the mount target; the hand follows.
     root = np.asarray(physics.root.position)
     camera = s.client.camera
-    camera.position, camera.look_at = root + (0.4, -0.3, 0.15), root + (0.0, 0.0, 0.05)
-    page.wait_for_timeout(1000)
-    drag(page, project(camera, root + np.asarray(HOME) + (0, 0, 0.06)), (0, -50))
-    wait_for(lambda: hand.command().position[2] > HOME[2] + 0.01, what="the gizmo dragged up")
+    eye, look = root + (0.4, -0.3, 0.15), root + (0.0, 0.0, 0.05)
+    # A loaded machine may draw the new view after the drag has begun (the press then misses
+    # the arrow and orbits the view): set the view and drag again, up to 3 times.
+    for attempt in range(3):
+        camera.position, camera.look_at = eye, look
+        wait_for(lambda: np.allclose(camera.position, eye, atol=1e-3), what="the camera set")
+        page.wait_for_timeout(1000)
+        drag(page, project(camera, root + np.asarray(HOME) + (0, 0, 0.06)), (0, -50))
+        try:
+            wait_for(lambda: hand.command().position[2] > HOME[2] + 0.01, timeout=10.0,
+                     what="the gizmo dragged up")
+            break
+        except AssertionError:
+            if attempt == 2:
+                raise
     wait_for(lambda: env.sim.state[0, mount_q[2]] > 0.01, what="the mount to rise")
     wait_for(lambda: palm_frame.position[2] > palm_before[2] + 0.01, what="the drawn palm")
 
