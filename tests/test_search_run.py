@@ -931,3 +931,21 @@ def test_a_packed_demo_is_installed_once_into_an_empty_runs_folder(fake_run, tmp
     assert install_demo(runs, root=demos) == [] and not (runs / "demo-standard").exists()
     with pytest.raises(SearchError, match="at least 1 design"):
         pack_demo(fake_run, demos / "x", top=0)
+
+
+def test_the_shipped_demo_is_a_finished_run_ranked_by_confirmed_scores(tmp_path):
+    """`studio/demo/demo-standard` (what a fresh install's studio shows first): a finished run
+    whose top five are confirmed and whose top designs' policies ship and match their hash."""
+    from studio.search.demo import install_demo, shipped_demos
+    from studio.search.store import policy_problem
+
+    assert [p.name for p in shipped_demos()] == ["demo-standard"]
+    (folder,) = install_demo(tmp_path / "runs")
+    with RunStore.open(folder, readonly=True) as store:
+        assert store.summary()["status"] == "finished"
+        assert store.integrity_check(check_files=False) == []
+        top = store.top(5, pool_only=True)
+        assert top.confirmed.all() and (top.confirmed_goals == 32).all()
+        assert top.score.tolist() == sorted(top.score, reverse=True)
+        for _, r in top.iterrows():
+            assert policy_problem(folder / r["policy"], r["policy_sha256"]) is None
