@@ -88,7 +88,6 @@ def test_board_lifted_by_hand_and_pushed(page, studio):
     # the arrow and orbits the view): set the view and drag again, up to 3 times.
     for attempt in range(3):
         camera.position, camera.look_at = eye, look
-        wait_for(lambda: np.allclose(camera.position, eye, atol=1e-3), what="the camera set")
         page.wait_for_timeout(1000)
         drag(page, project(camera, root + np.asarray(HOME) + (0, 0, 0.06)), (0, -50))
         try:

@@ -358,17 +358,18 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
     if gate_focus:
         if focus:
             raise SimError("focus and gate_focus both allocate the rows; give one")
-        gate = None if init is None else init_doc.get("gate")
-        on = gate.get("on") if isinstance(gate, dict) else None
-        if not isinstance(on, list) or any("/" in str(n) for n in on):
+        from studio.policies.checkpoint import gate_on
+
+        on = None if init is None else gate_on(init_doc.get("gate"), str(init))
+        if on is None or any("/" in n for n in on):
             raise SimError("gate_focus fine-tunes a residual whose gate lists instances; "
                            f"{'no --init' if init is None else 'its init has none'}")
         from studio.policies.place import task_for
 
         pre_task = task_for(design, TaskConfig(level=level))
         names = list(pre_task.scene.names)
-        rows = gate_rows(names, [str(n) for n in on], b.envs_per_instance)
-        focus_doc = {"gate_on": list(on), "rows_per_instance": dict(zip(names, rows))}
+        rows = gate_rows(names, on, b.envs_per_instance)
+        focus_doc = {"gate_on": on, "rows_per_instance": dict(zip(names, rows))}
     if grasp_choice is not None:
         if base == "none":
             raise SimError("a grasp choice picks a script's grasps; a policy with base 'none' "

@@ -27,6 +27,7 @@ from studio.task.spaces import TaskLayout, check_layout
 
 __all__ = [
     "CHECKPOINT_FORMAT",
+    "gate_on",
     "checkpoint_base",
     "MLPPolicy",
     "PPOPolicy",
@@ -161,6 +162,18 @@ class PPOPolicy:
         return self.model.act(obs)
 
 
+def gate_on(gate: Any, path: str | None = None) -> list[str] | None:
+    """The names a checkpoint's gate record (`{"on": [names], ...}`) has the correction on:
+    instances, or at level `poses` also cells `instance/pose`; None when there is no gate."""
+    if gate is None:
+        return None
+    on = gate.get("on") if isinstance(gate, dict) else None
+    if not isinstance(on, list) or not all(isinstance(n, str) for n in on):
+        where = f"policy {path!r}" if path else "the policy"
+        raise SimError(f"{where}: its gate must list instance names under 'on'")
+    return list(on)
+
+
 def gate_mask(layout: TaskLayout, gate: Any, path: str | None = None) -> np.ndarray | None:
     """The gate record of a checkpoint (`{"on": [names], ...}`) as flags: one per one-hot
     instance of `layout` ([n_objects]), or at level `poses` one per instance and goal pose
@@ -168,12 +181,10 @@ def gate_mask(layout: TaskLayout, gate: Any, path: str | None = None) -> np.ndar
     its poses); None when the checkpoint has no gate."""
     from studio.task.poses import POSES
 
-    if gate is None:
+    on = gate_on(gate, path)
+    if on is None:
         return None
     where = f"policy {path!r}" if path else "the policy"
-    on = gate.get("on") if isinstance(gate, dict) else None
-    if not isinstance(on, list) or not all(isinstance(n, str) for n in on):
-        raise SimError(f"{where}: its gate must list instance names under 'on'")
     cells = layout.level == "poses"
     mask = np.zeros((len(layout.objects), len(POSES)) if cells else len(layout.objects),
                     dtype=bool)

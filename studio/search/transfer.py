@@ -248,11 +248,10 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
 
 def gate_on(policy: Path) -> list[str] | None:
     """The instances a gated policy's gate has the correction on (None: no gate)."""
+    from studio.policies.checkpoint import gate_on as record_on
     from studio.policies.checkpoint import load_checkpoint
 
-    gate = load_checkpoint(policy)[1].get("gate")
-    on = gate.get("on") if isinstance(gate, dict) else None
-    return None if on is None else [str(n) for n in on]
+    return record_on(load_checkpoint(policy)[1].get("gate"), str(policy))
 
 
 def inherit_gate(parent: Path, child: Path) -> None:
