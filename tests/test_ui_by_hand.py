@@ -61,6 +61,16 @@ def fill(page, label: str, value: float) -> None:
     field.press("Enter")
 
 
+def snapshot(hand, env, mount_q) -> str:
+    """The by-hand episode's state in words (for a failure's message)."""
+    cmd = hand.command()
+    return (f"lift {hand.episode.lift * 100:.2f} cm, object at "
+            f"{np.round(hand.episode.object_pos() * 100, 2).tolist()} cm, touching "
+            f"{hand.contacts}, mount z {env.sim.state[0, mount_q[2]] * 100:.2f} cm, step "
+            f"{int(env.t[0])}, command position {cmd.position} spread {cmd.spread} fingers "
+            f"{cmd.fingers}, same episode {hand.episode.env is env}")
+
+
 def test_board_lifted_by_hand_and_pushed(page, studio):
     wait_for(lambda: len(studio.sessions) == 1, what="the tab's session")
     (s,) = studio.sessions.values()
@@ -134,12 +144,20 @@ def test_board_lifted_by_hand_and_pushed(page, studio):
     wait_for(lambda: abs(env.sim.state[0, mount_q[2]] - (AT_BOARD[2] - 0.2)) < 0.003,
                what="the hand down at the board")
     fill(page, "spread", -0.3)
+    wait_for(lambda: hand.command().spread == pytest.approx(-0.3), what="the spread command")
     wait_for(lambda: {"index", "ring"} <= set(hand.contacts), what="index and ring on it")
+    # The squeeze builds over some control steps: lift once it has had 0.3 s of episode time
+    # (counted in the episode's steps, not the wall clock, which a loaded machine stretches).
+    t0, settle = int(env.t[0]), round(0.3 / hand.episode.control_dt)
+    wait_for(lambda: env.t[0] >= t0 + settle, what="the grip to settle")
 
     # Up 5 cm: the board comes along, at least 3 cm above its rest.
     rest = float(env.scene.rest_z[0])
     hand.move_mount(OVER_BOARD, PITCH_DOWN)
-    wait_for(lambda: hand.episode.lift >= 0.03, what="the board lifted 3 cm")
+    try:
+        wait_for(lambda: hand.episode.lift >= 0.03, timeout=60.0, what="the board lifted 3 cm")
+    except AssertionError as e:  # say where everything was, for a failure seen only elsewhere
+        raise AssertionError(f"{e}: {snapshot(hand, env, mount_q)}") from None
     assert hand.episode.object_pos()[2] >= rest + 0.03
     page.get_by_text("(lifted:", exact=False).first.wait_for(timeout=10000)
 
