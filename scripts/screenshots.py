@@ -221,8 +221,8 @@ def by_hand_view(out: Path) -> None:
         _wait(lambda: hand.active and physics.built == (hand.episode.design,
                                                         hand.episode.instance), 60)
         pitch = (math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0)  # palm vertical
-        steps = [((0.009, 0.0, 0.194), "spread", 1.0), ((0.009, 0.0, 0.144), "middle", 1.0),
-                 ((0.009, 0.0, 0.144), "spread", -0.3), ((0.009, 0.0, 0.194), "", 0.0)]
+        steps = [((0.009, 0.0, 0.194), "spread", 1.0), ((0.009, 0.0, 0.140), "middle", 1.0),
+                 ((0.009, 0.0, 0.140), "spread", -0.2), ((0.009, 0.0, 0.194), "", 0.0)]
         for position, label, value in steps:  # the recipe of docs/studio.md
             hand.move_mount(position, pitch)
             if label:

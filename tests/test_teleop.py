@@ -158,8 +158,8 @@ def test_board_lifted_by_hand_and_held_under_a_push():
         policy = ep.policy
         assert isinstance(policy, TeleopPolicy)
         fold = (0.0, 1.0, 0.0, 0.0)
-        steps = [((0.009, 0.0, 0.194), 1.0, 1.0), ((0.009, 0.0, 0.144), 1.0, 0.6),
-                 ((0.009, 0.0, 0.144), -0.3, 0.8), ((0.009, 0.0, 0.194), -0.3, 1.0)]
+        steps = [((0.009, 0.0, 0.194), 1.0, 1.0), ((0.009, 0.0, 0.140), 1.0, 0.6),
+                 ((0.009, 0.0, 0.140), -0.2, 0.8), ((0.009, 0.0, 0.194), -0.2, 1.0)]
         for position, spread, seconds in steps:
             policy.command(HandCommand(position=position, wxyz=PITCH_DOWN, spread=spread,
                                        fingers=fold))

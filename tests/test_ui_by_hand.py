@@ -24,8 +24,8 @@ from studio.ui.browser import (
 skip_without_chromium()
 
 PITCH_DOWN = (math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0)  # palm vertical
-OVER_BOARD = (0.009, 0.0, 0.194)  # palm centre 5 cm above the scissor pose [m]
-AT_BOARD = (0.009, 0.0, 0.144)
+OVER_BOARD = (0.009, 0.0, 0.194)  # palm centre 5.4 cm above the scissor pose [m]
+AT_BOARD = (0.009, 0.0, 0.140)  # the middle of the heights that grip (docs/studio.md)
 
 
 @pytest.fixture(scope="module")
@@ -143,15 +143,15 @@ def test_board_lifted_by_hand_and_pushed(page, studio):
     hand.move_mount(AT_BOARD, PITCH_DOWN)
     wait_for(lambda: abs(env.sim.state[0, mount_q[2]] - (AT_BOARD[2] - 0.2)) < 0.003,
                what="the hand down at the board")
-    fill(page, "spread", -0.3)
-    wait_for(lambda: hand.command().spread == pytest.approx(-0.3), what="the spread command")
+    fill(page, "spread", -0.2)
+    wait_for(lambda: hand.command().spread == pytest.approx(-0.2), what="the spread command")
     wait_for(lambda: {"index", "ring"} <= set(hand.contacts), what="index and ring on it")
     # The squeeze builds over some control steps: lift once it has had 0.3 s of episode time
     # (counted in the episode's steps, not the wall clock, which a loaded machine stretches).
     t0, settle = int(env.t[0]), round(0.3 / hand.episode.control_dt)
     wait_for(lambda: env.t[0] >= t0 + settle, what="the grip to settle")
 
-    # Up 5 cm: the board comes along, at least 3 cm above its rest.
+    # Up 5.4 cm: the board comes along, at least 3 cm above its rest.
     rest = float(env.scene.rest_z[0])
     hand.move_mount(OVER_BOARD, PITCH_DOWN)
     try:
