@@ -129,6 +129,11 @@ def test_config_defaults_budgets_and_json_round_trip(tmp_path):
     quick = SearchConfig.for_budget("quick")
     assert (quick.confirm_top, quick.confirm_goals) == (3, 8)
     assert SearchConfig(confirm_top=0).confirm_top == 0  # nothing confirmed
+    # validated scores: the standard budget's best 3 on held-out episodes, none in the small
+    assert (c.validate_top, c.validated_top, c.validation_seed) == (3, 3, 1)
+    assert (tiny.validated_top, quick.validated_top) == (0, 0)
+    assert SearchConfig(confirm_top=2).validated_top == 2  # only confirmed designs
+    assert SearchConfig(seed=7).validation_seed == 8
     assert config_from_json(c.to_json()) == c and c.to_json()["confirm_goals"] == DEFAULT_GOALS
     per = SearchConfig(theta_M={"thumb_yaw": 0.2})
     r = per.mutation_range()
@@ -163,6 +168,8 @@ def test_config_defaults_budgets_and_json_round_trip(tmp_path):
                          "epsilon"),
     ({"confirm_top": -1}, r"confirm_top = -1; must be an integer in \[0, 1000\]$"),
     ({"confirm_top": True}, r"confirm_top = True; must be an integer in \[0, 1000\]$"),
+    ({"validate_top": -1}, r"validate_top = -1; must be an integer in \[0, 1000\]$"),
+    ({"validate_top": 1.5}, r"validate_top = 1.5; must be an integer in \[0, 1000\]$"),
     ({"confirm_goals": 1}, r"confirm_goals = 1; must be an integer in \[4, 1024\] \(at least "
                            r"2 for a standard error, and at least eval_goals: a confirmation is "
                            r"the finer score\)$"),
@@ -197,6 +204,8 @@ def test_the_standard_budget_asks_each_stone_to_keep_its_source_s_m():
     assert config_from_json(standard.to_json()) == standard
     assert SearchConfig.for_budget("quick").transfer.q_frac is None
     assert "M >= 20 %" in budget_summary("quick")
+    assert "the best 3 and the seeds validated on held-out episodes" in budget_summary("standard")
+    assert "validated" not in budget_summary("quick")
     t = TransferConfig(q=20.0, q_frac=0.95)
     assert t.threshold(80.0) == pytest.approx(76.0)
     assert TransferConfig(q=20.0).threshold(None) == 20.0

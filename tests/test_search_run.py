@@ -8,6 +8,7 @@ resume) runs as in a real search.
 
 from __future__ import annotations
 
+import argparse
 import json
 import sqlite3
 import time
@@ -66,6 +67,11 @@ DROP_AT goals or more shows (screens here run 1 goal, tiny confirmations 2)."""
 DROP_AT = 4
 CONFIRMING: list[str] = []
 """Names of the designs whose confirmation (an evaluation given should_stop) started."""
+LUCK: dict[str, float] = {}
+"""Design name -> how much higher its screens and confirmations read than the held-out
+episodes of a validation show (a design chosen for its luck)."""
+VALIDATING: list[str] = []
+"""Names of the designs whose validation (an evaluation at FAKE's seed + 1) started."""
 
 
 def _fake_evaluate(design: dict, policy: str, goals: int, seed: int,
@@ -74,12 +80,14 @@ def _fake_evaluate(design: dict, policy: str, goals: int, seed: int,
 
     assert Path(policy).is_file()
     d = HandDesign.from_json(design)
+    held_out = seed == FAKE["seed"] + 1
     if should_stop is not None:
-        CONFIRMING.append(d.name)
+        (VALIDATING if held_out else CONFIRMING).append(d.name)
         if should_stop():
             raise EvaluationCut("evaluation stopped on request")
     drop = DROP.get(d.name, 0.0) if goals >= DROP_AT else 0.0
-    return _FakeEval(_fake_auc(d.normalized()) - drop, goals, seed)
+    luck = 0.0 if held_out else LUCK.get(d.name, 0.0)
+    return _FakeEval(_fake_auc(d.normalized()) - drop + luck, goals, seed)
 
 
 def _fake_transfer(source, source_policy, target, out_dir, config, *, progress_fn=None,
@@ -533,12 +541,106 @@ def test_a_run_of_an_old_store_resumes_migrated_and_confirms_its_top_k(tmp_path,
     s = run_search(run, resume=True, worker_fn=fake_worker)
     assert s["status"] == "finished"
     with RunStore.open(run) as store:
-        assert store.meta("schema_version") == 2
+        assert store.meta("schema_version") == 3
         assert store.designs().key.tolist() == keys  # nothing new sampled, nothing lost
         _no_duplicates_and_sound(store)
         # the defaults of a config without the fields: the top 10 at the reporting goals
         assert (SearchConfig().confirm_top, SearchConfig().confirm_goals) == (10, DEFAULT_GOALS)
         _confirmed_top_is_sound(store, 10, DEFAULT_GOALS, FAKE["seed"])
+
+
+# ---- validated scores ----------------------------------------------------------------------
+VALIDATE = {**CONFIRM, "validate_top": 2}
+
+
+def _validated_is_sound(store: RunStore) -> None:
+    """The best 2 by confirmed M and both seeds validated once, at the held-out seed, after
+    every chain and confirmation."""
+    top = store.top(2, pool_only=True)
+    d = store.designs()
+    want = set(top.id) | set(d[d.kind == "seed"].id)
+    done = d[d.validated]
+    assert set(done.id) == want
+    assert (done.validated_seed == FAKE["seed"] + 1).all() and \
+        (done.validated_goals == DROP_AT).all()
+    assert np.allclose(done.validated_per_goal.map(np.mean), done.validated_auc)
+    assert done.validated_at.min() >= max(d.confirmed_at.max(),
+                                          store.candidates().finished_at.max())
+    validations = store.events().query("kind == 'validate'")
+    assert validations.key.is_unique and len(validations) == len(want)
+
+
+def test_a_finished_run_validates_its_best_and_its_seeds_on_held_out_episodes(
+        tmp_path, seed_policies, capsys):
+    from studio.bench.search import run as bench_search
+    from studio.search.confirm import paired_difference, validation_set
+    from studio.ui.gallery import elite_markdown
+
+    run_search(tmp_path / "a", _config(seed_policies, **CONFIRM), worker_fn=fake_worker)
+    with RunStore.open(tmp_path / "a") as a:
+        top = a.top(10, pool_only=True)
+        lucky = top[top.kind == "stone"].iloc[0]  # the best stone, by 6 points of luck
+        assert not a.designs().validated.any()  # validate_top 0 (the tiny budget's)
+    LUCK[lucky["name"]] = 6.0
+    try:
+        s = run_search(tmp_path / "b", _config(seed_policies, **VALIDATE), worker_fn=fake_worker)
+    finally:
+        LUCK.clear()
+    assert s["status"] == "finished"
+    with RunStore.open(tmp_path / "b") as b:
+        n = len(validation_set(b, 2))
+        assert s["designs_validated"] == n >= 3  # the best two and the seeds (one may be both)
+        _no_duplicates_and_sound(b)
+        _confirmed_top_is_sound(b, 3, DROP_AT, FAKE["seed"])
+        _validated_is_sound(b)
+        row = b.design(int(b.designs().query(f"key == '{lucky['key']}'").id.iloc[0]))
+        assert int(row.id) in b.top(2, pool_only=True).id.tolist()  # ranked by its luck ...
+        assert row.validated_auc == pytest.approx(row.confirmed_auc - 6.0)  # ... not held out
+        v5 = int(b.designs().query("name == 'v5'").id.iloc[0])
+        pair = paired_difference(b, v5, int(row.id), held_out=True)
+        assert pair["seed"] == FAKE["seed"] + 1
+        assert pair["diff"] == pytest.approx(row.validated_auc - b.design(v5).validated_auc,
+                                             abs=1e-4)
+        # the gallery's card says it, against the best validated seed
+        snap = b.snapshot()
+        best = snap.elite(int(row.id))
+        assert best is not None and best.validated
+        ref = snap.reference
+        assert ref is not None and ref.kind == "seed"
+        assert ref.validated_auc == max(e.validated_auc for e in snap.elites
+                                        if e.kind == "seed")
+        text = elite_markdown(1, best, {e.id: e.name for e in snap.elites}, ref)
+        d, _ = best.validated_vs(ref)
+        assert f"**validated M {row.validated_auc:.1f} ± " in text
+        assert f"(seed {FAKE['seed'] + 1}) · vs seed `{ref.name}` {d:+.1f} ± 0.0: a " in text
+        report = bench_search(argparse.Namespace(run_dir=str(tmp_path / "b"), top=3, presets="",
+                                                 plot=str(tmp_path / "p.png")))
+    first = report["top"][0]
+    assert first["validated"]["auc"] == pytest.approx(row.validated_auc, abs=1e-3)
+    assert first["validated"]["vs_seeds"]["v5"]["diff"] == pytest.approx(pair["diff"])
+    assert report["designs_validated"] == n and report["validation_seeds"] == [FAKE["seed"] + 1]
+    assert main(["runs", "show", str(tmp_path / "b")]) == 0
+    out = capsys.readouterr().out
+    assert f"validated {n}" in out and f"; validated {row.validated_auc:.2f} +- " in out
+
+
+def test_a_stop_mid_validation_is_validated_again_on_resume(tmp_path, seed_policies):
+    from studio.search.confirm import validation_set
+
+    config = _config(seed_policies, **VALIDATE)
+    VALIDATING.clear()
+    s = run_search(tmp_path / "run", config, worker_fn=fake_worker,
+                   should_stop=lambda: len(VALIDATING) >= 2)
+    assert s["status"] == "stopped" and s["designs_validated"] == 1
+    cut = VALIDATING[1]
+    VALIDATING.clear()
+    s = run_search(tmp_path / "run", resume=True, worker_fn=fake_worker)
+    assert s["status"] == "finished"
+    assert VALIDATING[0] == cut
+    with RunStore.open(tmp_path / "run") as store:
+        assert s["designs_validated"] == len(validation_set(store, 2))
+        _no_duplicates_and_sound(store)
+        _validated_is_sound(store)
 
 
 def test_local_worker_processes(tmp_path, seed_policies):

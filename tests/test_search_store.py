@@ -205,7 +205,8 @@ def test_confirmed_scores_rank_the_designs_and_compare_paired(store):
     assert s["best"]["id"] == 4 and (s["best"]["score"], s["best"]["confirmed"]) == (40.0, False)
     assert s["designs_confirmed"] == 1
     assert s["seeds"] == [{"id": 1, "name": "seed:0", "auc": 25.0, "score": 25.0,
-                           "score_se": 3.0, "confirmed": False}]
+                           "score_se": 3.0, "confirmed": False, "validated_auc": None,
+                           "validated_auc_se": None}]
     snap = store.snapshot()
     assert [e.id for e in snap.elites] == [4, 2, 3, 1]  # the gallery's order
     assert [e.confirmed for e in snap.elites] == [False, False, True, False]
@@ -294,7 +295,7 @@ def test_an_old_store_is_migrated_by_a_writable_opening(tmp_path):
     with RunStore.open(run, readonly=True) as reader:
         old = reader.designs()
     with RunStore.open(run) as store:
-        assert store.meta("schema_version") == 2
+        assert store.meta("schema_version") == 3
         migrated = store.designs()
         pd.testing.assert_frame_equal(migrated, old)  # every row and value kept
         store.set_confirmed(3, _confirmation(28.0))
@@ -305,13 +306,41 @@ def test_an_old_store_is_migrated_by_a_writable_opening(tmp_path):
     with RunStore.open(run) as store:  # once only
         events = store.events()
         assert events.query("kind == 'store'").message.tolist() == [
-            "run store migrated from schema version 1 to 2 (confirmed scores)"]
+            "run store migrated from schema version 1 to 3 (confirmed and validated scores)"]
         assert store.integrity_check() == []
 
 
+def test_a_version_2_store_gains_the_validated_columns_and_keeps_its_confirmed_scores(
+        tmp_path, store):
+    from studio.search.schema import ADDED_IN_3
+
+    store.set_confirmed(1, _confirmation(28.0))
+    db = store.path
+    store.close()
+    conn = sqlite3.connect(db)
+    for name, _ in ADDED_IN_3:  # the store as version 2 wrote it
+        conn.execute(f"ALTER TABLE designs DROP COLUMN {name}")
+    conn.execute("UPDATE meta SET value = '2' WHERE key = 'schema_version'")
+    conn.commit()
+    conn.close()
+    with RunStore.open(db.parent, readonly=True) as reader:  # read as current, not written
+        assert reader.meta("schema_version") == 2 and not reader.designs().validated.any()
+        assert reader.design(1).confirmed_auc == 28.0
+    with RunStore.open(db.parent) as s:
+        assert s.meta("schema_version") == 3 and s.design(1).confirmed_auc == 28.0
+        s.set_validated(1, {**_confirmation(25.0), "seed": 8})
+        row = s.design(1)
+        assert (row.validated_auc, row.validated_seed, row.confirmed_auc) == (25.0, 8, 28.0)
+        assert s.events().query("kind == 'validate'").message.tolist() == [
+            "design #1 validated: M 25.00 +- 0.65 % at 4 goals, held-out seed 8 "
+            "(confirmed 28.00 %)"]
+        s.set_validated(1, {**_confirmation(20.0), "seed": 8})  # once only
+        assert s.design(1).validated_auc == 25.0
+
+
 def test_a_store_of_a_newer_schema_is_refused(tmp_path, store):
-    store.set_meta(schema_version=3)
-    with pytest.raises(SearchError, match=r"has schema_version 3; this studio reads 1, 2"):
+    store.set_meta(schema_version=4)
+    with pytest.raises(SearchError, match=r"has schema_version 4; this studio reads 1, 2, 3"):
         RunStore.open(store.run_dir)
 
 

@@ -9,7 +9,9 @@
   (screening, fine-tuning, confirming);
 - the seeds and the top designs by ranking score, each with M +- SE marked confirmed or
   screened, S(0), parameters, thumb and finger placements, and each top design's paired
-  difference against each seed (confirmed scores: the same episodes);
+  difference against each seed (confirmed scores: the same episodes); where the run was
+  validated, each one's validated M +- SE (held-out episodes) and its validated paired
+  difference against each seed, the numbers a claim of a gain stands on;
 - how other presets with shipped experts (default v6, v7) would rank in the pool: their
   experts scored at the run's confirmation goals and seed (their shipped metric file when it
   is that evaluation, else a new one), paired against the best design;
@@ -75,6 +77,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             row = _design(r)
             row["vs_seeds"] = {str(s["name"]): _paired(store, int(s["id"]), int(r["id"]))
                                for _, s in seeds.iterrows()}
+            if row["validated"] is not None:
+                row["validated"]["vs_seeds"] = {
+                    str(s["name"]): _paired(store, int(s["id"]), int(r["id"]), held_out=True)
+                    for _, s in seeds.iterrows()}
             doc["top"].append(row)
         doc["presets"] = [_preset(name, store, pool, config)
                           for name in filter(None, args.presets.split(","))]
@@ -91,9 +97,10 @@ def _cost(designs: pd.DataFrame, summary: dict[str, Any]) -> dict[str, Any]:
     seeds = designs[designs.kind == "seed"]
     screen = float(untuned.wall_s.median()) if len(untuned) else math.nan
     confirm_s = float(designs.confirmed_wall_s.fillna(0.0).sum())
+    validate_s = float(designs.validated_wall_s.fillna(0.0).sum())
     stone_s = float(stones.wall_s.fillna(0.0).sum())
     seed_s = float(seeds.wall_s.fillna(0.0).sum())
-    wall = stone_s + confirm_s + seed_s
+    wall = stone_s + confirm_s + seed_s + validate_s
     # a fine-tuned stone is screened twice (before and after) and trained in between
     tune_s = float((trained.wall_s - 2 * screen).clip(lower=0.0).sum()) if len(trained) else 0.0
     evaluated = int(designs.auc.notna().sum())
@@ -103,11 +110,14 @@ def _cost(designs: pd.DataFrame, summary: dict[str, Any]) -> dict[str, Any]:
         "metric_version": summary["metric_version"],
         "config": {k: config.get(k) for k in ("N", "xi", "q", "q_frac", "theta_M",
                                               "stone_budget", "eval_goals", "max_failed",
-                                              "confirm_top", "confirm_goals", "seed",
+                                              "confirm_top", "confirm_goals",
+                                              "validate_top", "seed",
                                               "workers")},
         "candidates": summary["candidates"],
         "designs": evaluated, "stones": len(stones), "pool_size": summary["pool_size"],
         "designs_confirmed": summary["designs_confirmed"],
+        "designs_validated": summary["designs_validated"],
+        "validation_seeds": sorted(int(v) for v in designs.validated_seed.dropna().unique()),
         "wall_s": round(wall, 1),
         "designs_per_hour": round(3600.0 * evaluated / wall, 1) if wall > 0 else None,
         "stones_fine_tuned": len(tuned),
@@ -119,6 +129,7 @@ def _cost(designs: pd.DataFrame, summary: dict[str, Any]) -> dict[str, Any]:
                     "screening": round(stone_s - tune_s, 1),
                     "fine_tuning": round(tune_s, 1),
                     "confirming": round(confirm_s, 1),
+                    "validating": round(validate_s, 1),
                     "screen_median": None if math.isnan(screen) else round(screen, 1)},
     }
 
@@ -168,17 +179,21 @@ def _design(r: pd.Series) -> dict[str, Any]:
             "goals": int(r["confirmed_goals"]) if confirmed else None,
             "fine_tuned": bool(r["fine_tuned"]) if r["kind"] == "stone" else None,
             "lineage": list(r["lineage"] or []),
+            "validated": ({"auc": _num(r["validated_auc"]), "auc_se": _num(r["validated_auc_se"]),
+                           "success_at_zero": _num(r["validated_success_at_zero"]),
+                           "goals": int(r["validated_goals"]), "seed": int(r["validated_seed"])}
+                          if bool(r.get("validated", False)) else None),
             "placement": {k: params.get(k) for k in PLACEMENT if k in params},
             "parameters": params}
 
 
-def _paired(store: Any, a: int, b: int) -> dict[str, Any] | None:
+def _paired(store: Any, a: int, b: int, held_out: bool = False) -> dict[str, Any] | None:
     from studio.search.confirm import paired_difference
 
     try:
-        p = paired_difference(store, a, b)
+        p = paired_difference(store, a, b, held_out=held_out)
     except SearchError:
-        return None  # one of them is not confirmed (or on other episodes)
+        return None  # one of them is not confirmed/validated (or on other episodes)
     return {"diff": p["diff"], "diff_se": p["diff_se"],
             "in_se": round(p["diff"] / p["diff_se"], 2) if p["diff_se"] else None}
 

@@ -112,12 +112,16 @@ def _run(args: argparse.Namespace) -> int:
 
 def top_json(store: Any, k: int, pool_only: bool = False) -> list[dict[str, Any]]:
     """The document `studio runs top --json` prints: best first by `score` (the confirmed M
-    where there is one, else the screened `auc`), with `score_se` and `confirmed`."""
+    where there is one, else the screened `auc`), with `score_se` and `confirmed`, and the
+    validated M on held-out episodes where the finished run validated it."""
     out = []
     for r in store.top(k, pool_only).to_dict("records"):
         out.append({"id": int(r["id"]), "score": float(r["score"]),
                     "score_se": _float(r["score_se"]), "confirmed": bool(r["confirmed"]),
-                    "confirmed_goals": _int(r["confirmed_goals"]), "auc": float(r["auc"]),
+                    "confirmed_goals": _int(r["confirmed_goals"]),
+                    "validated_auc": _float(r["validated_auc"]),
+                    "validated_auc_se": _float(r["validated_auc_se"]),
+                    "validated_seed": _int(r["validated_seed"]), "auc": float(r["auc"]),
                     "auc_se": _float(r["auc_se"]), "parameters": r["parameters"],
                     "source_id": _int(r["source_id"]), "stones": int(r["stone"]),
                     "in_pool": bool(r["in_pool"]), "candidate_id": _int(r["candidate_id"]),
@@ -164,15 +168,16 @@ def _print_show(s: dict[str, Any], events: Any) -> None:
           f"{c['abandoned']}, failed {c['failed']}, infeasible {c['infeasible']}, "
           f"running {c['running']}")
     print(f"  designs evaluated {s['designs_evaluated']}, pool {s['pool_size']}, confirmed "
-          f"{s['designs_confirmed']}")
+          f"{s['designs_confirmed']}, validated {s['designs_validated']}")
     if s["best"] is not None:
         b = s["best"]
         print(f"  best: design #{b['id']} {_score_text(b)}"
               + ("" if b["candidate_id"] is None else
-                 f" (candidate {b['candidate_id']} stone {b['stone']})"))
+                 f" (candidate {b['candidate_id']} stone {b['stone']})")
+              + _validated_text(b))
     print("  seeds: " + ", ".join(f"#{x['id']} {x['name']} M {_m(x['score'])}"
                                   + (" confirmed" if x["confirmed"] else "")
-                                  for x in s["seeds"]))
+                                  + _validated_text(x) for x in s["seeds"]))
     for e in events.itertuples():
         print(f"  {_when(e.time)}  {e.message}")
 
@@ -214,6 +219,14 @@ def _score_text(r: dict[str, Any]) -> str:
     """`M 31.20 +- 1.10 % confirmed` (or `screened`; no +- where the SE is unknown)."""
     se = "" if r["score_se"] is None else f" +- {r['score_se']:4.2f}"
     return f"M {r['score']:6.2f}{se} % {'confirmed' if r['confirmed'] else 'screened '}"
+
+
+def _validated_text(r: dict[str, Any]) -> str:
+    """`; validated 84.34 +- 1.28 %` (empty when not validated)."""
+    if r.get("validated_auc") is None:
+        return ""
+    se = "" if r["validated_auc_se"] is None else f" +- {r['validated_auc_se']:.2f}"
+    return f"; validated {r['validated_auc']:.2f}{se} %"
 
 
 def _float(v: Any) -> float | None:

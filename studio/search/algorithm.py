@@ -22,6 +22,11 @@ confirmations change no pool membership, so the GA samples what it would without
 `q_frac` a chain's q comes from its source's confirmed M where the source had one when the
 candidate was sampled (`source_m`), so confirmations set the bar of later chains.
 
+Validation (confirm.py): once every chain has ended and the top K is confirmed, the best
+min(V, K) by confirmed M and every seed are re-scored once more on held-out episodes
+(`validation_seed`): the confirmed M of the run's best is its best of K noisy scores, so it
+overstates it; the validated one does not. A run with V > 0 is complete when they are.
+
 Stopping (`should_stop`): no new candidate; running chains end at the next stone boundary
 (a stone whose fine-tuning was cut is dropped and done again on resume), a running
 confirmation is cut and done again on resume; the run is marked stopped. Resuming continues
@@ -47,7 +52,7 @@ from studio.geometry.interference import interference
 from studio.progress import Progress, ProgressFn
 from studio.search.chain import ChainTask, ConfirmTask, SeedTask, Task, run_task
 from studio.search.config import SearchConfig, config_from_json
-from studio.search.confirm import source_m, unconfirmed_top
+from studio.search.confirm import source_m, unconfirmed_top, unvalidated, validation_set
 from studio.search.executors import Executor, WorkerFn, make_executor
 from studio.search.lock import run_lock
 from studio.search.messages import Confirmed, Message, SeedScored, StoneDone, TaskDone
@@ -157,7 +162,7 @@ class _Search:
                     if not self.pending and self._seeds_in_hand():
                         break  # q_frac: no chain starts before the seeds' M are known
                     task = self.pending.popleft() if self.pending else (
-                        self._confirmation() or self._sample())
+                        self._confirmation() or self._sample() or self._validation())
                     if task is None:
                         if self.next_i > self.config.N:
                             break
@@ -178,26 +183,55 @@ class _Search:
 
     def complete(self) -> bool:
         """Every candidate sampled and ended, every seed scored (when asked for), the pool's
-        top K confirmed."""
+        top K confirmed, and its best min(V, K) and the seeds validated."""
+        return self._chosen() and unvalidated(self.store, self.config.validated_top).empty
+
+    def _chosen(self) -> bool:
+        """Everything done but the validation: the run has chosen its best."""
         cands, designs = self.store.candidates(), self.store.designs()
         unscored = self.config.evaluate_seeds and bool(
             designs[designs.kind == "seed"].auc.isna().any())
         return self.next_i > self.config.N and not (cands.status == "running").any() \
             and not unscored and unconfirmed_top(self.store, self.config.confirm_top).empty
 
+    def _busy(self) -> set[str]:
+        return set(self.active) | {t.key for t in self.pending}
+
     def _confirmation(self) -> ConfirmTask | None:
         """A task confirming the best design of the pool's top K that has no confirmed score
         and is not being confirmed already (None: the top K is confirmed or in hand)."""
-        busy = set(self.active) | {t.key for t in self.pending}
+        busy = self._busy()
         for _, row in unconfirmed_top(self.store, self.config.confirm_top).iterrows():
             if f"confirm:{int(row['id'])}" in busy:
                 continue
-            path = self._abs(row["policy"])
-            self._check_policy(path, row)
-            return ConfirmTask(int(row["id"]), design_json(row["parameters"], str(row["name"])),
-                               path, row["policy_sha256"], self.config.confirm_goals,
-                               self.config.seed)
+            return self._rescore(row, self.config.seed, held_out=False)
         return None
+
+    def _validation(self) -> ConfirmTask | None:
+        """A task validating one of the best min(V, K) or a seed, once no chain runs or
+        waits and the top K is confirmed (the set to validate is then fixed)."""
+        if self.config.validated_top <= 0 or any(
+                not isinstance(t, ConfirmTask) or not t.held_out
+                for t in (*self.active.values(), *self.pending)) or not self._chosen():
+            return None
+        busy = self._busy()
+        want = validation_set(self.store, self.config.validated_top)
+        todo = unvalidated(self.store, self.config.validated_top)
+        for _, row in todo.iterrows():
+            if f"validate:{int(row['id'])}" not in busy:
+                task = self._rescore(row, self.config.validation_seed, held_out=True)
+                started = len(want) - len(todo) + sum(k.startswith("validate:") for k in busy)
+                self._progress(f"validating design #{task.design_id} {row['name']} on "
+                               f"held-out episodes ({started + 1} of {len(want)})")
+                return task
+        return None
+
+    def _rescore(self, row: pd.Series, seed: int, held_out: bool) -> ConfirmTask:
+        path = self._abs(row["policy"])
+        self._check_policy(path, row)
+        return ConfirmTask(int(row["id"]), design_json(row["parameters"], str(row["name"])),
+                           path, row["policy_sha256"], self.config.confirm_goals, seed,
+                           held_out)
 
     def _sample(self) -> ChainTask | None:
         """Algorithm 1, lines 4-8, for candidate `next_i`; records it with the rng state."""
@@ -266,10 +300,15 @@ class _Search:
             self.store.set_scores(msg.design_id, msg.scores())
             self._progress(f"seed design #{msg.design_id}: M {msg.auc:.2f} %")
         elif isinstance(msg, Confirmed):
-            self.store.set_confirmed(msg.design_id, msg.scores())
             se = "" if msg.auc_se is None else f" +- {msg.auc_se:.2f}"
-            self._progress(f"design #{msg.design_id} confirmed: M {msg.auc:.2f}{se} % at "
-                           f"{msg.goals} goals")
+            if msg.held_out:
+                self.store.set_validated(msg.design_id, msg.scores())
+                self._progress(f"design #{msg.design_id} validated: M {msg.auc:.2f}{se} % at "
+                               f"{msg.goals} goals, held-out seed {msg.seed}")
+            else:
+                self.store.set_confirmed(msg.design_id, msg.scores())
+                self._progress(f"design #{msg.design_id} confirmed: M {msg.auc:.2f}{se} % at "
+                               f"{msg.goals} goals")
         elif isinstance(msg, StoneDone):
             self._commit_stone(msg)
         elif isinstance(msg, TaskDone):
@@ -310,7 +349,8 @@ class _Search:
                 return
             if crashed and self._retry(task, error):
                 return
-            what = "scoring seed" if isinstance(task, SeedTask) else "confirming"
+            what = ("scoring seed" if isinstance(task, SeedTask) else
+                    "validating" if task.held_out else "confirming")
             raise SearchError(f"{what} design #{task.design_id} failed: {error}")
         cid = task.candidate_id
         if error is not None and not crashed:

@@ -1,5 +1,5 @@
-"""Work a search sends to an executor: score a seed, confirm a design's score, or run one
-candidate's transfer chain.
+"""Work a search sends to an executor: score a seed, confirm (or validate) a design's score,
+or run one candidate's transfer chain.
 
 A task is a frozen, picklable dataclass; `run_task` runs it in a worker (a local process, the
 run process itself, or a Ray task) and reports `SeedScored`, `Confirmed` and `StoneDone`
@@ -49,7 +49,8 @@ class SeedTask:
 
 @dataclass(frozen=True)
 class ConfirmTask:
-    """Re-score one pool design at the reporting goal count with the run's seed."""
+    """Re-score one pool design at the reporting goal count with the run's seed (its
+    confirmation), or with `held_out` on the run's held-out seed (its validation)."""
 
     design_id: int
     """designs.id."""
@@ -63,10 +64,12 @@ class ConfirmTask:
     """Goals per instance and force level (SearchConfig.confirm_goals)."""
     seed: int
     """Episode seed, the same for every design of the run (paired scores)."""
+    held_out: bool = False
+    """A validation: `seed` is the run's held-out one (`SearchConfig.validation_seed`)."""
 
     @property
     def key(self) -> str:
-        return f"confirm:{self.design_id}"
+        return f"{'validate' if self.held_out else 'confirm'}:{self.design_id}"
 
 
 @dataclass(frozen=True)
@@ -116,7 +119,8 @@ def run_task(task: Task, emit: Emit, should_stop: Callable[[], bool]) -> None:
         except EvaluationCut:
             return  # the run is stopping: the resumed run confirms the design again
         emit(Confirmed(task.design_id, goals=int(ev.goals), seed=int(ev.seed),
-                       per_goal=[float(v) for v in ev.per_goal], **_scores(ev)))
+                       per_goal=[float(v) for v in ev.per_goal], held_out=task.held_out,
+                       **_scores(ev)))
         return
     _run_chain(task, emit, should_stop)
 

@@ -89,6 +89,12 @@ class SearchConfig:
     """Goals per instance and force level of a confirmation, with the run's `seed` for every
     design (the same episodes: paired scores); the reporting goal count by default
     (`studio.task.metric.DEFAULT_GOALS`, not imported here: it would load MuJoCo)."""
+    validate_top: int = 3
+    """V: once every chain has ended and the top K is confirmed, the best V by confirmed M
+    and every seed are re-scored at `confirm_goals` on held-out episodes
+    (`validation_seed`), which nothing in the run was chosen on (their validated scores,
+    docs/search.md#validated-scores); 0: no validation. Only confirmed designs are
+    validated: the best min(V, K) (`validated_top`)."""
 
     def __post_init__(self) -> None:
         check_int("N", self.N, 1)
@@ -126,6 +132,18 @@ class SearchConfig:
         check_int("confirm_goals", self.confirm_goals, max(2, self.transfer.eval_goals),
                   MAX_CONFIRM_GOALS, "at least 2 for a standard error, and at least "
                   "eval_goals: a confirmation is the finer score")
+        check_int("validate_top", self.validate_top, 0, MAX_CONFIRM_TOP)
+
+    @property
+    def validated_top(self) -> int:
+        """How many of the best confirmed designs a finished run validates: min(V, K)."""
+        return min(self.validate_top, self.confirm_top)
+
+    @property
+    def validation_seed(self) -> int:
+        """The episode seed of the validations: the run's `seed` + 1, never the seed its
+        screens and confirmations chose on."""
+        return self.seed + 1
 
     def mutation_range(self) -> np.ndarray:
         """theta_M per element of the design vector, normalized, (D,)."""
@@ -167,11 +185,12 @@ SEARCH_BUDGETS: dict[str, dict[str, Any]] = {
     # Smoke test: a few seconds of evaluations per stone, no useful training; the best one
     # confirmed at 2 goals (the fewest an SE needs).
     "tiny": {"N": 2, "xi": 0.5, "stone_budget": "tiny", "eval_goals": 1, "confirm_top": 1,
-             "confirm_goals": 2},
+             "confirm_goals": 2, "validate_top": 0},
     # CI-sized: a handful of candidates, one or two stones each (about 0.15 normalized
-    # apart); the best three confirmed at 8 goals (4x a screen).
+    # apart); the best three confirmed at 8 goals (4x a screen), none validated (a trial of
+    # the tool: the validation would add as much time again).
     "quick": {"N": 4, "xi": 0.2, "stone_budget": "stone", "eval_goals": 2, "confirm_top": 3,
-              "confirm_goals": 8},
+              "confirm_goals": 8, "validate_top": 0},
     # The defaults of SearchConfig, but for the threshold: a stone must keep its chain
     # source's M (confirmed where it has one, docs/search.md#the-chains-threshold); one that
     # falls short by up to 2 points (less than the SE of a 4-goal screen, about 3) is
@@ -189,7 +208,8 @@ docs/search.md#measured-runs; fine-tuned stones make a run longer)."""
 
 def budget_summary(budget: str) -> str:
     """A budget's size, read from SEARCH_BUDGETS over SearchConfig's defaults: candidates,
-    stone spacing, fine-tuning steps of a stone, goals, rough wall time on 2 cores."""
+    stone spacing, fine-tuning steps of a stone, goals, validation, rough wall time on 2
+    cores."""
     from studio.learn.budgets import BUDGETS
 
     c = SearchConfig.for_budget(budget)
@@ -199,9 +219,11 @@ def budget_summary(budget: str) -> str:
               else f"a stone passes at M >= {t.q:g} %")
     if t.tune_margin is not None:
         passes += f" (fine-tuned when within {t.tune_margin:g} points)"
+    checked = (f", the best {c.validated_top} and the seeds validated on held-out episodes"
+               if c.validated_top else "")
     return (f"{c.N} candidates, stones {t.xi:g} apart, {passes}, up to {steps:,} fine-tuning "
             f"steps a stone, {t.eval_goals} goal{'s' if t.eval_goals != 1 else ''} per "
-            f"evaluation, {BUDGET_WALL_TIME[budget]} on 2 cores")
+            f"evaluation{checked}, {BUDGET_WALL_TIME[budget]} on 2 cores")
 
 _FIELDS = {f.name for f in fields(SearchConfig)} - {"transfer"} | set(TRANSFER_FIELDS)
 

@@ -40,7 +40,8 @@ class SeedScored:
 
 @dataclass(frozen=True)
 class Confirmed:
-    """A design re-scored at the reporting goal count (its confirmed score)."""
+    """A design re-scored at the reporting goal count: its confirmed score, or with
+    `held_out` its validated score (held-out episodes)."""
 
     design_id: int
     """designs.id."""
@@ -62,9 +63,11 @@ class Confirmed:
     """S(F) points."""
     wall_s: float = 0.0
     """Evaluation time [s]."""
+    held_out: bool = False
+    """A validation (`SearchConfig.validation_seed`), not a confirmation."""
 
     def scores(self) -> dict[str, Any]:
-        """The fields `RunStore.set_confirmed` takes."""
+        """The fields `RunStore.set_confirmed` (and `set_validated`) take."""
         return asdict(self)
 
 

@@ -1,10 +1,12 @@
 """The run store's SQL schema, its version, and how a store of an older version is read.
 
 Version 2 added the screened score's standard error (`auc_se`) and the confirmed score of a
-design (`confirmed_*`: M re-scored at the reporting goal count, docs/search.md). A version-1
-store is migrated in place by a writable opening (`migrate`: columns added, in one
-transaction); a read-only opening never writes, and reads it through a temporary view that
-shows the new columns empty (`read_as_current`).
+design (`confirmed_*`: M re-scored at the reporting goal count, docs/search.md); version 3
+the validated score (`validated_*`: M re-scored on held-out episodes once the run has chosen
+its best, docs/search.md#validated-scores). An older store is migrated in place by a
+writable opening (`migrate`: columns added, in one transaction); a read-only opening never
+writes, and reads it through a temporary view that shows the new columns empty
+(`read_as_current`).
 """
 
 from __future__ import annotations
@@ -13,12 +15,12 @@ import json
 import sqlite3
 import time
 
-__all__ = ["ADDED_IN_2", "READABLE_VERSIONS", "SCHEMA", "SCHEMA_VERSION", "migrate",
+__all__ = ["ADDED_IN_2", "ADDED_IN_3", "READABLE_VERSIONS", "SCHEMA", "SCHEMA_VERSION", "migrate",
            "read_as_current"]
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 """Version of the run store this studio writes."""
-READABLE_VERSIONS = (1, 2)
+READABLE_VERSIONS = (1, 2, 3)
 """Versions this studio opens (older ones migrated or read as current)."""
 
 ADDED_IN_2: tuple[tuple[str, str], ...] = (
@@ -38,6 +40,13 @@ ADDED_IN_2: tuple[tuple[str, str], ...] = (
 the screened SE [%], and the confirmed M [%], its SE [%], S(0), per-object M, S(F) curve,
 per-goal M [%] (for paired differences), goals, seed, wall time [s] and time."""
 
+ADDED_IN_3: tuple[tuple[str, str], ...] = tuple(
+    (name.replace("confirmed_", "validated_", 1), kind) for name, kind in ADDED_IN_2[1:])
+"""Columns of `designs` added by version 3, the validated score: the confirmed score's
+columns with `validated_` for `confirmed_` (the episodes' seed is the held-out one)."""
+
+_ADDED = ADDED_IN_2 + ADDED_IN_3
+
 SCHEMA = f"""
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS designs (
@@ -49,7 +58,7 @@ CREATE TABLE IF NOT EXISTS designs (
   env_steps INTEGER NOT NULL DEFAULT 0, wall_s REAL, fine_tuned INTEGER NOT NULL DEFAULT 0,
   distance_to_target REAL, policy TEXT NOT NULL, policy_sha256 TEXT NOT NULL,
   status TEXT NOT NULL, in_pool INTEGER NOT NULL, created_at REAL NOT NULL,
-  {", ".join(f"{name} {kind}" for name, kind in ADDED_IN_2)});
+  {", ".join(f"{name} {kind}" for name, kind in _ADDED)});
 CREATE TABLE IF NOT EXISTS candidates (
   id INTEGER PRIMARY KEY, parent_a INTEGER REFERENCES designs(id),
   parent_b INTEGER REFERENCES designs(id), source_id INTEGER REFERENCES designs(id),
@@ -67,7 +76,7 @@ CREATE INDEX IF NOT EXISTS designs_by_candidate ON designs(candidate_id, stone);
 
 def _missing(conn: sqlite3.Connection) -> list[tuple[str, str]]:
     have = {row[1] for row in conn.execute("PRAGMA main.table_info(designs)")}
-    return [(name, kind) for name, kind in ADDED_IN_2 if name not in have]
+    return [(name, kind) for name, kind in _ADDED if name not in have]
 
 
 def migrate(conn: sqlite3.Connection, version: object) -> bool:
@@ -85,7 +94,8 @@ def migrate(conn: sqlite3.Connection, version: object) -> bool:
         conn.execute("INSERT INTO events(key, time, kind, message) VALUES (?, ?, 'store', ?) "
                      "ON CONFLICT(key) DO NOTHING",
                      (f"migrated:{SCHEMA_VERSION}", time.time(), f"run store migrated from "
-                      f"schema version {version} to {SCHEMA_VERSION} (confirmed scores)"))
+                      f"schema version {version} to {SCHEMA_VERSION} (confirmed and validated "
+                      f"scores)"))
     except BaseException:
         conn.execute("ROLLBACK")
         raise

@@ -26,7 +26,8 @@ SNAPSHOT_COLUMNS = ("id", "key", "kind", "name", "candidate_id", "stone", "sourc
                     "auc", "success_at_zero", "per_object", "env_steps", "fine_tuned", "in_pool",
                     "parameters", "policy", "policy_sha256", "vector", "auc_se",
                     "confirmed_auc", "confirmed_auc_se", "confirmed_success_at_zero",
-                    "confirmed_per_object", "confirmed_goals")
+                    "confirmed_per_object", "confirmed_goals", "validated_auc",
+                    "validated_auc_se", "validated_goals", "validated_seed", "validated_per_goal")
 """Columns of `designs` a snapshot reads, in the order `build_snapshot` takes its rows."""
 
 
@@ -78,11 +79,27 @@ class Elite:
     """Confirmed M per object [%]."""
     confirmed_goals: int | None = None
     """Goals per instance and force level of the confirmation."""
+    validated_auc: float | None = None
+    """Validated M [%]: re-scored on held-out episodes once the run had chosen its best
+    (docs/search.md#validated-scores); None: not validated."""
+    validated_auc_se: float | None = None
+    """Standard error of the validated M [%]."""
+    validated_goals: int | None = None
+    """Goals per instance and force level of the validation."""
+    validated_seed: int | None = None
+    """The held-out episode seed of the validation."""
+    validated_per_goal: tuple[float, ...] = ()
+    """Validated M of each goal index [%] (paired differences between validated designs)."""
 
     @property
     def confirmed(self) -> bool:
         """Whether the design has a confirmed score."""
         return self.confirmed_auc is not None
+
+    @property
+    def validated(self) -> bool:
+        """Whether the design has a validated score."""
+        return self.validated_auc is not None
 
     @property
     def score(self) -> float | None:
@@ -93,6 +110,18 @@ class Elite:
     def score_se(self) -> float | None:
         """Standard error of `score` [%] (None where unknown)."""
         return self.confirmed_auc_se if self.confirmed else self.auc_se
+
+    def validated_vs(self, other: Elite) -> tuple[float, float] | None:
+        """Validated M(self) - M(other) and its paired SE [%] (the same held-out episodes);
+        None unless both are validated on the same goals and seed."""
+        from studio.task.auc import mean_se
+
+        if not (self.validated and other.validated) or (
+                self.validated_goals, self.validated_seed) != (other.validated_goals,
+                                                               other.validated_seed) \
+                or len(self.validated_per_goal) != len(other.validated_per_goal):
+            return None
+        return mean_se(np.subtract(self.validated_per_goal, other.validated_per_goal))
 
     def design(self, run: str = "") -> HandDesign:
         """The design, named after the run and the row (`RUN-d<id>-<name>`)."""
@@ -175,6 +204,13 @@ class RunSnapshot:
     def elite(self, design_id: int) -> Elite | None:
         return next((e for e in self.elites if e.id == design_id), None)
 
+    @property
+    def reference(self) -> Elite | None:
+        """The seed with the best validated M: what a validated design is compared with
+        (None: no seed is validated)."""
+        seeds = [e for e in self.elites if e.kind == "seed" and e.validated]
+        return max(seeds, key=lambda e: (e.validated_auc, -e.id)) if seeds else None
+
 
 def build_snapshot(run_dir: Path, name: str | None, meta: dict[str, Any],
                    rows: list[tuple[Any, ...]], by_status: dict[str, int],
@@ -196,7 +232,7 @@ def build_snapshot(run_dir: Path, name: str | None, meta: dict[str, Any],
     steps_total = 0
     for (rid, _key, kind, dname, cid, stone, source, lineage, auc, s0, per_object, steps,
          tuned, in_pool, params, policy, sha, vector, auc_se, c_auc, c_se, c_s0, c_per_object,
-         c_goals) in rows:
+         c_goals, v_auc, v_se, v_goals, v_seed, v_per_goal) in rows:
         steps_total += int(steps or 0)
         if auc is not None:
             scored_auc.append(float(auc if c_auc is None else c_auc))  # the ranking score
@@ -210,7 +246,10 @@ def build_snapshot(run_dir: Path, name: str | None, meta: dict[str, Any],
                 json.loads(params), str(policy), int(steps or 0), bool(tuned), str(sha or ""),
                 tuple(json.loads(vector)) if vector else (), _float(auc_se), _float(c_auc),
                 _float(c_se), _float(c_s0), json.loads(c_per_object) if c_per_object else {},
-                None if c_goals is None else int(c_goals)))
+                None if c_goals is None else int(c_goals), _float(v_auc), _float(v_se),
+                None if v_goals is None else int(v_goals),
+                None if v_seed is None else int(v_seed),
+                tuple(json.loads(v_per_goal)) if v_per_goal else ()))
     elites.sort(key=lambda e: (e.score is None, -(e.score or 0.0), e.id))
     config = meta.get("config") or {}
     done = sum(int(by_status.get(k, 0)) for k in ENDED)

@@ -22,7 +22,8 @@ Tables (JSON in TEXT columns; vectors are normalized, `SEARCH_NAMES` order):
   screened SE auc_se [%] and the confirmed score: confirmed_auc, confirmed_auc_se [%],
   confirmed_success_at_zero, confirmed_per_object, confirmed_curve, confirmed_per_goal
   ([goals] M of each goal index [%], for paired differences), confirmed_goals,
-  confirmed_seed, confirmed_wall_s [s], confirmed_at.
+  confirmed_seed, confirmed_wall_s [s], confirmed_at; since version 3 the validated score,
+  the same columns with `validated_` (re-scored on held-out episodes at the run's end).
 - `events`: id, key (NULL or unique), time, kind, candidate_id, design_id, message, data.
 """
 
@@ -57,7 +58,8 @@ STORE_FILE = "run.sqlite"
 STATUSES = ("running", "stopped", "finished", "failed")
 
 _JSON = {"vector", "parameters", "lineage", "per_object", "curve", "data",
-         "confirmed_per_object", "confirmed_curve", "confirmed_per_goal"}
+         "confirmed_per_object", "confirmed_curve", "confirmed_per_goal",
+         "validated_per_object", "validated_curve", "validated_per_goal"}
 _DESIGN_COLS = ("key", "kind", "name", "candidate_id", "stone", "source_id", "parent_a",
                 "parent_b", "lineage", "vector", "parameters", "auc", "auc_se",
                 "success_at_zero", "per_object", "curve", "env_steps", "wall_s", "fine_tuned",
@@ -68,6 +70,9 @@ _CONFIRMED_COLS = {"auc": "confirmed_auc", "auc_se": "confirmed_auc_se",
                    "per_goal": "confirmed_per_goal", "goals": "confirmed_goals",
                    "seed": "confirmed_seed", "wall_s": "confirmed_wall_s"}
 """A confirmation's fields (messages.Confirmed) -> their `designs` columns."""
+_VALIDATED_COLS = {k: v.replace("confirmed_", "validated_", 1)
+                   for k, v in _CONFIRMED_COLS.items()}
+"""A validation's fields (messages.Confirmed, held out) -> their `designs` columns."""
 _SCORE = "COALESCE(confirmed_auc, auc)"
 """The ranking score in SQL: confirmed M where there is one, else the screened M."""
 
@@ -278,21 +283,34 @@ class RunStore:
           scores: `messages.Confirmed` fields: auc, auc_se [%], success_at_zero, per_object,
             curve, per_goal [goals] (M of each goal index [%]), goals, seed, wall_s [s].
         """
-        cols = list(_CONFIRMED_COLS.values())
+        self._set_rescored("confirmed", design_id, scores)
+
+    def set_validated(self, design_id: int, scores: dict[str, Any]) -> None:
+        """Record a design's validated score (held-out episodes) once; `scores` as for
+        `set_confirmed`."""
+        self._set_rescored("validated", design_id, scores)
+
+    def _set_rescored(self, stage: str, design_id: int, scores: dict[str, Any]) -> None:
+        columns = _CONFIRMED_COLS if stage == "confirmed" else _VALIDATED_COLS
+        cols = list(columns.values())
         with self.transaction() as c:
             cur = c.execute(
-                f"UPDATE designs SET {', '.join(f'{k} = ?' for k in cols)}, confirmed_at = ? "
-                f"WHERE id = ? AND confirmed_auc IS NULL",
-                [_enc(col, scores.get(k)) for k, col in _CONFIRMED_COLS.items()]
+                f"UPDATE designs SET {', '.join(f'{k} = ?' for k in cols)}, {stage}_at = ? "
+                f"WHERE id = ? AND {stage}_auc IS NULL",
+                [_enc(col, scores.get(k)) for k, col in columns.items()]
                 + [time.time(), design_id])
             if cur.rowcount:
-                row = c.execute("SELECT auc FROM designs WHERE id = ?", (design_id,)).fetchone()
-                screened = "" if row is None or row[0] is None else \
-                    f" (screened {row[0]:.2f} %)"
-                self._event("confirm", f"design #{design_id} confirmed: M "
-                            f"{_pm(scores['auc'], scores.get('auc_se'))} at "
-                            f"{scores['goals']} goals{screened}",
-                            key=f"confirmed:{design_id}", design_id=design_id)
+                row = c.execute("SELECT auc, confirmed_auc FROM designs WHERE id = ?",
+                                (design_id,)).fetchone()
+                before = None if row is None else (row[0] if stage == "confirmed" else row[1])
+                label = "screened" if stage == "confirmed" else "confirmed"
+                known = "" if before is None else f" ({label} {before:.2f} %)"
+                where = (f"{scores['goals']} goals" if stage == "confirmed"
+                         else f"{scores['goals']} goals, held-out seed {scores['seed']}")
+                self._event("confirm" if stage == "confirmed" else "validate",
+                            f"design #{design_id} {stage}: M "
+                            f"{_pm(scores['auc'], scores.get('auc_se'))} at {where}{known}",
+                            key=f"{stage}:{design_id}", design_id=design_id)
 
     def add_candidate(self, row: dict[str, Any], rng_state: dict[str, Any],
                       event_data: Any = None) -> None:
@@ -342,6 +360,8 @@ class RunStore:
             df["score"] = df["confirmed_auc"].where(confirmed, df["auc"]).astype(float)
             df["score_se"] = df["confirmed_auc_se"].where(confirmed, df["auc_se"]).astype(float)
             df["confirmed"] = confirmed
+        if "validated_auc" in df.columns:
+            df["validated"] = df["validated_auc"].notna()
         return df
 
     def designs(self) -> pd.DataFrame:
@@ -430,12 +450,15 @@ class RunStore:
         best = self.top(1)
         confirmed = count("SELECT COUNT(*) FROM designs WHERE confirmed_auc IS NOT NULL"
                           ).fetchone()[0]
-        seeds = self._frame("SELECT id, name, auc, auc_se, confirmed_auc, confirmed_auc_se "
-                            "FROM designs WHERE kind = 'seed' ORDER BY id")
+        validated = count("SELECT COUNT(*) FROM designs WHERE validated_auc IS NOT NULL"
+                          ).fetchone()[0]
+        seeds = self._frame("SELECT id, name, auc, auc_se, confirmed_auc, confirmed_auc_se, "
+                            "validated_auc, validated_auc_se FROM designs WHERE kind = 'seed' "
+                            "ORDER BY id")
         return {
             "run_dir": str(self.run_dir), "status": status, "reason": reason,
             "designs_evaluated": int(evaluated), "pool_size": int(pool),
-            "designs_confirmed": int(confirmed),
+            "designs_confirmed": int(confirmed), "designs_validated": int(validated),
             "candidates": {"total": config.get("N"), "sampled": sum(by_status.values()),
                            **{k: int(by_status.get(k, 0))
                               for k in ("running", *ENDED)}},
@@ -483,7 +506,9 @@ def _score(row: pd.Series) -> dict[str, Any]:
     """The ranking score of a row read by `_frame`: score [%], score_se [%] (None where
     unknown), confirmed."""
     return {"score": _opt_float(row["score"]), "score_se": _opt_float(row["score_se"]),
-            "confirmed": bool(row["confirmed"])}
+            "confirmed": bool(row["confirmed"]),
+            "validated_auc": _opt_float(row.get("validated_auc")),
+            "validated_auc_se": _opt_float(row.get("validated_auc_se"))}
 
 
 def _pm(m: float, se: float | None) -> str:

@@ -1,7 +1,9 @@
 """The gallery tab: a run's elite pool ranked by M, one card per design, updated in place.
 
 Ranked by the confirmed M where there is one, else the screened M (docs/search.md); each
-card shows M +- SE marked `confirmed` or `screened`.
+card shows M +- SE marked `confirmed` or `screened`, and where the finished run validated it,
+its validated M on held-out episodes with the paired difference to the best validated seed
+(a gain only beyond 2 SE).
 
 A card is a thumbnail, M with the per-object scores and the lineage, and one row of
 buttons: load into the editor, set as design A or B of the comparison, export. The tab keeps
@@ -24,7 +26,7 @@ from studio.ui.actions import guarded
 from studio.ui.markup import md_escape
 from studio.ui.thumbnails import THUMB_SIZE, design_hash
 
-__all__ = ["ACTIONS", "SHOW_TOP", "Gallery", "elite_markdown", "score_mark"]
+__all__ = ["ACTIONS", "SHOW_TOP", "Gallery", "elite_markdown", "score_mark", "validation_text"]
 
 SHOW_TOP = ("6", "12", "24")
 """How many of the best elites the gallery shows."""
@@ -40,9 +42,35 @@ def score_mark(elite: Elite) -> str:
     return se + ("confirmed" if elite.confirmed else "screened")
 
 
-def elite_markdown(rank: int, elite: Elite, names: dict[int, str]) -> str:
+def validation_text(elite: Elite, reference: Elite | None) -> str:
+    """`validated M 84.3 ± 1.3 % on held-out episodes (seed 1) · vs v5 −1.0 ± 1.3: inside
+    the noise` (empty when `elite` is not validated)."""
+    if not elite.validated or elite.validated_auc is None:
+        return ""
+    se = "" if elite.validated_auc_se is None else f" ± {elite.validated_auc_se:.1f}"
+    text = (f"**validated M {elite.validated_auc:.1f}{se} %** on held-out episodes (seed "
+            f"{elite.validated_seed})")
+    pair = None if reference is None or reference.id == elite.id else \
+        elite.validated_vs(reference)
+    if pair is not None and reference is not None:
+        d, dse = pair
+        if not np.isfinite(dse):
+            verdict = "no SE"
+        elif abs(d) > 2 * dse:
+            verdict = "a gain beyond 2 SE" if d > 0 else "a loss beyond 2 SE"
+        else:
+            verdict = "inside the noise"
+        dse_text = f" ± {dse:.1f}" if np.isfinite(dse) else ""
+        text += (f" · vs seed {md_escape(reference.name, code=True)} "
+                 f"{d:+.1f}{dse_text}: {verdict}")
+    return text
+
+
+def elite_markdown(rank: int, elite: Elite, names: dict[int, str],
+                   reference: Elite | None = None) -> str:
     """A card's text: rank, M ± SE (confirmed or screened), S(0), per-object M, lineage
-    (source and stones); S(0) and per-object M are the confirmation's where there is one."""
+    (source and stones); S(0) and per-object M are the confirmation's where there is one;
+    the validated M and its paired difference to `reference` (`validation_text`)."""
     m = "not scored yet" if elite.score is None else f"M {elite.score:.1f} %"
     mark = "" if elite.score is None else f" {score_mark(elite)}"
     head = f"**#{rank} · {m}**{mark} · design #{elite.id} {md_escape(elite.name, code=True)}"
@@ -65,7 +93,8 @@ def elite_markdown(rank: int, elite: Elite, names: dict[int, str]) -> str:
         origin = f"{source}{stones}{cand} ({tuned}); {chain}"
     confirmation = "" if not elite.confirmed or elite.auc is None else (
         f"confirmed at {elite.confirmed_goals} goals; screened M {elite.auc:.1f} %")
-    lines = [head, f"per object M [%]: {objects}" if objects else "", confirmation, origin]
+    lines = [head, validation_text(elite, reference),
+             f"per object M [%]: {objects}" if objects else "", confirmation, origin]
     return "\n\n".join(line for line in lines if line)
 
 
@@ -128,10 +157,12 @@ class Gallery:
                 elites = snap.elites[:int(self.show_top.value)]
                 scored = sum(e.auc is not None for e in snap.elites)
                 confirmed = sum(e.confirmed for e in snap.elites)
+                validated = sum(e.validated for e in snap.elites)
+                checked = f", {validated} validated on held-out episodes" if validated else ""
                 header = (f"Run **{md_escape(snap.name)}** ({snap.status}): "
                           f"{snap.pool_size} elites, "
-                          f"{scored} scored, {confirmed} confirmed; the best {len(elites)} by "
-                          f"M (AUC of S(F)), confirmed where marked.")
+                          f"{scored} scored, {confirmed} confirmed{checked}; the best "
+                          f"{len(elites)} by M (AUC of S(F)), confirmed where marked.")
                 if snap.metric_version != current_metric_version():
                     old = (snap.metric_version or "grasp-v1").split(":")[0]
                     header += (f" **Scored under an older metric ({md_escape(old)}): not "
@@ -167,7 +198,7 @@ class Gallery:
 
     def _fill(self, card: _Card, rank: int, elite: Elite, snap: RunSnapshot,
               names: dict[int, str]) -> None:
-        content = elite_markdown(rank, elite, names)
+        content = elite_markdown(rank, elite, names, snap.reference)
         key = design_hash(elite.parameters)
         if card.content != content:
             card.text.content = content
