@@ -269,3 +269,14 @@ def test_scripted_adapter_maps_targets_to_actions() -> None:
     # The remembered start position is the object's world position (it rests near 0, 0).
     assert np.abs(policy._xy[:, :2]).max() <= task.config.object_xy_range + 2e-3
     env.close()
+
+
+def test_a_paired_difference_is_a_gain_only_beyond_2_se():
+    from studio.task.auc import difference_verdict
+
+    assert difference_verdict(2.92, 0.97) == "a gain beyond 2 SE"  # 3.0 SE
+    assert difference_verdict(-0.96, 1.29) == "inside the noise"
+    assert difference_verdict(-2.0, 1.0) == "inside the noise"  # exactly 2 SE: not beyond
+    assert difference_verdict(-2.3, 1.0) == "a loss beyond 2 SE"
+    assert difference_verdict(1.5, 1.0, z=1.0) == "a gain beyond 1 SE"
+    assert difference_verdict(5.0, float("nan")) == "no SE"

@@ -574,6 +574,7 @@ def test_a_finished_run_validates_its_best_and_its_seeds_on_held_out_episodes(
         tmp_path, seed_policies, capsys):
     from studio.bench.search import run as bench_search
     from studio.search.confirm import paired_difference, validation_set
+    from studio.ui.compare import parameter_differences
     from studio.ui.gallery import elite_markdown
 
     run_search(tmp_path / "a", _config(seed_policies, **CONFIRM), worker_fn=fake_worker)
@@ -613,6 +614,12 @@ def test_a_finished_run_validates_its_best_and_its_seeds_on_held_out_episodes(
         d, _ = best.validated_vs(ref)
         assert f"**validated M {row.validated_auc:.1f} ± " in text
         assert f"(seed {FAKE['seed'] + 1}) · vs seed `{ref.name}` {d:+.1f} ± 0.0: a " in text
+        head, _ = parameter_differences(ref, best)  # the compare tab, A the seed
+        assert (f"Validated on held-out episodes (seed {FAKE['seed'] + 1}): A "
+                f"{ref.validated_auc:.1f} %, B {best.validated_auc:.1f} %, B − A paired "
+                f"{d:+.1f} ± 0.0: a ") in head
+        assert "Validated" not in parameter_differences(ref, snap.elites[-1])[0] or \
+            snap.elites[-1].validated
         report = bench_search(argparse.Namespace(run_dir=str(tmp_path / "b"), top=3, presets="",
                                                  plot=str(tmp_path / "p.png")))
     first = report["top"][0]

@@ -104,7 +104,11 @@ def _cost(designs: pd.DataFrame, summary: dict[str, Any]) -> dict[str, Any]:
     # a fine-tuned stone is screened twice (before and after) and trained in between
     tune_s = float((trained.wall_s - 2 * screen).clip(lower=0.0).sum()) if len(trained) else 0.0
     evaluated = int(designs.auc.notna().sum())
-    config = summary["config"]
+    from studio.search.config import config_from_json
+
+    # the config the run ran with: its stored keys, and the defaults a resume reads for any
+    # key stored before it existed (`validate_top` of an older run)
+    config = config_from_json(summary["config"], "the run's config").to_json()
     return {
         "run_dir": summary["run_dir"], "status": summary["status"],
         "metric_version": summary["metric_version"],

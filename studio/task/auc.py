@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 
 from studio.errors import SimError
 
-__all__ = ["CI95_Z", "F_MAX", "auc", "check_force_grid", "force_grid", "mean_se", "passes_q"]
+__all__ = ["CI95_Z", "F_MAX", "auc", "check_force_grid", "difference_verdict", "force_grid",
+           "mean_se", "passes_q"]
 
 F_MAX = 1.0
 """Largest external force of the metric, the paper's Fmax [N]."""
@@ -85,3 +87,13 @@ def passes_q(auc: float, q: float) -> bool:
     search's pool; `train_to_threshold` stops at the first score that passes.
     """
     return bool(auc >= q)
+
+
+def difference_verdict(diff: float, se: float, z: float = 2.0) -> str:
+    """How a paired difference B - A [%] with standard error `se` reads: `a gain beyond 2 SE`,
+    `a loss beyond 2 SE`, `inside the noise` (|diff| <= z SE), or `no SE` (se unknown)."""
+    if not math.isfinite(se):
+        return "no SE"
+    if abs(diff) <= z * se:
+        return "inside the noise"
+    return f"a {'gain' if diff > 0 else 'loss'} beyond {z:g} SE"

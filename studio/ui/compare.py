@@ -14,6 +14,7 @@ from studio.errors import StudioError
 from studio.model.objects import INSTANCES
 from studio.search.snapshot import Elite, RunSnapshot
 from studio.search.store import RunStore
+from studio.task.auc import difference_verdict
 from studio.ui.actions import guarded
 from studio.ui.compare_play import ComparePlayer, Side
 from studio.ui.markup import md_escape
@@ -27,8 +28,9 @@ _SPEC = {p.name: p for p in PARAMETERS}
 
 
 def parameter_differences(a: Elite, b: Elite) -> tuple[str, str]:
-    """Markdown: (M of both and how many parameters differ, a table of those parameters,
-    the largest difference relative to the parameter's range first)."""
+    """Markdown: (M of both, how many parameters differ and, where both are validated, their
+    validated M and paired difference; a table of those parameters, the largest difference
+    relative to the parameter's range first)."""
     rows = []
     for name, spec in _SPEC.items():
         va, vb = a.parameters[name], b.parameters[name]
@@ -46,6 +48,13 @@ def parameter_differences(a: Elite, b: Elite) -> tuple[str, str]:
     head = (f"**A** #{a.id} {md_escape(a.name, code=True)} M {ma} · **B** #{b.id} "
             f"{md_escape(b.name, code=True)} M {mb}; "
             f"{len(rows)} of {len(_SPEC)} parameters differ (table below).")
+    pair = b.validated_vs(a)
+    if pair is not None and a.validated_auc is not None and b.validated_auc is not None:
+        d, se = pair
+        se_text = f" ± {se:.1f}" if np.isfinite(se) else ""
+        head += (f" Validated on held-out episodes (seed {a.validated_seed}): A "
+                 f"{a.validated_auc:.1f} %, B {b.validated_auc:.1f} %, B − A paired "
+                 f"{d:+.1f}{se_text}: {difference_verdict(d, se)}.")
     if not rows:
         return head, ""
     table = ["| parameter | A | B | B − A |", "|---|---|---|---|"]

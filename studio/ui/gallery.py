@@ -22,6 +22,7 @@ import viser
 
 from studio.search.pool import current_metric_version
 from studio.search.snapshot import Elite, RunSnapshot
+from studio.task.auc import difference_verdict
 from studio.ui.actions import guarded
 from studio.ui.markup import md_escape
 from studio.ui.thumbnails import THUMB_SIZE, design_hash
@@ -54,12 +55,7 @@ def validation_text(elite: Elite, reference: Elite | None) -> str:
         elite.validated_vs(reference)
     if pair is not None and reference is not None:
         d, dse = pair
-        if not np.isfinite(dse):
-            verdict = "no SE"
-        elif abs(d) > 2 * dse:
-            verdict = "a gain beyond 2 SE" if d > 0 else "a loss beyond 2 SE"
-        else:
-            verdict = "inside the noise"
+        verdict = difference_verdict(d, dse)
         dse_text = f" ± {dse:.1f}" if np.isfinite(dse) else ""
         text += (f" · vs seed {md_escape(reference.name, code=True)} "
                  f"{d:+.1f}{dse_text}: {verdict}")
