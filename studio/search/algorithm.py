@@ -216,7 +216,7 @@ class _Search:
             return None
         busy = self._busy()
         want = validation_set(self.store, self.config.validated_top)
-        todo = unvalidated(self.store, self.config.validated_top)
+        todo = want[~want.validated]
         for _, row in todo.iterrows():
             if f"validate:{int(row['id'])}" not in busy:
                 task = self._rescore(row, self.config.validation_seed, held_out=True)
