@@ -93,6 +93,38 @@ def test_progress_plots_count_designs_in_whole_numbers_and_show_the_top_label(bi
 from browser_helpers import browser  # noqa: E402
 
 
+def test_new_search_form_sets_the_margin_and_the_confirmed_and_validated_counts(tmp_path):
+    """The New search form carries tune_margin, K and V into the config it launches, takes
+    each budget's values when the budget changes, and 100 points means every stone below q."""
+    from studio.errors import SearchError
+    from studio.search.config import SearchConfig
+    from studio.ui.app import Studio
+    from ws_helpers import open_tab
+
+    studio = Studio(port=0, runs_dir=tmp_path / "runs")
+    try:
+        with open_tab(studio) as (_conn, session):
+            form = session.runs
+            form.budget.value = "standard"
+            form._budget_defaults("standard")
+            std = SearchConfig.for_budget("standard")
+            assert (form.tune_margin.value, form.K.value, form.V.value) == (
+                std.transfer.tune_margin, std.confirm_top, std.validate_top) == (2.0, 10, 3)
+            form.tune_margin.value, form.K.value, form.V.value = 0.5, 6.0, 2.0
+            config = form.config(tmp_path / "runs" / "r")
+            assert (config.transfer.tune_margin, config.confirm_top, config.validate_top,
+                    config.validated_top) == (0.5, 6, 2, 2)
+            form.tune_margin.value = 100.0
+            assert form.config(tmp_path / "runs" / "r").transfer.tune_margin is None
+            form._budget_defaults("quick")  # quick: no margin, K 3, V 0
+            assert (form.tune_margin.value, form.K.value, form.V.value) == (100.0, 3, 0)
+            form.K.value = -1
+            with pytest.raises(SearchError, match="confirm_top = -1"):
+                form.config(tmp_path / "runs" / "r")
+    finally:
+        studio.stop()
+
+
 def field(page, label):
     """The input of the control labelled `label`."""
     return page.locator(f"xpath=//label[normalize-space(text())='{label}']"

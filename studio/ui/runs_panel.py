@@ -141,8 +141,20 @@ class RunsPanel:
                 "q_frac", base.transfer.q_frac or 0.0, step=0.01, min=0.0, max=2.0,
                 hint="instead of q: a stone passes at this fraction of its chain source's M "
                      "(the same episodes); 0: the absolute q")
+            self.tune_margin = gui.add_number(
+                "tune margin", _margin_value(base.transfer.tune_margin), step=0.5, min=0.0,
+                max=_NO_MARGIN, hint="fine-tune a stone only when its M is at most this many "
+                "points below q (one further below fails at once); 100: every stone below q")
             self.theta = gui.add_number("theta_M", float(base.theta_M), step=0.01,  # type: ignore[arg-type]
                                         hint="mutation range, a fraction of each range")
+            self.K = gui.add_number("K (confirm top)", base.confirm_top, step=1, min=0,
+                                    hint="the pool's best K are re-scored at the "
+                                         "budget's confirmation goals before they rank "
+                                         "(confirmed M); 0: rank by screened M")
+            self.V = gui.add_number("V (validate top)", base.validate_top, step=1, min=0,
+                                    hint="once the run ends, its best min(V, K) and the seeds "
+                                         "are re-scored on held-out episodes (validated M); "
+                                         "0: none")
             self.pool_v3 = gui.add_checkbox("pool: v3", True, hint="v3 with its shipped expert")
             self.pool_v5 = gui.add_checkbox("pool: v5", True, hint="v5 with its shipped expert")
             self.pool_editor = gui.add_checkbox(
@@ -170,6 +182,9 @@ class RunsPanel:
         self.N.value = base.N
         self.xi.value = base.transfer.xi
         self.q_frac.value = base.transfer.q_frac or 0.0
+        self.tune_margin.value = _margin_value(base.transfer.tune_margin)
+        self.K.value = base.confirm_top
+        self.V.value = base.validate_top
         self.budget_size.content = _budget_text(budget)
 
     def config(self, run_dir: Path) -> SearchConfig:
@@ -201,7 +216,8 @@ class RunsPanel:
         return SearchConfig.for_budget(
             self.budget.value, N=_integral(self.N.value), xi=self.xi.value, q=self.q.value,
             q_frac=float(self.q_frac.value) or None, theta_M=self.theta.value,
-            initial_pool=tuple(pool))
+            tune_margin=_margin(self.tune_margin.value), confirm_top=_integral(self.K.value),
+            validate_top=_integral(self.V.value), initial_pool=tuple(pool))
 
     def _pool_roots(self) -> tuple[Path, ...]:
         """Where pool JSON from the browser may point: the runs folder, the shipped experts."""
@@ -386,6 +402,20 @@ def _budget_text(budget: str) -> str:
 
 def _new_name() -> str:
     return time.strftime("run-%Y%m%d-%H%M%S")
+
+
+_NO_MARGIN = 100.0
+"""The tune margin field's value for "fine-tune every stone below q" (`tune_margin` None: M
+is a percentage, so no stone is further than 100 points below q)."""
+
+
+def _margin_value(margin: float | None) -> float:
+    return _NO_MARGIN if margin is None else float(margin)
+
+
+def _margin(value: float) -> float | None:
+    """The form's tune margin as the config's (100 or more: None, every stone below q)."""
+    return None if float(value) >= _NO_MARGIN else float(value)
 
 
 def _integral(value: float) -> object:
