@@ -11,6 +11,7 @@ import json
 import sys
 from pathlib import Path
 
+from studio.atomic import write_bytes_atomic
 from studio.commands.bench import BENCHES
 
 
@@ -24,8 +25,7 @@ def main(argv: list[str] | None = None) -> None:
     module.add_arguments(parser)
     doc = module.run(parser.parse_args(argv[1:]))
     out = Path(__file__).parent / "results" / f"{name}.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(doc, indent=2) + "\n")
+    write_bytes_atomic(out, (json.dumps(doc, indent=2) + "\n").encode())  # whole or not at all
     print(json.dumps(doc, indent=2))
 
 
