@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -52,10 +54,15 @@ def test_tiny_transfer_chain(tmp_path):
     gate_policy(policy, {"on": ["board_1"], "seed": 1009, "goals": 16, "margin_se": 2.0})
     recs = transfer(src, policy, target, tmp_path / "chain", cfg)
     assert [r.index for r in recs] == [1, 2]
-    # A stone fine-tuned from a gated parent keeps the parent's gate, marked inherited.
-    for rec, parent in zip(recs, [str(policy), recs[0].policy]):
-        gate = load_checkpoint(rec.policy)[1]["gate"]
+    # A stone fine-tuned from a gated parent keeps the parent's gate, marked inherited; the
+    # parent is named relative to the stone's folder (no machine path in the file).
+    for rec, parent in zip(recs, ["../v5.pt", "stone_01.pt"]):
+        doc = load_checkpoint(rec.policy)[1]
+        gate = doc["gate"]
         assert gate["on"] == ["board_1"] and gate["inherited_from"] == parent
+        assert doc["training"]["init"] == parent
+        assert (Path(rec.policy).parent / parent).resolve() in (
+            Path(policy).resolve(), Path(recs[0].policy).resolve())
     assert all(r.fine_tuned and not r.passed and r.env_steps == 5400 for r in recs)
     # Each record carries the stone's S(F) and per-object scores (no second evaluation).
     assert [c["force"] for c in recs[0].curve] == pytest.approx([0.1 * k for k in range(11)])
@@ -81,6 +88,59 @@ def test_the_transfer_benchmark_takes_one_threshold_rule():
         run(parser.parse_args(["--q", "20", "--q-frac", "0.9"]))
     with pytest.raises(SimError, match=r"allowed \(0, 1\]"):
         run(parser.parse_args(["--q-frac", "1.5"]))
+
+
+def test_the_transfer_benchmark_counts_steps_stones_and_ratios(tmp_path, capsys):
+    """The benchmark's document from stubbed chains and scratch runs: transfer steps are the
+    stones' fine-tuning steps, a scratch run that never reaches q gives a lower bound, a
+    chain that does not reach its target gives no ratio, and each stage shows a bar."""
+    import argparse
+    from types import SimpleNamespace
+    from unittest import mock
+
+    from studio.bench.transfer import add_arguments, run
+    from studio.learn.trainer import ThresholdResult
+    from studio.progress import Progress
+
+    def stone(k, tuned, steps, passed, last):
+        return SimpleNamespace(index=k, fine_tuned=tuned, env_steps=steps, passed=passed,
+                               distance_to_target=0.0 if last else 0.3, auc=80.0 + k,
+                               auc_se=1.0)
+
+    chains = {"v6": [stone(1, True, 302_400, True, False), stone(2, False, 0, True, True)],
+              "v7": [stone(1, True, 302_400, False, False), stone(2, True, 302_400, False,
+                                                                   False)]}
+    scratch = {"v6": ThresholdResult(False, 1_500_000, 9.0, [{"steps": 0.0, "auc": 70.0,
+                                                              "success_at_zero": 0.5}]),
+               "v7": ThresholdResult(True, 216_000, 3.0, [{"steps": 216_000.0, "auc": 90.0,
+                                                           "success_at_zero": 0.9}])}
+
+    def transfer(source, policy, target, out, cfg, progress_fn=None):
+        recs = chains[target.name]
+        for k, rec in enumerate(recs, start=1):
+            progress_fn(Progress(k, len(recs), "stones", {}, f"stone {k}: M {rec.auc:.1f} %"))
+        return recs
+
+    def to_threshold(target, q, progress_fn=None, **kw):
+        progress_fn(Progress(10, 20, "steps", {}, "M 70.0 % at 10 steps"))
+        return scratch[target.name]
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    args = parser.parse_args(["--targets", "v6,v7", "--q", "75", "--out-dir", str(tmp_path)])
+    with mock.patch("studio.search.transfer.transfer", transfer), \
+            mock.patch("studio.learn.trainer.train_to_threshold", to_threshold):
+        doc = run(args)
+    v6, v7 = doc["targets"]
+    assert (v6["transfer_steps"], v6["stones_fine_tuned"], v6["transfer_reached"]) == (
+        302_400, 1, True)
+    assert v6["step_ratio"] == pytest.approx(1_500_000 / 302_400, abs=0.01)  # a lower bound
+    assert not v6["scratch_reached"]
+    assert not v7["transfer_reached"] and v7["step_ratio"] is None
+    assert (doc["stones"], doc["stones_fine_tuned"]) == (4, 3)
+    assert doc["median_step_ratio"] == v6["step_ratio"] and doc["policy"] == "experts/v5.pt"
+    err = capsys.readouterr().err
+    assert "v6: transfer" in err and "v7: scratch to q 75 %" in err and "stone 2: M 82.0 %" in err
 
 
 
@@ -185,3 +245,13 @@ def test_gate_rows_give_the_gate_on_instances_the_rows():
         gate_rows(names, [], 8)
     with pytest.raises(SearchError, match="tune_rows = 'most'; allowed: all, gate"):
         TransferConfig(tune_rows="most")
+
+
+def test_portable_ref_names_a_source_policy_without_a_machine_path(tmp_path):
+    from studio.policies.experts import POLICY_DIR, portable_ref
+
+    assert portable_ref(POLICY_DIR / "v5.pt", tmp_path / "run") == "experts/v5.pt"
+    assert portable_ref(POLICY_DIR / "poses" / "v5.pt", tmp_path) == "experts/poses/v5.pt"
+    run = tmp_path / "run" / "policies" / "c0002"
+    assert portable_ref(run / "from00" / "stone_01.pt", run / "from00") == "stone_01.pt"
+    assert portable_ref(tmp_path / "v5.pt", run) == "../../../v5.pt"

@@ -96,10 +96,11 @@ from browser_helpers import browser  # noqa: E402
 def test_new_search_form_sets_the_margin_and_the_confirmed_and_validated_counts(tmp_path):
     """The New search form carries tune_margin, K and V into the config it launches, takes
     each budget's values when the budget changes, and 100 points means every stone below q."""
+    from ws_helpers import open_tab
+
     from studio.errors import SearchError
     from studio.search.config import SearchConfig
     from studio.ui.app import Studio
-    from ws_helpers import open_tab
 
     studio = Studio(port=0, runs_dir=tmp_path / "runs")
     try:

@@ -25,7 +25,10 @@ false). `median_step_ratio` is the median over targets.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import statistics
+import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -121,13 +124,18 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         t0 = time.perf_counter()
         cfg = TransferConfig(xi=args.xi, q=q, stone_budget=args.budget, eval_goals=args.eval_goals,
                              seed=args.seed)
-        recs = transfer(source, policy, target, out_root / target.name, cfg)
+        with _bar(f"{target.name}: transfer", "stone") as shown:
+            recs = transfer(source, policy, target, out_root / target.name, cfg,
+                            progress_fn=shown)
         t_wall = time.perf_counter() - t0
         t_steps = sum(r.env_steps for r in recs)
         reached = bool(recs) and recs[-1].passed and recs[-1].distance_to_target < 1e-6
-        scratch = train_to_threshold(target, q, check_every=args.check_every,
-                                     max_steps=args.max_steps, eval_goals=args.eval_goals,
-                                     seed=args.seed, envs_per_instance=b.envs_per_instance)
+        with _bar(f"{target.name}: scratch to q {q:g} %", "step") as shown:
+            scratch = train_to_threshold(target, q, check_every=args.check_every,
+                                         max_steps=args.max_steps,
+                                         eval_goals=args.eval_goals, seed=args.seed,
+                                         envs_per_instance=b.envs_per_instance,
+                                         progress_fn=shown)
         ratio = max(scratch.steps, floor) / max(t_steps, floor) if reached else None
         rows.append({
             "target": target.name, "distance": round(dist, 3),
@@ -158,12 +166,28 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "median_step_ratio": round(statistics.median(ratios), 2) if ratios else None}
 
 
-def _portable(path: Path) -> str:
-    """A shipped expert as `experts/<name>` (no machine path in the results), else the path
-    as given."""
-    from studio.policies.experts import POLICY_DIR
+@contextlib.contextmanager
+def _bar(desc: str, unit: str) -> Iterator[Any]:
+    """A tqdm bar on stderr for one stage of a target, its last message as the postfix."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=None, desc=desc, unit=unit, file=sys.stderr, leave=True)
+
+    def shown(p: Any) -> None:
+        if bar.total != p.total:
+            bar.reset(total=p.total)
+        bar.n = p.done
+        bar.set_postfix_str(p.message, refresh=True)
 
     try:
-        return f"experts/{path.resolve().relative_to(POLICY_DIR.resolve())}"
-    except ValueError:
-        return str(path)
+        yield shown
+    finally:
+        bar.close()
+
+
+def _portable(path: Path) -> str:
+    """A shipped expert as `experts/<name>`, else the path relative to the working folder (no
+    machine path in the results)."""
+    from studio.policies.experts import portable_ref
+
+    return portable_ref(path, Path.cwd())

@@ -331,6 +331,7 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
     residual trains on; a fine-tuning keeps its init's. `gate_focus` (a fine-tuning of a
     gated residual only) gives the instances its init's gate has on the rows (`gate_rows`).
     """
+    from studio.policies.experts import portable_ref
     from studio.policies.residual import RESIDUAL_SCALE, check_base
     from studio.task.definition import TaskConfig
 
@@ -420,7 +421,8 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
                                         fine_tune=init is not None),
                      total_steps=b.total_steps, seed=seed)
     meta = {"design": design.to_json(), "budget": budget, "seed": seed,
-            "init": None if init is None else str(init), "ppo": asdict(config),
+            "init": None if init is None else portable_ref(init, Path(out).parent),
+            "ppo": asdict(config),
             "envs_per_instance": b.envs_per_instance, "checkpoint_every": b.checkpoint_every,
             "eval_every": b.eval_every, "eval_goals": b.eval_goals,
             "base": base, "residual_scale": scale if base != "none" else None,

@@ -11,11 +11,26 @@ import numpy as np
 
 from studio.design import PRESETS, HandDesign
 
-__all__ = ["POLICY_DIR", "expert_metric_version", "is_current", "nearest_seed_policy", "shipped"]
+__all__ = ["POLICY_DIR", "expert_metric_version", "is_current", "nearest_seed_policy",
+           "portable_ref", "shipped"]
 
 # Package data on the file system (a regular or editable install); zip imports are not supported.
 POLICY_DIR = Path(str(files("studio.policies").joinpath("experts")))
 """Shipped expert policies, `<preset>.pt`, installed with the package."""
+
+
+def portable_ref(path: str | Path, folder: str | Path) -> str:
+    """How a file that records another (a policy fine-tuned from `path`, its gate inherited
+    from it) names it without a machine path: `experts/<rel>` for a shipped expert, else the
+    path relative to `folder` (the recording file's folder), which stays true when a run
+    folder is moved or shipped as a demo."""
+    import os
+
+    source = Path(path).resolve()
+    try:
+        return f"experts/{source.relative_to(POLICY_DIR.resolve()).as_posix()}"
+    except ValueError:
+        return Path(os.path.relpath(source, Path(folder).resolve())).as_posix()
 
 
 def shipped(level: str = "grasp") -> dict[str, Path]:

@@ -263,10 +263,11 @@ def inherit_gate(parent: Path, child: Path) -> None:
     the exact rule, at 3 minutes a stone (docs/policies.md#the-gate)."""
     from studio.learn.gate import gate_policy
     from studio.policies.checkpoint import load_checkpoint
+    from studio.policies.experts import portable_ref
 
     gate = load_checkpoint(parent)[1].get("gate")
     if gate is not None:
-        gate_policy(child, {**gate, "inherited_from": str(parent)})
+        gate_policy(child, {**gate, "inherited_from": portable_ref(parent, child.parent)})
 
 
 def records_json(records: list[StoneRecord]) -> list[dict[str, Any]]:

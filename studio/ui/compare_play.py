@@ -128,12 +128,14 @@ class ComparePlayer:
         self.stop()
 
     def look(self) -> None:
-        """Point the tab's camera at both sides (framed left of the editor's panel, which
-        floats over the right of the view); `restore_camera` puts it back."""
+        """Point the tab's camera at both sides, centred between them: the compare tab sits
+        in the runs window docked over the left of the view and the editor's panel floats
+        over its right, so the pair is framed in the middle; `restore_camera` puts it back."""
         cam = self._client.camera
         self._camera = (np.array(cam.position), np.array(cam.look_at))
-        cam.position = (0.98, -0.55, 0.38)
-        cam.look_at = (0.98, 0.36, -0.02)
+        middle = (_OFFSETS[0][0] + _OFFSETS[1][0]) / 2
+        cam.position = (middle, -0.62, 0.40)
+        cam.look_at = (middle, 0.36, -0.02)
 
     def restore_camera(self) -> None:
         """The camera where it was before `look`."""
