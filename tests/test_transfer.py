@@ -105,7 +105,8 @@ def test_the_transfer_benchmark_counts_steps_stones_and_ratios(tmp_path, capsys)
     def stone(k, tuned, steps, passed, last):
         return SimpleNamespace(index=k, fine_tuned=tuned, env_steps=steps, passed=passed,
                                distance_to_target=0.0 if last else 0.3, auc=80.0 + k,
-                               auc_se=1.0)
+                               auc_se=1.0, zero_shot_auc=79.0 + k,
+                               tuned_auc=80.0 + k if tuned else None)
 
     chains = {"v6": [stone(1, True, 302_400, True, False), stone(2, False, 0, True, True)],
               "v7": [stone(1, True, 302_400, False, False), stone(2, True, 302_400, False,
@@ -137,6 +138,10 @@ def test_the_transfer_benchmark_counts_steps_stones_and_ratios(tmp_path, capsys)
     assert v6["step_ratio"] == pytest.approx(1_500_000 / 302_400, abs=0.01)  # a lower bound
     assert not v6["scratch_reached"]
     assert not v7["transfer_reached"] and v7["step_ratio"] is None
+    assert v6["stone_records"][0] == {"index": 1, "distance_to_target": 0.3,
+                                      "zero_shot_auc": 80.0, "tuned_auc": 81.0, "auc": 81.0,
+                                      "auc_se": 1.0, "fine_tuned": True, "passed": True,
+                                      "env_steps": 302_400}
     assert (doc["stones"], doc["stones_fine_tuned"]) == (4, 3)
     assert doc["median_step_ratio"] == v6["step_ratio"] and doc["policy"] == "experts/v5.pt"
     err = capsys.readouterr().err

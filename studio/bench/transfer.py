@@ -19,7 +19,9 @@ that stones must keep a share of what the expert does rather than clear a low ba
 `step_ratio = max(scratch, floor) / max(transfer, floor)` with `floor` one PPO iteration of
 the stone budget (18 x 8 rows x 50 steps = 7,200), so a side that needs no training counts as
 one iteration; a scratch run that never reaches q gives a lower bound (`scratch_reached`
-false). `median_step_ratio` is the median over targets.
+false). `median_step_ratio` is the median over targets. Each target lists its chain's
+`stone_records`: the inherited policy's M at the stone (`zero_shot_auc`), the fine-tuned
+one's (`tuned_auc`), the M kept, and the steps.
 """
 
 from __future__ import annotations
@@ -150,6 +152,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "scratch_auc": round(scratch.history[-1]["auc"], 2),
             "scratch_history": scratch.history,
             "step_ratio": None if ratio is None else round(ratio, 2),
+            "stone_records": [{"index": r.index,
+                               "distance_to_target": round(r.distance_to_target, 3),
+                               "zero_shot_auc": _r2(r.zero_shot_auc), "tuned_auc": _r2(r.tuned_auc),
+                               "auc": _r2(r.auc), "auc_se": _r2(r.auc_se),
+                               "fine_tuned": r.fine_tuned, "passed": r.passed,
+                               "env_steps": int(r.env_steps)} for r in recs],
             "parameters": target.parameters(),
         })
     ratios = [r["step_ratio"] for r in rows if r["step_ratio"] is not None]
@@ -164,6 +172,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "stones": sum(r["stones"] for r in rows),
             "stones_fine_tuned": sum(r["stones_fine_tuned"] for r in rows),
             "median_step_ratio": round(statistics.median(ratios), 2) if ratios else None}
+
+
+def _r2(value: float | None) -> float | None:
+    return None if value is None else round(float(value), 2)
 
 
 @contextlib.contextmanager
