@@ -128,14 +128,14 @@ class ComparePlayer:
         self.stop()
 
     def look(self) -> None:
-        """Point the tab's camera at both sides, centred between them: the compare tab sits
-        in the runs window docked over the left of the view and the editor's panel floats
-        over its right, so the pair is framed in the middle; `restore_camera` puts it back."""
+        """Point the tab's camera at both sides, far enough back that both fit between the
+        runs window docked over the left of the view and the editor's panel floating over its
+        right (1500 px wide: A's hand clears the runs window by about 60 px);
+        `restore_camera` puts it back."""
         cam = self._client.camera
         self._camera = (np.array(cam.position), np.array(cam.look_at))
-        middle = (_OFFSETS[0][0] + _OFFSETS[1][0]) / 2
-        cam.position = (middle, -0.62, 0.40)
-        cam.look_at = (middle, 0.36, -0.02)
+        cam.position = (1.0, -0.87, 0.52)
+        cam.look_at = (0.98, 0.36, -0.02)
 
     def restore_camera(self) -> None:
         """The camera where it was before `look`."""
