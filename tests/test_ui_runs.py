@@ -440,7 +440,10 @@ def test_seed_a_new_run_with_an_edited_elite(launched, runs_dir, monkeypatch):
     studio, page, policy = launched
     panel = runs_panel(studio)
     session = next(iter(studio.sessions.values()))
+    if not any(e for e in panel.gallery.shown):  # run alone: no earlier test left a run
+        synthetic_run(runs_dir / "seeded", 5)
     tab(page, "Gallery")
+    wait_until(lambda: len(panel.gallery.shown) > 0, 60, "an elite in the gallery")
     page.get_by_role("button", name="load", exact=True).first.click()
     wait_until(lambda: "Loaded design" in panel.gallery_message.content, 10, "a loaded elite")
     width = number_field(page, "Palm", "width [mm]")
