@@ -3,11 +3,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+import contextlib
+import sys
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-__all__ = ["Progress", "ProgressFn", "Unit"]
+__all__ = ["Progress", "ProgressFn", "Unit", "terminal_bar"]
 
 Unit = Literal["steps", "stones", "candidates"]
 
@@ -40,3 +42,28 @@ class Progress:
 
 ProgressFn = Callable[[Progress], None]
 """Called after each unit of work, on the thread doing it: keep it cheap."""
+
+
+@contextlib.contextmanager
+def terminal_bar(desc: str, unit: str = "step", *, messages: bool = False,
+                 tty_only: bool = True) -> Iterator[ProgressFn]:
+    """A tqdm bar on stderr fed by the yielded `Progress` callback, closed on leaving whatever
+    happened inside. `messages`: each `Progress.message` as the bar's postfix; `tty_only`:
+    drawn only on a terminal (off in CI logs), else always (a benchmark's log shows it)."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=None, desc=desc, unit=unit, file=sys.stderr,
+               disable=None if tty_only else False, leave=not tty_only)
+
+    def progress(p: Progress) -> None:
+        if bar.total != p.total:
+            bar.reset(total=p.total)
+        bar.n = p.done
+        if messages:
+            bar.set_postfix_str(p.message, refresh=False)
+        bar.refresh()
+
+    try:
+        yield progress
+    finally:
+        bar.close()

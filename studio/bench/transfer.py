@@ -27,16 +27,14 @@ one's (`tuned_auc`), the M kept, and the steps.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import statistics
-import sys
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from studio.design import HandDesign, resolve_design
+from studio.progress import terminal_bar
 from studio.search.transfer import TransferConfig
 
 __all__ = ["add_arguments", "far_target", "run"]
@@ -81,13 +79,12 @@ def far_target(source: HandDesign, distance: float = 0.4, seed: int = 7) -> Hand
 def run(args: argparse.Namespace) -> dict[str, Any]:
     import tempfile
     import time
-    from pathlib import Path
 
     from tqdm import tqdm
 
     from studio.errors import SimError
     from studio.learn.trainer import BUDGETS, train_to_threshold
-    from studio.policies.experts import shipped
+    from studio.policies.experts import portable_ref, shipped
     from studio.search.config import SearchConfig
     from studio.search.transfer import transfer
 
@@ -126,13 +123,16 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         t0 = time.perf_counter()
         cfg = TransferConfig(xi=args.xi, q=q, stone_budget=args.budget, eval_goals=args.eval_goals,
                              seed=args.seed)
-        with _bar(f"{target.name}: transfer", "stone") as shown:
+        # each stage's bar stays in the log, with its last message
+        with terminal_bar(f"{target.name}: transfer", "stone", messages=True,
+                          tty_only=False) as shown:
             recs = transfer(source, policy, target, out_root / target.name, cfg,
                             progress_fn=shown)
         t_wall = time.perf_counter() - t0
         t_steps = sum(r.env_steps for r in recs)
         reached = bool(recs) and recs[-1].passed and recs[-1].distance_to_target < 1e-6
-        with _bar(f"{target.name}: scratch to q {q:g} %", "step") as shown:
+        with terminal_bar(f"{target.name}: scratch to q {q:g} %", messages=True,
+                          tty_only=False) as shown:
             scratch = train_to_threshold(target, q, check_every=args.check_every,
                                          max_steps=args.max_steps,
                                          eval_goals=args.eval_goals, seed=args.seed,
@@ -163,7 +163,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     ratios = [r["step_ratio"] for r in rows if r["step_ratio"] is not None]
     from studio.task.definition import TaskConfig
 
-    return {"source": args.source, "policy": _portable(Path(policy)), "q": q,
+    return {"source": args.source, "policy": portable_ref(policy, Path.cwd()), "q": q,
             "q_rule": q_rule, "source_auc": source_auc,
             "metric_version": TaskConfig().metric_version, "xi": args.xi,
             "eval_goals": args.eval_goals, "stone_budget": args.budget,
@@ -178,28 +178,3 @@ def _r2(value: float | None) -> float | None:
     return None if value is None else round(float(value), 2)
 
 
-@contextlib.contextmanager
-def _bar(desc: str, unit: str) -> Iterator[Any]:
-    """A tqdm bar on stderr for one stage of a target, its last message as the postfix."""
-    from tqdm import tqdm
-
-    bar = tqdm(total=None, desc=desc, unit=unit, file=sys.stderr, leave=True)
-
-    def shown(p: Any) -> None:
-        if bar.total != p.total:
-            bar.reset(total=p.total)
-        bar.n = p.done
-        bar.set_postfix_str(p.message, refresh=True)
-
-    try:
-        yield shown
-    finally:
-        bar.close()
-
-
-def _portable(path: Path) -> str:
-    """A shipped expert as `experts/<name>`, else the path relative to the working folder (no
-    machine path in the results)."""
-    from studio.policies.experts import portable_ref
-
-    return portable_ref(path, Path.cwd())

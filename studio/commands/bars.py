@@ -1,34 +1,21 @@
-"""The terminal progress bar the sub-commands share: a `Progress` callback over tqdm."""
+"""The terminal progress bar the sub-commands share: `studio.progress.terminal_bar`, or none."""
 
 from __future__ import annotations
 
 import contextlib
-import sys
 from collections.abc import Iterator
 
-from studio.progress import Progress, ProgressFn
+from studio.progress import ProgressFn, terminal_bar
 
 __all__ = ["step_bar"]
 
 
 @contextlib.contextmanager
 def step_bar(desc: str, enabled: bool = True) -> Iterator[ProgressFn | None]:
-    """A tqdm bar on stderr, fed by the yielded `Progress` callback (None when not
-    `enabled`); closed on leaving, whatever happened inside."""
+    """A tqdm bar on stderr (on a terminal), fed by the yielded `Progress` callback (None when
+    not `enabled`); closed on leaving, whatever happened inside."""
     if not enabled:
         yield None
         return
-    from tqdm import tqdm
-
-    bar = tqdm(total=None, desc=desc, unit="step", file=sys.stderr, disable=None, leave=False)
-
-    def progress(p: Progress) -> None:
-        if bar.total != p.total:
-            bar.reset(total=p.total)
-        bar.n = p.done
-        bar.refresh()
-
-    try:
+    with terminal_bar(desc) as progress:
         yield progress
-    finally:
-        bar.close()
