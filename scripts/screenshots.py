@@ -2,7 +2,7 @@
 
 Run: `python scripts/screenshots.py` (writes screenshots/*.png). Needs Debian's chromium.
 `--views by-hand` takes only the try-by-hand view; `--views runs` takes only the runs views
-(gallery, compare, progress); they show a real tiny search (`--runs-dir DIR` with a finished
+(runs, gallery, compare, progress); they show a real tiny search (`--runs-dir DIR` with a finished
 run in it, or one made here: a tiny-trained expert for both seeds, then a tiny-budget run of
 10 candidates with q = 25 %, a few minutes). `--views tabs` takes the control panels of eight
 tabs opened one after another, side by side (`panel_order_tabs.png`): the same order in each.
@@ -98,8 +98,8 @@ def main() -> None:
                         default="all",
                         help="editor: editor, physics, S(F), export, by-hand and poses; "
                              "by-hand: the board lifted by hand; poses: a level poses episode "
-                             "with its goal ghost; runs: gallery, compare, progress; tabs: the "
-                             "panel order of eight tabs")
+                             "with its goal ghost; runs: runs, gallery, compare, progress; "
+                             "tabs: the panel order of eight tabs")
     parser.add_argument("--runs-dir", type=Path,
                         help="a runs folder with a finished run (default: make a tiny one)")
     args = parser.parse_args()
@@ -124,10 +124,19 @@ def main() -> None:
 
 
 def runs_views(out: Path, runs_dir: Path) -> None:
-    """The gallery of a run, two elites compared (and played), the progress plots."""
+    """The runs tab with its New search form, the gallery of a run, two elites compared
+    (and played), the progress plots."""
     with _one_tab(runs_dir, 1000) as (page, s):
         runs = s.runs
         s.physics.show.value = False
+        # 0. The runs tab: the run's state and the New search form (quick budget's fields).
+        page.get_by_text("Runs", exact=True).first.click()
+        page.wait_for_timeout(1500)
+        page.mouse.move(200, 600)
+        page.mouse.wheel(0, 400)  # down to the form's last fields
+        page.mouse.move(700, 900)  # off the form: no tooltip over it
+        page.wait_for_timeout(800)
+        page.screenshot(path=str(out / "runs.png"))
         # 1. The gallery, its best design loaded into the editor's CAD.
         page.get_by_text("Gallery", exact=True).first.click()
         _wait(lambda: len(runs.gallery.shown) >= 3)
