@@ -12,6 +12,8 @@ BENCHES = {
     "feasibility": "feasible fraction of random in-box designs and the time of one "
                     "interference check",
     "env": "batched task stepping with a torch policy against raw MuJoCo stepping",
+    "evaluate": "one design's metric evaluation branched at the force's onset against every "
+                "row from the start: speed-up, identical scores",
     "ui": "slider change in headless Chromium -> updated CAD meshes sent to the browser",
     "gallery": "a 500-design run store: new best design committed -> its gallery card in "
                "headless Chromium",

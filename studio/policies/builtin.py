@@ -20,8 +20,14 @@ __all__ = ["HoldStill", "ScriptedPolicy"]
 class HoldStill:
     """Keeps the hand where it starts: mount targets unchanged, hand at its start targets."""
 
+    branchable = True
+    """No memory: rows may branch (`studio.task.protocol.can_branch`)."""
+
     def __init__(self, hold_action: np.ndarray) -> None:
         self.hold_action = np.asarray(hold_action, dtype=float)  # (act_dim,)
+
+    def branch(self, index: np.ndarray) -> None:
+        """Nothing to carry: the action does not depend on the row."""
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         return np.broadcast_to(self.hold_action, (obs.shape[0], self.hold_action.size)).copy()
@@ -89,6 +95,18 @@ class ScriptedPolicy:
         self._xy = np.zeros((0, 3))
         self._yaw = np.zeros(0)
         self._rows = np.zeros(0, dtype=int)
+
+    branchable = True
+    """Its memory follows rows that branch (`branch`)."""
+
+    def branch(self, index: np.ndarray) -> None:
+        """The batch's rows become rows `index` of the current one, each keeping that row's
+        start pose, yaw and grasp (and, at level `place`, its start mount targets)."""
+        index = np.asarray(index, dtype=int)
+        if self._xy.shape[0]:
+            self._xy, self._yaw, self._rows = self._xy[index], self._yaw[index], self._rows[index]
+        if self._place is not None and self._start_mount.shape[0]:
+            self._start_mount = self._start_mount[index]
 
     def _capture(self, rows: np.ndarray, obs: np.ndarray) -> None:
         """World position and yaw of the object in `rows` (their episodes' first step)."""

@@ -45,6 +45,9 @@ CHECKPOINT_FORMAT = "dash-policy"
 class MLPPolicy:
     """A torch MLP `obs -> tanh(...) -> action`, run in float32 without gradients."""
 
+    branchable = True
+    """No memory: rows may branch (`studio.task.protocol.can_branch`)."""
+
     def __init__(self, layout: TaskLayout, hidden: tuple[int, ...] = (256, 256),
                  state_dict: dict[str, Any] | None = None, seed: int = 0) -> None:
         import torch
@@ -66,6 +69,9 @@ class MLPPolicy:
                 raise SimError(f"checkpoint weights do not fit an MLP {list(self.hidden)}: "
                                f"{str(exc).splitlines()[0]}") from None
         self.net.eval()
+
+    def branch(self, index: np.ndarray) -> None:
+        """Nothing to carry: the action is a function of the observation."""
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         import torch
@@ -155,6 +161,17 @@ class PPOPolicy:
         """The grasp-choice record its base runs with (`studio.learn.grasp_choice`), None
         when the base is the planner's script."""
         """The gate record of a residual policy (`studio.learn.gate`), None if ungated."""
+
+    @property
+    def branchable(self) -> bool:
+        """Rows may branch when what acts can follow them (`studio.task.protocol.can_branch`)."""
+        from studio.task.protocol import can_branch
+
+        return can_branch(self.residual if self.residual is not None else self.model)
+
+    def branch(self, index: np.ndarray) -> None:
+        """The batch's rows become rows `index` of the current one (the base's memory)."""
+        (self.residual if self.residual is not None else self.model).branch(index)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         if self.residual is not None:

@@ -161,6 +161,12 @@ class ActorCritic(nn.Module):
         """What the policy loss trains: the actor's weights and the log std."""
         return [*self.actor.parameters(), self.log_std]
 
+    branchable = True
+    """Its deterministic action has no memory: rows may branch (`studio.task.protocol`)."""
+
+    def branch(self, index: np.ndarray) -> None:
+        """Nothing to carry: the action is a function of the observation."""
+
     @torch.no_grad()
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Deterministic action for evaluation: the clipped mean, [N, act_dim]."""

@@ -158,6 +158,18 @@ class ResidualPolicy:
             raise SimError("only a gate of instances and goal poses reads the goal pose")
         self._pose_table, self._goal = np.asarray(table, dtype=float), goal_quat
 
+    @property
+    def branchable(self) -> bool:
+        """Rows may branch when base and network can follow them (`can_branch`)."""
+        from studio.task.protocol import can_branch
+
+        return can_branch(self.base) and can_branch(self.net)
+
+    def branch(self, index: np.ndarray) -> None:
+        """The batch's rows become rows `index` of the current one (base and network)."""
+        self.base.branch(index)
+        self.net.branch(index)
+
     def act(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs)
         corr = self.scale * self.net.act(obs)

@@ -220,6 +220,14 @@ class TaskConfig:
         return np.clip((mid - self.force_onset_s) / self.force_ramp_s, 0.0, 1.0)
 
     @property
+    def force_free_steps(self) -> int:
+        """Leading control steps whose force factor is exactly 0: the part of an episode that
+        is the same at every force level (0 at onset 0; 75 of 125 with the defaults)."""
+        factor = self.force_factor(np.arange(self.episode_steps))
+        felt = np.flatnonzero(factor != 0.0)
+        return int(felt[0]) if felt.size else self.episode_steps
+
+    @property
     def metric_version(self) -> str:
         """Names the task rules a score was measured under, e.g.
         `grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s`; a goal region other than

@@ -280,6 +280,40 @@ class TaskEnv:
                 self.held_z[r] = state[qo + 2]
         return self.observe()
 
+    def continue_from(self, other: TaskEnv, src: np.ndarray) -> np.ndarray:
+        """Make every row `r` carry on from row `src[r]` of `other` mid-episode: its physics
+        state, sensors, targets, clock and flags; returns all observations.
+
+        Each row keeps its own episode draws (goal, force magnitude and direction), which must
+        equal the source row's apart from the magnitude: `other` ran the same episodes (same
+        seed, instances, keys and episode numbers), only under forces that were still zero
+        (`TaskConfig.force_factor`). `evaluate` runs the steps every force level shares
+        once per goal this way."""
+        src = np.asarray(src, dtype=int)
+        if src.shape != (self.size,) or src.size == 0 or src.min() < 0 \
+                or src.max() >= other.size:
+            raise SimError(f"continue_from: need {self.size} source rows in 0..{other.size - 1}")
+        same = (np.array_equal(self.instance, other.instance[src])
+                and np.array_equal(self.keys, other.keys[src])
+                and np.array_equal(self.episode, other.episode[src])
+                and self.seed == other.seed and self.config == other.config
+                and np.array_equal(self.goal_pos, other.goal_pos[src])
+                and np.array_equal(self.goal_quat, other.goal_quat[src]))
+        if not same:
+            raise SimError("continue_from: the source rows ran other episodes (instances, "
+                           "keys, seed, config or goals differ)")
+        if int(other.t[src].max()) > self.config.force_free_steps:
+            raise SimError(f"continue_from: the source rows ran {int(other.t[src].max())} "
+                           f"steps, past the {self.config.force_free_steps} before the force")
+        self.sim.state[:] = other.sim.state[src]
+        self.sim.sensordata[:] = other.sim.sensordata[src]
+        self.ctrl[:] = other.ctrl[src]
+        self.t[:] = other.t[src]
+        self.diverged[:] = other.diverged[src]
+        self.touching[:] = other.touching[src]
+        self.held_z[:] = other.held_z[src]
+        return self.observe()
+
     def _forward(self, r: int, k: int, state: np.ndarray) -> None:
         """Fill the sensor row of a freshly reset simulation (rollout fills it afterwards)."""
         m, d = self.scene.models[k], self._scratch[k]

@@ -30,7 +30,7 @@ from studio.progress import Progress, ProgressFn
 from studio.task.auc import CI95_Z, auc, check_force_grid, force_grid, mean_se
 from studio.task.env import Task, TaskEnv
 from studio.task.instances import InstanceSpec
-from studio.task.protocol import Policy, layout_of
+from studio.task.protocol import Policy, can_branch, layout_of
 from studio.task.spaces import check_layout
 
 __all__ = ["DEFAULT_GOALS", "Evaluation", "cell_goal_scores", "episode_key", "evaluate",
@@ -143,6 +143,12 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
              progress_fn: ProgressFn | None = None) -> Evaluation:
     """Run `goals` episodes per instance and force level, and score them.
 
+    A goal's episodes at the force levels are the same until the force's onset, so a policy
+    that can branch (`studio.task.protocol.can_branch`: the shipped ones) runs those first
+    steps once per goal and then goes on at each level from the same state; every row ends
+    where it would have run alone (tests/test_metric_branch.py), at 75 + 11 x 50 of 11 x 125
+    steps with the defaults. Other policies run every row from the start.
+
     Args:
       task: the task (hand, instances, config); its layout is checked against the policy's.
       policy: maps observations [N, obs_dim] to actions [N, act_dim].
@@ -172,21 +178,58 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
     success = np.zeros(ii.size, dtype=bool)
     diverged = 0
     steps = task.config.episode_steps
-    nbatch = math.ceil(ii.size / max_batch)
-    total, done = nbatch * steps, 0
-    for b in range(nbatch):
-        rows = np.arange(b * max_batch, min((b + 1) * max_batch, ii.size))
-        with TaskEnv(task, ii[rows], grid[ff[rows]], seed=seed, keys=keys[rows],
-                     nthread=nthread, auto_reset=False) as env:
-            obs = env.observe()
-            for _ in range(steps):
-                out = env.step(policy.act(obs))
-                obs = out.obs
-                done += 1
-                if progress_fn is not None:
-                    progress_fn(Progress(done, total, "steps"))
-            success[rows] = out.success
-            diverged += int(env.diverged.sum())
+    shared = task.config.force_free_steps if grid.size > 1 and can_branch(policy) else 0
+    if shared:
+        # The force is zero for the first `shared` steps, so a goal's rows at every level are
+        # the same until then: run them once per goal, then branch into the levels.
+        per = max(1, max_batch // grid.size)
+        units = inst.size * goals
+        starts = range(0, units, per)
+        total, done = len(starts) * steps, 0
+        for lo in starts:
+            unit = np.arange(lo, min(lo + per, units))
+            k, g = unit // goals, unit % goals
+            rows = ((k[:, None] * grid.size + np.arange(grid.size)[None, :]) * goals
+                    + g[:, None]).ravel()
+            src = np.repeat(np.arange(unit.size), grid.size)
+            first = rows.reshape(unit.size, grid.size)[:, 0]  # each goal's row at F = 0
+            with TaskEnv(task, ii[first], 0.0, seed=seed, keys=keys[first], nthread=nthread,
+                         auto_reset=False) as pre:
+                obs = pre.observe()
+                for _ in range(shared):
+                    obs = pre.step(policy.act(obs)).obs
+                    done += 1
+                    if progress_fn is not None:
+                        progress_fn(Progress(done, total, "steps"))
+                env = TaskEnv(task, ii[rows], grid[ff[rows]], seed=seed, keys=keys[rows],
+                              nthread=nthread, auto_reset=False)
+                obs = env.continue_from(pre, src)
+            policy.branch(src)  # type: ignore[attr-defined]
+            with env:
+                for _ in range(steps - shared):
+                    out = env.step(policy.act(obs))
+                    obs = out.obs
+                    done += 1
+                    if progress_fn is not None:
+                        progress_fn(Progress(done, total, "steps"))
+                success[rows] = out.success
+                diverged += int(env.diverged.sum())
+    else:
+        nbatch = math.ceil(ii.size / max_batch)
+        total, done = nbatch * steps, 0
+        for b in range(nbatch):
+            rows = np.arange(b * max_batch, min((b + 1) * max_batch, ii.size))
+            with TaskEnv(task, ii[rows], grid[ff[rows]], seed=seed, keys=keys[rows],
+                         nthread=nthread, auto_reset=False) as env:
+                obs = env.observe()
+                for _ in range(steps):
+                    out = env.step(policy.act(obs))
+                    obs = out.obs
+                    done += 1
+                    if progress_fn is not None:
+                        progress_fn(Progress(done, total, "steps"))
+                success[rows] = out.success
+                diverged += int(env.diverged.sum())
     curves, per_instance, per_object, m = score(task.scene.instances, grid, ii, ff, success)
     table = instance_goal_scores(grid, ii, ff, gg, success)  # [I, G], ascending index
     per_goal = table.mean(axis=0)

@@ -8,7 +8,7 @@ import numpy as np
 
 from studio.task.spaces import TaskLayout
 
-__all__ = ["Policy", "layout_of"]
+__all__ = ["Policy", "can_branch", "layout_of"]
 
 
 @runtime_checkable
@@ -18,6 +18,12 @@ class Policy(Protocol):
     Rows are independent episodes. The observation carries the elapsed episode fraction
     (`time` block) for phased controllers; a policy with memory (ScriptedPolicy) keys it on
     the row and resets it where `time` is 0.
+
+    A policy may also declare `branchable = True` and a method `branch(index)`: the batch's
+    rows become rows `index` of the current batch (an integer array; a row may be repeated),
+    each keeping that row's memory mid-episode. `evaluate` uses it to run the part of an
+    episode that every force level shares once per goal (`can_branch`); a policy without it
+    runs every row from the start.
     """
 
     def act(self, obs: np.ndarray) -> np.ndarray:
@@ -29,3 +35,10 @@ def layout_of(policy: Policy) -> TaskLayout | None:
     """The layout a policy declares (checkpoints do), else None."""
     layout = getattr(policy, "layout", None)
     return layout if isinstance(layout, TaskLayout) else None
+
+
+def can_branch(policy: object) -> bool:
+    """Whether `policy` can follow its rows into a larger batch mid-episode: it declares
+    `branchable` true and has a `branch(index)` method (the Policy docstring)."""
+    return (getattr(policy, "branchable", False) is True
+            and callable(getattr(policy, "branch", None)))
