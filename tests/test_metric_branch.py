@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from studio.bench.evaluate import Unbranched  # the same policy without `branch`
 from studio.design import PRESETS
 from studio.errors import SimError
 from studio.policies.builtin import HoldStill, ScriptedPolicy
@@ -15,17 +16,6 @@ from studio.task.metric import evaluate
 from studio.task.protocol import can_branch
 
 INSTANCES = ["board_1", "pen_1", "sphere_0.75"]
-
-
-class Unbranched:
-    """The same policy without `branch`: evaluate runs every row from the start."""
-
-    def __init__(self, policy: object) -> None:
-        self.policy = policy
-        self.layout = getattr(policy, "layout", None)
-
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        return self.policy.act(obs)  # type: ignore[attr-defined]
 
 
 @pytest.fixture(scope="module")
