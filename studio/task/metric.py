@@ -178,58 +178,47 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
     success = np.zeros(ii.size, dtype=bool)
     diverged = 0
     steps = task.config.episode_steps
+    # The force is zero for the first `shared` steps, so a goal's rows at every level are the
+    # same until then: a policy that can branch runs them once per goal, then the levels go
+    # on from that state. Batches hold whole goals (all their levels).
     shared = task.config.force_free_steps if grid.size > 1 and can_branch(policy) else 0
-    if shared:
-        # The force is zero for the first `shared` steps, so a goal's rows at every level are
-        # the same until then: run them once per goal, then branch into the levels.
-        per = max(1, max_batch // grid.size)
-        units = inst.size * goals
-        starts = range(0, units, per)
-        total, done = len(starts) * steps, 0
-        for lo in starts:
-            unit = np.arange(lo, min(lo + per, units))
-            k, g = unit // goals, unit % goals
-            rows = ((k[:, None] * grid.size + np.arange(grid.size)[None, :]) * goals
-                    + g[:, None]).ravel()
-            src = np.repeat(np.arange(unit.size), grid.size)
-            first = rows.reshape(unit.size, grid.size)[:, 0]  # each goal's row at F = 0
-            with TaskEnv(task, ii[first], 0.0, seed=seed, keys=keys[first], nthread=nthread,
-                         auto_reset=False) as pre:
-                obs = pre.observe()
-                for _ in range(shared):
-                    obs = pre.step(policy.act(obs)).obs
-                    done += 1
-                    if progress_fn is not None:
-                        progress_fn(Progress(done, total, "steps"))
-                env = TaskEnv(task, ii[rows], grid[ff[rows]], seed=seed, keys=keys[rows],
-                              nthread=nthread, auto_reset=False)
-                obs = env.continue_from(pre, src)
-            policy.branch(src)  # type: ignore[attr-defined]
-            with env:
-                for _ in range(steps - shared):
-                    out = env.step(policy.act(obs))
-                    obs = out.obs
-                    done += 1
-                    if progress_fn is not None:
-                        progress_fn(Progress(done, total, "steps"))
-                success[rows] = out.success
-                diverged += int(env.diverged.sum())
-    else:
-        nbatch = math.ceil(ii.size / max_batch)
-        total, done = nbatch * steps, 0
-        for b in range(nbatch):
-            rows = np.arange(b * max_batch, min((b + 1) * max_batch, ii.size))
-            with TaskEnv(task, ii[rows], grid[ff[rows]], seed=seed, keys=keys[rows],
-                         nthread=nthread, auto_reset=False) as env:
+    per = max(1, max_batch // grid.size)
+    units = inst.size * goals
+    starts = range(0, units, per)
+    total, done = len(starts) * steps, 0
+
+    def run(env: TaskEnv, obs: np.ndarray, n: int) -> Any:
+        nonlocal done
+        out = None
+        for _ in range(n):
+            out = env.step(policy.act(obs))
+            obs = out.obs
+            done += 1
+            if progress_fn is not None:
+                progress_fn(Progress(done, total, "steps"))
+        return out
+
+    for lo in starts:
+        unit = np.arange(lo, min(lo + per, units))
+        k, g = unit // goals, unit % goals
+        rows = ((k[:, None] * grid.size + np.arange(grid.size)[None, :]) * goals
+                + g[:, None]).ravel()
+        env = TaskEnv(task, ii[rows], grid[ff[rows]], seed=seed, keys=keys[rows],
+                      nthread=nthread, auto_reset=False)
+        with env:
+            if shared:
+                src = np.repeat(np.arange(unit.size), grid.size)
+                first = rows[::grid.size]  # each goal's row at F = 0
+                with TaskEnv(task, ii[first], 0.0, seed=seed, keys=keys[first],
+                             nthread=nthread, auto_reset=False) as pre:
+                    run(pre, pre.observe(), shared)
+                    obs = env.continue_from(pre, src)
+                policy.branch(src)  # type: ignore[attr-defined]
+            else:
                 obs = env.observe()
-                for _ in range(steps):
-                    out = env.step(policy.act(obs))
-                    obs = out.obs
-                    done += 1
-                    if progress_fn is not None:
-                        progress_fn(Progress(done, total, "steps"))
-                success[rows] = out.success
-                diverged += int(env.diverged.sum())
+            out = run(env, obs, steps - shared)
+            success[rows] = out.success
+            diverged += int(env.diverged.sum())
     curves, per_instance, per_object, m = score(task.scene.instances, grid, ii, ff, success)
     table = instance_goal_scores(grid, ii, ff, gg, success)  # [I, G], ascending index
     per_goal = table.mean(axis=0)
