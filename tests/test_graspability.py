@@ -90,6 +90,19 @@ def test_trials_are_cached_on_disk(tmp_path, monkeypatch) -> None:
     assert len(first[0].trials) == len(candidate_grasps(design, picked[0]))
 
 
+def test_threaded_trials_match_serial_ones() -> None:
+    """The instances' trials run side by side on threads; each one's result is that of
+    running it alone, in the order of the instances."""
+    picked = [get_instance("pen", 0.75), get_instance("ring", 1.25), get_instance("board", 1.0)]
+    design = dataclasses.replace(PRESETS["v5"], thumb_x=5.0)
+    scripted._MEMORY.clear()
+    serial = choose_grasps(design, instances=picked, nthread=1)
+    scripted._MEMORY.clear()
+    threaded = choose_grasps(design, instances=picked, nthread=3)
+    assert [c.instance for c in threaded] == [i.key for i in picked]
+    assert threaded == serial
+
+
 def test_pick_takes_the_kept_grasp_nearest_the_goal() -> None:
     ctl = ScriptedGrasp(PRESETS["v5"])
     k = get_instance("sphere", 1.0).index

@@ -296,13 +296,15 @@ CANDIDATE_SETS = {"grasp": candidate_grasps, "poses": pose_candidates}
 
 
 def choose_grasps(design: HandDesign, timeline: Timeline = TIMELINE,
-                  instances: Sequence[ObjectInstance] = INSTANCES, nthread: int = 1,
+                  instances: Sequence[ObjectInstance] = INSTANCES, nthread: int | None = None,
                   cache_dir: str | os.PathLike[str] | None = None,
                   candidates: str = "grasp") -> tuple[GraspChoice, ...]:
     """Trials of every candidate grasp (`CANDIDATE_SETS[candidates]`) of `design` on
     `instances`, cached in memory and, with `cache_dir` (default: the `STUDIO_GRASP_CACHE`
     folder if set), on disk as `<key>.json`, the key hashing design, objects, timeline,
-    planner revision and candidate set."""
+    planner revision and candidate set. The instances' trials run on `nthread` threads
+    (default: one per core), one instance per thread at a time; each instance's trials are
+    one serial rollout, so the results do not depend on the thread count."""
     make = CANDIDATE_SETS[candidates]
     key = _cache_key(design, timeline, instances, candidates)
     if key in _MEMORY:
@@ -320,11 +322,18 @@ def choose_grasps(design: HandDesign, timeline: Timeline = TIMELINE,
         except (OSError, ValueError, KeyError, TypeError):
             choices = None  # unreadable: run the trials again and rewrite it
     if choices is None:
-        out = []
-        for inst in instances:
-            trials = grasp_trials(design, inst, make(design, inst), timeline, nthread)
-            out.append(GraspChoice(inst.key, trials, _keep(trials)))
-        choices = tuple(out)
+        def one(inst: ObjectInstance) -> GraspChoice:
+            trials = grasp_trials(design, inst, make(design, inst), timeline)
+            return GraspChoice(inst.key, trials, _keep(trials))
+
+        workers = max(1, min(len(instances), nthread or os.cpu_count() or 1))
+        if workers == 1:
+            choices = tuple(one(inst) for inst in instances)
+        else:  # rollout and compile release the GIL: the instances run side by side
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(max_workers=workers) as pool:
+                choices = tuple(pool.map(one, instances))
         if path is not None:
             doc = {"planner": PLANNER_VERSION, "design": design.parameters(),
                    "choices": [asdict(c) for c in choices]}
@@ -407,7 +416,7 @@ class ScriptedGrasp:
     """
 
     def __init__(self, design: HandDesign | None, timeline: Timeline = TIMELINE,
-                 poses: Sequence[GraspPose] | None = None, nthread: int = 1,
+                 poses: Sequence[GraspPose] | None = None, nthread: int | None = None,
                  level: str = "grasp", chosen: Mapping[str, str] | None = None) -> None:
         self.design = design
         self.timeline = timeline
