@@ -29,6 +29,20 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     p.add_argument("--budget", choices=tuple(SEARCH_BUDGETS),
                    help=f"named config the --config file's keys apply to (default "
                         f"{DEFAULT_BUDGET}): {sizes}")
+    p.add_argument("--candidates", type=int, metavar="N",
+                   help="candidates to sample (config field N)")
+    p.add_argument("--top-k", type=int, metavar="K",
+                   help="designs confirmed at the reporting goal count before they rank in "
+                        "the top K (config field confirm_top; 0: none)")
+    p.add_argument("--confirm-goals", type=int, metavar="G",
+                   help="goals per instance and force of a confirmation (config field "
+                        "confirm_goals)")
+    p.add_argument("--validate", type=int, metavar="V",
+                   help="best confirmed designs re-scored on held-out episodes when the run "
+                        "ends (config field validate_top; 0: none)")
+    p.add_argument("--tune-margin", metavar="POINTS",
+                   help="fine-tune a stone only when it is at most this many points below "
+                        "its q (config field tune_margin; 'none': every stone below q)")
     p.add_argument("--resume", action="store_true",
                    help="continue the run in --run-dir with its stored config")
     p.add_argument("--executor", choices=EXECUTORS,
@@ -59,14 +73,23 @@ def _run(args: argparse.Namespace) -> int:
         raise SearchError(f"--workers {args.workers}; must be >= 1")
     overrides: dict[str, Any] = {"executor": args.executor, "workers": args.workers,
                                  "address": args.address}
+    fields = _field_flags(args)
     config = None
     if args.resume:
-        if args.config is not None or args.budget is not None:
-            raise SearchError("--resume keeps the run's stored config; drop --config/--budget")
+        given = [flag for flag, value in (("--config", args.config), ("--budget", args.budget))
+                 if value is not None] + list(fields)
+        if given:
+            raise SearchError(f"--resume keeps the run's stored config; drop "
+                              f"{', '.join(given)}")
     else:
         config = SearchConfig.for_budget(args.budget or DEFAULT_BUDGET)
         if args.config is not None:
             config = load_config(args.config, base=config)
+        for flag, (name, value) in fields.items():  # the flags apply over the config file
+            try:
+                config = config.with_fields(**{name: value})
+            except SearchError as exc:
+                raise SearchError(f"{flag} {_shown(value)}: {exc}") from None
     if args.background:
         from studio.search.runner import LOG_FILE, start_run
 
@@ -95,6 +118,46 @@ def _run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(args, summary)
     return 0
+
+
+_FIELD_FLAGS = {"--candidates": ("candidates", "N"), "--top-k": ("top_k", "confirm_top"),
+                "--confirm-goals": ("confirm_goals", "confirm_goals"),
+                "--validate": ("validate", "validate_top"),
+                "--tune-margin": ("tune_margin", "tune_margin")}
+"""Flag -> (argparse dest, SearchConfig field by its JSON name)."""
+
+
+def _field_flags(args: argparse.Namespace) -> dict[str, tuple[str, Any]]:
+    """The config fields given as flags: flag -> (field, value); --tune-margin parsed to a
+    number or None ('none')."""
+    out: dict[str, tuple[str, Any]] = {}
+    for flag, (dest, name) in _FIELD_FLAGS.items():
+        value = getattr(args, dest, None)
+        if value is None:
+            continue
+        if dest == "tune_margin":
+            value = _margin(value)
+        out[flag] = (name, value)
+    return out
+
+
+def _margin(text: str) -> float | None:
+    import math
+
+    if text.strip().lower() in ("none", "null"):
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise SearchError(f"--tune-margin {text!r}: expected points of M in [0, 100] or "
+                          f"'none' (fine-tune every stone below q)")
+    return value
+
+
+def _shown(value: Any) -> str:
+    return "none" if value is None else f"{value:g}" if isinstance(value, float) else str(value)
 
 
 class _Progress:
