@@ -38,6 +38,7 @@ CHEAP: dict[tuple[str, ...], tuple[str, ...]] = {
     ("bench", "feasibility"): ("--designs", "3"),
     ("bench", "env"): ("--envs", "18", "--rounds", "1", "--steps", "1", "--skip-eval"),
     ("bench", "evaluate"): ("--policy", "scripted", "--goals", "1"),
+    ("bench", "planner"): ("--designs", "1"),
     ("bench", "ui"): ("--changes", "3"),
     ("bench", "gallery"): ("--designs", "20", "--updates", "1"),
     ("bench", "transfer"): ("--targets", "v5", "--eval-goals", "1", "--budget", "tiny",

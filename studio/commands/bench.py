@@ -14,6 +14,8 @@ BENCHES = {
     "env": "batched task stepping with a torch policy against raw MuJoCo stepping",
     "evaluate": "one design's metric evaluation branched at the force's onset against every "
                 "row from the start: speed-up, identical scores",
+    "planner": "a new design's candidate-grasp trials on one thread against several: "
+               "speed-up, identical trials",
     "ui": "slider change in headless Chromium -> updated CAD meshes sent to the browser",
     "gallery": "a 500-design run store: new best design committed -> its gallery card in "
                "headless Chromium",
