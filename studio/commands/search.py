@@ -120,22 +120,20 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
-_FIELD_FLAGS = {"--candidates": ("candidates", "N"), "--top-k": ("top_k", "confirm_top"),
-                "--confirm-goals": ("confirm_goals", "confirm_goals"),
-                "--validate": ("validate", "validate_top"),
-                "--tune-margin": ("tune_margin", "tune_margin")}
-"""Flag -> (argparse dest, SearchConfig field by its JSON name)."""
+_FIELD_FLAGS = {"--candidates": "N", "--top-k": "confirm_top", "--confirm-goals": "confirm_goals",
+                "--validate": "validate_top", "--tune-margin": "tune_margin"}
+"""Flag -> the SearchConfig field it sets, by its JSON name."""
 
 
 def _field_flags(args: argparse.Namespace) -> dict[str, tuple[str, Any]]:
     """The config fields given as flags: flag -> (field, value); --tune-margin parsed to a
     number or None ('none')."""
     out: dict[str, tuple[str, Any]] = {}
-    for flag, (dest, name) in _FIELD_FLAGS.items():
-        value = getattr(args, dest, None)
+    for flag, name in _FIELD_FLAGS.items():
+        value = getattr(args, flag[2:].replace("-", "_"))
         if value is None:
             continue
-        if dest == "tune_margin":
+        if flag == "--tune-margin":
             value = _margin(value)
         out[flag] = (name, value)
     return out

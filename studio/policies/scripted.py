@@ -176,10 +176,11 @@ def timed_targets(pose: GraspPose, timeline: Timeline, t: np.ndarray
 
 
 def grasp_trials(design: HandDesign, instance: ObjectInstance,
-                 poses: Sequence[GraspPose], timeline: Timeline = TIMELINE,
-                 nthread: int = 1) -> tuple[TrialResult, ...]:
+                 poses: Sequence[GraspPose], timeline: Timeline = TIMELINE
+                 ) -> tuple[TrialResult, ...]:
     """Run each pose once on `instance` (joint actuation): the timeline, then the force
-    stages of `FORCE_SWEEP`; all poses in one `mujoco.rollout` call."""
+    stages of `FORCE_SWEEP`; all poses in one serial `mujoco.rollout` call on the calling
+    thread (`choose_grasps` runs instances side by side)."""
     from studio.model.scene import scene_spec
 
     model = scene_spec(design, instance).compile()
@@ -215,9 +216,9 @@ def grasp_trials(design: HandDesign, instance: ObjectInstance,
     state0 = np.zeros(mujoco.mj_stateSize(model, spec))
     mujoco.mj_getState(model, data, state0, spec)
     cspec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
-    datas = [mujoco.MjData(model) for _ in range(max(1, nthread))]
-    with rollout.Rollout(nthread=nthread if nthread > 1 else 0) as pool:
-        states, _ = pool.rollout([model] * len(poses), datas, np.tile(state0, (len(poses), 1)),
+    with rollout.Rollout(nthread=0) as pool:
+        states, _ = pool.rollout([model] * len(poses), [mujoco.MjData(model)],
+                                 np.tile(state0, (len(poses), 1)),
                                  control, control_spec=cspec, nstep=n)
     site = model.site("palm_center").id
     thumb = {model.body(f"thumb_{k}").id for k in ("proximal", "middle", "distal")}
