@@ -173,3 +173,30 @@ def test_every_object_rests_on_the_table(inst) -> None:
     assert np.linalg.norm(pos[:2]) < 1e-3
     assert np.linalg.norm(data.joint("object_free").qvel) < 0.02
     assert not any(w.number for w in data.warning)
+
+
+def test_objects_design_lists_the_planners_grasps_with_their_trials(capsys) -> None:
+    """`studio objects --design v5 --json`: each instance's kept grasps, the first the
+    planner's best, as `choose_grasps` keeps them; the thumb-opposed grasps of benchmark v2
+    among them; the table prints one line per instance."""
+    from studio.policies.scripted import choose_grasps
+
+    assert main(["objects", "--design", "v5", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)["grasps"]
+    assert doc["design"] == "v5" and doc["level"] == "grasp" and len(doc["instances"]) == 18
+    for row, choice in zip(doc["instances"], choose_grasps(PRESETS["v5"]), strict=True):
+        assert row["instance"] == choice.instance and row["tried"] == len(choice.trials)
+        assert [k["grasp"] for k in row["kept"]] == [choice.trials[c].label for c in choice.kept]
+        assert row["kept"][0]["stages_held"] == choice.trials[choice.kept[0]].stages
+    assert any(r["kept"][0]["thumb"] for r in doc["instances"])
+    assert main(["objects", "--design", "v5"]) == 0
+    text = capsys.readouterr().out
+    grasps = text.split("planner grasps of v5 at level grasp")[1].splitlines()[1:]
+    assert [line.split()[0] for line in grasps] == [i.key for i in INSTANCES]
+
+
+def test_objects_level_without_a_design_is_one_clear_error(capsys) -> None:
+    assert main(["objects", "--level", "poses"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["studio objects: error: --level applies to the planner's grasps: give "
+                   "--design too"]

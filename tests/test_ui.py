@@ -282,6 +282,8 @@ def test_play_moves_the_object_and_reports_the_episode(page, studio):
     assert player.episodes >= 1
     assert player.object_travel > 0.03  # the scripted grasp lifted the board several cm
     assert "succeeded at 0.00 N" in player.result.content
+    # The page names the planner's grasp the episode runs (board x1: a kept grasp of v5).
+    page.get_by_text("in the planner's trial", exact=False).first.wait_for(timeout=5000)
     page.get_by_text("stop", exact=True).click()
     page.wait_for_timeout(300)
     assert not player.playing

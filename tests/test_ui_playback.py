@@ -74,3 +74,37 @@ def test_the_player_offers_a_loaded_elites_own_policy_first(server, tmp_path):
     view.design = dataclasses.replace(V5, palm_width=90.0)  # edited: no longer its own
     player.refresh_choices(view.design)
     assert own.label not in player.policy_menu.options
+
+
+def test_the_player_says_which_planner_grasp_the_episode_runs(server):
+    """The line under the result names the grasp the scripted base runs and its trial; a
+    policy with no script under it (hold still) shows none."""
+    from studio.policies.scripted import choose_grasps
+    from studio.ui.playback import grasp_line
+
+    view = _View()  # board x1
+    player = Player(server, view, V5)  # type: ignore[arg-type]
+    player.policy_menu.value = "scripted grasp"
+    player.start()
+    try:
+        assert player.grasp.content == ""  # nothing has run yet
+        player.tick(0.05)
+        text = player.grasp.content.replace("\\", "")
+        k = INSTANCES.index(view.instance)
+        choice = choose_grasps(V5)[k]
+        labels = [player.episode.policy.script.poses[r].label  # type: ignore[union-attr]
+                  for r in player.episode.policy.script.rows_of[k]]  # type: ignore[union-attr]
+        trial = next(t for t in choice.trials if t.label in text.split("**Grasp:** ")[1])
+        assert text.startswith("**Grasp:** ") and trial.label in labels
+        assert f"held {trial.stages} of 7 force stages" in text
+        assert ("the thumb on the object" in text) == trial.thumb
+    finally:
+        player.stop()
+    player.policy_menu.value = "hold still"
+    player.start()
+    try:
+        player.tick(0.05)
+        assert player.grasp.content == ""
+    finally:
+        player.stop()
+    assert grasp_line(None) == ""

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
@@ -12,9 +12,11 @@ from studio.design import FINGERS
 from studio.errors import SimError
 
 if TYPE_CHECKING:
+    from studio.model.grasp_plan import GraspPose
+    from studio.policies.scripted import TrialResult
     from studio.task.env import Task
 
-__all__ = ["HoldStill", "ScriptedPolicy"]
+__all__ = ["HoldStill", "ScriptedPolicy", "running_grasp"]
 
 
 class HoldStill:
@@ -161,3 +163,27 @@ class ScriptedPolicy:
         lo, hi = self._lo[nm:], self._hi[nm:]
         out[:, nm:] = 2.0 * (hand - lo) / (hi - lo) - 1.0
         return np.clip(out, -1.0, 1.0)
+
+    def grasp(self, row: int = 0) -> tuple[GraspPose, TrialResult | None] | None:
+        """The grasp batch row `row` runs and the planner's trial of it, once the row's
+        episode has begun (its first observation seen); None before that, and at level
+        `place`, which sets the object down instead."""
+        if self._place is not None or row >= self._rows.shape[0]:
+            return None
+        r = int(self._rows[row])
+        return self.script.poses[r], self.script.row_trials[r]
+
+
+def running_grasp(policy: Any, row: int = 0) -> tuple[GraspPose, TrialResult | None] | None:
+    """The scripted grasp under `policy` (a `ScriptedPolicy`, or a policy over one: a
+    checkpoint's `.residual`, a residual's `.base`) that batch row `row` runs; None for a
+    policy with no script under it."""
+    for _ in range(8):
+        if isinstance(policy, ScriptedPolicy):
+            return policy.grasp(row)
+        under = [getattr(policy, a, None) for a in ("residual", "base")]
+        under = [u for u in under if hasattr(u, "act")]
+        if not under:
+            return None
+        policy = under[0]
+    return None

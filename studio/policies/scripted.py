@@ -438,6 +438,7 @@ class ScriptedGrasp:
                                f"{form} names (e.g. {sorted(cells)[0]!r}) to candidate labels")
         rows: list[GraspPose] = []
         holds: list[tuple[float, float, float]] = []
+        trials: list[TrialResult | None] = []
         self.choices: tuple[GraspChoice, ...] = ()
         self.rows_of: list[list[int]] = []
         self.pose_rows: list[tuple[int, ...]] = []
@@ -446,6 +447,7 @@ class ScriptedGrasp:
         if poses is not None:
             rows = list(poses)
             holds = [(0.0, 0.0, 0.0)] * len(rows)
+            trials = [None] * len(rows)
             self.rows_of = [[k] for k in range(len(rows))]
         elif level == "poses":
             if design is None:
@@ -467,6 +469,7 @@ class ScriptedGrasp:
                 for c in used:
                     rows.append(cands[c])
                     holds.append(choice.trials[c].hold)
+                    trials.append(choice.trials[c])
         else:
             if design is None:
                 raise ValueError("a ScriptedGrasp needs a design or poses")
@@ -481,8 +484,11 @@ class ScriptedGrasp:
                     self.rows_of[-1].append(len(rows))
                     rows.append(cands[c])
                     holds.append(choice.trials[c].hold)
+                    trials.append(choice.trials[c])
         self.poses: tuple[GraspPose, ...] = tuple(rows)
         """Every kept grasp, instance by instance."""
+        self.row_trials: tuple[TrialResult | None, ...] = tuple(trials)
+        """The planner's trial of each row's grasp (None for fixed `poses`)."""
         self.default = np.array([r[0] for r in self.rows_of], dtype=int)
         """Row of each instance's best grasp, (18,)."""
         self.row_instance = np.array([k for k, r in enumerate(self.rows_of) for _ in r],

@@ -15,6 +15,8 @@ from studio.design import HandDesign
 from studio.model.objects import ObjectInstance
 
 if TYPE_CHECKING:
+    from studio.model.grasp_plan import GraspPose
+    from studio.policies.scripted import TrialResult
     from studio.task.definition import TaskConfig
     from studio.task.env import Task
     from studio.task.protocol import Policy
@@ -146,6 +148,13 @@ class LiveEpisode:
     def goal_pose_index(self) -> int:
         """Level poses: the episode's goal pose (index into `POSES`); -1 at other levels."""
         return int(self.env.pose[0])
+
+    def grasp(self) -> tuple[GraspPose, TrialResult | None] | None:
+        """The planner's grasp this episode runs and its trial, once the episode's first step
+        is taken; None before, and for a policy with no scripted grasp under it."""
+        from studio.policies.builtin import running_grasp
+
+        return running_grasp(self.policy, 0)
 
     def close(self) -> None:
         self.env.close()

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 import threading
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import mujoco
 import viser
@@ -22,7 +22,11 @@ from studio.ui.level_menu import LevelMenu, pose_label
 from studio.ui.markup import md_escape
 from studio.ui.policy_menu import OwnPolicy, RunsSource, policy_choices, update_menu
 
-__all__ = ["SPEEDS", "Player", "PreviewModel", "goal_legend"]
+if TYPE_CHECKING:
+    from studio.model.grasp_plan import GraspPose
+    from studio.policies.scripted import TrialResult
+
+__all__ = ["SPEEDS", "Player", "PreviewModel", "goal_legend", "grasp_line"]
 
 SPEEDS = {"1x": 1.0, "2x": 2.0, "4x": 4.0, "0.5x": 0.5}
 _PAUSE_S = 1.0  # pause on the last frame of an episode before the next one [s]
@@ -54,6 +58,25 @@ def goal_legend(config: TaskConfig) -> str:
             f"{math.degrees(config.rot_tol):.0f} deg); it moves with the hand.")
 
 
+def grasp_line(grasp: tuple[GraspPose, TrialResult | None] | None) -> str:
+    """What the Play panel says of the grasp an episode runs (`LiveEpisode.grasp`): its
+    candidate label and what the planner's trial of it on this object found; "" without
+    one (a policy with no scripted grasp under it)."""
+    from studio.policies.scripted import FORCE_SWEEP
+
+    if grasp is None:
+        return ""
+    pose, trial = grasp
+    line = f"**Grasp:** {md_escape(pose.label)}"
+    if trial is None:
+        return line + "."
+    if not trial.lifted:
+        return line + " (in the planner's trial it did not lift the object)."
+    thumb = "the thumb on the object" if trial.thumb else "the thumb off the object"
+    return (line + f" (in the planner's trial: lifted, {thumb}, held {trial.stages} of "
+            f"{len(FORCE_SWEEP)} force stages).")
+
+
 class Player:
     """Plays a policy on the preview's design and object; the preview draws its state.
 
@@ -76,6 +99,7 @@ class Player:
         self.object_travel = 0.0
         self.own: OwnPolicy | None = None
         """The policy the editor's design was loaded with (see `offer_own`)."""
+        self._grasp_label: str | None = None
         gui = client.gui
         with gui.add_folder("Play policy", order=panel_order("Play policy")):
             self.level = LevelMenu(gui, guarded(client, "Level not changed",
@@ -88,6 +112,7 @@ class Player:
             self.speed = gui.add_dropdown("speed", tuple(SPEEDS), initial_value="1x")
             self.button = gui.add_button("play", icon=viser.Icon.PLAYER_PLAY)
             self.result = gui.add_markdown("")
+            self.grasp = gui.add_markdown("")
             self.legend = gui.add_markdown(goal_legend(TaskConfig()))
         self.button.on_click(guarded(client, "Cannot play", lambda _: self.toggle(), self.result))
         self.ghost = GoalGhost(client, root)
@@ -132,6 +157,8 @@ class Player:
             self.ghost.show(episode.env.scene.models[0],
                             pose_label(config, episode.goal_pose_index))
         self.legend.content = goal_legend(config)
+        self.grasp.content = ""
+        self._grasp_label = None
         self.playing = True
         self.button.label = "stop"
         self.button.icon = viser.Icon.PLAYER_STOP
@@ -174,11 +201,21 @@ class Player:
                 self.ghost.caption(pose_label(ep.config, ep.goal_pose_index))
             else:
                 result = ep.advance(dt * SPEEDS[self.speed.value])
+                self._show_grasp(ep)
                 if result is not None:
                     self._finish(result, ep)
             self.object_travel = ep.object_travel
             self._draw(ep)
             return True
+
+    def _show_grasp(self, ep: LiveEpisode) -> None:
+        """Say which grasp the episode runs, when it changes (each episode may pick another
+        of the kept grasps: the one whose hold is nearest its goal, or its goal pose's)."""
+        grasp = ep.grasp()
+        label = None if grasp is None else grasp[0].label
+        if label != self._grasp_label:
+            self._grasp_label = label
+            self.grasp.content = grasp_line(grasp)
 
     def _finish(self, res: EpisodeResult, ep: LiveEpisode | None = None) -> None:
         self.episodes += 1
