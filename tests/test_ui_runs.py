@@ -428,6 +428,9 @@ def test_compare_two_elites_and_play_both(launched):
     player = panel.compare.player
     assert [s.label for s in player.sides] == ["A", "B"]
     assert all(s.episodes >= 1 for s in player.sides) and player.frames_sent > 10
+    # each side's line names the planner grasp its residual's script ran
+    assert all(s.grasp for s in player.sides)
+    assert all(f"**{s.label}** {s.last} with grasp" in player.summary() for s in player.sides)
     page.get_by_text("stop playing", exact=True).click()
     wait_until(lambda: not player.playing, 10, "playback to stop")
 

@@ -52,6 +52,8 @@ class Side:
     episodes: int = 0
     successes: int = 0
     last: str = ""
+    grasp: str = ""
+    """The planner grasp the last episode ran (its label; "" for a policy with no script)."""
 
 
 class ComparePlayer:
@@ -183,6 +185,8 @@ class ComparePlayer:
             side.episodes += 1
             side.successes += int(res.success)
             side.last = "success" if res.success else "failure"
+            grasp = side.episode.grasp()
+            side.grasp = "" if grasp is None else grasp[0].label
             side.done = True
 
     def _draw(self, sides: list[Side]) -> None:
@@ -193,10 +197,12 @@ class ComparePlayer:
         self.frames_sent += 1
 
     def summary(self, sides: list[Side] | None = None) -> str:
-        """One line per side: the last episode and the success count at this force."""
+        """One line per side: the last episode (and the planner grasp it ran) and the success
+        count at this force."""
         sides = self.sides if sides is None else sides
-        parts = [f"**{s.label}** {s.last}, {s.successes}/{s.episodes} succeeded"
-                 for s in sides]
+        parts = [f"**{s.label}** {s.last}"
+                 + (f" with grasp {md_escape(s.grasp)}" if s.grasp else "")
+                 + f", {s.successes}/{s.episodes} succeeded" for s in sides]
         n = max((s.episodes for s in sides), default=0)
         return f"Episode {n} at {self.force:.2f} N (same start, goal and force " \
                f"direction on both): " + "; ".join(parts) + "."
