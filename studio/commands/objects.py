@@ -17,7 +17,7 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     p.add_argument("--design", default=None, metavar="DESIGN",
                    help="also list the grasps the planner chose for DESIGN (preset v3, v5, v6, "
                         "v7 or design JSON file) on each instance, with their trials "
-                        "(about 4 s of planning on 2 cores per design and level)")
+                        "(5-7 s of planning on 2 cores per design and level)")
     p.add_argument("--level", choices=("grasp", "poses"), default="grasp",
                    help="with --design: the benchmark's grasps (grasp, default) or the "
                         "grasp of each goal pose (poses)")
