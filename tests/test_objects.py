@@ -193,6 +193,18 @@ def test_objects_design_lists_the_planners_grasps_with_their_trials(capsys) -> N
     text = capsys.readouterr().out
     grasps = text.split("planner grasps of v5 at level grasp")[1].splitlines()[1:]
     assert [line.split()[0] for line in grasps] == [i.key for i in INSTANCES]
+    # level poses: the grasp the goal-pose planner runs for each of the 4 poses
+    from studio.policies.scripted import pose_grasps
+    from studio.task.poses import POSES
+
+    assert main(["objects", "--design", "v5", "--level", "poses", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["grasps"]["instances"]
+    for row, inst, choice in zip(rows, INSTANCES, choose_grasps(PRESETS["v5"], candidates="poses"),
+                                 strict=True):
+        picks = pose_grasps(inst, choice.trials)
+        assert list(row["poses"]) == list(POSES)
+        assert [t["grasp"] for t in row["poses"].values()] == [choice.trials[c].label
+                                                              for c in picks]
 
 
 def test_objects_level_without_a_design_is_one_clear_error(capsys) -> None:

@@ -52,8 +52,8 @@ def instances_doc() -> dict[str, Any]:
             "export": "studio export --object NAME --scale S --out FILE.stl (or FILE.3mf)"}
 
 
-def _trial(label: str, t: Any) -> dict[str, Any]:
-    return {"grasp": label, "kind": t.kind, "lifted": bool(t.lifted), "thumb": bool(t.thumb),
+def _trial(t: Any) -> dict[str, Any]:
+    return {"grasp": t.label, "kind": t.kind, "lifted": bool(t.lifted), "thumb": bool(t.thumb),
             "stages_held": int(t.stages), "score": round(float(t.score), 4)}
 
 
@@ -62,7 +62,6 @@ def grasps_doc(design: Any, level: str = "grasp") -> dict[str, Any]:
     `studio objects --design` prints them. Level grasp: the kept grasps, best first (an
     episode runs the one whose hold is nearest its goal), and how many candidates were
     tried and lifted. Level poses: the grasp of each goal pose."""
-    from studio.model.grasp_plan import candidate_grasps, pose_candidates
     from studio.model.objects import INSTANCES
     from studio.policies.scripted import FORCE_SWEEP, choose_grasps, pose_grasps
     from studio.task.poses import POSES
@@ -71,15 +70,14 @@ def grasps_doc(design: Any, level: str = "grasp") -> dict[str, Any]:
     choices = choose_grasps(design, candidates="poses" if poses else "grasp")
     rows = []
     for inst, choice in zip(INSTANCES, choices, strict=True):
-        cands = (pose_candidates if poses else candidate_grasps)(design, inst)
         row: dict[str, Any] = {"instance": inst.key, "tried": len(choice.trials),
                                "lifted": sum(t.lifted for t in choice.trials)}
         if poses:
             picks = pose_grasps(inst, choice.trials)
-            row["poses"] = {p: _trial(cands[c].label, choice.trials[c])
+            row["poses"] = {p: _trial(choice.trials[c])
                             for p, c in zip(POSES, picks, strict=True)}
         else:
-            row["kept"] = [_trial(cands[c].label, choice.trials[c]) for c in choice.kept]
+            row["kept"] = [_trial(choice.trials[c]) for c in choice.kept]
         rows.append(row)
     return {"design": design.name, "level": level, "force_stages": len(FORCE_SWEEP),
             "instances": rows}
