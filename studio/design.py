@@ -23,6 +23,7 @@ __all__ = [
     "PARAMETERS",
     "PRESETS",
     "SCHEMA_VERSION",
+    "SEARCH_CHOICES",
     "SEARCH_NAMES",
     "Fingertip",
     "HandDesign",
@@ -67,7 +68,8 @@ class ParameterSpec:
     choices: tuple[str, ...] | None = None
     """Allowed values of a choice parameter."""
     searchable: bool = True
-    """Whether the co-design search varies it (part of the design vector)."""
+    """Whether the co-design search varies it: a number is part of the design vector
+    (`SEARCH_NAMES`), a choice a categorical gene (`SEARCH_CHOICES`)."""
     source: Literal["paper", "ours"] = "paper"
     """Where the range comes from: the paper's table, or our choice (docs/design-space.md)."""
 
@@ -79,6 +81,7 @@ class ParameterSpec:
             out["min"] = self.min
             out["max"] = self.max
         out.update(
+            kind="categorical" if self.choices is not None else "continuous",
             default=self.default,
             description=self.description,
             searchable=self.searchable,
@@ -149,13 +152,18 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
        "Finger section extent from back to pad (flexion direction).", "ours"),
     ParameterSpec(
         "fingertip", "", "flat",
-        "Fingertip shape: rounded dome, wedge (thin palmar edge) or flat pad.",
-        choices=FINGERTIPS, searchable=False, source="ours",
+        "Fingertip shape: rounded dome, wedge (thin palmar edge) or flat pad; a categorical "
+        "gene of the search.",
+        choices=FINGERTIPS, source="ours",
     ),
 )
 _SPEC = {p.name: p for p in PARAMETERS}
-SEARCH_NAMES: tuple[str, ...] = tuple(p.name for p in PARAMETERS if p.searchable)
-"""The stable order of the design vector."""
+SEARCH_NAMES: tuple[str, ...] = tuple(p.name for p in PARAMETERS
+                                      if p.searchable and p.choices is None)
+"""The stable order of the design vector (the searched numbers)."""
+SEARCH_CHOICES: tuple[str, ...] = tuple(p.name for p in PARAMETERS
+                                        if p.searchable and p.choices is not None)
+"""The searched choices (categorical genes): the fingertip."""
 
 
 @dataclass(frozen=True)

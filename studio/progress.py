@@ -11,7 +11,7 @@ from typing import Any, Literal
 
 __all__ = ["Progress", "ProgressFn", "Unit", "terminal_bar"]
 
-Unit = Literal["steps", "stones", "candidates"]
+Unit = Literal["steps", "episodes", "stones", "candidates"]
 
 
 @dataclass(frozen=True)
@@ -23,7 +23,8 @@ class Progress:
     total: int
     """Units in all (0 when not known)."""
     unit: Unit
-    """What is counted: policy `steps` (training, evaluation), `stones` (transfer),
+    """What is counted: policy `steps` (training), `episodes` (evaluation: episodes whose
+    outcome is known, simulated or filled in by the force sweep), `stones` (transfer),
     `candidates` (search)."""
     metrics: Mapping[str, float] = field(default_factory=dict)
     """Namespaced figures of the latest unit (`charts/success_rate`, `transfer/auc`,

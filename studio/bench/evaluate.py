@@ -1,12 +1,13 @@
-"""Metric evaluation benchmark: branched at the force's onset against every row from the start.
+"""Metric evaluation benchmark: the fast force sweep against every level simulated (exact).
 
-A goal's episodes at the 11 force levels are the same until the force switches on (3 s of
-5 s), so `studio.task.metric.evaluate` runs those steps once per goal and branches into the
-levels (`can_branch`). This bench scores one design twice in one run, branched and with
-branching off (the same policy behind a wrapper without `branch`), alternating over
-`--rounds` so a busy machine slows both alike, and reports the wall-time ratio (median over
-rounds), the row-steps each side simulated, and whether the two scores are identical: every
-instance's success at every force and goal, so the speed-up changes no score.
+`studio.task.metric.evaluate` runs a goal's end force levels first and fills in the levels
+between by bisection where the outcome falls monotonically (`studio.task.sweep`). This bench
+scores each design twice in one run, fast and `exact`, alternating over `--rounds` so that a
+busy machine slows both alike, and reports per design the control steps each simulated and
+their ratio, the wall times, M and SE of each, |M_fast - M_exact| in units of the exact SE,
+the cells the two disagree on, and the non-monotone cells the exact sweep found (the cells
+where the fast sweep's assumption fails). The steps of the v2 loop, every row to its end, are
+reported beside them (`row_steps_full`).
 """
 
 from __future__ import annotations
@@ -16,46 +17,36 @@ from typing import Any
 
 import numpy as np
 
-from studio.design import resolve_design
+from studio.design import PRESETS, resolve_design
 from studio.errors import StudioError
 
-__all__ = ["Unbranched", "add_arguments", "measure", "run"]
-
-
-class Unbranched:
-    """A policy run without branching: it has no `branch`, so every row starts at t = 0."""
-
-    def __init__(self, policy: Any) -> None:
-        self.policy = policy
-        self.layout = getattr(policy, "layout", None)
-
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        return np.asarray(self.policy.act(obs))
+__all__ = ["add_arguments", "measure", "measure_one", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--design", default="v5", help="preset or design file (default v5)")
-    parser.add_argument("--policy", default="expert",
-                        help="'scripted', 'expert' (the nearest shipped expert, default) or a "
+    from studio.task.metric import DEFAULT_GOALS
+
+    parser.add_argument("--design", action="append", default=None,
+                        help="preset or design file (repeatable; default the four presets)")
+    parser.add_argument("--policy", default="scripted",
+                        help="'scripted' (default), 'expert' (the nearest shipped expert) or a "
                              "policy file")
-    parser.add_argument("--goals", type=int, default=32,
-                        help="episodes per instance and force level (default 32, the "
-                             "reporting count; a search screens at 4)")
+    parser.add_argument("--goals", type=int, default=DEFAULT_GOALS,
+                        help=f"episodes per instance and force level (default {DEFAULT_GOALS})")
     parser.add_argument("--rounds", type=int, default=1,
                         help="alternating measured rounds of each side (default 1)")
     parser.add_argument("--threads", type=int, default=2, help="physics threads (default 2)")
 
 
-def measure(design_ref: str = "v5", policy_ref: str = "expert", goals: int = 32,
-            rounds: int = 1, threads: int = 2) -> dict[str, Any]:
-    """The figures `studio bench evaluate --json` prints."""
+def measure_one(design_ref: str = "v5", policy_ref: str = "scripted", goals: int = 32,
+                rounds: int = 1, threads: int = 2) -> dict[str, Any]:
+    """Fast and exact evaluations of one design (module docstring)."""
     import torch
 
     from studio.policies.builtin import ScriptedPolicy
     from studio.policies.experts import nearest_seed_policy
     from studio.policies.factory import make_policy
     from studio.progress import terminal_bar
-    from studio.task.auc import force_grid
     from studio.task.env import Task
     from studio.task.metric import evaluate
 
@@ -78,36 +69,50 @@ def measure(design_ref: str = "v5", policy_ref: str = "expert", goals: int = 32,
         def build() -> Any:
             return make_policy(path, task)
     cfg = task.config
-    steps, shared, levels = cfg.episode_steps, cfg.force_free_steps, len(force_grid())
-    walls: dict[str, list[float]] = {"branched": [], "unbranched": []}
+    walls: dict[str, list[float]] = {"fast": [], "exact": []}
     scores: dict[str, Any] = {}
     for r in range(rounds):
-        for side in ("branched", "unbranched"):
-            pol = build() if side == "branched" else Unbranched(build())
-            with terminal_bar(f"round {r + 1}/{rounds} {side}", "steps",
+        for side in ("fast", "exact"):
+            with terminal_bar(f"{design.name} round {r + 1}/{rounds} {side}", "episodes",
                               tty_only=False) as progress:
-                ev = evaluate(task, pol, goals=goals, nthread=threads, progress_fn=progress)
+                ev = evaluate(task, build(), goals=goals, nthread=threads,
+                              exact=side == "exact", progress_fn=progress)
             walls[side].append(ev.wall_s)
             scores[side] = ev
-    a, b = scores["branched"], scores["unbranched"]
-    identical = bool(a.curves.equals(b.curves) and a.per_instance_goal == b.per_instance_goal)
+    a, b = scores["fast"], scores["exact"]
+    differ = sum(int(x != y) for k in a.per_instance_goal
+                 for x, y in zip(a.per_instance_goal[k], b.per_instance_goal[k], strict=True))
     units = len(task.scene.names) * goals
-    ratios = [u / br for br, u in zip(walls["branched"], walls["unbranched"], strict=True)]
+    steps, shared, levels = cfg.episode_steps, cfg.force_free_steps, cfg.force_levels
+    ratios = [e / f for f, e in zip(walls["fast"], walls["exact"], strict=True)]
     return {
         "design": design.name, "policy": used, "goals": goals, "rounds": rounds,
-        "threads": threads, "episodes": a.episodes,
-        "branched_wall_s": round(float(np.median(walls["branched"])), 2),
-        "unbranched_wall_s": round(float(np.median(walls["unbranched"])), 2),
-        "speedup": round(float(np.median(ratios)), 3),
-        "speedup_per_round": [round(r, 3) for r in ratios],
-        "shared_steps": shared, "episode_steps": steps,
-        "row_steps_branched": units * shared + units * levels * (steps - shared),
-        "row_steps_unbranched": units * levels * steps,
-        "identical": identical,
-        "auc": round(a.auc, 4), "auc_se": round(a.auc_se, 4),
-        "unbranched_auc": round(b.auc, 4),
-        "metric_version": cfg.metric_version,
+        "threads": threads, "episodes": a.episodes, "levels": levels,
+        "fast_wall_s": round(float(np.median(walls["fast"])), 2),
+        "exact_wall_s": round(float(np.median(walls["exact"])), 2),
+        "wall_ratio": round(float(np.median(ratios)), 3),
+        "fast_steps": a.steps, "exact_steps": b.steps,
+        "step_ratio": round(b.steps / max(1, a.steps), 3),
+        "row_steps_full": units * shared + units * levels * (steps - shared),
+        "fast_simulated": a.simulated, "exact_simulated": b.simulated,
+        "auc_fast": round(a.auc, 4), "auc_exact": round(b.auc, 4),
+        "auc_se": round(b.auc_se, 4),
+        "diff_in_se": round(abs(a.auc - b.auc) / b.auc_se, 4) if b.auc_se > 0 else 0.0,
+        "goal_cells_differ": differ, "non_monotone_cells": b.non_monotone,
+        "metric_version": a.metric_version,
     }
+
+
+def measure(designs: list[str] | None = None, policy_ref: str = "scripted", goals: int = 32,
+            rounds: int = 1, threads: int = 2) -> dict[str, Any]:
+    """The figures `studio bench evaluate --json` prints: `measure_one` per design and the
+    smallest step ratio and largest |M_fast - M_exact| / SE over them."""
+    rows = [measure_one(d, policy_ref, goals, rounds, threads)
+            for d in (designs or list(PRESETS))]
+    return {"designs": rows, "min_step_ratio": min(r["step_ratio"] for r in rows),
+            "max_diff_in_se": max(r["diff_in_se"] for r in rows),
+            "non_monotone_cells": sum(r["non_monotone_cells"] for r in rows),
+            "cells": sum(r["episodes"] // r["levels"] for r in rows)}
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:

@@ -12,8 +12,9 @@ BENCHES = {
     "feasibility": "feasible fraction of random in-box designs and the time of one "
                     "interference check",
     "env": "batched task stepping with a torch policy against raw MuJoCo stepping",
-    "evaluate": "one design's metric evaluation branched at the force's onset against every "
-                "row from the start: speed-up, identical scores",
+    "evaluate": "the metric's fast force sweep (end levels, then bisection) against every "
+                "level simulated, on the four presets: steps and wall-time ratios, M of both, "
+                "non-monotone cells",
     "planner": "a new design's candidate-grasp trials on one thread against several: "
                "speed-up, identical trials",
     "ui": "slider change in headless Chromium -> updated CAD meshes sent to the browser",

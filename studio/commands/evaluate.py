@@ -36,7 +36,7 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
 
 def add_task_arguments(p: argparse.ArgumentParser) -> None:
     """The options `studio evaluate` and `studio compare` share (policy, task, episodes)."""
-    from studio.task.definition import ABLATIONS, FORCE_ONSET_S
+    from studio.task.definition import ABLATIONS, FORCE_LEVELS, FORCE_MAX_N, FORCE_ONSET_S
     from studio.task.metric import DEFAULT_GOALS
 
     p.add_argument("--policy", default="auto",
@@ -56,8 +56,15 @@ def add_task_arguments(p: argparse.ArgumentParser) -> None:
                    help="evaluate only this scale (repeatable): 0.75, 1 or 1.25")
     p.add_argument("--goals", type=int, default=None,
                    help=f"episodes per instance and force level (default {DEFAULT_GOALS})")
-    p.add_argument("--forces", default="11", metavar="K|F0,F1,...",
-                   help="number of even force levels from 0 to 1 N, or a list of forces [N]")
+    p.add_argument("--force-max", type=float, default=FORCE_MAX_N, metavar="N",
+                   help=f"largest external force [N] (default {FORCE_MAX_N:g}; the paper's "
+                        "range is --force-max 1 --forces 11)")
+    p.add_argument("--forces", default=str(FORCE_LEVELS), metavar="K|F0,F1,...",
+                   help=f"number of even force levels from 0 to --force-max (default "
+                        f"{FORCE_LEVELS}), or a list of forces [N] ending at it")
+    p.add_argument("--exact", action="store_true",
+                   help="simulate every force level of every goal (default: the end levels "
+                        "first, the levels between by bisection where outcomes are monotone)")
     p.add_argument("--force-onset", type=float, default=FORCE_ONSET_S, metavar="S",
                    help=f"time the external force switches on [s] (default {FORCE_ONSET_S:g}; "
                         "0 = the paper's literal reading, the force from the first step)")
@@ -72,15 +79,28 @@ def task_config(args: argparse.Namespace) -> TaskConfig:
     """The TaskConfig of the parsed task options (validated there)."""
     from studio.task.definition import TaskConfig
 
+    levels, _ = _levels(args.forces, float(args.force_max))
     return TaskConfig(level=args.level, actuation=args.actuation,
                       pose=getattr(args, "pose", None),
                       force_onset_s=float(args.force_onset),
+                      force_max=float(args.force_max), force_levels=levels,
                       ablate=tuple(sorted(set(args.ablate or ()))))
 
 
-def parse_forces(text: str) -> list[float]:
-    """`K` -> K even levels over [0, 1] N; `a,b,c` -> that grid (validated by the metric)."""
+def _levels(text: str, force_max: float) -> tuple[int, list[float]]:
+    """(levels, grid [N]) of a `--forces` value under `--force-max`."""
+    grid = parse_forces(text, force_max)
+    if grid[-1] != force_max:
+        raise SimError(f"--forces {text!r} ends at {grid[-1]:g} N; the force range is 0 to "
+                       f"--force-max {force_max:g} N: end the list there or set --force-max")
+    return len(grid), grid
+
+
+def parse_forces(text: str, force_max: float | None = None) -> list[float]:
+    """`K` -> K even levels over [0, force_max] N (default the metric's); `a,b,c` -> that grid
+    (validated by the metric)."""
     from studio.task.auc import check_force_grid, force_grid
+    from studio.task.definition import FORCE_MAX_N
 
     text = text.strip()
     if "," not in text:
@@ -88,8 +108,8 @@ def parse_forces(text: str) -> list[float]:
             k = int(text)
         except ValueError:
             raise SimError(f"--forces {text!r} is neither a number of levels nor a list "
-                           "of forces like 0,0.5,1") from None
-        return force_grid(k).tolist()
+                           "of forces like 0,15,30") from None
+        return force_grid(k, FORCE_MAX_N if force_max is None else force_max).tolist()
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
@@ -105,7 +125,9 @@ def evaluate_design(args: argparse.Namespace, design_ref: str, desc: str = "eval
     from studio.policies.factory import make_policy
     from studio.task.metric import DEFAULT_GOALS, evaluate
 
-    forces = parse_forces(args.forces)
+    if not (0 < args.force_max <= 1000):
+        raise SimError(f"--force-max {args.force_max:g}: must be a force in (0, 1000] N")
+    _, forces = _levels(args.forces, float(args.force_max))
     goals = DEFAULT_GOALS if args.goals is None else args.goals
     if goals < 1:
         raise SimError(f"--goals {goals}: need at least 1 episode per instance and force")
@@ -141,7 +163,8 @@ def evaluate_design(args: argparse.Namespace, design_ref: str, desc: str = "eval
 
     with step_bar(desc, not args.no_progress) as progress:
         ev = evaluate(task, policy, forces=forces, goals=goals, seed=args.seed,
-                      nthread=args.threads, progress_fn=progress)
+                      nthread=args.threads, exact=bool(getattr(args, "exact", False)),
+                      progress_fn=progress)
     return design, policy_ref, ev
 
 
@@ -172,12 +195,19 @@ def run(args: argparse.Namespace) -> int:
     print(f"{n_inst} instances x {len(ev.forces)} forces x {ev.goals} goals = "
           f"{ev.episodes} episodes in {ev.wall_s:.1f} s")
     print(f"M = {ev.auc:.2f} +- {ev.auc_se:.2f} % (SE over goals)   "
-          f"S(0) = {ev.success_at_zero:.3f}")
+          f"S(0) = {ev.success_at_zero:.3f}   M - 100 S(0) = "
+          f"{ev.auc - 100 * ev.success_at_zero:+.1f}")
+    how = "every level simulated" if ev.exact else "end levels, then bisection"
+    print(f"force sweep: {how}; {ev.simulated} of {ev.episodes} episodes simulated"
+          + (f", {ev.non_monotone} goal cells not monotone in the force"
+             if ev.non_monotone else ""))
     if ev.ablate:
         print(f"ablated (diagnostic, not a score of the design): {', '.join(ev.ablate)}")
     print("per object [%]: " + "  ".join(f"{k} {v:.1f}" for k, v in ev.per_object.items()))
-    print("S(F): " + "  ".join(f"{f:g} N {s:.3f}" for f, s in
-                               zip(ev.curve["force"], ev.curve["success"], strict=True)))
+    curve = list(zip(ev.curve["force"], ev.curve["success"], strict=True))
+    step = max(1, (len(curve) - 1) // 10)  # about 11 points of a finer grid
+    shown = curve[::step] if (len(curve) - 1) % step == 0 else [*curve[::step], curve[-1]]
+    print("S(F): " + "  ".join(f"{f:g} N {s:.3f}" for f, s in shown))
     if ev.per_pose:
         from studio.task.poses import POSE_LABELS
 

@@ -33,11 +33,6 @@ __all__ = ["BUDGETS", "FOCUS_CELL_GOALS", "FOCUS_FLOOR", "FOCUS_GOALS", "FOCUS_S
            "train_design", "train_to_threshold", "untrained_residual"]
 
 
-TRAIN_FORCE_MAX = 1.0
-"""Rows train under constant forces spread evenly over [0, TRAIN_FORCE_MAX] N (random
-direction per episode), the range the metric scores."""
-
-
 @dataclass
 class TrainResult:
     """What a training produced."""
@@ -155,7 +150,10 @@ def _make_env(design: HandDesign, envs_per_instance: int, seed: int, base: str =
                            f"{rows_per_instance!r}")
         instance = np.repeat(np.arange(n_inst), rows_per_instance)
         rows = len(instance)
-    force = np.linspace(0.0, TRAIN_FORCE_MAX, rows)[np.random.default_rng(seed).permutation(rows)]
+    # Constant forces spread evenly over the range the metric scores, [0, force_max] N
+    # (random direction per episode).
+    force = np.linspace(0.0, task.config.force_max, rows)[
+        np.random.default_rng(seed).permutation(rows)]
     env: Any = TaskEnv(task, instance, force, seed=seed, poses=row_pose)
     if base != "none":
         env = ResidualEnv(env, base_policy(base, task, grasp_choice),

@@ -40,8 +40,9 @@ class ScriptedPolicy:
 
     The script is open loop from the object's start pose, so the adapter remembers each
     row's object position and yaw (world frame) from the observation whose `time` is 0 (an
-    episode's first) and keeps them for the episode, with the grasp whose hold position is
-    nearest to that observation's goal (`ScriptedGrasp.pick`); at level `poses`, the grasp
+    episode's first) and keeps them for the episode, with each instance's best grasp at level
+    `grasp` (whose goal is the hold itself), the grasp whose hold position is nearest to that
+    observation's goal at level `reorient` (`ScriptedGrasp.pick`); at level `poses`, the grasp
     the goal-pose planner chose for the observed goal pose (`scripted.pose_grasps`); at
     level `place`, the set-down of `studio.policies.place.PlaceScript`. Its timeline keeps
     its natural length, never squeezed to the episode: after its end the final targets are
@@ -110,6 +111,18 @@ class ScriptedPolicy:
         if self._place is not None and self._start_mount.shape[0]:
             self._start_mount = self._start_mount[index]
 
+    def memory(self) -> tuple[np.ndarray, ...]:
+        """A snapshot of every row's memory (`studio.task.protocol.snapshot`)."""
+        return (self._xy.copy(), self._yaw.copy(), self._rows.copy(),
+                self._start_mount.copy() if self._place is not None else np.zeros(0))
+
+    def recall(self, memory: tuple[np.ndarray, ...]) -> None:
+        """Restore a `memory` snapshot."""
+        xy, yaw, rows, mount = memory
+        self._xy, self._yaw, self._rows = xy.copy(), yaw.copy(), rows.copy()
+        if self._place is not None:
+            self._start_mount = mount.copy()
+
     def _capture(self, rows: np.ndarray, obs: np.ndarray) -> None:
         """World position and yaw of the object in `rows` (their episodes' first step)."""
         m, d, s = self._model, self._data, self.task.scene
@@ -134,6 +147,9 @@ class ScriptedPolicy:
 
             pose = observed_pose(self._pose_quat, index, obs[rows, self._sl["goal_quat"]])
             self._rows[rows] = self.script.pick(index, pose=pose)
+            return
+        if self.task.config.level == "grasp":  # no goal at the start: each instance's best
+            self._rows[rows] = self.script.pick(index)
             return
         self._rows[rows] = self.script.pick(index, obs[rows, self._sl["goal_pos"]])
 

@@ -173,6 +173,18 @@ class PPOPolicy:
         """The batch's rows become rows `index` of the current one (the base's memory)."""
         (self.residual if self.residual is not None else self.model).branch(index)
 
+    def memory(self) -> object:
+        """A snapshot of the memory of what acts (`studio.task.protocol.snapshot`)."""
+        from studio.task.protocol import snapshot
+
+        return snapshot(self.residual if self.residual is not None else self.model)
+
+    def recall(self, memory: object) -> None:
+        """Restore a `memory` snapshot."""
+        from studio.task.protocol import recall
+
+        recall(self.residual if self.residual is not None else self.model, memory)
+
     def act(self, obs: np.ndarray) -> np.ndarray:
         if self.residual is not None:
             return self.residual.act(obs)

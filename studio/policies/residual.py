@@ -170,6 +170,20 @@ class ResidualPolicy:
         self.base.branch(index)
         self.net.branch(index)
 
+    def memory(self) -> object:
+        """A snapshot of base's and network's memory (`studio.task.protocol.snapshot`)."""
+        from studio.task.protocol import snapshot
+
+        return (snapshot(self.base), snapshot(self.net))
+
+    def recall(self, memory: object) -> None:
+        """Restore a `memory` snapshot."""
+        from studio.task.protocol import recall
+
+        pair: tuple[object, object] = memory  # type: ignore[assignment]
+        recall(self.base, pair[0])
+        recall(self.net, pair[1])
+
     def act(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs)
         corr = self.scale * self.net.act(obs)

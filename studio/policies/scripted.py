@@ -33,6 +33,7 @@ from studio.design import FINGERS, HandDesign
 from studio.model.grasp_plan import GraspPose, candidate_grasps, pose_candidates
 from studio.model.hand import HOME, Actuation, actuator_names, check_actuation
 from studio.model.objects import INSTANCES, ObjectInstance
+from studio.task.definition import FORCE_MAX_N
 
 __all__ = [
     "CACHE_ENV",
@@ -81,16 +82,19 @@ class Timeline:
 TIMELINE = Timeline()
 LIFT_THRESHOLD = 0.05
 """Lift height that counts as lifted [m]: only a held object is that far off the table."""
-PLANNER_VERSION = 3
+PLANNER_VERSION = 4
 """Revision of the candidates and the trial, part of every cache key: raise it whenever
-`candidate_grasps` or the trial changes (the cache stores candidate indices)."""
-FORCE_SWEEP: tuple[tuple[tuple[float, float, float], float], ...] = (
-    ((1.0, 0.0, 0.0), 0.2), ((0.0, 1.0, 0.0), 0.35), ((0.0, 0.0, -1.0), 0.5),
-    ((-1.0, 0.0, 0.0), 0.65), ((0.0, -1.0, 0.0), 0.8), ((0.0, 0.0, 1.0), 0.9),
-    ((0.0, 0.0, -1.0), 1.0),
-)
+`candidate_grasps` or the trial changes (the cache stores candidate indices). 4: force
+stages over the benchmark v3 range."""
+_STAGE_N = (1.0, 2.0, 4.0, 8.0, 15.0, 22.0, 30.0)  # at FORCE_MAX_N = 30 N
+FORCE_SWEEP: tuple[tuple[tuple[float, float, float], float], ...] = tuple(
+    (direction, magnitude * FORCE_MAX_N / 30.0) for direction, magnitude in zip(
+        ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, -1.0), (-1.0, 0.0, 0.0),
+         (0.0, -1.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, -1.0)), _STAGE_N, strict=True))
 """The trial's force stages after the hold: (world direction, magnitude [N]), each
-`STAGE_S` long, in the grasp frame (hand yaw 0)."""
+`STAGE_S` long, in the grasp frame (hand yaw 0): a roughly geometric ramp over the metric's
+force range (`studio.task.definition.FORCE_MAX_N`), so that the stages held in a row rank
+precision grasps (which give way at a few newtons) and wraps (tens) alike."""
 STAGE_S = 0.2
 """Length of one force stage of the trial [s]."""
 START_SETTLE_S = 0.4

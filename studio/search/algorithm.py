@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from studio.design import Fingertip, HandDesign
+from studio.design import FINGERTIPS, Fingertip, HandDesign
 from studio.errors import SearchError
 from studio.geometry.interference import interference
 from studio.progress import Progress, ProgressFn
@@ -241,7 +241,7 @@ class _Search:
         vectors = np.vstack(pool.vector.to_list())  # (P, D)
         prop = propose(vectors, self.theta, self.rng)
         source = pool.iloc[prop.source]
-        tip: Fingertip = self.config.fingertip or source.parameters["fingertip"]  # type: ignore[assignment]
+        tip = self._fingertip(pool, prop.parents)
         target = HandDesign.from_normalized(prop.vector, fingertip=tip, name=f"c{i}")
         x, s = target.normalized(), np.asarray(source.vector)
         t = self.config.transfer
@@ -256,6 +256,19 @@ class _Search:
             None if q is None else {"q": q})
         self.next_i = i + 1
         return self._continue(i, queue=False)
+
+    def _fingertip(self, pool: pd.DataFrame, parents: tuple[int, int]) -> Fingertip:
+        """The child's fingertip: the config's, or the categorical gene (one parent's tip at
+        random, then changed to another shape with probability `tip_mutation`); drawn after
+        the vector's draws, so a run with a fixed fingertip draws as before."""
+        if self.config.fingertip is not None:
+            return self.config.fingertip  # type: ignore[return-value]
+        tips = [str(pool.iloc[p].parameters["fingertip"]) for p in parents]
+        tip = tips[int(self.rng.integers(2))]
+        if self.rng.random() < self.config.tip_mutation:
+            others = [t for t in FINGERTIPS if t != tip]
+            tip = others[int(self.rng.integers(len(others)))]
+        return tip  # type: ignore[return-value]
 
     def _continue(self, cid: int, queue: bool = True) -> ChainTask | None:
         """The task that carries candidate `cid` on from its last recorded stone (None when

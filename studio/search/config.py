@@ -66,8 +66,11 @@ class SearchConfig:
     initial_pool: tuple[PoolEntry, ...] = (PoolEntry("v3"), PoolEntry("v5"))
     """The designs with expert policies the search starts from."""
     fingertip: str | None = None
-    """Fingertip of every candidate; None: the candidate keeps its nearest source's (the
-    fingertip is not optimized, as in the paper)."""
+    """Fingertip of every candidate; None: a categorical gene of the search, crossed over
+    from the two parents (each with probability 1/2) and mutated with `tip_mutation`."""
+    tip_mutation: float = 0.2
+    """Probability that a child's fingertip changes to another shape, chosen uniformly
+    (with `fingertip` None)."""
     evaluate_seeds: bool = True
     """Score the initial pool's experts first (the reference M of the run)."""
     seed: int = 0
@@ -119,7 +122,8 @@ class SearchConfig:
             raise SearchError("initial_pool must list at least one {design, policy} entry")
         if self.fingertip is not None and self.fingertip not in FINGERTIPS:
             raise SearchError(f"fingertip = {self.fingertip!r} is not allowed; allowed: "
-                              f"{', '.join(FINGERTIPS)} or null (the nearest source's)")
+                              f"{', '.join(FINGERTIPS)} or null (searched)")
+        check_number("tip_mutation", self.tip_mutation, "a probability in [0, 1]", 0.0, 1.0)
         if self.executor not in EXECUTORS:
             raise SearchError(f"executor = {self.executor!r} is unknown; allowed: "
                               f"{', '.join(EXECUTORS)}")

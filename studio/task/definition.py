@@ -1,37 +1,50 @@
-"""The benchmark task: pick the object off the table and hold it at a goal relative to the palm.
+"""The benchmark task: pick the object off the table and hold it against an unknown push.
 
-Episode (defaults in `TaskConfig`, revision 2 of the rules, docs/task-and-metric.md): the hand
+Episode (defaults in `TaskConfig`, revision 3 of the rules, docs/task-and-metric.md): the hand
 starts palm-down above the table in its home pose; the object rests on the table, moved by a
-uniform random offset in x, y (+-2 cm) and a random yaw; the goal is a point of one region
-fixed in the palm frame (`palm_center` site), the same for every design: `goal_center` moved
-along the palm normal by the instance's rest half-height (`instance_goal_center`), plus a
-uniform offset of +-`goal_range` along each palm axis; at level `reorient` also a uniform
-random orientation; at level `poses` one of the paper's named goal poses
-(`studio.task.poses`: horizontal, tilt45, cigarette, vertical, cycling with the episode
-key, or only `pose`) with its own fixed centre (`studio.task.pose_goals`). An external
-force of magnitude F and uniform random direction acts on the object's centre of mass from
-`force_onset_s`, ramped in over `force_ramp_s`, then
-constant in magnitude and direction to the end (`force_factor`); onset 0 is the paper's
-literal reading, the full force from the first step. Episodes have a fixed length; success
-is judged on the last state only:
+uniform random offset in x, y (+-2 cm) and a random yaw. An external force of magnitude F
+(`force_levels` levels from 0 to `force_max`: 31 to 30 N by default) and uniform random
+direction acts on the object's centre of mass from `force_onset_s`, ramped in over
+`force_ramp_s`, then constant in magnitude and direction to the end (`force_factor`);
+onset 0 is the paper's literal reading, the full force from the first step. Episodes have a
+fixed length.
 
-- position error `|p_obj - p_goal|` in the palm frame < `pos_tol` (2 cm),
-- rotation error modulo the object's symmetry < `rot_tol` (0.4 rad), `reorient` and
-  `poses` only (at `poses`, modulo the pose symmetry of `studio.task.poses`),
-- lift: the object's centre at least `lift_min` (3 cm) above its rest height on the table.
+Level `grasp` (benchmark v3): success is a stable hold. At the hold time (`hold_steps`: the
+force's onset, or 3 s at onset 0) the object's pose relative to the palm (`palm_center`
+site) is recorded as the episode's goal, the hold the hand achieved; the episode succeeds if
+the object was lifted then and, at the end,
+
+- is still lifted: its centre at least `lift_min` (3 cm) above its rest height,
+- lies within `pos_tol` (2 cm) of its hold position in the palm frame,
+- is turned less than `rot_tol` (0.4 rad) from its hold orientation, modulo the object's
+  symmetry,
+
+and it never left the hand on the way: an object `LEFT_HAND_DIST` from its hold that has not
+touched the hand for `LEFT_HAND_S` fails there and then. Before the hold time the goal
+observation is zero (identity orientation); from then on it is the hold.
+
+Levels `reorient` and `poses` keep a goal fixed in the palm frame, the same for every
+design, judged on the last state (position within `pos_tol`, rotation within `rot_tol`,
+lifted): at `reorient` a point of one region (`goal_center` moved along the palm normal by
+the instance's rest half-height, `instance_goal_center`, plus a uniform offset of
++-`goal_range` along each palm axis) with a uniform random orientation; at `poses` one of the
+paper's named goal poses (`studio.task.poses`: horizontal, tilt45, cigarette, vertical,
+cycling with the episode key, or only `pose`) with its own fixed centre
+(`studio.task.pose_goals`).
 
 Shaped training reward per control step (`reward`), all terms dimensionless:
 
     r =  0.5 * (1 - tanh(10 * d_reach))            reach: mean fingertip-object distance [m]
        + 1.0 * clip(lift / lift_min, 0, 1)         grasp and lift
        + 2.0 * lifted * (1 - tanh(10 * e_pos))     goal position error [m], once lifted
-       + 1.0 * lifted * (1 - tanh(2 * e_rot))      goal rotation error [rad], reorient, poses
+       + 1.0 * lifted * (1 - tanh(2 * e_rot))      goal rotation error [rad]
        + 5.0 * success_now                         success bonus, on every step it holds
        - 0.01 * |a|^2                              action size
 
-where `lifted = clip(lift / lift_min, 0, 1)`. Changing tolerances, episode length, the force
-onset, the goal region, an ablation or the level changes `metric_version`, which is recorded
-with every score.
+where `lifted = clip(lift / lift_min, 0, 1)` and, at level grasp, the goal errors are those
+to the hold (zero before the hold time). Changing tolerances, episode length, the force onset
+or range, the goal region, an ablation or the level changes `metric_version`, which is
+recorded with every score.
 
 Level `place` (the paper's pose 6, power grasp to table): the episode starts with the object
 held in the design's power grasp above the table (`studio.policies.place.held_starts`);
@@ -68,10 +81,14 @@ __all__ = [
     "PLACE_REST_SPEED",
     "place_reward",
     "place_terms",
+    "FORCE_LEVELS",
+    "FORCE_MAX_N",
     "FORCE_ONSET_S",
     "FORCE_RAMP_S",
     "GOAL_CENTER",
     "GOAL_RANGE",
+    "LEFT_HAND_DIST",
+    "LEFT_HAND_S",
     "METRIC_REVISION",
     "SuccessTerms",
     "TaskConfig",
@@ -80,11 +97,26 @@ __all__ = [
     "task_layout",
 ]
 
-METRIC_REVISION = 2
+METRIC_REVISION = 3
 """Revision of the task definition (objects, start, goal, force and success rules, physics
 step) inside metric_version. 1: ballasted objects, goals at each design's grasp centre, force
 from t = 0, 2 s episodes; 2: real object masses, one palm-frame goal region, force onset, 5 s
-episodes (4 ms physics step, `studio.model.hand.TIMESTEP`: changing it bumps this)."""
+episodes (4 ms physics step, `studio.model.hand.TIMESTEP`: changing it bumps this); 3: at level
+grasp the goal is the hold the hand achieved at the force's onset, an object that has left the
+hand fails at once, and the force range reaches the grasps' limits (`FORCE_MAX_N`)."""
+FORCE_MAX_N = 30.0
+"""Default largest external force of the metric, `TaskConfig.force_max` [N] (benchmark v3:
+chosen by measurement so that S(F) slopes for every preset, docs/task-and-metric.md; the
+paper's 1 N, `studio.task.auc.F_MAX`, is the variant `--force-max 1`)."""
+FORCE_LEVELS = 31
+"""Default number of force levels, evenly spaced from 0 to `force_max` (benchmark v3: 1 N
+apart at 30 N, so the grasps that give way at a few newtons still differ; the force sweep
+bisects, so levels cost little, `studio.task.sweep`)."""
+LEFT_HAND_DIST = 0.05
+"""An object counts as having left the hand once it is this far from its hold [m] and..."""
+LEFT_HAND_S = 0.2
+"""... has not touched the hand for this long [s]: its episode fails there and then (a rule
+of the metric, so stopping it early changes no outcome)."""
 FORCE_ONSET_S = 3.0
 """Default time the external force switches on [s] (provisional, measured from the scripted
 grasp: docs/task-and-metric.md); the same for every design and policy."""
@@ -113,9 +145,10 @@ class TaskConfig:
     """Task level, actuation, timing, tolerances and randomization of the benchmark task."""
 
     level: str = "grasp"
-    """`grasp` (goal position, orientation free), `reorient` (goal position and a random
-    rotation), `poses` (goal position and one of the named poses) or `place` (set a held
-    object down on the table; the default force onset is then `PLACE_FORCE_ONSET_S`)."""
+    """`grasp` (hold the object where the hand holds it at the force's onset), `reorient`
+    (goal position and a random rotation), `poses` (goal position and one of the named
+    poses) or `place` (set a held object down on the table; the default force onset is
+    then `PLACE_FORCE_ONSET_S`)."""
     pose: str | None = None
     """Level `poses` only: every episode takes this pose (`studio.task.poses.POSES`); None
     (the default) cycles through all four."""
@@ -129,7 +162,8 @@ class TaskConfig:
     pos_tol: float = 0.02
     """Position tolerance of the object centre to the goal, in the palm frame [m]."""
     rot_tol: float = 0.4
-    """Rotation tolerance, symmetry-aware, level `reorient` only [rad]."""
+    """Rotation tolerance, symmetry-aware: to the hold (level grasp), to the goal (reorient,
+    poses) [rad]."""
     lift_min: float = 0.03
     """Least lift of the object's centre above its rest height on the table [m]."""
     mount_speed: float = 0.5
@@ -145,6 +179,11 @@ class TaskConfig:
     literal reading: the full force from the first step, the object resting on the table."""
     force_ramp_s: float = FORCE_RAMP_S
     """Time the force ramps in linearly after the onset [s]; unused at onset 0."""
+    force_max: float = FORCE_MAX_N
+    """Largest external force of the metric [N]: the force grid runs from 0 to it
+    (`studio.task.auc.force_grid`); the paper's 1 N is a variant."""
+    force_levels: int = FORCE_LEVELS
+    """Force levels of the metric, evenly spaced over [0, force_max] (at least 2)."""
     goal_center: tuple[float, float, float] | None = GOAL_CENTER
     """Centre of the goal region in the palm frame [m] (+x toward the index side, +y toward
     the fingers, +z out of the palm face). None (the default): each instance's centre from
@@ -174,6 +213,14 @@ class TaskConfig:
         if not (isinstance(self.force_ramp_s, (int, float)) and math.isfinite(
                 self.force_ramp_s) and self.force_ramp_s >= 0):
             raise SimError(f"task force_ramp_s = {self.force_ramp_s!r}; must be >= 0 s")
+        if isinstance(self.force_max, bool) or not (
+                isinstance(self.force_max, (int, float)) and math.isfinite(self.force_max)
+                and 0 < self.force_max <= 1000):
+            raise SimError(f"task force_max = {self.force_max!r}; must be a force in (0, 1000] N")
+        if isinstance(self.force_levels, bool) or not isinstance(self.force_levels, int) or \
+                not 2 <= self.force_levels <= 1001:
+            raise SimError(f"task force_levels = {self.force_levels!r}; must be an integer in "
+                           "[2, 1001]")
         if len(self.goal_range) != 3 or any(not (math.isfinite(v) and v >= 0)
                                             for v in self.goal_range):
             raise SimError(f"task goal_range = {self.goal_range!r}; needs three half-widths "
@@ -228,15 +275,28 @@ class TaskConfig:
         return int(felt[0]) if felt.size else self.episode_steps
 
     @property
+    def hold_steps(self) -> int:
+        """Level grasp: control steps after which the hold is recorded (the episode's goal
+        from then on): the force's onset (`force_free_steps`, 75 with the defaults), or
+        `FORCE_ONSET_S` at onset 0, where the force acts from the first step."""
+        n = (self.force_free_steps if self.force_onset_s > 0
+             else int(round(FORCE_ONSET_S / self.control_dt)))
+        return max(1, min(n, self.episode_steps - 1))
+
+    @property
     def metric_version(self) -> str:
         """Names the task rules a score was measured under, e.g.
-        `grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s`; a goal region other than
-        the default adds `,goal...`, an ablation `,ablate-thumb`, a single pose `,pose-NAME`."""
+        `grasp-v3:hold,pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s,F30N/31`; at level
+        reorient a goal region other than the default adds `,goal...`; an ablation adds
+        `,ablate-thumb`, a single pose `,pose-NAME`."""
         force = f",onset{self.force_onset_s:g}s"
         if self.force_onset_s > 0:
             force += f",ramp{self.force_ramp_s:g}s"
+        force += f",F{self.force_max:g}N/{self.force_levels}"
         goal = ""
-        if self.goal_center is not None or tuple(self.goal_range) != GOAL_RANGE:
+        if self.level == "grasp":
+            goal = ""
+        elif self.goal_center is not None or tuple(self.goal_range) != GOAL_RANGE:
             c = ("table" if self.goal_center is None
                  else "/".join(f"{1e3 * v:g}" for v in self.goal_center))
             r = "/".join(f"{1e3 * v:g}" for v in self.goal_range)
@@ -246,7 +306,8 @@ class TaskConfig:
             return (f"place-v{METRIC_REVISION}:drop{PLACE_DROP_MAX:g},"
                     f"rest{PLACE_REST_SPEED:g},ep{self.episode_s:g}s{force}{ablate}")
         pose = f",pose-{self.pose}" if self.pose is not None else ""
-        return (f"{self.level}-v{METRIC_REVISION}:pos{self.pos_tol:g},rot{self.rot_tol:g},"
+        hold = "hold," if self.level == "grasp" else ""
+        return (f"{self.level}-v{METRIC_REVISION}:{hold}pos{self.pos_tol:g},rot{self.rot_tol:g},"
                 f"lift{self.lift_min:g},ep{self.episode_s:g}s{force}{goal}{ablate}{pose}")
 
     def instance_goal_center(self, key: str, rest_height: float,
@@ -287,9 +348,10 @@ class SuccessTerms:
     """The parts of the success test for a batch, each [N]."""
 
     pos_err: np.ndarray
-    """Object centre to goal distance in the palm frame [m]."""
+    """Object centre to goal distance in the palm frame [m] (level grasp: to the hold; 0
+    before the hold time)."""
     rot_err: np.ndarray
-    """Symmetry-aware rotation error [rad]; zeros at level grasp."""
+    """Symmetry-aware rotation error [rad] (level grasp: to the hold)."""
     lift: np.ndarray
     """Object centre height above its rest height [m]."""
     success: np.ndarray
@@ -297,13 +359,12 @@ class SuccessTerms:
 
 
 def success_terms(config: TaskConfig, pos_err: np.ndarray, rot_err: np.ndarray,
-                  lift: np.ndarray) -> SuccessTerms:
-    """Apply the tolerances of `config` to errors [N]."""
-    ok = (pos_err < config.pos_tol) & (lift >= config.lift_min)
-    if config.level in ("reorient", "poses"):
-        ok &= rot_err < config.rot_tol
-    else:
-        rot_err = np.zeros_like(pos_err)
+                  lift: np.ndarray, valid: np.ndarray | None = None) -> SuccessTerms:
+    """Apply the tolerances of `config` to errors [N]; rows where `valid` [N] is false (level
+    grasp: not lifted at the hold time, or left the hand) fail whatever their errors."""
+    ok = (pos_err < config.pos_tol) & (lift >= config.lift_min) & (rot_err < config.rot_tol)
+    if valid is not None:
+        ok &= valid
     return SuccessTerms(pos_err, rot_err, lift, ok)
 
 
@@ -314,8 +375,7 @@ def reward(config: TaskConfig, terms: SuccessTerms, reach_dist: np.ndarray,
     r = 0.5 * (1.0 - np.tanh(10.0 * reach_dist))
     r += lifted
     r += 2.0 * lifted * (1.0 - np.tanh(10.0 * terms.pos_err))
-    if config.level in ("reorient", "poses"):
-        r += lifted * (1.0 - np.tanh(2.0 * terms.rot_err))
+    r += lifted * (1.0 - np.tanh(2.0 * terms.rot_err))
     r += 5.0 * terms.success
     r -= 0.01 * np.sum(np.square(action), axis=-1)
     return r

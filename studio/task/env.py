@@ -38,6 +38,8 @@ from studio.design import HandDesign
 from studio.errors import SimError
 from studio.task.backend import BatchedSim
 from studio.task.definition import (
+    LEFT_HAND_DIST,
+    LEFT_HAND_S,
     SuccessTerms,
     TaskConfig,
     place_reward,
@@ -117,7 +119,7 @@ class Task:
                                         config.ablate)
         if not instances:
             raise SimError("no object instance matches the requested objects and scales")
-        scene = SceneModels(instances, contacts=config.level == "place")
+        scene = SceneModels(instances)
         return cls(scene, config, all_instance_names(), design)
 
     def pose_table(self) -> np.ndarray:
@@ -221,6 +223,18 @@ class TaskEnv:
         """Level `place`: the hand touches the object (after the last step)."""
         self.held_z = np.zeros(n)
         """Level `place`: the object's height when the hand last touched it [m]."""
+        self._hold = self.config.level == "grasp"
+        self.hold_pos = np.zeros((n, 3))
+        """Level grasp: the object's position in the palm frame at the hold time [m]."""
+        self.hold_quat = np.tile([1.0, 0, 0, 0], (n, 1))
+        """Level grasp: the object's orientation in the palm frame at the hold time."""
+        self.held = np.zeros(n, dtype=bool)
+        """Level grasp: the object was lifted at the hold time (False before it)."""
+        self.left_at = np.full(n, -1, dtype=int)
+        """Level grasp: the control step after which the object had left the hand (-1: it
+        has not): `LEFT_HAND_DIST` from its hold, untouched for `LEFT_HAND_S`."""
+        self._untouched = np.zeros(n, dtype=int)  # control steps since the hand last touched
+        self._left_steps = max(1, int(round(LEFT_HAND_S / self.config.control_dt)))
         self.t = np.zeros(n, dtype=int)  # control steps into the episode
         self.episode = np.full(n, -1, dtype=int)
         self.diverged = np.zeros(n, dtype=bool)
@@ -264,6 +278,9 @@ class TaskEnv:
                 self.pose[r] = p
                 self.goal_pos[r] = self.task.pose_center[k, p] + offset
                 self.goal_quat[r] = self.task.pose_quat[k, p]
+            elif c.level == "grasp":  # no goal until the hold time (`_record_hold`)
+                self.goal_pos[r] = 0.0
+                self.goal_quat[r] = [1.0, 0, 0, 0]
             else:
                 self.goal_pos[r] = self.task.goal_center[k] + offset
                 self.goal_quat[r] = goal_q if c.level == "reorient" else [1.0, 0, 0, 0]
@@ -274,6 +291,11 @@ class TaskEnv:
                             else s.initial_ctrl[k])
             self.t[r] = 0
             self.diverged[r] = False
+            self.held[r] = False
+            self.left_at[r] = -1
+            self._untouched[r] = 0
+            self.hold_pos[r] = 0.0
+            self.hold_quat[r] = [1.0, 0, 0, 0]
             self._forward(r, k, state)
             if self._place:
                 self.touching[r] = self._sens("task_object_hand", 1)[r, 0] > 0
@@ -297,8 +319,8 @@ class TaskEnv:
                 and np.array_equal(self.keys, other.keys[src])
                 and np.array_equal(self.episode, other.episode[src])
                 and self.seed == other.seed and self.config == other.config
-                and np.array_equal(self.goal_pos, other.goal_pos[src])
-                and np.array_equal(self.goal_quat, other.goal_quat[src]))
+                and (self._hold or (np.array_equal(self.goal_pos, other.goal_pos[src])
+                                    and np.array_equal(self.goal_quat, other.goal_quat[src]))))
         if not same:
             raise SimError("continue_from: the source rows ran other episodes (instances, "
                            "keys, seed, config or goals differ)")
@@ -309,10 +331,39 @@ class TaskEnv:
         self.sim.sensordata[:] = other.sim.sensordata[src]
         self.ctrl[:] = other.ctrl[src]
         self.t[:] = other.t[src]
+        self._copy_rows(other, src)
+        return self.observe()
+
+    def take(self, rows: np.ndarray) -> TaskEnv:
+        """A new env of `rows` of this one, each carrying on mid-episode exactly where it is
+        (physics, sensors, targets, clock, hold and flags): `evaluate` drops the rows whose
+        outcome is settled this way. Close it when done; this env stays as it is."""
+        rows = np.asarray(rows, dtype=int)
+        out = TaskEnv(self.task, self.instance[rows], self.force[rows], seed=self.seed,
+                      keys=self.keys[rows], nthread=self.sim.nthread,
+                      auto_reset=self.auto_reset,
+                      poses=None if self.row_pose is None else self.row_pose[rows])
+        out.episode[:] = self.episode[rows]
+        out.goal_pos[:], out.goal_quat[:] = self.goal_pos[rows], self.goal_quat[rows]
+        out.pose[:] = self.pose[rows]
+        out._xfrc[:] = self._xfrc[rows]
+        out.sim.state[:] = self.sim.state[rows]
+        out.sim.sensordata[:] = self.sim.sensordata[rows]
+        out.ctrl[:] = self.ctrl[rows]
+        out.t[:] = self.t[rows]
+        out._copy_rows(self, rows)
+        return out
+
+    def _copy_rows(self, other: TaskEnv, src: np.ndarray) -> None:
+        """Flags and hold state of rows `src` of `other` (`continue_from`, `take`)."""
         self.diverged[:] = other.diverged[src]
         self.touching[:] = other.touching[src]
         self.held_z[:] = other.held_z[src]
-        return self.observe()
+        self.hold_pos[:], self.hold_quat[:] = other.hold_pos[src], other.hold_quat[src]
+        self.held[:], self.left_at[:] = other.held[src], other.left_at[src]
+        self._untouched[:] = other._untouched[src]
+        if self._hold:
+            self.goal_pos[:], self.goal_quat[:] = other.goal_pos[src], other.goal_quat[src]
 
     def _forward(self, r: int, k: int, state: np.ndarray) -> None:
         """Fill the sensor row of a freshly reset simulation (rollout fills it afterwards)."""
@@ -390,6 +441,8 @@ class TaskEnv:
         else:
             self.sim.step(self._sim_ctrl, self._xfrc * fk[:, None, None])
         self.t += 1
+        if self._hold:
+            self._track_hold()
         # Rollout stops a row at its first MuJoCo warning (its clock then lags); a row whose
         # state is not finite is parked at the start. Either fails its episode.
         bad = ~np.isfinite(self.sim.state).all(axis=1)
@@ -420,11 +473,43 @@ class TaskEnv:
             obs = self.observe()
         return StepResult(obs, rew, done, ok)
 
+    @property
+    def settled(self) -> np.ndarray:
+        """Rows whose outcome is already decided, whatever happens next (bool), [N]: level
+        grasp, the object was not lifted at the hold time or has left the hand since."""
+        if not self._hold:
+            return np.zeros(self.size, dtype=bool)
+        past = self.t >= self.config.hold_steps
+        return (past & ~self.held) | (self.left_at >= 0) | self.diverged
+
+    def _track_hold(self) -> None:
+        """Level grasp, after a step: record the hold of rows reaching the hold time (it
+        becomes their goal) and mark objects that have left the hand."""
+        s, c = self.scene, self.config
+        obj = self._sens("task_object_pos", 3)
+        now = np.flatnonzero(self.t == c.hold_steps)
+        if now.size:
+            quat = self._sens("task_object_quat", 4)[now]
+            quat = quat * np.where(quat[:, :1] < 0, -1.0, 1.0)
+            lift = self.sim.state[now, s.offsets["qpos"] + s.object_qadr + 2] - np.asarray(
+                s.rest_z)[self.instance[now]]
+            self.hold_pos[now], self.hold_quat[now] = obj[now], quat
+            self.goal_pos[now], self.goal_quat[now] = obj[now], quat
+            self.held[now] = lift >= c.lift_min
+        touching = self._sens("task_object_hand", 1)[:, 0] > 0
+        self._untouched = np.where(touching, 0, self._untouched + 1)
+        far = np.linalg.norm(obj - self.hold_pos, axis=1) > LEFT_HAND_DIST
+        gone = ((self.t > c.hold_steps) & self.held & (self.left_at < 0) & far
+                & (self._untouched >= self._left_steps))
+        self.left_at[gone] = self.t[gone]
+
     def terms(self) -> SuccessTerms:
         """Success terms (task.success_terms) of the current state, each [N]."""
         s = self.scene
         obj = self._sens("task_object_pos", 3)
-        pos_err = np.linalg.norm(obj - self.goal_pos, axis=1)
+        if self._hold:  # errors to the hold, zero before the hold time
+            before = self.t < self.config.hold_steps
+            pos_err = np.where(before, 0.0, np.linalg.norm(obj - self.hold_pos, axis=1))
         lift = self.sim.state[:, s.offsets["qpos"] + s.object_qadr + 2] - np.asarray(
             s.rest_z)[self.instance]
         if self._place:
@@ -436,8 +521,21 @@ class TaskEnv:
             return place_terms(place.held[self.instance], self.touching,
                                self._sens("task_object_table", 1)[:, 0] > 0,
                                np.linalg.norm(vel, axis=1), self.held_z - z, lift)
+        else:
+            pos_err = np.linalg.norm(obj - self.goal_pos, axis=1)
         rot_err = np.zeros(self.size)
-        if self.config.level == "poses":
+        valid = None
+        if self._hold:
+            quat = self._sens("task_object_quat", 4)
+            for k in np.unique(self.instance).tolist():
+                rows = (self.instance == k) & ~before
+                inst = s.instances[k]
+                if inst.full_symmetry or not rows.any():
+                    continue
+                rot_err[rows] = symmetric_rotation_error(quat[rows], self.hold_quat[rows],
+                                                         inst.symmetries, inst.axis)
+            valid = np.where(before, True, self.held) & (self.left_at < 0)
+        elif self.config.level == "poses":
             quat = self._sens("task_object_quat", 4)
             for k in np.unique(self.instance).tolist():
                 rows = self.instance == k
@@ -454,7 +552,7 @@ class TaskEnv:
                     continue
                 rot_err[rows] = symmetric_rotation_error(quat[rows], self.goal_quat[rows],
                                                          inst.symmetries, inst.axis)
-        return success_terms(self.config, pos_err, rot_err, lift)
+        return success_terms(self.config, pos_err, rot_err, lift, valid)
 
     def close(self) -> None:
         self.sim.close()

@@ -193,8 +193,9 @@ class SceneModels:
     addresses) are those of the first model and are checked to agree in every other.
     """
 
-    def __init__(self, instances: Sequence[InstanceSpec], contacts: bool = False) -> None:
-        """`contacts` adds the object-hand and object-table contact sensors (level place)."""
+    def __init__(self, instances: Sequence[InstanceSpec], contacts: bool = True) -> None:
+        """`contacts` adds the object-hand and object-table contact sensors (level place
+        reads both; level grasp reads the hand's to tell when an object has left it)."""
         if not instances:
             raise SimError("a task needs at least one object instance")
         self.instances = tuple(instances)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import mujoco
@@ -26,16 +26,18 @@ import numpy as np
 import pandas as pd
 
 from studio.errors import SimError
-from studio.progress import Progress, ProgressFn
+from studio.progress import ProgressFn
 from studio.task.auc import CI95_Z, auc, check_force_grid, force_grid, mean_se
-from studio.task.env import Task, TaskEnv
+from studio.task.definition import TaskConfig
+from studio.task.env import Task
 from studio.task.instances import InstanceSpec
-from studio.task.protocol import Policy, can_branch, layout_of
+from studio.task.protocol import Policy, layout_of
 from studio.task.spaces import check_layout
+from studio.task.sweep import ForceSweep, episode_key
 
-__all__ = ["DEFAULT_GOALS", "Evaluation", "cell_goal_scores", "episode_key", "evaluate",
-           "goal_scores",
-           "instance_goal_scores", "paired_difference", "pose_scores", "score"]
+__all__ = ["DEFAULT_GOALS", "Evaluation", "ForceSweep", "cell_goal_scores", "episode_key",
+           "evaluate", "goal_scores", "instance_goal_scores", "paired_difference",
+           "pose_scores", "score"]
 
 DEFAULT_GOALS = 32
 """Episodes per instance and force level by default (the paper: 256): 18 x 11 x 32 = 6,336
@@ -87,6 +89,17 @@ class Evaluation:
     per_instance_goal: dict[str, tuple[float, ...]] = field(default_factory=dict, repr=False)
     """M of each instance at each goal index [%], [goals] per instance (`instance_goal_scores`):
     what a per-instance paired comparison needs; not in `to_json`."""
+    simulated: int = 0
+    """Episodes simulated (the rest of `episodes` were filled in by the force sweep or
+    settled by a rule of the metric, `ForceSweep`)."""
+    steps: int = 0
+    """Control steps simulated, summed over rows (the prefix every level shares counted
+    once per goal)."""
+    non_monotone: int = 0
+    """(instance, goal) cells whose outcome was seen to rise with the force (every level of
+    them ran); in `exact` mode, every such cell."""
+    exact: bool = False
+    """Every force level of every goal was simulated (`evaluate(exact=True)`)."""
 
     @property
     def auc_se(self) -> float:
@@ -132,6 +145,8 @@ class Evaluation:
             "force_onset_s": self.force_onset_s,
             "ablate": list(self.ablate),
             "per_goal": [round(v, 4) for v in self.per_goal],
+            "sweep": {"exact": self.exact, "simulated": self.simulated, "steps": self.steps,
+                      "non_monotone": self.non_monotone},
             **({"mujoco": self.physics} if self.physics else {}),
             **({"per_pose": self.per_pose} if self.per_pose else {}),
         }
@@ -139,29 +154,43 @@ class Evaluation:
 
 def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray | None = None,
              goals: int = DEFAULT_GOALS, instances: Sequence[str] | None = None, seed: int = 0,
-             nthread: int | None = None, max_batch: int = 4096,
+             nthread: int | None = None, max_batch: int = 4096, exact: bool = False,
              progress_fn: ProgressFn | None = None) -> Evaluation:
     """Run `goals` episodes per instance and force level, and score them.
 
     A goal's episodes at the force levels are the same until the force's onset, so a policy
     that can branch (`studio.task.protocol.can_branch`: the shipped ones) runs those first
     steps once per goal and then goes on at each level from the same state; every row ends
-    where it would have run alone (tests/test_metric_branch.py), at 75 + 11 x 50 of 11 x 125
-    steps with the defaults. Other policies run every row from the start.
+    where it would have run alone (tests/test_metric_branch.py). Other policies run every
+    row from the start.
+
+    The force sweep (`sweep`) is fast by default: per (instance, goal) the end levels run
+    first, and the levels between are filled in by bisection where the outcome falls from
+    success to failure (outcomes are monotone in the force magnitude in 99-99.7 % of cells,
+    docs/task-and-metric.md); where the end levels disagree the other way (failure at 0 N,
+    success at Fmax: not monotone) every level runs. `exact` runs every level of every cell.
+    At level grasp a goal whose object is not lifted at the hold time fails at every level
+    without running them, and a row whose object has left the hand stops there (both rules
+    of the metric, so neither changes an outcome).
 
     Args:
       task: the task (hand, instances, config); its layout is checked against the policy's.
       policy: maps observations [N, obs_dim] to actions [N, act_dim].
-      forces: the force grid [N], strictly increasing from 0; default 11 levels to 1 N.
+      forces: the force grid [N], strictly increasing from 0; default the task's
+        `force_levels` even levels to its `force_max` (a grid that differs is named in the
+        evaluation's metric version).
       goals: episodes per instance and force level.
       instances: instance names to evaluate (default: all of the task's).
       seed: episode seed; the same seed gives the same scores.
       nthread: physics threads (default: all cores).
       max_batch: most simulations stepped together (bounds memory).
-      progress_fn: called with a `Progress` in control steps after every step.
+      exact: simulate every force level of every goal (no bisection).
+      progress_fn: called with a `Progress` in episodes whose outcome is known.
     """
     t0 = time.perf_counter()
-    grid = force_grid() if forces is None else check_force_grid(forces)
+    cfg = task.config
+    grid = (force_grid(cfg.force_levels, cfg.force_max) if forces is None
+            else check_force_grid(forces))
     if isinstance(goals, bool) or not isinstance(goals, (int, np.integer)) or goals < 1:
         raise SimError(f"goals = {goals!r} per instance; must be an integer >= 1")
     declared = layout_of(policy)
@@ -171,54 +200,18 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
     if not names:
         raise SimError("no object instance to evaluate")
     inst = np.array([task.scene.index(n) for n in names], dtype=int)
-    # One row per (instance, force, goal); key = (one-hot index, goal) is shared across forces.
-    ii, ff, gg = np.meshgrid(inst, np.arange(grid.size), np.arange(goals), indexing="ij")
-    ii, ff, gg = ii.ravel(), ff.ravel(), gg.ravel()
+    sweep = ForceSweep(task, policy, grid, seed=seed, nthread=nthread, max_batch=max_batch,
+                       exact=exact, progress_fn=progress_fn)
+    # Units are (instance, goal); a unit's episode key is shared by every force level.
+    uk, ug = np.meshgrid(inst, np.arange(goals), indexing="ij")
+    outcome = sweep.run(uk.ravel(), ug.ravel())  # [U, K]
+    # One row per (instance, force, goal), in the order of the exact loop.
+    aa, ff, gg = (a.ravel() for a in np.meshgrid(np.arange(inst.size), np.arange(grid.size),
+                                                 np.arange(goals), indexing="ij"))
+    ii = inst[aa]
+    success = outcome[aa * goals + gg, ff]
     keys = episode_key(task.onehot_index[ii], gg)
-    success = np.zeros(ii.size, dtype=bool)
-    diverged = 0
-    steps = task.config.episode_steps
-    # The force is zero for the first `shared` steps, so a goal's rows at every level are the
-    # same until then: a policy that can branch runs them once per goal, then the levels go
-    # on from that state. Batches hold whole goals (all their levels).
-    shared = task.config.force_free_steps if grid.size > 1 and can_branch(policy) else 0
-    per = max(1, max_batch // grid.size)
-    units = inst.size * goals
-    starts = range(0, units, per)
-    total, done = len(starts) * steps, 0
-
-    def run(env: TaskEnv, obs: np.ndarray, n: int) -> Any:
-        nonlocal done
-        out = None
-        for _ in range(n):
-            out = env.step(policy.act(obs))
-            obs = out.obs
-            done += 1
-            if progress_fn is not None:
-                progress_fn(Progress(done, total, "steps"))
-        return out
-
-    for lo in starts:
-        unit = np.arange(lo, min(lo + per, units))
-        k, g = unit // goals, unit % goals
-        rows = ((k[:, None] * grid.size + np.arange(grid.size)[None, :]) * goals
-                + g[:, None]).ravel()
-        env = TaskEnv(task, ii[rows], grid[ff[rows]], seed=seed, keys=keys[rows],
-                      nthread=nthread, auto_reset=False)
-        with env:
-            if shared:
-                src = np.repeat(np.arange(unit.size), grid.size)
-                first = rows[::grid.size]  # each goal's row at F = 0
-                with TaskEnv(task, ii[first], 0.0, seed=seed, keys=keys[first],
-                             nthread=nthread, auto_reset=False) as pre:
-                    run(pre, pre.observe(), shared)
-                    obs = env.continue_from(pre, src)
-                policy.branch(src)  # type: ignore[attr-defined]
-            else:
-                obs = env.observe()
-            out = run(env, obs, steps - shared)
-            success[rows] = out.success
-            diverged += int(env.diverged.sum())
+    diverged = sweep.diverged
     curves, per_instance, per_object, m = score(task.scene.instances, grid, ii, ff, success)
     table = instance_goal_scores(grid, ii, ff, gg, success)  # [I, G], ascending index
     per_goal = table.mean(axis=0)
@@ -234,17 +227,20 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
     return Evaluation(curves=curves, auc=m, per_instance=per_instance, per_object=per_object,
                       forces=tuple(grid.tolist()), episodes=int(success.size),
                       wall_s=time.perf_counter() - t0, level=task.config.level,
-                      metric_version=task.config.metric_version, goals=int(goals), seed=seed,
+                      metric_version=_version(cfg, grid), goals=int(goals), seed=seed,
                       diverged=diverged, per_goal=tuple(per_goal.tolist()),
                       force_onset_s=float(task.config.force_onset_s),
                       ablate=tuple(task.config.ablate), per_pose=per_pose,
-                      physics=mujoco.__version__, per_instance_goal=per_instance_goal)
+                      physics=mujoco.__version__, per_instance_goal=per_instance_goal,
+                      simulated=sweep.simulated, steps=sweep.steps,
+                      non_monotone=sweep.non_monotone, exact=exact)
 
 
-def episode_key(onehot: Any, goal: Any) -> Any:
-    """The episode key of an evaluation's row: one-hot instance index and goal index (shared
-    by every force level, so the forces of a goal play the same start, goal and pose)."""
-    return onehot * 1_000_003 + goal
+def _version(config: TaskConfig, grid: np.ndarray) -> str:
+    """The metric version of an evaluation: the config's, naming the force grid measured."""
+    if float(grid[-1]) == float(config.force_max) and grid.size == config.force_levels:
+        return config.metric_version
+    return replace(config, force_max=float(grid[-1]), force_levels=int(grid.size)).metric_version
 
 
 def cell_goal_scores(task: Task, per_instance_goal: Mapping[str, Sequence[float]]

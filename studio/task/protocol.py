@@ -8,7 +8,7 @@ import numpy as np
 
 from studio.task.spaces import TaskLayout
 
-__all__ = ["Policy", "can_branch", "layout_of"]
+__all__ = ["Policy", "can_branch", "layout_of", "recall", "snapshot"]
 
 
 @runtime_checkable
@@ -23,7 +23,10 @@ class Policy(Protocol):
     rows become rows `index` of the current batch (an integer array; a row may be repeated),
     each keeping that row's memory mid-episode. `evaluate` uses it to run the part of an
     episode that every force level shares once per goal (`can_branch`); a policy without it
-    runs every row from the start.
+    runs every row from the start. A branchable policy with memory also has `memory()`,
+    returning a snapshot of its memory, and `recall(snapshot)`, restoring it: the force sweep
+    (`studio.task.sweep`) branches each round from the memory it had after the shared
+    prefix (`snapshot`, `recall`).
     """
 
     def act(self, obs: np.ndarray) -> np.ndarray:
@@ -42,3 +45,16 @@ def can_branch(policy: object) -> bool:
     `branchable` true and has a `branch(index)` method (the Policy docstring)."""
     return (getattr(policy, "branchable", False) is True
             and callable(getattr(policy, "branch", None)))
+
+
+def snapshot(policy: object) -> object:
+    """A snapshot of a branchable policy's memory (its `memory()`; None without memory)."""
+    memory = getattr(policy, "memory", None)
+    return memory() if callable(memory) else None
+
+
+def recall(policy: object, memory: object) -> None:
+    """Restore a `snapshot` of `policy`'s memory (nothing to do for one without memory)."""
+    restore = getattr(policy, "recall", None)
+    if callable(restore):
+        restore(memory)
