@@ -35,24 +35,42 @@ def cli():
     return run_cli
 
 
-@pytest.fixture
-def stale_v3(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
-    """The shipped experts with v3's made stale: a folder holding the other experts as they
-    ship and a copy of v3's without the metric version of its training (a policy trained
-    before versions were recorded reads as grasp-v1), in place of `POLICY_DIR`. Returns the
-    stale file."""
+def _expert_copies(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                   stale: tuple[str, ...]) -> Path:
+    """A folder in place of `POLICY_DIR` holding the shipped experts' weights re-labelled as
+    trained under the current metric of their level (as a retraining would leave them), but
+    those named in `stale`, whose copy carries no metric version (read as grasp-v1)."""
     import torch
 
     from studio.policies import experts
+    from studio.task.definition import TaskConfig
 
     folder = tmp_path / "experts"
-    folder.mkdir()
-    for entry in experts.POLICY_DIR.iterdir():
-        if not entry.name.startswith("v3."):
-            (folder / entry.name).symlink_to(entry)
-    doc = torch.load(experts.POLICY_DIR / "v3.pt", map_location="cpu", weights_only=True)
-    doc["training"] = {k: v for k, v in doc["training"].items() if k != "metric_version"}
-    stale = folder / "v3.pt"
-    torch.save(doc, stale)
+    for level, sub in (("grasp", ""), ("poses", "poses"), ("reorient", "reorient")):
+        src, dst = experts.POLICY_DIR / sub, folder / sub
+        dst.mkdir(parents=True, exist_ok=True)
+        for entry in src.glob("*.pt"):
+            doc = torch.load(entry, map_location="cpu", weights_only=True)
+            training = dict(doc.get("training") or {})
+            training.pop("metric_version", None)
+            if not (level == "grasp" and entry.stem in stale):
+                training["metric_version"] = TaskConfig(level=level).metric_version
+            doc["training"] = training
+            torch.save(doc, dst / entry.name)
     monkeypatch.setattr(experts, "POLICY_DIR", folder)
-    return stale
+    return folder
+
+
+@pytest.fixture
+def current_experts(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """The shipped experts as if trained under the current metric (`_expert_copies`), in
+    place of `POLICY_DIR`; returns the folder. The shipped ones are older (benchmark v2)."""
+    return _expert_copies(tmp_path, monkeypatch, ())
+
+
+@pytest.fixture
+def stale_v3(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """The experts of `current_experts` with v3's made stale: its copy has no metric version
+    of its training (a policy trained before versions were recorded reads as grasp-v1).
+    Returns the stale file."""
+    return _expert_copies(tmp_path, monkeypatch, ("v3",)) / "v3.pt"

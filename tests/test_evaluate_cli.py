@@ -33,11 +33,14 @@ def test_json_output(capsys: pytest.CaptureFixture[str]) -> None:
     doc = json.loads(out)
     assert doc["auc"] == 0.0 and doc["success_at_zero"] == 0.0
     assert doc["per_object"] == {"sphere": 0.0}
-    assert doc["curve"] == [{"force": 0.0, "success": 0.0}, {"force": 0.5, "success": 0.0},
-                            {"force": 1.0, "success": 0.0}]
+    assert doc["curve"] == [{"force": 0.0, "success": 0.0}, {"force": 15.0, "success": 0.0},
+                            {"force": 30.0, "success": 0.0}]
     assert doc["episodes"] == 6 and doc["wall_s"] > 0
     assert doc["level"] == "grasp"
-    assert doc["metric_version"] == "grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s"
+    assert doc["metric_version"] == \
+        "grasp-v3:hold,pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s,F30N/3"
+    # Not lifted at the hold time: every level fails without being simulated.
+    assert doc["sweep"] == {"exact": False, "simulated": 0, "steps": 150, "non_monotone": 0}
     assert doc["design"] == "v5" and doc["policy"] == "none"
     assert doc["auc_se"] == 0.0 and doc["auc_ci95"] == [0.0, 0.0]
     assert doc["force_onset_s"] == 3.0 and doc["ablate"] == []
@@ -49,7 +52,8 @@ def test_force_onset_and_ablation_are_recorded(capsys: pytest.CaptureFixture[str
     assert rc == 0
     doc = json.loads(out)
     assert doc["force_onset_s"] == 0.0 and doc["ablate"] == ["thumb"]
-    assert doc["metric_version"] == "grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset0s,ablate-thumb"
+    assert doc["metric_version"] == \
+        "grasp-v3:hold,pos0.02,rot0.4,lift0.03,ep5s,onset0s,F30N/3,ablate-thumb"
     rc, _, err = _run(capsys, *SMALL, "--policy", "none", "--force-onset", "9")
     assert rc == 2 and "force_onset_s = 9.0; must lie in [0, episode_s = 5) s" in err
 
@@ -64,7 +68,7 @@ def test_compare_prints_the_paired_difference(capsys: pytest.CaptureFixture[str]
     assert doc["a"] == doc["b"] == "v5"
     assert doc["auc_a"] == doc["auc_b"] and doc["diff"] == 0.0 and doc["diff_se"] == 0.0
     assert doc["episodes"] == 1 * 2 * 3
-    assert doc["metric_version"].startswith("grasp-v2:")
+    assert doc["metric_version"].startswith("grasp-v3:")
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "M(B) - M(A) = +0.00 +- 0.00 points (paired SE over 3 goals" in out
@@ -75,11 +79,24 @@ def test_compare_prints_the_paired_difference(capsys: pytest.CaptureFixture[str]
 def test_text_output(capsys: pytest.CaptureFixture[str]) -> None:
     rc, out, _ = _run(capsys, *SMALL, "--policy", "none", "--level", "reorient")
     assert rc == 0
-    assert "level reorient (reorient-v2:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s)" in out
+    assert ("level reorient (reorient-v3:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s,"
+            "F30N/3)") in out
     assert "1 instances x 3 forces x 2 goals = 6 episodes" in out
     assert "M = 0.00 +- 0.00 % (SE over goals)" in out and "S(0) = 0.000" in out
+    assert "force sweep: end levels, then bisection; 4 of 6 episodes simulated" in out
     assert "per object [%]: sphere 0.0" in out
-    assert "S(F): 0 N 0.000  0.5 N 0.000  1 N 0.000" in out
+    assert "S(F): 0 N 0.000  15 N 0.000  30 N 0.000" in out
+
+
+def test_the_paper_force_range_is_a_variant(capsys: pytest.CaptureFixture[str]) -> None:
+    rc, out, _ = _run(capsys, *SMALL[:-3], "--force-max", "1", "--forces", "11",
+                      "--policy", "none", "--json", "--exact", "--no-progress")
+    doc = json.loads(out)
+    assert rc == 0 and doc["metric_version"].endswith(",F1N/11")
+    assert [c["force"] for c in doc["curve"]] == pytest.approx([0.1 * k for k in range(11)])
+    assert doc["sweep"]["exact"] is True
+    rc, _, err = _run(capsys, *SMALL[:-3], "--forces", "0,1", "--policy", "none")
+    assert rc == 2 and "ends at 1 N; the force range is 0 to --force-max 30 N" in err
 
 
 def test_checkpoint_policy_runs_and_a_mismatch_is_refused(
@@ -135,19 +152,38 @@ def test_bad_input_is_one_clear_error(capsys: pytest.CaptureFixture[str], args: 
 
 
 def test_parse_forces() -> None:
-    assert parse_forces("3") == [0.0, 0.5, 1.0]
+    assert parse_forces("3") == [0.0, 15.0, 30.0]  # to the metric's 30 N
+    assert parse_forces("3", 1.0) == [0.0, 0.5, 1.0]
     assert parse_forces("0, 0.25,1") == [0.0, 0.25, 1.0]
     with pytest.raises(SimError):
         parse_forces("0,x")
 
 
+def test_a_stale_shipped_expert_is_not_scored_by_auto(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """The experts that ship were trained under benchmark v2: `--policy auto` says so and
+    scores the script; the expert still runs when named."""
+    from studio.policies.experts import POLICY_DIR
+
+    common = ["--object", "board", "--scale", "1", "--goals", "1", "--forces", "2", "--json",
+              "--no-progress"]
+    assert main(["evaluate", "--design", "v5", *common]) == 0
+    out = capsys.readouterr()
+    assert json.loads(out.out)["policy"] == "scripted"
+    assert "note: the shipped v5 expert was trained under grasp-v2:" in out.err
+    assert main(["evaluate", "--design", "v5", "--policy", str(POLICY_DIR / "v5.pt"),
+                 *common]) == 0
+    assert json.loads(capsys.readouterr().out)["policy"] == str(POLICY_DIR / "v5.pt")
+
+
 def test_a_preset_is_scored_with_its_shipped_expert(capsys: pytest.CaptureFixture[str],
-                                                    tmp_path: Path, monkeypatch) -> None:
+                                                    current_experts: Path, tmp_path: Path,
+                                                    monkeypatch) -> None:
     """`studio evaluate --design v5` picks the shipped expert of the preset and level when it
     was trained under the current metric; a design file gets the script."""
     from studio.policies import experts
-    from studio.policies.experts import POLICY_DIR
 
+    POLICY_DIR = current_experts
     common = ["--object", "board", "--scale", "1", "--goals", "1", "--forces", "2", "--json",
               "--no-progress"]
     assert experts.is_current(POLICY_DIR / "v5.pt") and experts.is_current(POLICY_DIR / "v3.pt")
@@ -237,7 +273,7 @@ def test_level_place_scores_the_set_down(capsys: pytest.CaptureFixture[str]) -> 
                       "--goals", "1", "--forces", "2", "--no-progress", "--policy",
                       "scripted", "--level", "place", "--json")
     doc = json.loads(out)
-    assert rc == 0 and doc["metric_version"].startswith("place-v2:drop0.03")
+    assert rc == 0 and doc["metric_version"].startswith("place-v3:drop0.03")
     assert doc["success_at_zero"] == 1.0
 
 

@@ -126,5 +126,8 @@ def test_params_json(cli):
     doc = json.loads(r.stdout)
     assert {p["name"] for p in doc["parameters"]} >= {"palm_width", "thumb_yaw", "fingertip"}
     tip = next(p for p in doc["parameters"] if p["name"] == "fingertip")
-    assert tip["choices"] == ["rounded", "wedge", "flat"] and tip["searchable"] is False
+    # The fingertip is a categorical gene of the search (benchmark v3).
+    assert tip["choices"] == ["rounded", "wedge", "flat"] and tip["searchable"] is True
+    assert tip["kind"] == "categorical"
+    assert {p["kind"] for p in doc["parameters"] if p["name"] != "fingertip"} == {"continuous"}
     assert doc["presets"]["v6"]["palm_height"] == 74

@@ -175,7 +175,9 @@ def test_held_still_hand_scores_zero(small_task: Task) -> None:
     assert doc["curve"] == [{"force": 0.0, "success": 0.0}, {"force": 0.5, "success": 0.0},
                             {"force": 1.0, "success": 0.0}]
     assert doc["level"] == "grasp"
-    assert doc["metric_version"] == "grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s"
+    # The grid measured (to 1 N, 3 levels) is named, not the config's default range.
+    assert doc["metric_version"] == \
+        "grasp-v3:hold,pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s,F1N/3"
     assert doc["per_goal"] == [0.0, 0.0, 0.0]
     assert doc["auc_se"] == 0.0 and doc["auc_ci95"] == [0.0, 0.0]
     assert doc["force_onset_s"] == 3.0 and doc["ablate"] == []
@@ -191,8 +193,9 @@ def test_evaluate_is_deterministic_and_reports_progress(small_task: Task) -> Non
                  progress_fn=lambda p: calls.append((p.done, p.total)))
     b = evaluate(small_task, policy, forces=[0.0, 1.0], goals=2, seed=5, nthread=1)
     assert a.curves.equals(b.curves)
-    steps = small_task.config.episode_steps
-    assert calls[-1] == (steps, steps) and len(calls) == steps
+    cells = 2 * 2 * 2  # instances x forces x goals
+    assert calls[-1] == (cells, cells)
+    assert [d for d, _ in calls] == sorted(d for d, _ in calls)  # never backwards
 
 
 def test_bad_evaluation_input(small_task: Task) -> None:

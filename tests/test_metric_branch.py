@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from studio.bench.evaluate import Unbranched  # the same policy without `branch`
 from studio.design import PRESETS
 from studio.errors import SimError
 from studio.policies.builtin import HoldStill, ScriptedPolicy
@@ -16,6 +15,17 @@ from studio.task.metric import evaluate
 from studio.task.protocol import can_branch
 
 INSTANCES = ["board_1", "pen_1", "sphere_0.75"]
+
+
+class Unbranched:
+    """The same policy without `branch`: every row runs from t = 0, none is dropped early."""
+
+    def __init__(self, policy) -> None:
+        self.policy = policy
+        self.layout = getattr(policy, "layout", None)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return np.asarray(self.policy.act(obs))
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +70,7 @@ def test_branched_expert_scores_equal_the_unbranched_in_small_batches(task: Task
     from studio.policies.factory import make_policy
 
     ref = str(shipped()["v5"])
-    # max_batch 22: two goals per batch at 11 levels, so a goal never splits over batches.
+    # max_batch 22: a few goals per batch, so a sweep spans several batches.
     a = evaluate(task, make_policy(ref, task), goals=3, instances=INSTANCES, max_batch=22)
     b = evaluate(task, Unbranched(make_policy(ref, task)), goals=3, instances=INSTANCES)
     _same(a, b)

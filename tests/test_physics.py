@@ -27,14 +27,16 @@ def test_the_installed_mujoco_is_in_the_measured_range():
 
 
 def test_a_sensitive_episode_set_plays_as_it_did_when_measured():
-    """Scripted v3 on cross3d_1.25, 2 goals at 0, 0.5 and 1 N, seed 0: MuJoCo 4.1.0 holds
-    it in 4 of 6 episodes (the first goal only at 0 N); 4.2.0 drops it in all 6."""
+    """Scripted v3 on cross3d_1.25, 2 goals at 0, 15 and 30 N, seed 0: MuJoCo 4.1.0 holds it
+    in 3 of 6 episodes under benchmark v3 (at 0 N both goals, at 15 N the first). Under
+    benchmark v2 (0, 0.5, 1 N, goal region) the same set separated 4.1.0 (4 of 6 held) from
+    4.2.0 (none): a release that moves these pins moves scores."""
     from studio.design import PRESETS
     from studio.policies.builtin import ScriptedPolicy
     from studio.task.env import Task
     from studio.task.metric import evaluate
 
     task = Task.for_design(PRESETS["v3"], objects=["cross3d"], scales=[1.25])
-    ev = evaluate(task, ScriptedPolicy(task), goals=2, forces=[0.0, 0.5, 1.0], seed=0)
-    assert ev.curve.success.tolist() == [1.0, 0.5, 0.5]
-    assert ev.per_goal == (25.0, 100.0) and ev.auc == 62.5
+    ev = evaluate(task, ScriptedPolicy(task), goals=2, forces=[0.0, 15.0, 30.0], seed=0)
+    assert ev.curve.success.tolist() == [1.0, 0.5, 0.0]
+    assert ev.per_goal == (75.0, 25.0) and ev.auc == 50.0

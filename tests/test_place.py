@@ -33,7 +33,7 @@ def _run(task, policy, force: float, n: int):
 def test_the_place_level_has_its_own_rules_and_force_onset():
     config = TaskConfig(level="place")
     assert config.force_onset_s == PLACE_FORCE_ONSET_S
-    assert config.metric_version.startswith("place-v2:drop0.03,rest0.05,ep5s,onset0.2s")
+    assert config.metric_version.startswith("place-v3:drop0.03,rest0.05,ep5s,onset0.2s")
     assert TaskConfig(level="place", force_onset_s=1.0).force_onset_s == 1.0
     plain = Task.for_design(PRESETS["v5"], config, objects=["pen"], scales=[1.0])
     with pytest.raises(SimError, match="level place needs the held starts"):

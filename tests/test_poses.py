@@ -83,7 +83,7 @@ def test_episodes_cycle_through_the_poses_unless_one_is_chosen():
 
 
 def test_the_config_checks_the_pose_and_names_it_in_the_metric_version():
-    assert TaskConfig(level="poses").metric_version.startswith("poses-v2:")
+    assert TaskConfig(level="poses").metric_version.startswith("poses-v3:")
     assert TaskConfig(level="poses", pose="cigarette").metric_version.endswith(
         ",pose-cigarette")
     with pytest.raises(SimError, match="needs level 'poses'"):

@@ -117,17 +117,20 @@ def test_tendon_layout() -> None:
 def test_config_and_metric_version() -> None:
     c = TaskConfig()
     assert c.episode_steps == 125
-    assert c.metric_version == "grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s"
+    assert c.metric_version == \
+        "grasp-v3:hold,pos0.02,rot0.4,lift0.03,ep5s,onset3s,ramp0.1s,F30N/31"
     assert TaskConfig(level="reorient", pos_tol=0.01).metric_version.startswith(
-        "reorient-v2:pos0.01,rot0.4")
+        "reorient-v3:pos0.01,rot0.4")
     # The paper-literal force (on from the first step, no ramp) is a variant of its own.
     assert TaskConfig(force_onset_s=0).metric_version == (
-        "grasp-v2:pos0.02,rot0.4,lift0.03,ep5s,onset0s")
-    assert TaskConfig(force_ramp_s=0.2).metric_version.endswith(",onset3s,ramp0.2s")
-    # A moved goal region and an ablation are named in the version.
-    assert TaskConfig(goal_center=(0.0, 0.03, 0.0)).metric_version.endswith(
+        "grasp-v3:hold,pos0.02,rot0.4,lift0.03,ep5s,onset0s,F30N/31")
+    assert TaskConfig(force_ramp_s=0.2).metric_version.endswith(",onset3s,ramp0.2s,F30N/31")
+    # A moved goal region (level reorient: grasp has no goal region) and an ablation are
+    # named in the version.
+    assert TaskConfig(level="reorient", goal_center=(0.0, 0.03, 0.0)).metric_version.endswith(
         ",goal0/30/0+-10/10/10mm")
-    assert TaskConfig(ablate=("thumb",)).metric_version.endswith(",ramp0.1s,ablate-thumb")
+    assert TaskConfig(goal_center=(0.0, 0.03, 0.0)).metric_version == c.metric_version
+    assert TaskConfig(ablate=("thumb",)).metric_version.endswith(",F30N/31,ablate-thumb")
     with pytest.raises(SimError, match=r"force_onset_s = 5.0; must lie in \[0, episode_s = 5\)"):
         TaskConfig(force_onset_s=5.0)
     with pytest.raises(SimError, match="force_ramp_s = -0.1; must be >= 0 s"):
@@ -164,18 +167,22 @@ def test_success_terms_and_reward() -> None:
     rot = np.array([0.1, 0.1, 0.1, 1.0])
     lift = np.array([0.05, 0.05, 0.02, 0.05])
     t = success_terms(c, pos, rot, lift)
-    # Grasp level: rotation is free, so row 3 succeeds; row 1 is too far, row 2 too low.
-    assert t.success.tolist() == [True, False, False, True]
-    assert t.rot_err.tolist() == [0.0] * 4
+    # Grasp level (to the hold): row 1 is too far, row 2 too low, row 3 turned too far.
+    assert t.success.tolist() == [True, False, False, False]
     t6 = success_terms(TaskConfig(level="reorient"), pos, rot, lift)
     assert t6.success.tolist() == [True, False, False, False]
+    # Rows that were not lifted at the hold time, or left the hand, fail whatever the errors.
+    valid = np.array([False, True, True, True])
+    assert success_terms(c, pos, rot, lift, valid).success.tolist() == [False] * 4
     a = np.zeros((4, 22))
     r = reward(c, t, np.full(4, 0.02), a)
-    # Row 0: 0.5 (1 - tanh .2) + 1 + 2 (1 - tanh .1) + 5
-    expect0 = 0.5 * (1 - math.tanh(0.2)) + 1.0 + 2.0 * (1 - math.tanh(0.1)) + 5.0
+    # Row 0: 0.5 (1 - tanh .2) + 1 + 2 (1 - tanh .1) + (1 - tanh .2) + 5
+    expect0 = (0.5 * (1 - math.tanh(0.2)) + 1.0 + 2.0 * (1 - math.tanh(0.1))
+               + (1 - math.tanh(0.2)) + 5.0)
     assert r[0] == pytest.approx(expect0)
-    # Row 2 lifted 2 of 3 cm: lift term 2/3, goal term scaled by 2/3, no bonus.
-    expect2 = 0.5 * (1 - math.tanh(0.2)) + 2 / 3 + 2.0 * 2 / 3 * (1 - math.tanh(0.1))
+    # Row 2 lifted 2 of 3 cm: lift term 2/3, goal terms scaled by 2/3, no bonus.
+    expect2 = (0.5 * (1 - math.tanh(0.2)) + 2 / 3 + 2.0 * 2 / 3 * (1 - math.tanh(0.1))
+               + 2 / 3 * (1 - math.tanh(0.2)))
     assert r[2] == pytest.approx(expect2)
     assert reward(c, t, np.full(4, 0.1), a)[0] < r[0]
     assert reward(c, t, np.full(4, 0.02), np.ones((4, 22)))[0] == pytest.approx(r[0] - 0.22)
@@ -252,6 +259,7 @@ def test_batched_sim_rejects_bad_input(task: Task) -> None:
 
 
 def test_episodes_are_deterministic_and_keyed(task: Task) -> None:
+    task = Task(task.scene, TaskConfig(level="reorient"), task.objects)  # goals from the draw
     a = TaskEnv(task, np.array([0, 0, 1]), force=[0.0, 1.0, 0.5], seed=7, keys=[5, 5, 6])
     b = TaskEnv(task, np.array([0, 0, 1]), force=[0.0, 1.0, 0.5], seed=7, keys=[5, 5, 6])
     c = TaskEnv(task, np.array([0, 0, 1]), force=[0.0, 1.0, 0.5], seed=8, keys=[5, 5, 6])
@@ -288,14 +296,18 @@ def test_start_pose_and_goal_ranges(task: Task) -> None:
     # The goal region is fixed in the palm frame, whatever the design grasps: the instance's
     # entry of the goal-region table (a point variant: moved out of the palm face by the
     # sphere's rest half-height, its radius).
-    np.testing.assert_allclose(task.goal_center[k], GOAL_CENTERS["sphere_1"])
+    # Level reorient keeps it (level grasp has no goal until the hold time: zero).
+    np.testing.assert_array_equal(env.goal_pos, np.zeros((64, 3)))
+    np.testing.assert_array_equal(env.goal_quat, np.tile([1.0, 0, 0, 0], (64, 1)))
+    reo = Task(task.scene, TaskConfig(level="reorient"), task.objects)
+    np.testing.assert_allclose(reo.goal_center[k], GOAL_CENTERS["sphere_1"])
     point = TaskConfig(goal_center=(0.0, 0.02, 0.005))
     np.testing.assert_allclose(point.instance_goal_center("sphere_1", rest_h),
                                [0.0, 0.02, 0.005 + rest_h])
-    off = env.goal_pos - task.goal_center[k]
+    with TaskEnv(reo, np.full(64, k), seed=1) as renv:
+        off = renv.goal_pos - reo.goal_center[k]
     assert np.all(np.abs(off) <= np.asarray(cfg.goal_range))
     assert np.all(np.abs(off).max(axis=0) > 0.5 * np.asarray(cfg.goal_range))
-    np.testing.assert_array_equal(env.goal_quat, np.tile([1.0, 0, 0, 0], (64, 1)))
     obs = env.observe()
     lay = task.layout
     np.testing.assert_array_equal(obs[:, lay.obs_slice("goal_pos")], env.goal_pos)
@@ -447,7 +459,7 @@ def test_hold_still_and_mount_deltas(task: Task) -> None:
 
 
 def test_auto_reset_starts_the_next_episode(task: Task) -> None:
-    cfg = TaskConfig(episode_s=0.12, force_onset_s=0.0)
+    cfg = TaskConfig(level="reorient", episode_s=0.12, force_onset_s=0.0)
     short = Task(task.scene, cfg, task.objects)
     env = TaskEnv(short, np.array([0, 1]), seed=0)
     goal0 = env.goal_pos.copy()
