@@ -1,16 +1,18 @@
 """Score the presets' scripted grasps under benchmark v3 and write
 `benchmarks/results/metric_v3.json`.
 
-    .venv/bin/python scripts/score_v3.py [--goals 32] [--seeds 0,1,2,3,4] [--out FILE]
+    .venv/bin/python scripts/score_v3.py [--goals 32] [--seeds 0,1,2,3,4] [--flat-seeds 0,1]
+                                         [--out FILE]
 
-For each of v3, v5, v6, v7, as fabricated (their own fingertips) and with flat tips, at every
-seed: M +- SE, S(0), M - 100 S(0), M per instance and per object, the instances at AUC >= 95 %
-and the wall time (with the machine's load average beside it: the scores do not depend on
-the load, the wall time does). Then: every paired difference between presets with its SE,
-per seed and pooled over the seeds (the per-goal differences of all seeds together: each
-seed's goals are new episodes), each preset as fabricated against flat tips, paired; the
-thumb ablation of each preset (seed 0); and the paper-literal range, 0-1 N over 11 levels
-(seed 0). About 35 minutes on 2 cores with the defaults.
+For each of v3, v5, v6, v7, as fabricated (their own fingertips) at every seed of
+`--seeds` and with flat tips at every seed of `--flat-seeds`: M +- SE, S(0), M - 100 S(0),
+M per instance and per object, the instances at AUC >= 95 % and the wall time (with the
+machine's load average beside it: the scores do not depend on the load, the wall time
+does). Then: every paired difference between presets with its SE, per seed and pooled over
+the seeds (the per-goal differences of all seeds together: each seed's goals are new
+episodes); each preset as fabricated against flat tips, paired (on the flat seeds); the
+thumb ablation of each preset (first seed); and the paper-literal range, 0-1 N over 11
+levels (first seed). About 30 minutes on 2 idle cores with the defaults.
 """
 
 from __future__ import annotations
@@ -76,9 +78,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--goals", type=int, default=DEFAULT_GOALS)
     parser.add_argument("--seeds", default="0,1,2,3,4")
+    parser.add_argument("--flat-seeds", default="0,1")
     parser.add_argument("--out", type=Path, default=OUT)
     args = parser.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
+    flat_seeds = [int(s) for s in args.flat_seeds.split(",")]
     t0 = time.perf_counter()
     config = TaskConfig()
     commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
@@ -87,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
         "command": "python scripts/score_v3.py " + " ".join(argv or sys.argv[1:]),
         "commit": commit, "mujoco": mujoco.__version__, "cores": os.cpu_count(),
         "metric_version": config.metric_version, "policy": "scripted", "goals": args.goals,
-        "seeds": seeds, "forces": [round(f, 4) for f in
+        "seeds": seeds, "flat_seeds": flat_seeds, "forces": [round(f, 4) for f in
                                    np.linspace(0.0, config.force_max, config.force_levels)],
         "presets": {}, "flat_tips": {}, "paired": {}, "tips_paired": {}, "ablate_thumb": {},
         "paper_range": {}}
@@ -97,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
             design = PRESETS[name] if variant == "fabricated" else replace(
                 PRESETS[name], fingertip="flat")
             rows = {}
-            for seed in seeds:
+            for seed in (seeds if variant == "fabricated" else flat_seeds):
                 evs[(name, variant, seed)] = ev = _score(design, config, args.goals, seed)
                 rows[str(seed)] = _row(ev)
                 print(f"{name} {variant} seed {seed}: M = {ev.auc:.2f} +- {ev.auc_se:.2f}, "
@@ -106,16 +110,16 @@ def main(argv: list[str] | None = None) -> int:
     for name in NAMES:
         doc["tips_paired"][name] = {
             "flat_minus_fabricated": _pooled([(evs[(name, "fabricated", s)],
-                                               evs[(name, "flat", s)]) for s in seeds]),
+                                               evs[(name, "flat", s)]) for s in flat_seeds]),
             "fingertip": PRESETS[name].fingertip}
-    for variant in ("fabricated", "flat"):
+    for variant, vseeds in (("fabricated", seeds), ("flat", flat_seeds)):
         table = {}
         for i, a in enumerate(NAMES):
             for b in NAMES[i + 1:]:
                 per_seed = {str(s): paired_difference(evs[(a, variant, s)], evs[(b, variant, s)])
-                            for s in seeds}
+                            for s in vseeds}
                 table[f"{b}-{a}"] = {"pooled": _pooled([(evs[(a, variant, s)],
-                                                         evs[(b, variant, s)]) for s in seeds]),
+                                                         evs[(b, variant, s)]) for s in vseeds]),
                                      "per_seed": {k: {"diff": v["diff"], "diff_se": v["diff_se"]}
                                                   for k, v in per_seed.items()}}
         doc["paired"][variant] = table

@@ -698,7 +698,7 @@ def test_tiny_search_end_to_end_in_process(tmp_path, seed_policies):
         stone = d[d.kind == "stone"].iloc[0]
         assert stone.auc == 0.0 and stone.in_pool and not stone.fine_tuned
         assert set(stone.per_object) == {"barbell", "board", "cross3d", "pen", "ring", "sphere"}
-        assert [p["force"] for p in stone.curve] == pytest.approx(np.linspace(0, 1, 11).tolist())
+        assert [p["force"] for p in stone.curve] == pytest.approx(np.linspace(0, 30, 31).tolist())
         assert d.loc[d.kind == "seed", "auc"].tolist() == [0.0, 0.0]
         assert np.allclose(stone.vector, store.candidates().vector.iloc[0])
         # the tiny budget confirms the best at 2 goals, by a real evaluation
@@ -706,7 +706,7 @@ def test_tiny_search_end_to_end_in_process(tmp_path, seed_policies):
         confirmed = d[d.confirmed].iloc[0]
         assert confirmed.confirmed_auc == 0.0 and confirmed.confirmed_per_goal == [0.0, 0.0]
         assert set(confirmed.confirmed_per_object) == set(stone.per_object)
-        assert len(confirmed.confirmed_curve) == 11
+        assert len(confirmed.confirmed_curve) == 31
 
 
 def test_a_real_confirmation_cut_by_a_stop_reports_nothing(seed_policies):

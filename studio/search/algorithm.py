@@ -65,6 +65,9 @@ from studio.task.auc import passes_q
 
 __all__ = ["run_search"]
 
+_TIP_STREAM = 0x71B
+"""Third word of the seed of a candidate's fingertip draws (`SearchRun._fingertip`)."""
+
 
 def run_search(run_dir: str | Path, config: SearchConfig | None = None, *, resume: bool = False,
                progress_fn: ProgressFn | None = None,
@@ -241,7 +244,7 @@ class _Search:
         vectors = np.vstack(pool.vector.to_list())  # (P, D)
         prop = propose(vectors, self.theta, self.rng)
         source = pool.iloc[prop.source]
-        tip = self._fingertip(pool, prop.parents)
+        tip = self._fingertip(pool, prop.parents, i)
         target = HandDesign.from_normalized(prop.vector, fingertip=tip, name=f"c{i}")
         x, s = target.normalized(), np.asarray(source.vector)
         t = self.config.transfer
@@ -257,17 +260,19 @@ class _Search:
         self.next_i = i + 1
         return self._continue(i, queue=False)
 
-    def _fingertip(self, pool: pd.DataFrame, parents: tuple[int, int]) -> Fingertip:
-        """The child's fingertip: the config's, or the categorical gene (one parent's tip at
-        random, then changed to another shape with probability `tip_mutation`); drawn after
-        the vector's draws, so a run with a fixed fingertip draws as before."""
+    def _fingertip(self, pool: pd.DataFrame, parents: tuple[int, int], i: int) -> Fingertip:
+        """Candidate `i`'s fingertip: the config's, or the categorical gene (one parent's tip
+        at random, then changed to another shape with probability `tip_mutation`), drawn
+        from a generator of its own seeded by (seed, i): the vector's draws stay as they
+        were, and a resumed run draws the same tip."""
         if self.config.fingertip is not None:
             return self.config.fingertip  # type: ignore[return-value]
+        rng = np.random.default_rng([self.config.seed, i, _TIP_STREAM])
         tips = [str(pool.iloc[p].parameters["fingertip"]) for p in parents]
-        tip = tips[int(self.rng.integers(2))]
-        if self.rng.random() < self.config.tip_mutation:
+        tip = tips[int(rng.integers(2))]
+        if rng.random() < self.config.tip_mutation:
             others = [t for t in FINGERTIPS if t != tip]
-            tip = others[int(self.rng.integers(len(others)))]
+            tip = others[int(rng.integers(len(others)))]
         return tip  # type: ignore[return-value]
 
     def _continue(self, cid: int, queue: bool = True) -> ChainTask | None:

@@ -185,7 +185,8 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
       nthread: physics threads (default: all cores).
       max_batch: most simulations stepped together (bounds memory).
       exact: simulate every force level of every goal (no bisection).
-      progress_fn: called with a `Progress` in episodes whose outcome is known.
+      progress_fn: called after every control step with a `Progress` in episodes whose
+        outcome is known (a caller may raise from it to stop the evaluation).
     """
     t0 = time.perf_counter()
     cfg = task.config

@@ -98,6 +98,8 @@ class ForceSweep:
                 obs = pre.observe()
                 for _ in range(self.shared):
                     obs = pre.step(self.policy.act(obs)).obs
+                    if self.progress_fn is not None:  # a heartbeat: nothing is known yet
+                        self.progress_fn(Progress(self._known, self._total, "episodes"))
                 self.steps += n * self.shared
                 memory = snapshot(self.policy)  # one row per unit
                 gone = pre.settled  # level grasp: not lifted at the force's onset
