@@ -108,3 +108,17 @@ def test_the_player_says_which_planner_grasp_the_episode_runs(server):
     finally:
         player.stop()
     assert grasp_line(None) == ""
+
+
+def test_an_episode_outcome_says_what_happened_in_sensible_units() -> None:
+    from studio.ui.playback import episode_outcome
+
+    flung = EpisodeResult(success=False, lift=27.7, goal_error=60.77, left_at_s=3.36)
+    assert episode_outcome(flung, "grasp") == "pushed out of the hand at 3.36 s"
+    late = EpisodeResult(success=False, lift=0.0, goal_error=0.0, held_at_onset=False)
+    assert episode_outcome(late, "grasp") == "not lifted when the force came on at 3 s"
+    held = EpisodeResult(success=True, lift=0.05, goal_error=0.012, rot_error=0.1)
+    assert episode_outcome(held, "grasp") == (
+        "1.2 cm from its hold at the force's onset, turned 6 deg, lift 5.0 cm")
+    assert episode_outcome(held, "poses", ", orientation error 6 deg") == (
+        "goal error 1.2 cm, orientation error 6 deg, lift 5.0 cm")

@@ -35,7 +35,13 @@ class EpisodeResult:
     goal_error: float
     """Object centre to goal in the palm frame [m]."""
     rot_error: float = 0.0
-    """Orientation error modulo the symmetry the level uses [rad] (0 at level grasp)."""
+    """Orientation error modulo the symmetry the level uses [rad] (level grasp: from the
+    hold at the force's onset)."""
+    left_at_s: float | None = None
+    """Level grasp: when the object left the hand [s] (the episode ended there); None if it
+    did not."""
+    held_at_onset: bool = True
+    """Level grasp: the object was lifted when the force came on (else it failed then)."""
 
 
 class LiveEpisode:
@@ -86,11 +92,18 @@ class LiveEpisode:
             self._budget -= self.control_dt
             res = self.env.step(self.policy.act(self.obs))
             self.obs = res.obs
-            if res.done[0]:
+            # Level grasp: an object that left the hand (or was not held when the force came
+            # on) has failed for good; the episode ends there, as the metric's do.
+            if res.done[0] or self.env.settled[0]:
                 self.done, self._budget = True, 0.0
                 terms = self.env.terms()
-                return EpisodeResult(bool(res.success[0]), float(terms.lift[0]),
-                                     float(terms.pos_err[0]), float(terms.rot_err[0]))
+                left = int(self.env.left_at[0])
+                hold = self.env.config.level == "grasp"
+                return EpisodeResult(
+                    bool(res.success[0]) and not self.env.settled[0], float(terms.lift[0]),
+                    float(terms.pos_err[0]), float(terms.rot_err[0]),
+                    left_at_s=left * self.control_dt if left >= 0 else None,
+                    held_at_onset=bool(self.env.held[0]) or not hold)
         return None
 
     def object_pos(self) -> np.ndarray:

@@ -30,8 +30,10 @@ def task_config(level: str, pose_entry: str = ANY_POSE) -> TaskConfig:
 
 def pose_label(config: TaskConfig, pose: int = -1) -> str:
     """What the goal of an episode is, for a label: `tilt 45 deg` (the episode's pose
-    index `pose`, else the config's pose), `any pose` at poses without one, `position`
-    at level grasp."""
+    index `pose`, else the config's pose), `any pose` at poses without one, `hold` at
+    level grasp (the hold at the force's onset), `position` at level reorient."""
+    if config.level == "grasp":
+        return "hold"
     if config.level != "poses":
         return "position"
     if pose >= 0:

@@ -13,7 +13,7 @@ import viser
 from studio.design import HandDesign
 from studio.errors import StudioError
 from studio.model.objects import ObjectInstance
-from studio.task.definition import TaskConfig
+from studio.task.definition import FORCE_MAX_N, TaskConfig
 from studio.ui.actions import guarded
 from studio.ui.episode import EpisodeResult, LiveEpisode
 from studio.ui.goal_ghost import GoalGhost
@@ -52,8 +52,10 @@ def goal_legend(config: TaskConfig) -> str:
     """What the ghost means at the level of `config` (the Play panel's legend)."""
     tol = f"centre within {config.pos_tol * 100:g} cm"
     if config.level == "grasp":
-        return (f"**Translucent ghost: the goal** position ({tol}). The orientation is free at "
-                "level grasp, so the ghost takes the object's own.")
+        return (f"**Translucent ghost: the hold** the hand achieved when the force came on at "
+                f"{config.force_onset_s or 3.0:g} s (the goal at level grasp): the object must "
+                f"stay with its {tol} and turned less than "
+                f"{math.degrees(config.rot_tol):.0f} deg, and never leave the hand.")
     return (f"**Translucent ghost: the goal** pose in the palm frame ({tol}, orientation within "
             f"{math.degrees(config.rot_tol):.0f} deg); it moves with the hand.")
 
@@ -75,6 +77,19 @@ def grasp_line(grasp: tuple[GraspPose, TrialResult | None] | None) -> str:
     thumb = "the thumb on the object" if trial.thumb else "the thumb off the object"
     return (line + f" (in the planner's trial: lifted, {thumb}, held {trial.stages} of "
             f"{len(FORCE_SWEEP)} force stages).")
+
+
+def episode_outcome(res: EpisodeResult, level: str, rot: str = "") -> str:
+    """What happened in an episode, in words and sensible units: at level grasp whether the
+    object was held when the force came on, left the hand (when) or stayed near its hold."""
+    if level == "grasp":
+        if not res.held_at_onset:
+            return "not lifted when the force came on at 3 s"
+        if res.left_at_s is not None:
+            return f"pushed out of the hand at {res.left_at_s:.2f} s"
+        return (f"{res.goal_error * 100:.1f} cm from its hold at the force's onset, "
+                f"turned {math.degrees(res.rot_error):.0f} deg, lift {res.lift * 100:.1f} cm")
+    return f"goal error {res.goal_error * 100:.1f} cm{rot}, lift {res.lift * 100:.1f} cm"
 
 
 class Player:
@@ -107,8 +122,9 @@ class Player:
             self._choices = policy_choices(design, runs)
             self.policy_menu = gui.add_dropdown("policy", tuple(self._choices),
                                                 initial_value=next(iter(self._choices)))
-            self.force = gui.add_slider("force [N]", 0.0, 1.0, 0.05, 0.0,
-                                        hint="external force on the object, random direction")
+            self.force = gui.add_slider("force [N]", 0.0, FORCE_MAX_N, 0.5, 0.0,
+                                        hint="external force on the object from 3 s, random "
+                                             "direction (the metric's range)")
             self.speed = gui.add_dropdown("speed", tuple(SPEEDS), initial_value="1x")
             self.button = gui.add_button("play", icon=viser.Icon.PLAYER_PLAY)
             self.result = gui.add_markdown("")
@@ -231,8 +247,7 @@ class Player:
             rot = f", orientation error {math.degrees(res.rot_error):.0f} deg"
         at = "" if level == "grasp" else f" at level {level}"
         self.result.content = (
-            f"Episode {self.episodes}{pose}: {verdict} (goal error "
-            f"{res.goal_error * 100:.1f} cm{rot}, lift {res.lift * 100:.1f} cm). "
+            f"Episode {self.episodes}{pose}: {verdict} ({episode_outcome(res, level, rot)}). "
             f"{count[0]}/{count[1]} succeeded at {force:.2f} N on {md_escape(name)} with "
             f"{md_escape(policy)}{at}.")
         self._pause = _PAUSE_S
@@ -247,4 +262,7 @@ class Player:
                 return  # the preview is still building this design or object
             ep.pose(view.model, view.data)
             pos, wxyz = ep.goal_pose(view.model, view.data)
+        if ep.config.level == "grasp" and int(ep.env.t[0]) < ep.config.hold_steps:
+            self.ghost.hide()  # no goal until the hold is taken at the force's onset
+            return
         self.ghost.move(pos, wxyz)
