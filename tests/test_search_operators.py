@@ -161,6 +161,7 @@ def test_config_defaults_budgets_and_json_round_trip(tmp_path):
     ({"stone_budget": "huge"}, "stone_budget = 'huge' is unknown; allowed: tiny, stone"),
     ({"executor": "slurm"}, "executor = 'slurm' is unknown; allowed: local, inline, ray"),
     ({"fingertip": "pointy"}, "fingertip = 'pointy' is not allowed; allowed: rounded, wedge"),
+    ({"tip_mutation": 1.5}, r"tip_mutation = 1.5; must be a probability in \[0, 1\]"),
     ({"initial_pool": []}, "initial_pool must be a non-empty list"),
     ({"initial_pool": [{"design": "v5", "expert": "x"}]}, r"initial_pool\[0\] = "),
     ({"workers": 0}, "workers = 0; must be an integer >= 1"),
@@ -240,3 +241,31 @@ def test_a_hostile_config_file_is_one_clear_error(tmp_path, text, words):
     path.write_bytes(text)
     with pytest.raises(SearchError, match=words):
         load_config(path)
+
+
+def test_the_fingertip_is_a_categorical_gene_of_the_search() -> None:
+    """A child takes one parent's tip, sometimes another shape (tip_mutation); the draws are
+    the candidate's own, so the same candidate draws the same tip, and a fixed fingertip
+    overrides the gene."""
+    from types import SimpleNamespace
+
+    import pandas as pd
+
+    from studio.design import FINGERTIPS, SEARCH_CHOICES
+    from studio.search.algorithm import _Search
+
+    assert SEARCH_CHOICES == ("fingertip",)
+    pool = pd.DataFrame({"parameters": [{"fingertip": "wedge"}, {"fingertip": "flat"}]})
+
+    def tips(**config: object) -> list[str]:
+        run = SimpleNamespace(config=SearchConfig(**config))  # type: ignore[arg-type]
+        return [_Search._fingertip(run, pool, (0, 1), i) for i in range(400)]  # type: ignore[arg-type]
+
+    drawn = tips()
+    assert drawn == tips()  # per candidate, reproducible (a resumed run draws the same)
+    share = {t: drawn.count(t) / len(drawn) for t in FINGERTIPS}
+    # each parent's tip 0.5 x 0.8 + 0.5 x 0.2 x 0.5 = 0.45 of the time, rounded 0.2 x 0.5
+    assert 0.38 < share["wedge"] < 0.52 and 0.38 < share["flat"] < 0.52
+    assert 0.05 < share["rounded"] < 0.16
+    assert set(tips(tip_mutation=0.0)) == {"wedge", "flat"}
+    assert set(tips(fingertip="rounded")) == {"rounded"}

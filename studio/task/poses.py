@@ -2,7 +2,7 @@
 
 The paper ("DASH: ...", its real-world evaluation) names four held poses: horizontal, tilt 45
 degrees, cigarette grasp (between index and middle) and vertical. Its figure is not in our
-copy of the text, so the definitions here are ours (docs/task-and-metric.md#goal-poses, with
+copy of the text, so the definitions here are ours (docs/task-levels.md#goal-poses-level-poses, with
 pictures): each pose is a direction `d` in the palm frame (`palm_center` site: +x toward
 the index side, +y toward the fingers, +z out of the palm face) for the object's principal
 line `u`, read with the hand upright (fingers up):
