@@ -3,6 +3,7 @@
 
     .venv/bin/python scripts/score_v3.py [--goals 32] [--seeds 0,1,2,3,4] [--flat-seeds 0,1]
                                          [--out FILE]
+    .venv/bin/python scripts/score_v3.py --tables    # the Markdown tables of the JSON
 
 For each of v3, v5, v6, v7, as fabricated (their own fingertips) at every seed of
 `--seeds` and with flat tips at every seed of `--flat-seeds`: M +- SE, S(0), M - 100 S(0),
@@ -12,7 +13,8 @@ does). Then: every paired difference between presets with its SE, per seed and p
 the seeds (the per-goal differences of all seeds together: each seed's goals are new
 episodes); each preset as fabricated against flat tips, paired (on the flat seeds); the
 thumb ablation of each preset (first seed); and the paper-literal range, 0-1 N over 11
-levels (first seed). About 30 minutes on 2 idle cores with the defaults.
+levels (first seed). About 30 minutes on 2 idle cores with the defaults. `--tables` prints
+the tables of docs/task-and-metric.md from the JSON (a test checks the page against it).
 """
 
 from __future__ import annotations
@@ -74,13 +76,70 @@ def _pooled(pairs: list[tuple[Evaluation, Evaluation]]) -> dict[str, Any]:
             "in_se": round(m / se, 2) if se > 0 else None}
 
 
+def _pm(row: dict[str, Any]) -> str:
+    return f"{row['auc']:.1f} ± {row['auc_se']:.1f}"
+
+
+def _diff(d: dict[str, Any]) -> str:
+    sd = f" ({d['in_se']:+.1f} SE)" if d["in_se"] is not None else ""
+    return f"{d['diff']:+.2f} ± {d['diff_se']:.2f}{sd}"
+
+
+def tables(doc: dict[str, Any]) -> str:
+    """The Markdown tables of docs/task-and-metric.md for a metric_v3.json document."""
+    first, seeds = str(doc["seeds"][0]), doc["seeds"]
+    objects = list(next(iter(doc["presets"].values()))[first]["per_object"])
+    lines = [f"Scripted grasp, {doc['goals']} goals, seed {first} unless noted, "
+             f"`{doc['metric_version']}`, MuJoCo {doc['mujoco']}. M ± SE [%]; per-object "
+             "columns are M [%]; \"at 95\" counts the instances with M >= 95 %.", "",
+             "| design (tip) | M ± SE | M, seeds " + ", ".join(map(str, seeds))
+             + " | S(0) | M - 100 S(0) | at 95 | " + " | ".join(objects) + " |",
+             "|---" * (6 + len(objects)) + "|"]
+    for name, rows in doc["presets"].items():
+        r = rows[first]
+        ms = [rows[str(k)]["auc"] for k in seeds]
+        lines.append(f"| {name} ({PRESETS[name].fingertip}) | {_pm(r)} | "
+                     + ", ".join(f"{m:.1f}" for m in ms)
+                     + f" | {r['success_at_zero']:.3f} | {r['auc_minus_100_s0']:+.1f} | "
+                     f"{len(r['instances_at_95'])} | "
+                     + " | ".join(f"{r['per_object'][o]:.1f}" for o in objects) + " |")
+    lines += ["", "| design | flat tips, M ± SE | flat - fabricated (paired) | no thumb "
+              "(change) | 0-1 N over 11 levels: M, S(0) | wall [s] (load) |",
+              "|---|---|---|---|---|---|"]
+    for name in doc["presets"]:
+        r, flat = doc["presets"][name][first], doc["flat_tips"][name][first]
+        tip = doc["tips_paired"][name]["flat_minus_fabricated"]
+        no_thumb, paper = doc["ablate_thumb"][name], doc["paper_range"][name]
+        same = PRESETS[name].fingertip == "flat"
+        lines.append(
+            f"| {name} | {_pm(flat)} | "
+            + ("0 (already flat)" if same else
+               f"{tip['diff']:+.1f} ± {tip['diff_se']:.1f} ({tip['goals']} goals)")
+            + f" | {no_thumb['auc']:.1f} ({no_thumb['minus_full']:+.1f}) | "
+            f"{paper['auc']:.1f}, {paper['success_at_zero']:.3f} | "
+            f"{r['wall_s']:.0f} ({r['load_1min']:.1f}) |")
+    lines += ["", "Paired differences M(B) - M(A) [points], the per-goal differences of seeds "
+              + ", ".join(map(str, seeds)) + " pooled (as fabricated) and of seeds "
+              + ", ".join(map(str, doc["flat_seeds"])) + " (flat tips):", "",
+              "| B - A | as fabricated | flat tips |", "|---|---|---|"]
+    for key, row in doc["paired"]["fabricated"].items():
+        a, b = row["pooled"], doc["paired"]["flat"][key]["pooled"]
+        lines.append(f"| {key} | {_diff(a)} | {_diff(b)} |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--goals", type=int, default=DEFAULT_GOALS)
     parser.add_argument("--seeds", default="0,1,2,3,4")
     parser.add_argument("--flat-seeds", default="0,1")
     parser.add_argument("--out", type=Path, default=OUT)
+    parser.add_argument("--tables", action="store_true",
+                        help="print the Markdown tables of --out and exit")
     args = parser.parse_args(argv)
+    if args.tables:
+        print(tables(json.loads(args.out.read_text(encoding="utf-8"))), end="")
+        return 0
     seeds = [int(s) for s in args.seeds.split(",")]
     flat_seeds = [int(s) for s in args.flat_seeds.split(",")]
     t0 = time.perf_counter()

@@ -179,3 +179,43 @@ def test_fast_and_exact_sweeps_agree_on_real_episodes() -> None:
     curve = exact.curve["success"].to_numpy()
     assert curve[0] == 1.0 and 0.0 < curve[-1] < 0.9
     assert exact.metric_version.endswith(",F30N/11")
+
+
+# ---- the recorded re-score -----------------------------------------------------------------
+def _score_script():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "score_v3.py"
+    spec = importlib.util.spec_from_file_location("score_v3", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_recorded_presets_show_a_force_that_matters_and_no_ceiling() -> None:
+    """benchmarks/results/metric_v3.json (scripts/score_v3.py): for every preset the force
+    costs at least 15 points (M - 100 S(0) <= -15) and at most 4 of 18 instances sit at
+    M >= 95 %, at every seed; it was measured under today's metric version."""
+    import json
+
+    doc = json.loads(_score_script().OUT.read_text(encoding="utf-8"))
+    assert doc["metric_version"] == TaskConfig().metric_version
+    for name, rows in doc["presets"].items():
+        for seed, row in rows.items():
+            assert row["auc_minus_100_s0"] <= -15.0, (name, seed)
+            assert len(row["instances_at_95"]) <= 4, (name, seed, row["instances_at_95"])
+            assert row["auc_se"] <= 1.0, (name, seed)
+        # the thumb matters: its ablation costs grasps
+        assert doc["ablate_thumb"][name]["minus_full"] < -10.0
+
+
+def test_the_docs_table_is_the_recorded_one() -> None:
+    import json
+    from pathlib import Path
+
+    script = _score_script()
+    doc = json.loads(script.OUT.read_text(encoding="utf-8"))
+    page = (Path(__file__).resolve().parents[1] / "docs" / "task-and-metric.md").read_text()
+    assert script.tables(doc) in page
