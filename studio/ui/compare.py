@@ -15,6 +15,7 @@ from studio.model.objects import INSTANCES
 from studio.search.snapshot import Elite, RunSnapshot
 from studio.search.store import RunStore
 from studio.task.auc import difference_verdict
+from studio.task.definition import FORCE_LEVELS, FORCE_MAX_N
 from studio.ui.actions import guarded
 from studio.ui.compare_play import ComparePlayer, Side
 from studio.ui.markup import md_escape
@@ -23,7 +24,7 @@ from studio.ui.physics_view import instance_label
 __all__ = ["Compare", "parameter_differences"]
 
 _NONE = "(none)"
-_FORCES = np.linspace(0.0, 1.0, 11)
+_FORCES = np.linspace(0.0, FORCE_MAX_N, FORCE_LEVELS)  # the metric's grid; a run's own below
 _SPEC = {p.name: p for p in PARAMETERS}
 
 
@@ -77,18 +78,18 @@ class Compare:
         self.b = gui.add_dropdown("design B", (_NONE,), initial_value=_NONE)
         self.summary = gui.add_markdown("")
         self.plot = gui.add_uplot(
-            data=(_FORCES, np.full(11, np.nan), np.full(11, np.nan)),
+            data=(_FORCES, np.full(_FORCES.size, np.nan), np.full(_FORCES.size, np.nan)),
             series=(uplot.Series(label="F [N]"),
                     uplot.Series(label="A", stroke="#3c6eb4", width=2),
                     uplot.Series(label="B", stroke="#d9822b", width=2, dash=(6.0, 4.0))),
-            scales={"x": uplot.Scale(time=False, range=(0.0, 1.0)),
+            scales={"x": uplot.Scale(time=False, range=(0.0, FORCE_MAX_N)),
                     "y": uplot.Scale(range=(0.0, 1.0))},
             title="S(F): success rate vs external force", aspect=1.5)
         self.player: ComparePlayer | None = None
         if physics:
             labels = [instance_label(i) for i in INSTANCES]
             self.instance = gui.add_dropdown("play object", labels, initial_value="board x1")
-            self.force = gui.add_slider("same force [N]", 0.0, 1.0, 0.05, 0.0,
+            self.force = gui.add_slider("same force [N]", 0.0, FORCE_MAX_N, 0.5, 0.0,
                                         hint="external force on the object of both hands")
             self.play = gui.add_button("play A and B together", icon=viser.Icon.PLAYER_PLAY)
             self.play_result = gui.add_markdown("")
@@ -149,7 +150,8 @@ class Compare:
             if snap is None or a is None or b is None:
                 self.summary.content = "Pick two designs of the run to compare."
                 self.diff.content = ""
-                self.plot.data = (_FORCES, np.full(11, np.nan), np.full(11, np.nan))
+                self.plot.data = (_FORCES, np.full(_FORCES.size, np.nan),
+                                  np.full(_FORCES.size, np.nan))
                 return
             head, table = parameter_differences(a, b)
             try:
@@ -161,7 +163,8 @@ class Compare:
                 self.summary.content = head
             if self.diff.content != table:
                 self.diff.content = table
-            self.plot.data = (_FORCES, *(_on_grid(c) for c in curves))
+            grid = _grid(curves)
+            self.plot.data = (grid, *(_on_grid(c, grid) for c in curves))
 
     def _curve(self, snap: RunSnapshot, elite: Elite) -> list[dict[str, float]]:
         key = (str(snap.run_dir), elite.id)
@@ -215,11 +218,20 @@ class Compare:
             self.player.close()
 
 
-def _on_grid(curve: list[dict[str, float]]) -> np.ndarray:
-    """S at the 11 force levels (NaN where the curve has no point)."""
-    out = np.full(11, np.nan)
+def _grid(curves: list[list[dict[str, float]]]) -> np.ndarray:
+    """The force levels to plot [N]: those of the first curve that has points (a run's own
+    grid: 0-1 N in an old run), else the metric's."""
+    for curve in curves:
+        if curve:
+            return np.array([float(p["force"]) for p in curve])
+    return _FORCES
+
+
+def _on_grid(curve: list[dict[str, float]], grid: np.ndarray = _FORCES) -> np.ndarray:
+    """S at the force levels of `grid` (NaN where the curve has no point there)."""
+    out = np.full(grid.size, np.nan)
     for point in curve:
-        k = int(round(float(point["force"]) * 10))
-        if 0 <= k <= 10:
-            out[k] = float(point["success"])
+        hit = np.flatnonzero(np.isclose(grid, float(point["force"]), atol=1e-9))
+        if hit.size:
+            out[hit[0]] = float(point["success"])
     return out

@@ -15,6 +15,7 @@ import viser
 from viser import uplot
 
 from studio.design import HandDesign
+from studio.task.definition import FORCE_LEVELS, FORCE_MAX_N
 from studio.ui.actions import guarded
 from studio.ui.job_queue import Job, JobQueue, ordinal
 from studio.ui.layout import panel_order
@@ -147,13 +148,14 @@ class EvaluatePanel:
                                                "poses with every pose a multiple of 4")
             self.button = gui.add_button("evaluate design", icon=viser.Icon.CHART_LINE)
             self.progress = gui.add_progress_bar(0.0, visible=False)
-            self.result = gui.add_markdown("18 instances x 11 forces (0-1 N), background "
-                                           "process; the tab stays live.")
+            self.result = gui.add_markdown(
+                f"18 instances x {FORCE_LEVELS} forces (0-{FORCE_MAX_N:g} N), background "
+                "process; the tab stays live.")
             self.plot = gui.add_uplot(
-                data=(np.linspace(0, 1, 11), np.zeros(11)),
+                data=(np.linspace(0, FORCE_MAX_N, FORCE_LEVELS), np.zeros(FORCE_LEVELS)),
                 series=(uplot.Series(label="F [N]"),
                         uplot.Series(label="S(F)", stroke="#3c6eb4", width=2)),
-                scales={"x": uplot.Scale(time=False, range=(0.0, 1.0)),
+                scales={"x": uplot.Scale(time=False, range=(0.0, FORCE_MAX_N)),
                         "y": uplot.Scale(range=(0.0, 1.0))},
                 title=_PLOT_TITLE, aspect=1.6, visible=False, padding=(14, 24, 0, 0))
         self.button.on_click(guarded(client, "Evaluation not started", lambda _: self.start(),
