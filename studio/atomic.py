@@ -1,10 +1,12 @@
 """Atomic file writes: a file (or a whole folder) appears whole or not at all.
 
-A write goes to a hidden temporary sibling `.NAME.<pid>.<random>.tmp` (a file, or a folder
-for `replace_folder`), is flushed to disk, and is renamed into place. A writer killed in
-between leaves only such a temporary; the next write into the same folder removes the
-temporaries of writers that are gone (`clean_stale`). Every OSError of a write becomes a
-`WriteError` (one line: which path, and why) after the temporary is removed.
+A write goes to a hidden temporary sibling `.NAME.<pid>.<random>.dash-studio.tmp` (a file, or
+a folder for `replace_folder`), is flushed to disk, and is renamed into place. A writer killed
+in between leaves only such a temporary; the next write into the same folder removes the
+temporaries of writers that are gone (`clean_stale`), and only those that are provably the
+studio's own: a file with the studio's tag in its name, or a folder with that tag whose claim
+file, made before it, names it. Nothing else is ever removed. Every OSError of a write
+becomes a `WriteError` (one line: which path, and why) after the temporary is removed.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import os
 import re
 import secrets
 import shutil
+import stat
 import tempfile
 import time
 from collections.abc import Callable, Iterator
@@ -22,8 +25,8 @@ from pathlib import Path
 
 from studio.errors import WriteError
 
-__all__ = ["STALE_AFTER_S", "clean_stale", "copy_file_atomic", "replace_folder",
-           "write_bytes_atomic", "write_error"]
+__all__ = ["STALE_AFTER_S", "TAG", "clean_stale", "copy_file_atomic", "is_temporary",
+           "replace_folder", "write_bytes_atomic", "write_error"]
 
 
 def _umask() -> int:
@@ -41,16 +44,31 @@ STALE_AFTER_S = 600.0
 _STALE_ALIVE_S = 24 * 3600.0
 """A temporary whose recorded pid is alive again (a reused pid) is removed after a day."""
 _CLEAN_EVERY_S = 60.0
-# Ours: `.NAME.<pid>.<8 random>.tmp`; older versions wrote `.NAME.<8 random>.tmp`, matched
-# only for the suffixes the studio writes, so a user's own hidden .tmp file is left alone.
-_TMP = re.compile(r"^\.(?P<name>.+)\.(?P<pid>\d+)\.[a-z0-9_]{8}\.tmp$")
-_OLD_TMP = re.compile(r"^\.(?P<name>.+\.(?:pt|stl|3mf|glb|zip|json|xml|csv|png|sqlite|log))"
-                      r"\.[a-z0-9_]{8}\.tmp$")
+TAG = "dash-studio"
+# Ours, and only these are ever removed: a file `.NAME.<pid>.<8 random>.dash-studio.tmp`;
+# a folder of that name whose claim, the file `.NAME.<pid>.<8 random>.dash-studio-folder.tmp`
+# beside it, is made before the folder and names it. Studio versions before the tag wrote
+# `.NAME.<pid>.<8 random>.tmp`, a shape a user's `.photos.1999.holidays.tmp` has too: never
+# removed.
+_TMP = re.compile(r"^\.(?P<name>.+)\.(?P<pid>\d+)\.[a-z0-9_]{8}\." + TAG +
+                  r"(?P<claim>-folder)?\.tmp$")
+_SUFFIX = f".{TAG}.tmp"
+_CLAIM = f".{TAG}-folder.tmp"
 _cleaned: dict[str, float] = {}
 
 
 def _prefix(path: Path) -> str:
     return f".{path.name}.{os.getpid()}."
+
+
+def _claim_of(folder: Path) -> Path:
+    return folder.with_name(folder.name[:-len(_SUFFIX)] + _CLAIM)
+
+
+def is_temporary(name: str) -> bool:
+    """Whether `name` has the shape of the studio's temporaries and claims (the tagged names
+    above); what `clean_stale` removes is only these, checked further."""
+    return _TMP.match(name) is not None
 
 
 def write_error(path: str | os.PathLike[str], exc: OSError) -> WriteError:
@@ -83,8 +101,32 @@ def write_error(path: str | os.PathLike[str], exc: OSError) -> WriteError:
     return err
 
 
-def _is_tmp(name: str) -> bool:
-    return _TMP.match(name) is not None or _OLD_TMP.match(name) is not None
+def _claim(folder: Path) -> Path:
+    """Claim the temporary folder name `folder` (its claim file, made exclusively, holds the
+    folder's name); the folder itself is made or renamed into that name after this."""
+    claim = _claim_of(folder)
+    fd = os.open(claim, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
+    with os.fdopen(fd, "wb") as fh:
+        fh.write(folder.name.encode())
+    return claim
+
+
+def _claimed(folder: Path) -> bool:
+    """Whether the claim beside `folder` (a regular file, not a link) names it."""
+    try:
+        fd = os.open(_claim_of(folder), os.O_RDONLY | os.O_NOFOLLOW)
+    except OSError:
+        return False
+    with os.fdopen(fd, "rb") as fh:
+        return fh.read(4097) == folder.name.encode()
+
+
+def _remove_claimed(folder: Path) -> None:
+    """Remove the claimed temporary `folder` (recursively; links inside are not followed),
+    then its claim."""
+    shutil.rmtree(folder, ignore_errors=True)
+    if not folder.exists():
+        _claim_of(folder).unlink(missing_ok=True)
 
 
 def _fsync_dir(folder: Path) -> None:
@@ -116,10 +158,13 @@ def clean_stale(folder: str | os.PathLike[str], *, now: float | None = None,
                 force: bool = False) -> list[Path]:
     """Remove the temporaries in `folder` left by writers that are gone; returns them.
 
-    A temporary is an entry named like ours (`.NAME.<pid>.<random>.tmp`, or `.NAME.<random>.tmp`
-    of older versions). It is stale when its writer's pid is not running and it is older than
-    `STALE_AFTER_S` (a name without a pid counts as a dead writer's), or when it is a day old.
-    Runs at most once a minute per folder per process unless `force`.
+    Only what is provably the studio's own is removed: a regular file named
+    `.NAME.<pid>.<random>.dash-studio.tmp`, a folder of such a name whose claim file beside
+    it names it (then the claim too), and a claim whose folder is gone. A folder without its
+    claim, a link, anything named otherwise is never touched. A temporary is stale when its
+    writer's pid is not running and it is older than `STALE_AFTER_S` (a folder's age is its
+    claim's), or when it is a day old. Runs at most once a minute per folder per process
+    unless `force`.
     """
     folder = Path(folder)
     now = time.time() if now is None else now
@@ -129,25 +174,35 @@ def clean_stale(folder: str | os.PathLike[str], *, now: float | None = None,
     _cleaned[key] = now
     removed: list[Path] = []
     try:
-        entries = list(os.scandir(folder))
+        entries = sorted(os.scandir(folder), key=lambda e: e.name.endswith(_CLAIM))
     except OSError:
         return removed
-    for entry in entries:
-        m = _TMP.match(entry.name) or _OLD_TMP.match(entry.name)
+    for entry in entries:  # folders and files first, then the claims left without a folder
+        m = _TMP.match(entry.name)
         if m is None:
-            continue
-        try:
-            age = now - entry.stat(follow_symlinks=False).st_mtime
-        except OSError:
-            continue
-        pid = m.groupdict().get("pid")
-        alive = pid is not None and _pid_alive(int(pid))
-        if age < (_STALE_ALIVE_S if alive else STALE_AFTER_S):
             continue
         path = Path(entry.path)
         try:
-            if entry.is_dir(follow_symlinks=False):
-                shutil.rmtree(path)
+            st = entry.stat(follow_symlinks=False)
+            if stat.S_ISDIR(st.st_mode) and not m.group("claim"):
+                if not _claimed(path):
+                    continue  # not provably ours: never removed
+                st = _claim_of(path).stat()
+            elif not stat.S_ISREG(st.st_mode):
+                continue
+            elif m.group("claim") and os.path.lexists(path.with_name(
+                    entry.name[:-len(_CLAIM)] + _SUFFIX)):
+                continue  # the claim of a folder still there
+        except OSError:
+            continue
+        alive = _pid_alive(int(m.group("pid")))
+        if now - st.st_mtime < (_STALE_ALIVE_S if alive else STALE_AFTER_S):
+            continue
+        try:
+            if stat.S_ISDIR(entry.stat(follow_symlinks=False).st_mode):
+                _remove_claimed(path)
+                if path.exists():
+                    continue
             else:
                 path.unlink()
         except OSError:
@@ -174,7 +229,7 @@ def write_bytes_atomic(path: Path, data: bytes) -> Path:
     _mkdirs(path.parent, path)
     clean_stale(path.parent)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=_prefix(path), suffix=".tmp", dir=path.parent)
+        fd, tmp = tempfile.mkstemp(prefix=_prefix(path), suffix=_SUFFIX, dir=path.parent)
     except OSError as exc:
         raise write_error(path, exc) from None
     try:
@@ -209,7 +264,7 @@ def copy_file_atomic(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -
         _mkdirs(dst.parent, dst)
         clean_stale(dst.parent)
         try:
-            fd, tmp = tempfile.mkstemp(prefix=_prefix(dst), suffix=".tmp", dir=dst.parent)
+            fd, tmp = tempfile.mkstemp(prefix=_prefix(dst), suffix=_SUFFIX, dir=dst.parent)
         except OSError as exc:
             raise write_error(dst, exc) from None
         try:
@@ -274,7 +329,7 @@ def replace_folder(path: str | os.PathLike[str],
     if replaceable is not None and path.is_dir():
         try:
             others = [e for e in path.iterdir()
-                      if not replaceable(e) and not _is_tmp(e.name)]
+                      if not replaceable(e) and not is_temporary(e.name)]
         except OSError as exc:
             raise write_error(path, exc) from None
         if others:
@@ -284,26 +339,53 @@ def replace_folder(path: str | os.PathLike[str],
     _mkdirs(path.parent, path)
     clean_stale(path.parent)
     try:
-        tmp = Path(tempfile.mkdtemp(prefix=_prefix(path), suffix=".tmp", dir=path.parent))
+        tmp = _new_folder(path)
     except OSError as exc:
         raise write_error(path, exc) from None
+    old: Path | None = None
     try:
         yield tmp
         os.chmod(tmp, _DIR_MODE)
         _fsync_dir(tmp)
-        if path.exists():
-            if _exchange(tmp, path):
-                shutil.rmtree(tmp, ignore_errors=True)
-            else:
-                old = path.parent / f"{_prefix(path)}{secrets.token_hex(4)}.tmp"
-                os.rename(path, old)
-                os.rename(tmp, path)
-                shutil.rmtree(old, ignore_errors=True)
-        else:
+        if not path.exists():
             os.rename(tmp, path)
+            _claim_of(tmp).unlink(missing_ok=True)
+        elif _exchange(tmp, path):  # `tmp` now holds the old folder, still claimed
+            old = tmp
+        else:
+            old = path.parent / f"{_prefix(path)}{secrets.token_hex(4)}{_SUFFIX}"
+            _claim(old)
+            os.rename(path, old)
+            os.rename(tmp, path)
+            _claim_of(tmp).unlink(missing_ok=True)
         _fsync_dir(path.parent)
     except BaseException as exc:
-        shutil.rmtree(tmp, ignore_errors=True)
+        _remove_claimed(tmp)  # the unfinished new folder, or the old one swapped out
+        if old is not None and old != tmp:  # the two-rename fallback, interrupted
+            if not path.exists():
+                with contextlib.suppress(OSError):
+                    os.rename(old, path)  # the old folder back in place
+            if path.exists():
+                _remove_claimed(old)
         if isinstance(exc, OSError) and not isinstance(exc, WriteError):
             raise write_error(path, exc) from None
         raise
+    if old is not None:
+        _remove_claimed(old)
+
+
+def _new_folder(path: Path) -> Path:
+    """A new, claimed, empty temporary folder beside `path`."""
+    for _ in range(100):
+        tmp = path.parent / f"{_prefix(path)}{secrets.token_hex(4)}{_SUFFIX}"
+        try:
+            _claim(tmp)
+        except FileExistsError:
+            continue
+        try:
+            os.mkdir(tmp, 0o700)
+        except BaseException:
+            _claim_of(tmp).unlink(missing_ok=True)
+            raise
+        return tmp
+    raise FileExistsError(errno.EEXIST, "no free temporary name", str(path.parent))

@@ -93,30 +93,95 @@ def test_replace_folder_refusals(tmp_path):
     assert (tmp_path / "d" / "notes.txt").read_text() == "mine"
 
 
-def test_stale_temporaries_of_dead_writers_are_cleaned(tmp_path):
+def _dead_pid() -> int:
     import subprocess
     import sys
 
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
                           capture_output=True, text=True, check=True)
-    pid = int(dead.stdout)
+    return int(dead.stdout)
+
+
+def test_stale_temporaries_of_dead_writers_are_cleaned(tmp_path):
+    pid = _dead_pid()
     old = time.time() - STALE_AFTER_S - 5
+    tag = "dash-studio.tmp"
     names = {
-        f".a.stl.{pid}.abcd1234.tmp": (old, True),          # dead writer, old: removed
-        f".b.stl.{pid}.abcd1234.tmp": (time.time(), False),  # dead writer, young: kept
-        f".c.stl.{os.getpid()}.abcd1234.tmp": (old, False),  # a live writer: kept
-        ".d.pt.k2j4h5g6.tmp": (old, True),                   # older studio's name: removed
-        ".notes.k2j4h5g6.tmp": (old, False),                 # not ours: kept
+        f".a.stl.{pid}.abcd1234.{tag}": (old, True),          # dead writer, old: removed
+        f".b.stl.{pid}.abcd1234.{tag}": (time.time(), False),  # dead writer, young: kept
+        f".c.stl.{os.getpid()}.abcd1234.{tag}": (old, False),  # a live writer: kept
+        f".d.pt.{pid}.abcd1234.tmp": (old, False),  # untagged (older studios, or a user's)
+        ".d.pt.k2j4h5g6.tmp": (old, False),
+        ".notes.k2j4h5g6.tmp": (old, False),
+        f".e.{pid}.abcd1234.dash-studio-folder.tmp": (old, True),  # a claim, folder gone
         "e.stl": (old, False),
     }
     for name, (mtime, _) in names.items():
         (tmp_path / name).write_text("x")
         os.utime(tmp_path / name, (mtime, mtime))
-    folder = tmp_path / f".parts.{pid}.abcd1234.tmp"  # a dead writer's folder
+    folder = tmp_path / f".parts.{pid}.abcd1234.{tag}"  # a dead writer's folder, claimed
     folder.mkdir()
     (folder / "palm.stl").write_text("x")
-    os.utime(folder, (old, old))
+    claim = tmp_path / f".parts.{pid}.abcd1234.dash-studio-folder.tmp"
+    claim.write_text(folder.name)
+    os.utime(claim, (old, old))
+    unclaimed = tmp_path / f".mine.{pid}.abcd1234.{tag}"  # tagged, but no claim: kept
+    unclaimed.mkdir()
+    (unclaimed / "photo.jpg").write_text("x")
+    os.utime(unclaimed, (old, old))
     write_bytes_atomic(tmp_path / "new.stl", b"1")  # the next write cleans
-    kept = {n for n, (_, gone) in names.items() if not gone} | {"new.stl"}
+    kept = {n for n, (_, gone) in names.items() if not gone} | {"new.stl", unclaimed.name}
     assert set(_entries(tmp_path)) == kept
+    assert (unclaimed / "photo.jpg").read_text() == "x"
     assert clean_stale(tmp_path) == []  # at most once a minute per folder
+
+
+def test_a_users_folder_shaped_like_an_old_temporary_is_never_deleted(tmp_path, capsys):
+    """Issue 34's probe: `mkdir d/.photos.1999.holidays.tmp` holding a photo, two hours old,
+    then `studio export --design v5 --out d/hand.stl`: the folder and the photo stay."""
+    from studio.cli import main
+
+    d = tmp_path / "d"
+    photos = d / ".photos.1999.holidays.tmp"
+    photos.mkdir(parents=True)
+    (photos / "beach.jpg").write_bytes(b"\xff\xd8 a photo")
+    two_hours_ago = time.time() - 7200
+    for p in (photos / "beach.jpg", photos):
+        os.utime(p, (two_hours_ago, two_hours_ago))
+    assert main(["export", "--design", "v5", "--segments", "8", "--out",
+                 str(d / "hand.stl")]) == 0
+    capsys.readouterr()
+    assert (photos / "beach.jpg").read_bytes() == b"\xff\xd8 a photo"
+    assert sorted(_entries(d)) == [".photos.1999.holidays.tmp", "hand.stl"]
+    # a per-part export into the same folder, and a force-clean, leave it too
+    assert main(["export", "--design", "v5", "--segments", "8", "--out", str(d / "parts")]) == 0
+    assert clean_stale(d, force=True, now=time.time() + 10 * 24 * 3600) == []
+    assert (photos / "beach.jpg").exists()
+
+
+def test_temporary_folders_are_claimed_and_a_kill_leaves_only_what_is_cleaned(tmp_path,
+                                                                              monkeypatch):
+    """A folder's claim is made before the folder; the old folder swapped out stays claimed
+    until it is removed, so whatever a kill leaves is removed later, and nothing else."""
+    out = tmp_path / "parts"
+    with replace_folder(out) as tmp:
+        assert atomic._claimed(tmp)
+        write_bytes_atomic(tmp / "a.stl", b"1")
+    assert _entries(tmp_path) == ["parts"] and _entries(out) == ["a.stl"]
+
+    class Killed(BaseException):
+        pass
+
+    def killed(*_: object) -> None:
+        raise Killed
+
+    monkeypatch.setattr(atomic, "_remove_claimed", killed)  # killed right after the swap
+    with pytest.raises(Killed), replace_folder(out) as tmp:
+        write_bytes_atomic(tmp / "b.stl", b"2")
+    monkeypatch.undo()
+    assert _entries(out) == ["b.stl"]
+    leftovers = [n for n in _entries(tmp_path) if n != "parts"]
+    assert len(leftovers) == 2 and all(atomic.is_temporary(n) for n in leftovers)
+    removed = clean_stale(tmp_path, force=True, now=time.time() + 2 * 24 * 3600)
+    assert [p.name for p in removed] == [n for n in leftovers if n.endswith(".dash-studio.tmp")]
+    assert _entries(tmp_path) == ["parts"] and _entries(out) == ["b.stl"]

@@ -203,7 +203,8 @@ def test_kill_9_of_a_per_part_export_at_every_write(tmp_path):
     assert r.returncode == 0, r.stderr
     ref = {p: (out / p).read_bytes() for p in PARTS}
     leftovers = [p for p in tmp_path.iterdir() if p.name.startswith(".parts.")]
-    assert len(leftovers) == 7  # the hidden temporaries of the seven killed writers
+    # the hidden temporary folders of the seven killed writers, each with its claim
+    assert sum(p.is_dir() for p in leftovers) == 7 and len(leftovers) == 14
     for k in range(7):  # now replacing an existing export (segments 12: other bytes)
         r = _run(driver, "export", "--design", "v5", "--segments", "12", "--out", str(out),
                  kill_at=k)
