@@ -14,6 +14,7 @@ from typing import Any, Literal
 import numpy as np
 
 from studio.errors import DesignError
+from studio.text import check_text
 
 __all__ = [
     "FINGERS",
@@ -315,6 +316,7 @@ def check_name(name: object) -> str:
     """A design name: a string of at most MAX_NAME_CHARS characters (DesignError if not)."""
     if not isinstance(name, str):
         raise DesignError(f"design name {_short(name)} is not a string")
+    check_text(name, "design name", DesignError)
     if len(name) > MAX_NAME_CHARS:
         raise DesignError(f"design name {_short(name)} has {len(name)} characters; allowed: "
                           f"at most {MAX_NAME_CHARS}")
@@ -425,6 +427,7 @@ def parse_design(text: str | bytes, source: str = "design") -> HandDesign:
     except ValueError as exc:  # e.g. an integer of more than 4300 digits
         msg = str(exc).split(";")[0].split(":")[0]
         raise DesignError(f"{source}: not a valid design file: {msg}") from None
+    check_text(doc, source, DesignError)  # e.g. a name "\ud800": valid JSON, not UTF-8
     return HandDesign.from_json(doc, source=source)
 
 

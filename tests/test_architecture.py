@@ -13,7 +13,7 @@ ROOT = Path(studio.__file__).parent
 
 # Lowest first: a module may import from its own layer and the layers below it only.
 LAYERS: list[tuple[str, ...]] = [
-    ("studio.errors", "studio.atomic", "studio.progress", "studio.lazy"),
+    ("studio.errors", "studio.text", "studio.atomic", "studio.progress", "studio.lazy"),
     ("studio.design",),
     ("studio.geometry",),
     ("studio.model",),

@@ -171,8 +171,8 @@ def test_config_defaults_budgets_and_json_round_trip(tmp_path):
     ({"validate_top": -1}, r"validate_top = -1; must be an integer in \[0, 1000\]$"),
     ({"validate_top": 1.5}, r"validate_top = 1.5; must be an integer in \[0, 1000\]$"),
     ({"confirm_goals": 1}, r"confirm_goals = 1; must be an integer in \[4, 1024\] \(at least "
-                           r"2 for a standard error, and at least eval_goals: a confirmation is "
-                           r"the finer score\)$"),
+                           r"2 for a standard error, and at least eval_goals \(4\): a "
+                           r"confirmation is the finer score\)$"),
     ({"confirm_goals": 8, "eval_goals": 16}, r"confirm_goals = 8; must be an integer in "
                                              r"\[16, 1024\]"),
     ({"confirm_goals": 4096}, r"confirm_goals = 4096; must be an integer in \[4, 1024\]"),

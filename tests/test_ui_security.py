@@ -247,6 +247,33 @@ def test_large_upload_is_refused_when_announced(studio):
     wait_for(lambda: not studio.sessions)
 
 
+def _upload(conn, uuid: str, transfer: str, doc: bytes) -> None:
+    _send(conn, {"type": "FileTransferStartUpload", "source_component_uuid": uuid,
+                 "transfer_uuid": transfer, "filename": f"{transfer}.json",
+                 "mime_type": "application/json", "part_count": 1, "size_bytes": len(doc)})
+    _send(conn, {"type": "FileTransferPart", "source_component_uuid": uuid,
+                 "transfer_uuid": transfer, "part_index": 0, "content": doc})
+
+
+def test_an_upload_that_is_not_valid_unicode_is_refused_with_a_message(studio):
+    """A design named "\\ud800" (valid JSON, not UTF-8 text) used to close the tab's socket
+    (1011) with no message: it is refused in one line, and the tab goes on."""
+    with ws(studio.port) as conn:
+        session = _session(studio, conn)
+        editor = session.editor
+        uuid = editor.upload._impl.uuid
+        params = dict(editor.design.parameters())
+        bad = json.dumps({"schema_version": 1, "name": "\ud800", "parameters": params})
+        _upload(conn, uuid, "t-surrogate", bad.encode())
+        wait_for(lambda: "not valid Unicode" in plain(editor.message.content))
+        assert "t-surrogate.json: the text 'ud800' is not valid Unicode" in \
+            plain(editor.message.content)
+        ok = json.dumps({"schema_version": 1, "name": "after", "parameters": params})
+        _upload(conn, uuid, "t-after", ok.encode())  # the same socket still works
+        wait_for(lambda: session.history.current.name == "after")
+    wait_for(lambda: not studio.sessions)
+
+
 # ---- pool JSON from the browser -------------------------------------------------------------
 def test_pool_paths_outside_the_runs_folder_are_refused_alike(tmp_path):
     from studio.policies.experts import POLICY_DIR

@@ -11,6 +11,8 @@ UI.
 
 from __future__ import annotations
 
+import math
+import numbers
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -19,8 +21,11 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
+from studio.errors import SimError
 from studio.policies.networks import ActorCritic
+from studio.policies.sizes import check_hidden
 from studio.progress import Progress, ProgressFn
+from studio.text import short
 
 __all__ = ["PPOConfig", "TrainState", "VecEnv", "gae", "ppo_losses", "train"]
 
@@ -88,6 +93,49 @@ class PPOConfig:
     residual's correction back toward 0 (its base) unless the advantages keep paying for it,
     so noise in the advantages no longer random-walks the policy away from its script; the
     correction settles where E[A eps] = 2 coef u (eps the sampled noise, in std units)."""
+
+    def __post_init__(self) -> None:
+        """Every field of its type and range (a training folder's config.json is read back
+        into one): SimError naming the field, its value and what is allowed."""
+        check_hidden(self.hidden, "PPO setting 'hidden'")
+        for name, low in _INT_FIELDS.items():
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or \
+                    value < low:
+                floor = f" >= {low}" if low > -(1 << 63) else ""
+                raise SimError(f"PPO setting {name!r} = {short(value)}; allowed: an integer"
+                               f"{floor}")
+        for name, (low, high) in _REAL_FIELDS.items():
+            value = getattr(self, name)
+            many = isinstance(value, (tuple, list))
+            values = value if many else (value,)
+            ok = (many and len(values) == 2) if name == "lr_range" else len(values) > 0
+            ok = ok and all(not isinstance(v, bool) and isinstance(v, numbers.Real) and
+                            math.isfinite(v) and low <= v <= high for v in values)
+            if ok and name in _POSITIVE:
+                ok = all(v > 0 for v in values)
+            if not ok:
+                what = "two numbers" if name == "lr_range" else "a number or one per action" \
+                    if name in ("init_log_std", "act_unit") else "a number"
+                where = f"in ({low}, {high}]" if name in _POSITIVE else f"in [{low}, {high}]"
+                raise SimError(f"PPO setting {name!r} = {short(value)}; allowed: {what} "
+                               f"{where}")
+        if not isinstance(self.value_norm, bool):
+            raise SimError(f"PPO setting 'value_norm' = {short(self.value_norm)}; allowed: "
+                           f"true or false")
+
+
+_INT_FIELDS = {"total_steps": 0, "rollout_steps": 1, "epochs": 1, "minibatches": 1,
+               "seed": -(1 << 63), "critic_warmup": 0}
+_INF = math.inf
+_REAL_FIELDS = {"gamma": (0.0, 1.0), "gae_lambda": (0.0, 1.0), "lr": (0.0, 1.0),
+                "lr_range": (0.0, 1.0), "clip": (0.0, 10.0), "vf_coef": (0.0, _INF),
+                "ent_coef": (-_INF, _INF), "max_grad_norm": (0.0, _INF),
+                "target_kl": (0.0, _INF), "init_log_std": (-20.0, 20.0),
+                "actor_gain": (0.0, _INF), "act_unit": (0.0, _INF), "critic_lr": (0.0, 1.0),
+                "mean_coef": (0.0, _INF)}
+_POSITIVE = frozenset({"lr", "lr_range", "clip", "max_grad_norm", "target_kl", "act_unit",
+                       "critic_lr"})
 
 
 @dataclass

@@ -21,11 +21,14 @@ import torch
 
 from studio.atomic import write_bytes_atomic
 from studio.design import HandDesign
-from studio.errors import SimError
+from studio.errors import SimError, StudioError
 from studio.learn.budgets import BUDGETS, Budget
 from studio.learn.ppo import PPOConfig, TrainState, new_state, train
+from studio.policies.networks import ActorCritic
 from studio.policies.residual import DEFAULT_BASE
+from studio.policies.sizes import actor_critic_shapes, check_shapes
 from studio.progress import Progress, ProgressFn
+from studio.text import check_text, short
 
 __all__ = ["BUDGETS", "FOCUS_CELL_GOALS", "FOCUS_FLOOR", "FOCUS_GOALS", "FOCUS_SEED",
            "STATE_FORMAT", "Budget", "ThresholdResult", "TrainResult", "cell_rows", "default_ppo",
@@ -240,6 +243,7 @@ def read_train_config(folder: Path) -> dict[str, Any]:
     except (OSError, ValueError, KeyError, TypeError, IndexError, RecursionError):
         raise SimError(f"{str(path)!r} is not the config.json of a training written by "
                        f"`studio train`") from None
+    check_text(meta, str(path), SimError)
     return dict(meta)
 
 
@@ -484,12 +488,17 @@ def resume(folder: str | Path, *, progress_fn: ProgressFn | None = None,
                               "lr_range": tuple(ppo["lr_range"]),
                               **{k: tuple(ppo[k]) for k in ("init_log_std", "act_unit")
                                  if isinstance(ppo.get(k), list)}})
+        for key in ("seed", "envs_per_instance", "checkpoint_every", "eval_every",
+                    "eval_goals"):
+            _check_count(meta, key)
         b = Budget(int(meta["envs_per_instance"]), config.total_steps,
                    int(meta["checkpoint_every"]), int(meta.get("eval_every", 0)),
                    int(meta.get("eval_goals", 4)))
+    except StudioError as exc:
+        raise SimError(f"{str(cfg_path)!r}: {exc}; start the training again") from None
     except (KeyError, TypeError, ValueError) as exc:
         raise SimError(f"{str(cfg_path)!r} is not a training config written by `studio "
-                       f"train`: {type(exc).__name__} {exc}") from None
+                       f"train`: {type(exc).__name__} {short(str(exc), 80)}") from None
     from studio.task.definition import TaskConfig
 
     task, env = _make_env(design, b.envs_per_instance, meta["seed"], meta.get("base", "none"),
@@ -497,6 +506,12 @@ def resume(folder: str | Path, *, progress_fn: ProgressFn | None = None,
                           meta.get("residual_scale"), _focus_counts(meta, cfg_path),
                           grasp_choice=meta.get("grasp_choice"),
                           rows_per_cell=_focus_cells(meta, cfg_path))
+    # The saved tensors fit the config's network (caps, shapes) before it is built.
+    check_shapes(doc["model"], actor_critic_shapes(task.layout.obs_dim, task.layout.act_dim,
+                                                   config.hidden),
+                 f"training state {str(state_path)!r}",
+                 f"an actor-critic {task.layout.obs_dim} -> {list(config.hidden)} -> "
+                 f"{task.layout.act_dim}", optional=frozenset(ActorCritic.OPTIONAL_BUFFERS))
     state = new_state(task.layout.obs_dim, task.layout.act_dim, config)
     try:
         state.model.load_state_dict(doc["model"])
@@ -514,6 +529,17 @@ def resume(folder: str | Path, *, progress_fn: ProgressFn | None = None,
     out = folder.with_name(folder.name.removesuffix(".train"))
     return _run(task, env, config, state, folder, out, meta, b, progress_fn,
                 should_stop)
+
+
+def _check_count(meta: dict[str, Any], key: str) -> None:
+    """A training config's `key` (if present; `seed` any integer, the others >= 0)."""
+    if key not in meta and key in ("eval_every", "eval_goals"):
+        return
+    value, low = meta[key], None if key == "seed" else 0
+    if isinstance(value, bool) or not isinstance(value, int) or (low is not None and
+                                                                 value < low):
+        floor = "" if low is None else f" >= {low}"
+        raise SimError(f"{key!r} = {short(value)}; allowed: an integer{floor}")
 
 
 def _focus_cells(meta: dict[str, Any], cfg_path: Path) -> dict[str, int] | None:

@@ -23,7 +23,9 @@ from typing import Any
 import numpy as np
 
 from studio.errors import SimError
+from studio.policies.sizes import actor_critic_shapes, check_hidden, check_shapes, mlp_shapes
 from studio.task.spaces import TaskLayout, check_layout
+from studio.text import short
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -253,18 +255,18 @@ def load_ppo_model(path: str | os.PathLike[str], task_layout: TaskLayout,
     if base is not None and checkpoint_base(doc) != base:
         raise SimError(f"policy {str(path)!r} is a residual of base {checkpoint_base(doc)!r}; "
                        f"this training uses base {base!r}")
-    return _ppo_model(path, doc)
+    return _ppo_model(path, doc, layout)
 
 
-def _ppo_model(path: str | os.PathLike[str], doc: dict[str, Any]) -> Any:
+def _ppo_model(path: str | os.PathLike[str], doc: dict[str, Any], layout: TaskLayout) -> Any:
     from studio.policies.networks import ActorCritic
 
     if doc.get("kind") != "ppo":
         raise SimError(f"policy {str(path)!r} has kind {doc.get('kind')!r}; fine-tuning needs a "
                        f"ppo checkpoint (written by `studio train`)")
-    cfg = doc.get("model") or {}
+    obs_dim, act_dim, hidden = _declared_ppo(path, doc, layout)
     try:
-        model = ActorCritic(int(cfg["obs_dim"]), int(cfg["act_dim"]), tuple(cfg["hidden"]))
+        model = ActorCritic(obs_dim, act_dim, hidden)
         model.load_state_dict(doc["state_dict"])
     except (TypeError, KeyError, RuntimeError, ValueError, AttributeError, IndexError) as exc:
         raise SimError(f"policy {str(path)!r}: its weights do not load: "
@@ -282,11 +284,34 @@ def load_policy(path: str | os.PathLike[str], task: Any) -> MLPPolicy | PPOPolic
     check_layout(task_layout, layout, source=f"policy {str(path)!r}")
     kind = doc.get("kind")
     if kind == "ppo":
-        return PPOPolicy(layout, _ppo_model(path, doc), doc,
+        return PPOPolicy(layout, _ppo_model(path, doc, layout), doc,
                          None if isinstance(task, TaskLayout) else task)
     if kind != "mlp":
         raise SimError(f"policy {str(path)!r} has kind {kind!r}; this studio runs: mlp, ppo")
-    hidden = doc.get("hidden")
-    if not isinstance(hidden, (list, tuple)) or not all(isinstance(h, int) for h in hidden):
-        raise SimError(f"policy {str(path)!r}: 'hidden' must be a list of layer widths")
-    return MLPPolicy(layout, tuple(hidden), doc.get("state_dict"))
+    where = f"policy {str(path)!r}"
+    hidden = check_hidden(doc.get("hidden"), where)
+    check_shapes(doc.get("state_dict"), mlp_shapes("", layout.obs_dim, hidden, layout.act_dim),
+                 where, f"an MLP {layout.obs_dim} -> {list(hidden)} -> {layout.act_dim}")
+    return MLPPolicy(layout, hidden, doc.get("state_dict"))
+
+
+def _declared_ppo(path: str | os.PathLike[str], doc: dict[str, Any], layout: TaskLayout
+                  ) -> tuple[int, int, tuple[int, ...]]:
+    """The (obs_dim, act_dim, hidden) a ppo checkpoint declares, checked against caps, its
+    layout and its tensors' shapes before any network is built (`studio.policies.sizes`)."""
+    from studio.policies.networks import ActorCritic
+
+    where = f"policy {str(path)!r}"
+    cfg = doc.get("model")
+    if not isinstance(cfg, dict):
+        raise SimError(f"{where}: it has no 'model' record of its network's sizes")
+    for key, want in (("obs_dim", layout.obs_dim), ("act_dim", layout.act_dim)):
+        if cfg.get(key) != want or isinstance(cfg.get(key), bool):
+            raise SimError(f"{where}: its model declares {key} {short(cfg.get(key))}; its "
+                           f"task layout has {want}")
+    obs_dim, act_dim = layout.obs_dim, layout.act_dim
+    hidden = check_hidden(cfg.get("hidden"), where)
+    check_shapes(doc.get("state_dict"), actor_critic_shapes(obs_dim, act_dim, hidden), where,
+                 f"an actor-critic {obs_dim} -> {list(hidden)} -> {act_dim}",
+                 optional=frozenset(ActorCritic.OPTIONAL_BUFFERS))
+    return obs_dim, act_dim, hidden

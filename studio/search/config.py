@@ -20,7 +20,8 @@ from studio.design import FINGERTIPS, SEARCH_NAMES
 from studio.errors import SearchError
 from studio.search.checks import check_int, check_number
 from studio.search.executors import EXECUTORS, ExecutorName
-from studio.search.transfer import TransferConfig
+from studio.search.transfer import MAX_EVAL_GOALS, TransferConfig
+from studio.text import check_text
 
 __all__ = ["BUDGET_WALL_TIME", "DEFAULT_BUDGET", "EXECUTORS", "SEARCH_BUDGETS", "TRANSFER_FIELDS",
            "PoolEntry", "SearchConfig", "budget_summary", "config_from_json", "load_config",
@@ -28,7 +29,7 @@ __all__ = ["BUDGET_WALL_TIME", "DEFAULT_BUDGET", "EXECUTORS", "SEARCH_BUDGETS", 
 
 MAX_CONFIRM_TOP = 1000
 """Largest `confirm_top` (K)."""
-MAX_CONFIRM_GOALS = 1024
+MAX_CONFIRM_GOALS = MAX_EVAL_GOALS
 """Largest `confirm_goals` (the paper's evaluation used 256)."""
 
 
@@ -130,8 +131,8 @@ class SearchConfig:
         check_int("retries", self.retries, 0)
         check_int("confirm_top", self.confirm_top, 0, MAX_CONFIRM_TOP)
         check_int("confirm_goals", self.confirm_goals, max(2, self.transfer.eval_goals),
-                  MAX_CONFIRM_GOALS, "at least 2 for a standard error, and at least "
-                  "eval_goals: a confirmation is the finer score")
+                  MAX_CONFIRM_GOALS, f"at least 2 for a standard error, and at least "
+                  f"eval_goals ({self.transfer.eval_goals}): a confirmation is the finer score")
         check_int("validate_top", self.validate_top, 0, MAX_CONFIRM_TOP)
 
     @property
@@ -231,6 +232,7 @@ _FIELDS = {f.name for f in fields(SearchConfig)} - {"transfer"} | set(TRANSFER_F
 def config_from_json(doc: object, source: str = "config",
                      base: SearchConfig | None = None) -> SearchConfig:
     """A SearchConfig from decoded JSON; keys not given keep `base`'s (default: standard)."""
+    check_text(doc, source, SearchError)
     if not isinstance(doc, dict):
         raise SearchError(f"{source}: a search config is a JSON object, got "
                           f"{type(doc).__name__}")

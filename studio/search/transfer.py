@@ -29,11 +29,13 @@ from studio.progress import Progress, ProgressFn
 from studio.search.checks import check_int, check_number
 from studio.task.auc import passes_q
 
-__all__ = ["TUNE_ROWS", "StoneRecord", "TransferConfig", "inherit_gate", "stepping_stones",
-           "transfer"]
+__all__ = ["MAX_EVAL_GOALS", "TUNE_ROWS", "StoneRecord", "TransferConfig", "inherit_gate",
+           "stepping_stones", "transfer"]
 
 TUNE_ROWS = ("all", "gate")
 """Row allocations of a stone's fine-tuning (`TransferConfig.tune_rows`)."""
+MAX_EVAL_GOALS = 1024
+"""Largest `eval_goals` (a screen is never finer than the largest confirmation)."""
 
 
 @dataclass(frozen=True)
@@ -103,7 +105,7 @@ class TransferConfig:
         if self.stone_budget not in BUDGETS:
             raise SearchError(f"stone_budget = {self.stone_budget!r} is unknown; allowed: "
                               f"{', '.join(BUDGETS)}")
-        check_int("eval_goals", self.eval_goals, 1)
+        check_int("eval_goals", self.eval_goals, 1, MAX_EVAL_GOALS)
         check_int("max_failed", self.max_failed, 1)
         check_int("seed", self.seed, 0)
         check_int("index_offset", self.index_offset, 0)

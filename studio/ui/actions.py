@@ -34,6 +34,7 @@ def error_line(exc: BaseException) -> str:
     else:
         text = f"internal error: {type(exc).__name__}: {exc}".rstrip(": ")
     text = " ".join(text.split())  # one line
+    text = text.encode("utf-8", "backslashreplace").decode("utf-8")  # "\ud800" kills a socket
     if len(text) > MAX_MESSAGE_CHARS:
         text = text[:MAX_MESSAGE_CHARS - 3] + "..."
     return text

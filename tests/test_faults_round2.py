@@ -1,0 +1,233 @@
+"""Issue 34, what a second probe broke: checkpoint sizes checked before anything is built, a
+full disk that stops a search (and a resume that retries), text that is not valid Unicode,
+MJCF exports whole or absent, long names cut, usage errors in one line, and small ones.
+Each is one line and exit status 2 where an error is due, with nothing half-written."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import pytest
+import torch
+
+from studio.cli import main
+from studio.design import PRESETS
+from studio.errors import SimError
+from studio.policies.experts import POLICY_DIR
+
+V5_POLICY = POLICY_DIR / "v5.pt"
+EVALUATE = ["evaluate", "--design", "v5", "--object", "sphere", "--scale", "1", "--goals", "1",
+            "--forces", "2", "--no-progress"]
+
+
+def _one_line(capsys, command: str) -> str:
+    """The command's stderr, checked to be one error line (no traceback); returns it."""
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"studio {command}: error: "), err
+    return lines[0]
+
+
+# ---- 2. checkpoint sizes are checked before anything is allocated ---------------------------
+@pytest.fixture
+def no_wide_layers(monkeypatch):
+    """torch.nn.Linear refuses (AssertionError) to be built wider than the studio's cap, so a
+    test fails at once, without allocating, where a declared size reaches torch unchecked."""
+    real = torch.nn.Linear.__init__
+    cap = 4096  # studio.policies.sizes.MAX_WIDTH (a literal: the fixture also runs on main)
+
+    def init(self, inp, out, *a, **k):  # type: ignore[no-untyped-def]
+        assert 0 < inp <= cap and 0 < out <= cap, f"Linear({inp}, {out}) built"
+        real(self, inp, out, *a, **k)
+
+    monkeypatch.setattr(torch.nn.Linear, "__init__", init)
+
+
+def _v5_with(tmp_path: Path, name: str, **model: object) -> Path:
+    doc = torch.load(V5_POLICY, map_location="cpu", weights_only=True)
+    doc["model"] = {**doc["model"], **model}
+    path = tmp_path / name
+    torch.save(doc, path)
+    return path
+
+
+def _mlp_with(tmp_path: Path, hidden: object) -> Path:
+    """A small MLP checkpoint (2 kB) of v5's layout that declares `hidden`."""
+    from studio.policies.checkpoint import MLPPolicy, save_checkpoint
+    from studio.task.spaces import TaskLayout
+
+    layout = TaskLayout.from_json(torch.load(V5_POLICY, map_location="cpu",
+                                             weights_only=True)["layout"])
+    path = save_checkpoint(tmp_path / "mlp.pt", MLPPolicy(layout, (4,)))
+    doc = torch.load(path, weights_only=True)
+    doc["hidden"] = hidden
+    torch.save(doc, path)
+    return path
+
+
+@pytest.mark.parametrize("hidden, expect", [
+    ([20000, 20000], "hidden sizes [20000, 20000] are not allowed; allowed: a list of 1 to 8 "
+                     "layer widths, each an integer in [1, 4096]"),
+    ([-1], "hidden sizes [-1] are not allowed"),
+    ([10**12], "hidden sizes [1000000000000] are not allowed"),
+    ([256, 128], "its tensor 'actor.2.weight' is of shape [256, 256]; its declared network "
+                 "(an actor-critic"),
+    ("256", "hidden sizes '256' are not allowed"),
+])
+def test_declared_ppo_sizes_are_checked_before_a_network_is_built(tmp_path, no_wide_layers,
+                                                                   hidden, expect):
+    from studio.policies.checkpoint import load_policy, load_ppo_model
+    from studio.task.spaces import TaskLayout
+
+    path = _v5_with(tmp_path, "big.pt", hidden=hidden)
+    layout = TaskLayout.from_json(torch.load(path, weights_only=True)["layout"])
+    for load in (lambda: load_policy(path, layout), lambda: load_ppo_model(path, layout)):
+        with pytest.raises(SimError) as info:
+            load()
+        assert expect in str(info.value) and "\n" not in str(info.value)
+
+
+def test_declared_sizes_must_match_the_layout(tmp_path, no_wide_layers):
+    from studio.policies.checkpoint import load_policy
+    from studio.task.spaces import TaskLayout
+
+    path = _v5_with(tmp_path, "obs.pt", obs_dim=10**9)
+    layout = TaskLayout.from_json(torch.load(path, weights_only=True)["layout"])
+    with pytest.raises(SimError, match=f"declares obs_dim 1000000000; its task layout has "
+                                       f"{layout.obs_dim}"):
+        load_policy(path, layout)
+
+
+def test_a_small_mlp_declaring_a_huge_network_is_refused_unbuilt(tmp_path, capsys,
+                                                                 no_wide_layers):
+    path = _mlp_with(tmp_path, [20000, 20000])
+    assert path.stat().st_size < 10_000  # a few kB, declaring gigabytes
+    assert main([*EVALUATE, "--policy", str(path)]) == 2
+    assert "hidden sizes [20000, 20000] are not allowed" in _one_line(capsys, "evaluate")
+    path = _mlp_with(tmp_path, [8])  # within the caps, but not the tensors' own shapes
+    assert main([*EVALUATE, "--policy", str(path)]) == 2
+    line = _one_line(capsys, "evaluate")
+    assert "its tensor '0.weight' is of shape [4, " in line and "needs shape [8, " in line
+
+
+def test_a_v5_copy_declaring_a_huge_network_is_one_line(tmp_path, capsys, no_wide_layers):
+    for hidden in ([20000, 20000], [-1], [10**12]):
+        path = _v5_with(tmp_path, "v5-big.pt", hidden=hidden)
+        assert main([*EVALUATE, "--policy", str(path)]) == 2
+        assert "hidden sizes" in _one_line(capsys, "evaluate")
+
+
+def test_the_declared_shapes_are_the_networks_own():
+    from studio.policies.checkpoint import MLPPolicy
+    from studio.policies.networks import ActorCritic
+    from studio.policies.sizes import actor_critic_shapes, mlp_shapes
+    from studio.task.spaces import TaskLayout
+
+    model = ActorCritic(7, 3, (16, 8, 4))
+    assert actor_critic_shapes(7, 3, (16, 8, 4)) == {k: tuple(v.shape) for k, v in
+                                                     model.state_dict().items()}
+    layout = TaskLayout.from_json(torch.load(V5_POLICY, weights_only=True)["layout"])
+    net = MLPPolicy(layout, (5, 6)).net
+    assert mlp_shapes("", layout.obs_dim, (5, 6), layout.act_dim) == {
+        k: tuple(v.shape) for k, v in net.state_dict().items()}
+
+
+def _training_folder(tmp_path: Path, **changes: object) -> Path:
+    """A training folder with a state.pt that loads and a config.json changed by `changes`
+    (`ppo.KEY` changes a PPO setting)."""
+    from studio.learn.ppo import PPOConfig, new_state
+    from studio.learn.trainer import BUDGETS, _save, default_ppo
+
+    folder = tmp_path / "v5.pt.train"
+    folder.mkdir()
+    b = BUDGETS["tiny"]
+    config = replace(default_ppo("none", None), total_steps=b.total_steps, seed=0)
+    meta = {"design": PRESETS["v5"].to_json(), "budget": "tiny", "seed": 0, "init": None,
+            "ppo": asdict(config), "envs_per_instance": b.envs_per_instance,
+            "checkpoint_every": b.checkpoint_every, "base": "none",
+            "residual_scale": None, "level": "grasp", "layout": {}}
+    _save(new_state(6, 3, PPOConfig(hidden=(8,))), folder, tmp_path / "p.pt", meta)
+    for key, value in changes.items():
+        if key.startswith("ppo."):
+            meta["ppo"][key[4:]] = value
+        else:
+            meta[key] = value
+    (folder / "config.json").write_text(json.dumps(meta))
+    return folder
+
+
+@pytest.mark.parametrize("change, expect", [
+    ({"ppo.hidden": [-1]}, "PPO setting 'hidden': hidden sizes (-1,) are not allowed"),
+    ({"ppo.hidden": [10**12]}, "hidden sizes (1000000000000,) are not allowed"),
+    ({"seed": "abc"}, "'seed' = 'abc'; allowed: an integer"),
+    ({"ppo.seed": "abc"}, "PPO setting 'seed' = 'abc'; allowed: an integer"),
+    ({"ppo.lr": "fast"}, "PPO setting 'lr' = 'fast'; allowed: a number in (0.0, 1.0]"),
+    ({"envs_per_instance": -3}, "'envs_per_instance' = -3; allowed: an integer >= 0"),
+], ids=["hidden-1", "hidden-1e12", "seed-abc", "ppo-seed-abc", "lr", "rows"])
+def test_a_resume_with_a_bad_training_config_is_one_line(tmp_path, capsys, no_wide_layers,
+                                                         change, expect):
+    folder = _training_folder(tmp_path, **change)
+    assert main(["train", "--resume", str(folder)]) == 2
+    line = _one_line(capsys, "train")
+    assert expect in line and "start the training again" in line, line
+
+
+# ---- 9. small ones ------------------------------------------------------------------------
+@pytest.mark.parametrize("value", [10**9, 1e9, 2000])
+def test_a_huge_eval_goals_names_its_own_range(value):
+    from studio.errors import SearchError
+    from studio.search.config import config_from_json
+
+    with pytest.raises(SearchError) as info:
+        config_from_json({"eval_goals": value}, "cfg.json")
+    assert str(info.value) == f"cfg.json: eval_goals = {value!r}; must be an integer in [1, 1024]"
+
+
+# ---- 4. every text from a file or the browser is valid Unicode ------------------------------
+def _surrogate_design(tmp_path: Path, **changes: object) -> Path:
+    doc = {**PRESETS["v5"].to_json(), "name": "\ud800", **changes}
+    path = tmp_path / "d.json"
+    path.write_text(json.dumps(doc))  # ASCII: "\ud800" is a valid JSON escape
+    return path
+
+
+@pytest.mark.parametrize("argv", [
+    [*EVALUATE[:2], "DESIGN", *EVALUATE[3:]],
+    ["export", "--design", "DESIGN", "--format", "mjcf", "--out", "OUT"],
+    ["export", "--design", "DESIGN", "--report", "--out", "OUT/report.md"],
+    ["export", "--design", "DESIGN", "--segments", "8", "--out", "OUT/hand.stl"],
+], ids=["evaluate", "mjcf", "report", "stl"])
+def test_a_design_named_a_lone_surrogate_is_one_line(tmp_path, capsys, argv):
+    design = _surrogate_design(tmp_path)
+    out = tmp_path / "out"
+    argv = [str(design) if a == "DESIGN" else a.replace("OUT", str(out)) for a in argv]
+    assert main(argv) == 2
+    line = _one_line(capsys, argv[0])
+    assert f"{design}: the text '\\ud800' is not valid Unicode" in line, line
+    line.encode("utf-8")  # the message itself prints anywhere
+    assert not out.exists()
+
+
+def test_surrogates_anywhere_in_a_design_or_config_are_refused(tmp_path, capsys):
+    from studio.design import HandDesign, parse_design
+    from studio.errors import DesignError, SearchError
+    from studio.search.config import config_from_json
+
+    params = dict(PRESETS["v5"].parameters())
+    for doc in ({"schema_version": 1, "name": "ok", "parameters": {**params, "\udfff": 1}},
+                {"schema_version": 1, "name": "ok", "parameters": {**params,
+                                                                   "fingertip": "x\ud800"}}):
+        with pytest.raises(DesignError, match="is not valid Unicode"):
+            parse_design(json.dumps(doc))
+    with pytest.raises(DesignError, match="design name: the text '\\\\ud800' is not valid"):
+        HandDesign(name="\ud800")
+    with pytest.raises(SearchError, match="pool JSON: the text '\\\\ud800' is not valid"):
+        config_from_json({"initial_pool": [{"design": "\ud800"}]}, "pool JSON")
+    config = tmp_path / "cfg.json"
+    config.write_text(json.dumps({"initial_pool": [{"design": "\ud800", "policy": "x.pt"}]}))
+    assert main(["search", "--run-dir", str(tmp_path / "run"), "--config", str(config),
+                 "--budget", "tiny"]) == 2
+    assert "the text '\\ud800' is not valid Unicode" in _one_line(capsys, "search")
+    assert not (tmp_path / "run").exists()
