@@ -25,8 +25,9 @@ from pathlib import Path
 
 from studio.errors import WriteError
 
-__all__ = ["STALE_AFTER_S", "TAG", "clean_stale", "copy_file_atomic", "is_temporary",
-           "replace_folder", "write_bytes_atomic", "write_error"]
+__all__ = ["DISK_ERRNOS", "STALE_AFTER_S", "TAG", "clean_stale", "copy_file_atomic",
+           "is_disk_error", "is_temporary", "replace_folder", "write_bytes_atomic",
+           "write_error"]
 
 
 def _umask() -> int:
@@ -69,6 +70,27 @@ def is_temporary(name: str) -> bool:
     """Whether `name` has the shape of the studio's temporaries and claims (the tagged names
     above); what `clean_stale` removes is only these, checked further."""
     return _TMP.match(name) is not None
+
+
+DISK_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EROFS})
+"""errnos of a disk that refuses a write whatever is written: full, over quota, failing,
+read-only. Not the input's fault: what failed is worth doing again once it is fixed."""
+_SQLITE_DISK = (10, 13)  # SQLITE_IOERR, SQLITE_FULL (primary result codes)
+
+
+def is_disk_error(exc: BaseException | None) -> bool:
+    """Whether `exc`, or an exception that caused it, is the disk refusing (`DISK_ERRNOS`,
+    or SQLite's "database or disk is full" and I/O errors)."""
+    for _ in range(16):
+        if exc is None:
+            return False
+        if isinstance(exc, OSError) and exc.errno in DISK_ERRNOS:
+            return True
+        code = getattr(exc, "sqlite_errorcode", None)
+        if isinstance(code, int) and code & 0xFF in _SQLITE_DISK:
+            return True
+        exc = exc.__cause__ or exc.__context__
+    return False
 
 
 def write_error(path: str | os.PathLike[str], exc: OSError) -> WriteError:

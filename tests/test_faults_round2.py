@@ -231,3 +231,154 @@ def test_surrogates_anywhere_in_a_design_or_config_are_refused(tmp_path, capsys)
                  "--budget", "tiny"]) == 2
     assert "the text '\\ud800' is not valid Unicode" in _one_line(capsys, "search")
     assert not (tmp_path / "run").exists()
+
+
+# ---- 3. a full disk stops a search; its resume completes it ---------------------------------
+class _Eval:
+    """An Evaluation's fields, without the physics."""
+
+    auc, success_at_zero, wall_s, per_goal, auc_se = 50.0, 0.5, 0.0, (50.0,), None
+    goals, seed, per_object = 1, 0, {"sphere": 50.0}
+
+    def to_json(self) -> dict:
+        return {"per_object": self.per_object, "curve": [{"force": 0.0, "success": 0.5}],
+                "auc_se": None}
+
+
+@pytest.fixture
+def disk(monkeypatch):
+    """Search chains without physics whose stone policies are written for real
+    (`write_bytes_atomic`); while `disk["full"]`, every such write meets ENOSPC."""
+    import errno
+
+    import numpy as np
+
+    from studio import atomic
+    from studio.design import HandDesign
+    from studio.search import chain
+    from studio.search import transfer as transfer_mod
+    from studio.search.transfer import StoneRecord, stepping_stones
+
+    state = {"full": False, "stones": 0}
+
+    def enospc(*_: object) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    def fake_transfer(source, source_policy, target, out_dir, config, *, progress_fn=None,
+                      should_stop=None):
+        from studio.progress import Progress
+
+        stones = stepping_stones(source.normalized(), target.normalized(), config.xi,
+                                 config.epsilon)
+        for k, x in enumerate(stones, start=1):
+            design = HandDesign.from_normalized(x, fingertip=target.fingertip)
+            policy = Path(out_dir) / f"stone_{k:02d}.pt"
+            with pytest.MonkeyPatch.context() as mp:
+                if state["full"]:
+                    mp.setattr(atomic.os, "fsync", enospc)
+                atomic.write_bytes_atomic(policy, Path(source_policy).read_bytes())
+            state["stones"] += 1
+            rec = StoneRecord(k, design.parameters(),
+                              float(np.linalg.norm(target.normalized() - x)), 50.0, 0.5, False,
+                              True, 0, 0.0, str(policy), q=config.q)
+            if progress_fn is not None:
+                progress_fn(Progress(k, len(stones), "stones", result=rec))
+        return []
+
+    monkeypatch.setattr(transfer_mod, "transfer", fake_transfer)
+    monkeypatch.setattr(chain, "_evaluate", lambda *a, **k: _Eval())
+    return state
+
+
+def _search_config(tmp_path: Path) -> Path:
+    from fault_helpers import seed_policies, tiny_config
+
+    config = tiny_config(seed_policies(tmp_path / "seeds"), N=2, q=0.0, xi=0.3, seed=3)
+    path = tmp_path / "search.json"
+    path.write_text(json.dumps(config.to_json()))
+    return path
+
+
+def _error_line(capsys, command: str) -> str:
+    """The last stderr line (after progress lines): the one error, with no traceback."""
+    err = capsys.readouterr().err
+    assert "Traceback" not in err, err
+    errors = [ln for ln in err.splitlines() if ln.startswith(f"studio {command}: error: ")]
+    assert len(errors) == 1 and err.strip().splitlines()[-1] == errors[0], err
+    return errors[0]
+
+
+def test_a_full_disk_stops_a_search_and_its_resume_completes_it(tmp_path, capsys, disk):
+    from fault_helpers import hidden_tmp
+
+    from studio.search.store import RunStore
+
+    run = tmp_path / "run"
+    disk["full"] = True
+    assert main(["search", "--run-dir", str(run), "--config", str(_search_config(tmp_path)),
+                 "--budget", "tiny"]) == 2
+    line = _error_line(capsys, "search")
+    assert "no space left on the device; nothing was written; the run is stopped: free " \
+           f"space, then `studio search --run-dir {run} --resume` continues it" in line, line
+    with RunStore.open(run) as store:
+        assert store.meta("status") == "stopped"
+        cands = store.candidates()
+        assert list(cands.status) == ["running"]  # not failed: it is done again on resume
+        assert store.integrity_check() == []
+    assert not list(run.rglob("stone_*.pt")) and hidden_tmp(run) == []
+    disk["full"] = False  # space freed
+    assert main(["search", "--run-dir", str(run), "--resume"]) == 0
+    assert "finished" in capsys.readouterr().err
+    with RunStore.open(run) as store:
+        assert store.meta("status") == "finished"
+        cands = store.candidates()
+        assert len(cands) == 2 and set(cands.status) == {"done"}, cands[["status", "error"]]
+        assert store.integrity_check() == []
+    assert disk["stones"] > 0
+
+
+def test_a_candidate_an_older_studio_failed_for_the_disk_is_retried(tmp_path, capsys, disk):
+    """A run of an older studio: its candidate marked failed ("no space left"), the run
+    finished. After space is freed, its resume runs the candidate again."""
+    from studio.search.store import RunStore
+
+    run = tmp_path / "run"
+    disk["full"] = True
+    assert main(["search", "--run-dir", str(run), "--config", str(_search_config(tmp_path)),
+                 "--budget", "tiny"]) == 2
+    capsys.readouterr()
+    with RunStore.open(run) as store:  # what the older studio recorded
+        (cid,) = store.candidates().id
+        store.finish_candidate(int(cid), "failed", f"cannot write '{run}/x.pt': no space left "
+                                                   f"on the device; nothing was written")
+        store.set_status("finished")
+    disk["full"] = False
+    assert main(["search", "--run-dir", str(run), "--resume"]) == 0
+    with RunStore.open(run) as store:
+        assert set(store.candidates().status) == {"done"}
+
+
+def test_a_disk_error_of_the_store_itself_stops_the_run(tmp_path, capsys, disk, monkeypatch):
+    import sqlite3
+
+    from studio.search.store import RunStore
+
+    run = tmp_path / "run"
+    real = RunStore.add_design
+
+    def full(self, row, *a, **k):  # type: ignore[no-untyped-def]
+        if row.get("kind") == "stone":
+            err = sqlite3.OperationalError("database or disk is full")
+            err.sqlite_errorcode = 13  # SQLITE_FULL
+            raise err
+        return real(self, row, *a, **k)
+
+    monkeypatch.setattr(RunStore, "add_design", full)
+    assert main(["search", "--run-dir", str(run), "--config", str(_search_config(tmp_path)),
+                 "--budget", "tiny"]) == 2
+    line = _error_line(capsys, "search")
+    assert "cannot be written (database or disk is full); the run is stopped" in line, line
+    monkeypatch.setattr(RunStore, "add_design", real)
+    with RunStore.open(run) as store:
+        assert store.meta("status") == "stopped"
+    assert main(["search", "--run-dir", str(run), "--resume"]) == 0

@@ -35,8 +35,10 @@ each unfinished chain from its last recorded stone.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import socket
+import sqlite3
 from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, replace
@@ -46,8 +48,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from studio.atomic import is_disk_error
 from studio.design import Fingertip, HandDesign
-from studio.errors import SearchError
+from studio.errors import SearchError, StudioError
 from studio.geometry.interference import interference
 from studio.progress import Progress, ProgressFn
 from studio.search.chain import ChainTask, ConfirmTask, SeedTask, Task, run_task
@@ -114,6 +117,13 @@ def run_search(run_dir: str | Path, config: SearchConfig | None = None, *, resum
             search.run(make_executor(config.executor, config.workers, stop,
                                      address=config.ray_address, worker_fn=worker_fn))
         except BaseException as exc:
+            if isinstance(exc, _DiskStop) or is_disk_error(exc):
+                why = (f"{_disk_reason(exc, store)}; the run is stopped: free space, then "
+                       f"`studio search --run-dir {folder} --resume` continues it (what the "
+                       f"disk cut is done again)")
+                with contextlib.suppress(sqlite3.Error, OSError):  # the disk may refuse this too
+                    store.set_status("stopped", why)
+                raise SearchError(why) from None
             reason = str(exc) or type(exc).__name__
             store.set_status("failed", reason)
             raise
@@ -123,6 +133,28 @@ def run_search(run_dir: str | Path, config: SearchConfig | None = None, *, resum
         else:
             store.set_status("finished")
         return store.summary()
+
+
+class _DiskStop(SearchError):
+    """A task failed because the disk refused a write (`TaskDone.disk_error`): the run stops,
+    its candidate stays running, and the resume does it again."""
+
+
+def _disk_reason(exc: BaseException, store: RunStore) -> str:
+    """The first half of the one line of a run stopped by the disk: what could not be
+    written, and why."""
+    if isinstance(exc, sqlite3.Error):
+        what = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        return f"run store {str(store.path)!r} cannot be written ({what})"
+    if isinstance(exc, OSError) and not isinstance(exc, StudioError) and exc.strerror:
+        return f"{exc.filename!r}: {exc.strerror}" if exc.filename else exc.strerror
+    return str(exc) or type(exc).__name__
+
+
+_DISK_WORDS = ("no space left", "disk quota exceeded", "disk is full", "input/output error",
+               "read-only file system")
+"""What the error of a candidate that failed for the disk says (runs of studio versions that
+marked them failed; `_Search.run` reopens them)."""
 
 
 class _Search:
@@ -150,6 +182,11 @@ class _Search:
                 self.pending.append(SeedTask(int(row.id), design_json(row.parameters, row.name),
                                              self._abs(row.policy), row.policy_sha256,
                                              self.config.transfer.eval_goals, self.config.seed))
+        cands = self.store.candidates()
+        for row in cands[cands.status == "failed"].itertuples():
+            if any(w in str(row.error or "").lower() for w in _DISK_WORDS):
+                # failed for the disk by an older studio: not the candidate's fault
+                self.store.reopen_candidate(int(row.id), "its failure was the disk's")
         cands = self.store.candidates()
         for cid in cands.loc[cands.status == "running", "id"]:
             self._continue(int(cid))
@@ -344,6 +381,8 @@ class _Search:
     def _done(self, msg: TaskDone) -> None:
         task = self.active.pop(msg.key)
         error, crashed = msg.error, msg.crashed
+        if msg.disk_error:  # not the task's fault: nothing is marked failed, the run stops
+            raise _DiskStop(error or "the disk refused a write")
         if isinstance(task, (SeedTask, ConfirmTask)):
             if error is None:  # scored (or, when stopping, cut: done again on resume)
                 return

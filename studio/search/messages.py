@@ -102,6 +102,10 @@ class TaskDone:
     crashed: bool = False
     """A failure worth retrying (a dead worker, an unexpected exception), as opposed to a
     StudioError, which would fail again."""
+    disk_error: bool = False
+    """The failure was the disk refusing a write (full, over quota, I/O error:
+    `studio.atomic.is_disk_error`), not the task's fault: the run stops, and its resume
+    does the task again."""
 
 
 Message = SeedScored | Confirmed | StoneDone | TaskDone

@@ -337,6 +337,16 @@ class RunStore:
                             + (f": {error}" if error else ""),
                             key=f"finished:{candidate_id}", candidate_id=candidate_id)
 
+    def reopen_candidate(self, candidate_id: int, why: str) -> None:
+        """Set a failed candidate running again (its chain goes on from its last stone)."""
+        with self.transaction() as c:
+            cur = c.execute("UPDATE candidates SET status = 'running', error = NULL, "
+                            "finished_at = NULL WHERE id = ? AND status = 'failed'",
+                            (candidate_id,))
+            if cur.rowcount:
+                self._event("candidate", f"candidate {candidate_id} reopened: {why}",
+                            candidate_id=candidate_id)
+
     def add_event(self, kind: str, message: str, **fields: Any) -> None:
         with self.transaction():
             self._event(kind, message, **fields)

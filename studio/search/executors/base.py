@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import sqlite3
 import sys
 import traceback
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 
+from studio.atomic import is_disk_error
 from studio.errors import StudioError
 from studio.search.chain import Emit, Task
 from studio.search.messages import Message, TaskDone
@@ -40,9 +42,22 @@ def run_guarded(worker_fn: WorkerFn, task: Task, emit: Emit, should_stop: Callab
     try:
         worker_fn(task, emit, should_stop)
     except StudioError as exc:
-        return TaskDone(task.key, should_stop(), str(exc))
+        return TaskDone(task.key, should_stop(), str(exc), disk_error=is_disk_error(exc))
     except Exception as exc:  # noqa: BLE001 - reported to the run process, which retries
+        if is_disk_error(exc):  # the run stops on it: one line, no traceback
+            return TaskDone(task.key, should_stop(), _disk_line(exc), disk_error=True)
         traceback.print_exc(file=sys.stderr)
         return TaskDone(task.key, should_stop(), f"{type(exc).__name__}: {exc}",
                         crashed=True)
     return TaskDone(task.key, should_stop())
+
+
+def _disk_line(exc: Exception) -> str:
+    """One line for a disk error that is not a StudioError (a raw OSError, SQLite's: the
+    inline executor commits messages to the store from inside the task)."""
+    if isinstance(exc, sqlite3.Error):
+        return f"the run store cannot be written ({str(exc).splitlines()[0]})"
+    if isinstance(exc, OSError) and exc.strerror:
+        where = f"{exc.filename!r}: " if exc.filename else ""
+        return f"{where}{exc.strerror}"
+    return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
