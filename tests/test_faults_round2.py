@@ -382,3 +382,63 @@ def test_a_disk_error_of_the_store_itself_stops_the_run(tmp_path, capsys, disk, 
     with RunStore.open(run) as store:
         assert store.meta("status") == "stopped"
     assert main(["search", "--run-dir", str(run), "--resume"]) == 0
+
+
+# ---- 5. an MJCF export is whole or absent ---------------------------------------------------
+MJCF = ["export", "--design", "v5", "--format", "mjcf", "--out"]
+
+
+def test_an_mjcf_export_cut_by_a_full_disk_leaves_nothing(tmp_path, capsys, monkeypatch):
+    """The second file meets a full disk: no folder (new), or the previous export whole."""
+    import errno
+
+    from studio.atomic import write_error
+    from studio.model import mjcf
+
+    out = tmp_path / "mjcf"
+    real = mjcf.write_bytes_atomic
+
+    def second_fails(path, data):  # type: ignore[no-untyped-def]
+        if Path(path).name == mjcf.SCENE_FILE:
+            raise write_error(path, OSError(errno.ENOSPC, "No space left on device"))
+        return real(path, data)
+
+    monkeypatch.setattr(mjcf, "write_bytes_atomic", second_fails)
+    assert main([*MJCF, str(out)]) == 2
+    assert "no space left on the device; nothing was written" in _one_line(capsys, "export")
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # no folder, no temporary
+    monkeypatch.setattr(mjcf, "write_bytes_atomic", real)
+    assert main([*MJCF, str(out), "--actuation", "tendon"]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert sorted(before) == ["hand.xml", "scene.xml"]
+    monkeypatch.setattr(mjcf, "write_bytes_atomic", second_fails)
+    assert main([*MJCF, str(out)]) == 2  # joint actuation: other bytes, cut
+    capsys.readouterr()
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mjcf"]
+
+
+def test_an_mjcf_export_on_a_nearly_full_disk_is_whole_or_absent(tmp_path, capsys):
+    """A real small disk with room for hand.xml but not scene.xml (the probe's 12 KB free)."""
+    import os
+
+    from fault_helpers import fill, small_disk
+
+    with small_disk(tmp_path / "disk", "256k") as disk:
+        fill(disk)
+        filler = disk / "filler"
+        os.truncate(filler, filler.stat().st_size - 16 * 1024)  # 16 kB free: hand.xml's 14
+        assert main([*MJCF, str(disk / "mjcf")]) == 2
+        assert "no space left on the device" in _one_line(capsys, "export")
+        assert sorted(p.name for p in disk.iterdir()) == ["filler"]
+        filler.unlink()  # space freed
+        assert main([*MJCF, str(disk / "mjcf")]) == 0
+        assert sorted(p.name for p in (disk / "mjcf").iterdir()) == ["hand.xml", "scene.xml"]
+
+
+def test_an_mjcf_export_does_not_replace_a_folder_of_other_files(tmp_path, capsys):
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("keep me")
+    assert main([*MJCF, str(tmp_path / "mine")]) == 2
+    assert "holds other files (such as 'notes.txt')" in _one_line(capsys, "export")
+    assert [p.name for p in (tmp_path / "mine").iterdir()] == ["notes.txt"]

@@ -195,9 +195,9 @@ def _export(store: Any, k: int, fmt: str, out: Path) -> None:
         with replace_folder(folder, lambda e: e.name in _EXPORT_NAMES) as tmp:
             written = [save_design(design, tmp / "design.json")]
             if fmt == "mjcf":
-                from studio.model.mjcf import write_mjcf
+                from studio.model.mjcf import write_mjcf_files
 
-                written += list(write_mjcf(design, tmp))
+                written += list(write_mjcf_files(design, tmp))
             else:
                 from studio.geometry.export import export_parts
                 from studio.geometry.parts import build_parts, print_orientation

@@ -35,10 +35,10 @@ EXPORTS: dict[str, tuple[str, str]] = {
 def export_bytes(design: HandDesign, kind: str) -> bytes:
     """The bytes of one export of `design`."""
     if kind == "mjcf":
-        from studio.model.mjcf import write_mjcf
+        from studio.model.mjcf import write_mjcf_files
 
         with tempfile.TemporaryDirectory() as tmp:
-            files = write_mjcf(design, Path(tmp))
+            files = write_mjcf_files(design, Path(tmp))
             buf = io.BytesIO()
             with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
                 for f in files:
