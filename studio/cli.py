@@ -8,7 +8,9 @@ import sys
 from collections.abc import Sequence
 
 from studio.commands.json_output import json_stdout
+from studio.commands.usage import StudioParser
 from studio.errors import StudioError
+from studio.text import cut
 
 __all__ = ["main", "parser"]
 
@@ -32,7 +34,7 @@ _COMMANDS: dict[str, str] = {
 
 def parser() -> argparse.ArgumentParser:
     """The `studio` parser with every sub-command (tests walk it to find the `--json` ones)."""
-    top = argparse.ArgumentParser(
+    top = StudioParser(
         prog="studio", description=f"DASH Studio's command line: {' | '.join(_COMMANDS)}.",
         epilog="`studio COMMAND --help` lists a command's options.")
     sub = top.add_subparsers(dest="command", metavar="COMMAND")
@@ -51,17 +53,27 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return int(args.func(args) or 0)
         return int(args.func(args) or 0)
     except StudioError as exc:
-        print(f"studio {args.command}: error: {exc}", file=sys.stderr)
+        _error(args, str(exc))
         return 2
     except BrokenPipeError:  # output piped into `head` and closed early
         return 0
     except OSError as exc:  # a file the command could not read or write: one line, no trace
-        where = f"{exc.filename!r}: " if exc.filename else ""
-        print(f"studio {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        where = f"{cut(str(exc.filename), 200)!r}: " if exc.filename else ""
+        _error(args, f"{where}{exc.strerror or exc}")
         return 2
     except KeyboardInterrupt:
         print(f"studio {args.command}: interrupted", file=sys.stderr)
         return 130
+
+
+MAX_ERROR_CHARS = 2000
+"""Longest error line printed [characters]: a message carrying a huge name read from a file or
+a store is cut (`studio.text.cut`), and one that is not valid UTF-8 is escaped."""
+
+
+def _error(args: argparse.Namespace, message: str) -> None:
+    line = cut(" ".join(message.split()), MAX_ERROR_CHARS)
+    print(f"studio {args.command}: error: {line}", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -28,8 +28,10 @@ def _valid(text: str) -> bool:
 
 
 def short(value: object, limit: int = 40) -> str:
-    """repr of `value` (ASCII: a surrogate shows as `\\ud800`) cut to `limit` characters."""
-    text = ascii(value)
+    """repr of `value` (a surrogate shows escaped, `\\ud800`) cut to `limit` characters."""
+    text = repr(value)
+    if not _valid(text):
+        text = text.encode("utf-8", "backslashreplace").decode("utf-8")
     return text if len(text) <= limit else text[:limit] + "..."
 
 

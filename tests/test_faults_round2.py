@@ -5,6 +5,7 @@ Each is one line and exit status 2 where an error is due, with nothing half-writ
 
 from __future__ import annotations
 
+import argparse
 import json
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -442,3 +443,125 @@ def test_an_mjcf_export_does_not_replace_a_folder_of_other_files(tmp_path, capsy
     assert main([*MJCF, str(tmp_path / "mine")]) == 2
     assert "holds other files (such as 'notes.txt')" in _one_line(capsys, "export")
     assert [p.name for p in (tmp_path / "mine").iterdir()] == ["notes.txt"]
+
+
+# ---- 8. usage errors are one line -----------------------------------------------------------
+def _usage_line(capsys, argv: list[str]) -> str:
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and "usage:" not in captured.err and not captured.out, captured.err
+    return lines[0]
+
+
+@pytest.mark.parametrize("argv, expect", [
+    (["export", "--design", "v5", "--format", "stp", "--out", "x"],
+     "studio export: error: --format 'stp' is not allowed (did you mean stl?); allowed: stl, "
+     "3mf, glb, mjcf; see studio export --help"),
+    (["evaluate", "--design", "v5", "--goals", "abc"],
+     "studio evaluate: error: --goals 'abc' is not allowed; allowed: an integer; see studio "
+     "evaluate --help"),
+    (["evaluate", "--design", "v5", "--level", "pose"],
+     "studio evaluate: error: --level 'pose' is not allowed (did you mean poses?); allowed: "
+     "grasp, reorient, poses, place; see studio evaluate --help"),
+    (["search", "--run-dir", "r", "--budget", "huge"],
+     "studio search: error: --budget 'huge' is not allowed; allowed: tiny, quick, standard; "
+     "see studio search --help"),
+    (["compare", "v5"],
+     "studio compare: error: missing argument B (required); see studio compare --help"),
+    (["evaluate", "--design", "v5", "--polcy", "x.pt"],
+     "studio evaluate: error: unknown option --polcy (did you mean --policy?); see studio "
+     "evaluate --help"),
+    (["evalute"], "studio: error: command 'evalute' is unknown (did you mean evaluate?); "
+                  "allowed: serve, params, export"),
+    (["runs", "shw", "x"], "studio runs: error: verb 'shw' is unknown (did you mean show?)"),
+    (["runs", "top", "x", "-k", "many"],
+     "studio runs top: error: -k 'many' is not allowed; allowed: an integer; see studio runs "
+     "top --help"),
+    (["export", "--design"], "studio export: error: --design needs a value; see studio "
+                             "export --help"),
+], ids=["format", "goals", "level", "budget", "compare", "polcy", "command", "verb", "runs-k",
+        "no-value"])
+def test_usage_errors_are_one_line(capsys, argv, expect):
+    line = _usage_line(capsys, argv)
+    assert line.startswith(expect), line
+
+
+def _parsers(p: argparse.ArgumentParser, prog: list[str]):  # type: ignore[no-untyped-def]
+    subs = [a for a in p._actions if isinstance(a, argparse._SubParsersAction)]
+    if not subs:
+        yield prog, p
+    for action in subs:
+        for name, child in action.choices.items():
+            yield from _parsers(child, [*prog, name])
+
+
+def test_every_sub_command_gives_a_usage_error_in_one_line(capsys):
+    from studio.cli import parser
+
+    seen = 0
+    for argv, p in _parsers(parser(), []):
+        line = _usage_line(capsys, [*argv, "--no-such-option"])
+        assert line.startswith(f"studio {' '.join(argv)}: error: "), line
+        assert line.endswith(f"see studio {' '.join(argv)} --help"), line
+        for action in p._actions:
+            if action.choices and action.option_strings:
+                bad = _usage_line(capsys, [*argv, action.option_strings[-1], "zzz-not-one"])
+                assert "'zzz-not-one' is not allowed; allowed: " in bad, bad
+        seen += 1
+    assert seen >= 20
+
+
+# ---- 6. long names read from stores are cut -------------------------------------------------
+def test_a_store_with_a_5_mb_name_prints_a_short_show(tmp_path, capsys):
+    from studio.search.store import RunStore
+
+    big = "n" * 5_000_000
+    store = RunStore.create(tmp_path / "run", {"N": 6})
+    v = PRESETS["v5"]
+    store.add_design({"key": "seed:0", "kind": "seed", "name": big, "stone": 0,
+                      "vector": v.normalized().tolist(), "parameters": v.parameters(),
+                      "policy": "policies/p0.pt", "policy_sha256": "0" * 64, "status": "seed",
+                      "in_pool": True, "auc": 1.0, "per_object": {"sphere": 1.0}, "curve": []},
+                     event=f"seed {big}")
+    store.set_status("stopped", f"why {big}")
+    store.close()
+    for verb in ("show", "list", "top"):
+        assert main(["runs", verb, str(tmp_path / "run")]) == 0
+        out = capsys.readouterr().out
+        assert len(out) < 5000, (verb, len(out))
+    assert main(["runs", "show", str(tmp_path / "run")]) == 0
+    assert "n... (5,000,000 characters) M 1.00 %" in capsys.readouterr().out
+
+
+def test_error_lines_carrying_huge_names_are_cut(tmp_path, capsys, monkeypatch):
+    from studio.commands import params
+    from studio.errors import SearchError
+    from studio.search.store import verify_policy_file
+
+    with pytest.raises(SearchError) as info:
+        verify_policy_file(str(tmp_path / ("p" * 100_000)), "0" * 64)
+    assert len(str(info.value)) < 300 and "is missing" in str(info.value)
+
+    def huge(args):  # type: ignore[no-untyped-def]
+        raise SearchError("design " + "x" * 5_000_000 + " \ud800 is bad")
+
+    monkeypatch.setattr(params, "run", huge)
+    from studio.cli import parser
+
+    real = parser
+
+    def patched():  # type: ignore[no-untyped-def]
+        p = real()
+        for a in p._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                a.choices["params"].set_defaults(func=huge)
+        return p
+
+    monkeypatch.setattr("studio.cli.parser", patched)
+    assert main(["params"]) == 2
+    line = _one_line(capsys, "params")
+    assert len(line) < 2100 and "characters)" in line
+    line.encode("utf-8")

@@ -11,6 +11,7 @@ from typing import Any
 
 from studio.commands.json_output import print_json
 from studio.errors import SearchError
+from studio.text import cut
 
 __all__ = ["add_parser", "run", "top_json"]
 
@@ -77,7 +78,7 @@ def _run(args: argparse.Namespace) -> int:
             print(f"No runs yet in {args.dir.resolve()}")
         for r in [] if args.json else rows:
             if r["status"] == "unreadable":
-                print(f"{r['run_dir']}  unreadable: {r['reason']}")
+                print(f"{r['run_dir']}  unreadable: {cut(r['reason'], 300)}")
                 continue
             print(f"{r['run_dir']}  {r['status']:<8}  candidates {r['candidates_done']}/"
                   f"{r['N']}  evaluated {r['designs_evaluated']}  pool {r['pool_size']}  "
@@ -163,7 +164,8 @@ def _list_row(folder: Path) -> dict[str, Any]:
 
 def _print_show(s: dict[str, Any], events: Any) -> None:
     c = s["candidates"]
-    print(f"run {s['run_dir']}: {s['status']}" + (f" ({s['reason']})" if s["reason"] else ""))
+    print(f"run {s['run_dir']}: {s['status']}" + (f" ({cut(s['reason'], 300)})" if s["reason"]
+                                                   else ""))
     print(f"  candidates {c['sampled']}/{c['total']} sampled: done {c['done']}, abandoned "
           f"{c['abandoned']}, failed {c['failed']}, infeasible {c['infeasible']}, "
           f"running {c['running']}")
@@ -175,11 +177,11 @@ def _print_show(s: dict[str, Any], events: Any) -> None:
               + ("" if b["candidate_id"] is None else
                  f" (candidate {b['candidate_id']} stone {b['stone']})")
               + _validated_text(b))
-    print("  seeds: " + ", ".join(f"#{x['id']} {x['name']} M {_m(x['score'])}"
+    print("  seeds: " + ", ".join(f"#{x['id']} {cut(str(x['name']))} M {_m(x['score'])}"
                                   + (" confirmed" if x["confirmed"] else "")
                                   + _validated_text(x) for x in s["seeds"]))
     for e in events.itertuples():
-        print(f"  {_when(e.time)}  {e.message}")
+        print(f"  {_when(e.time)}  {cut(str(e.message), 300)}")
 
 
 def _export(store: Any, k: int, fmt: str, out: Path) -> None:

@@ -50,6 +50,7 @@ from studio.search.schema import (
     read_as_current,
 )
 from studio.search.snapshot import ENDED, SNAPSHOT_COLUMNS, RunSnapshot, build_snapshot
+from studio.text import short
 
 __all__ = ["SCHEMA_VERSION", "STATUSES", "STORE_FILE", "RunStore", "damaged_store_errors",
            "sha256_file"]
@@ -94,8 +95,12 @@ def policy_problem(path: str | os.PathLike[str], sha: str, name: str | None = No
                    ) -> str | None:
     """Why a policy file must not be loaded (missing, or not the file whose sha256 the run
     recorded), else None. The one check every reader of a run's policies makes."""
-    label = f"policy file {name or str(path)!r}"
-    if not Path(path).is_file():
+    label = f"policy file {short(name or str(path), 160)}"
+    try:
+        present = Path(path).is_file()
+    except OSError:  # a name too long for the file system, and the like: not there
+        present = False
+    if not present:
         return f"{label} is missing"
     if sha256_file(path) != sha:
         return (f"{label} does not match the sha256 recorded when it was written (changed or "
