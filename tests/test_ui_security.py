@@ -336,3 +336,47 @@ def test_runs_panel_refuses_outside_pool_paths_and_never_hangs(studio, monkeypat
             panel._launch()
             assert plain(panel.message.content).startswith("**Search not launched:** pool JSON")
     wait_for(lambda: not studio.sessions)
+
+
+# ---- the port and the banner ----------------------------------------------------------------
+class _CtrlC:  # serve() waits on an Event until Ctrl+C: press it at once
+    def wait(self, timeout=None):
+        raise KeyboardInterrupt
+
+
+def test_a_port_in_use_is_one_line_and_port_0_takes_any_free_one(studio, capsys, monkeypatch):
+    import threading
+    import types
+
+    from studio.cli import main
+    from studio.ui import app
+
+    # where a taken port is not caught, serve() serves elsewhere and returns at once (0)
+    monkeypatch.setattr(app, "threading", types.SimpleNamespace(Event=_CtrlC,
+                                                                 Lock=threading.Lock))
+    assert main(["serve", "--port", str(studio.port), "--no-demo", "--runs-dir",
+                 str(studio.runs.runs_dir)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(
+        f"studio serve: error: port {studio.port} is in use (the next free one was "), err
+    assert err[0].endswith("choose another --port, or --port 0 for any free port"), err
+    other = Studio(port=0, physics=False, runs_dir=None)
+    try:
+        assert other.port not in (0, studio.port)
+    finally:
+        other.stop()
+
+
+def test_no_url_without_the_token_is_printed_off_loopback(monkeypatch, capsys):
+    import re
+    import threading
+    import types
+
+    from studio.ui import app
+
+    monkeypatch.setattr(app, "threading", types.SimpleNamespace(Event=_CtrlC,
+                                                                 Lock=threading.Lock))
+    app.serve("0.0.0.0", 0, runs_dir=None)
+    out = capsys.readouterr()
+    urls = re.findall(r"(?:https?|wss?)://\S+", out.out + out.err)
+    assert urls and all("?token=" in u for u in urls), urls

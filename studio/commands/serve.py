@@ -15,7 +15,9 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
                    help="interface to bind (default 127.0.0.1: this machine only); any other "
                         "address requires the access token printed at start "
                         "(docs/security.md)")
-    p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
+    p.add_argument("--port", type=int, default=8080,
+                   help="port (default 8080); a port in use is an error; 0: any free port "
+                        "(the URL printed at start names it)")
     p.add_argument("--open", action="store_true", help="open a browser tab")
     p.add_argument("--design", default="v5", help="design each new tab starts from")
     p.add_argument("--runs-dir", type=Path, default=Path("runs"),
@@ -31,8 +33,9 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if not 0 < args.port < 65536:
-        raise StudioError(f"--port {args.port} is not a port; allowed: 1-65535")
+    if not 0 <= args.port < 65536:
+        raise StudioError(f"--port {args.port} is not a port; allowed: 1-65535, or 0 for any "
+                          f"free port")
     design = resolve_design(args.design)
     from studio.ui.app import serve
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import sys
 import threading
 import webbrowser
@@ -91,13 +93,19 @@ class Studio:
         self.physics = physics
         self.host = host
         self.access = AccessPolicy.for_host(host, token)
-        with guarded_websocket_server(self.access):
+        # viser prints a banner with its URL, never the token's: `serve` prints the one URL.
+        with guarded_websocket_server(self.access), contextlib.redirect_stdout(io.StringIO()):
             self.server = viser.ViserServer(host=host, port=port, label="DASH Studio",
                                             verbose=False)
         if not self.access.installed:  # fail closed: never serve without the checks
             self.server.stop()
             raise StudioError("cannot install the studio's Origin check in this viser "
                               "version; not serving")
+        if port not in (0, self.port):  # viser moved on to the next free port
+            bound = self.port
+            self.server.stop()
+            raise StudioError(f"port {port} is in use (the next free one was {bound}); "
+                              f"choose another --port, or --port 0 for any free port")
         self.runs = None if runs_dir is None else RunsWatcher(runs_dir)
         self.jobs = JobQueue(eval_slots)
         self.initial = initial or PRESETS["v5"]
