@@ -129,6 +129,23 @@ def test_check_rules():
     assert AccessPolicy.for_host("0.0.0.0").token  # any other binding gets a token
 
 
+@pytest.mark.parametrize("host", ["[::1]evil.example.com", "[::1]:8080evil.example.com",
+                                  "[::1].evil.example.com:8080", "localhost:8080/evil",
+                                  "127.0.0.1 evil.example.com", "[::1]:", "[evil]:8080",
+                                  "localhost@evil.example.com"])
+def test_a_host_header_is_parsed_whole(host):
+    """The probe's `Host: [::1]evil.example.com` was taken as [::1] (the parser stopped at
+    the bracket); a Host is a name or address and at most a port, or it is refused."""
+    from websockets.datastructures import Headers
+
+    for policy in (AccessPolicy.for_host("127.0.0.1"), AccessPolicy.for_host("0.0.0.0", "t")):
+        reason = policy.check("/?token=t", Headers(Host=host, Upgrade="websocket"), 8080)
+        assert reason is not None and "Host" in reason, (host, reason)
+    local = AccessPolicy.for_host("127.0.0.1")
+    for good in ("[::1]", "[::1]:8080", "localhost", "127.0.0.1:9000"):
+        assert local.check("/", Headers(Host=good), 8080) is None, good
+
+
 # ---- the token --------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def open_studio():

@@ -32,6 +32,7 @@ import http
 import http.cookies
 import ipaddress
 import logging
+import re
 import secrets
 import threading
 from collections.abc import Callable, Iterator
@@ -66,12 +67,18 @@ def new_token() -> str:
     return secrets.token_urlsafe(32)
 
 
+_HOST = re.compile(r"^(?:\[(?P<ip6>[0-9A-Fa-f:.]+)\]|(?P<name>[A-Za-z0-9.-]+))(?::\d{1,5})?$")
+"""A Host header whole (RFC 9110 `uri-host [":" port]`): an IPv6 literal in brackets, or a
+name or IPv4 address; nothing may follow but a port."""
+
+
 def _host_name(host_header: str) -> str:
-    """The name part of a Host header (`[::1]:8080` -> `::1`, `a:80` -> `a`)."""
-    h = host_header.strip()
-    if h.startswith("["):
-        return h[1:h.find("]")] if "]" in h else h
-    return h.rsplit(":", 1)[0] if h.count(":") == 1 else h
+    """The name part of a Host header (`[::1]:8080` -> `::1`, `a:80` -> `a`); "" (no host)
+    when the header is not a host and port whole, e.g. `[::1]evil.example.com`."""
+    m = _HOST.match(host_header.strip())
+    if m is None:
+        return ""
+    return m["ip6"] or m["name"]
 
 
 @dataclass
@@ -101,6 +108,8 @@ class AccessPolicy:
         if len(hosts) != 1 or not hosts[0]:
             return "not exactly one Host header"
         host = hosts[0]
+        if not _host_name(host):
+            return f"Host {host[:100]!r} is not a host name and port"
         if self.loopback and not is_loopback(_host_name(host)):
             return f"Host {host!r} is not this machine (this server is for local use)"
         # Checked on every request that has one, so nothing hinges on spotting the
