@@ -565,3 +565,40 @@ def test_error_lines_carrying_huge_names_are_cut(tmp_path, capsys, monkeypatch):
     line = _one_line(capsys, "params")
     assert len(line) < 2100 and "characters)" in line
     line.encode("utf-8")
+
+
+def test_a_plain_pickle_is_refused_without_torch_s_warning(tmp_path, cli):
+    import pickle
+    import warnings
+
+    from studio.policies.checkpoint import load_checkpoint
+
+    path = tmp_path / "plain.pt"
+    path.write_bytes(pickle.dumps({"layout": [1]}, protocol=4))
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        with pytest.raises(SimError, match="is not a readable torch checkpoint"):
+            load_checkpoint(path)
+    assert [str(w.message) for w in seen] == []
+    r = cli(*EVALUATE, "--policy", str(path))
+    assert r.returncode == 2 and r.stderr.strip() == (
+        f"studio evaluate: error: {str(path)!r} is not a readable torch checkpoint: not a "
+        f"torch file of tensors and plain values"), r.stderr
+
+
+def test_a_failed_transfer_leaves_no_empty_out_folder(tmp_path, capsys, monkeypatch):
+    import signal
+
+    monkeypatch.setattr(signal, "signal", lambda *a: None)  # keep pytest's Ctrl+C
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a policy")
+    out = tmp_path / "new" / "chain"
+    assert main(["transfer", "--from", "v5", "--to", "v6", "--policy", str(bad), "--out",
+                 str(out), "--xi", "0.2", "--q", "0"]) == 2
+    assert "is not a readable torch checkpoint" in _one_line(capsys, "transfer")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.pt"]
+    (tmp_path / "mine").mkdir()  # a folder the user made is left, empty or not
+    assert main(["transfer", "--from", "v5", "--to", "v6", "--policy", str(bad), "--out",
+                 str(tmp_path / "mine"), "--xi", "0.2", "--q", "0"]) == 2
+    capsys.readouterr()
+    assert (tmp_path / "mine").is_dir()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import signal
 import sys
@@ -77,8 +78,15 @@ def run(args: argparse.Namespace) -> int:
               f"{rec.q:.1f}), {tuned}, "
               f"{rec.distance_to_target:.3f} to go, {rec.wall_s:.0f} s", file=sys.stderr)
 
-    records = transfer(source, policy, target, args.out, config, progress_fn=progress,
-                       should_stop=lambda: stop["flag"])
+    created = [f for f in (args.out, *args.out.parents) if not f.exists()]
+    try:
+        records = transfer(source, policy, target, args.out, config, progress_fn=progress,
+                           should_stop=lambda: stop["flag"])
+    except BaseException:
+        for folder in created:  # deepest first: the folders made for --out, if still empty
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        raise
     doc = {"source": source.to_json(), "target": target.to_json(), "config": vars(config),
            "stones": records_json(records)}
     path = write_bytes_atomic(args.out / "transfer.json", (json.dumps(doc, indent=2) + "\n")

@@ -208,7 +208,9 @@ def load_state(path: Path) -> dict[str, Any]:
     restart = ("; it cannot be resumed: start the training again with `studio train "
                "--design ...`")
     try:
-        doc = torch.load(path, map_location="cpu", weights_only=True)
+        from studio.policies.checkpoint import load_plain
+
+        doc = load_plain(path)
     except Exception as exc:  # noqa: BLE001 - whatever the bytes are, refuse them whole
         from studio.policies.checkpoint import load_failure
 

@@ -34,6 +34,7 @@ __all__ = [
     "MLPPolicy",
     "PPOPolicy",
     "load_checkpoint",
+    "load_plain",
     "load_policy",
     "load_ppo_model",
     "save_checkpoint",
@@ -101,11 +102,10 @@ def save_checkpoint(path: str | os.PathLike[str], policy: MLPPolicy, **extra: An
 
 def load_checkpoint(path: str | os.PathLike[str]) -> tuple[TaskLayout, dict[str, Any]]:
     """Read a checkpoint; returns its layout and the whole document."""
-    import torch
 
     p = Path(path)
     try:
-        doc = torch.load(p, map_location="cpu", weights_only=True)
+        doc = load_plain(p)
     except FileNotFoundError:
         raise SimError(f"policy checkpoint {str(p)!r} does not exist") from None
     except Exception as exc:  # noqa: BLE001 - any bytes that are not a checkpoint: one line
@@ -114,6 +114,19 @@ def load_checkpoint(path: str | os.PathLike[str]) -> tuple[TaskLayout, dict[str,
     if not isinstance(doc, dict) or "layout" not in doc:
         raise SimError(f"{str(p)!r} is not a policy checkpoint: it has no 'layout' entry")
     return TaskLayout.from_json(doc["layout"], source=str(p)), doc
+
+
+def load_plain(path: str | os.PathLike[str]) -> Any:
+    """`torch.load(path, weights_only=True)`: tensors and plain values, never code. torch's
+    warnings about what it reads (a plain pickle's protocol, ...) are not shown: the caller
+    refuses what does not fit in one line of its own."""
+    import warnings
+
+    import torch
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return torch.load(path, map_location="cpu", weights_only=True)
 
 
 def load_failure(exc: BaseException) -> str:
