@@ -98,27 +98,27 @@ class PPOConfig:
         """Every field of its type and range (a training folder's config.json is read back
         into one): SimError naming the field, its value and what is allowed."""
         check_hidden(self.hidden, "PPO setting 'hidden'")
-        for name, low in _INT_FIELDS.items():
+        for name, least in _INT_FIELDS.items():
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, numbers.Integral) or \
-                    value < low:
-                floor = f" >= {low}" if low > -(1 << 63) else ""
+                    value < least:
+                floor = f" >= {least}" if least > -(1 << 63) else ""
                 raise SimError(f"PPO setting {name!r} = {short(value)}; allowed: an integer"
                                f"{floor}")
         for name, (low, high) in _REAL_FIELDS.items():
-            value = getattr(self, name)
-            many = isinstance(value, (tuple, list))
-            values = value if many else (value,)
+            given = getattr(self, name)
+            many = isinstance(given, (tuple, list))
+            values: tuple[Any, ...] = tuple(given) if many else (given,)
             ok = (many and len(values) == 2) if name == "lr_range" else len(values) > 0
             ok = ok and all(not isinstance(v, bool) and isinstance(v, numbers.Real) and
-                            math.isfinite(v) and low <= v <= high for v in values)
+                            math.isfinite(v) and low <= float(v) <= high for v in values)
             if ok and name in _POSITIVE:
-                ok = all(v > 0 for v in values)
+                ok = all(float(v) > 0 for v in values)
             if not ok:
                 what = "two numbers" if name == "lr_range" else "a number or one per action" \
                     if name in ("init_log_std", "act_unit") else "a number"
                 where = f"in ({low}, {high}]" if name in _POSITIVE else f"in [{low}, {high}]"
-                raise SimError(f"PPO setting {name!r} = {short(value)}; allowed: {what} "
+                raise SimError(f"PPO setting {name!r} = {short(given)}; allowed: {what} "
                                f"{where}")
         if not isinstance(self.value_norm, bool):
             raise SimError(f"PPO setting 'value_norm' = {short(self.value_norm)}; allowed: "
