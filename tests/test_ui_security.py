@@ -373,7 +373,9 @@ def test_a_port_in_use_is_one_line_and_port_0_takes_any_free_one(studio, capsys,
                                                                  Lock=threading.Lock))
     assert main(["serve", "--port", str(studio.port), "--no-demo", "--runs-dir",
                  str(studio.runs.runs_dir)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert captured.out == ""  # nothing of viser's either
     assert len(err) == 1 and err[0].startswith(
         f"studio serve: error: port {studio.port} is in use (the next free one was "), err
     assert err[0].endswith("choose another --port, or --port 0 for any free port"), err

@@ -103,7 +103,8 @@ class Studio:
                               "version; not serving")
         if port not in (0, self.port):  # viser moved on to the next free port
             bound = self.port
-            self.server.stop()
+            with contextlib.redirect_stdout(io.StringIO()):  # "(viser) Server stopped"
+                self.server.stop()
             raise StudioError(f"port {port} is in use (the next free one was {bound}); "
                               f"choose another --port, or --port 0 for any free port")
         self.runs = None if runs_dir is None else RunsWatcher(runs_dir)
