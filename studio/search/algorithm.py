@@ -48,9 +48,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from studio.atomic import is_disk_error
 from studio.design import Fingertip, HandDesign
-from studio.errors import SearchError, StudioError
+from studio.errors import SearchError
 from studio.geometry.interference import interference
 from studio.progress import Progress, ProgressFn
 from studio.search.chain import ChainTask, ConfirmTask, SeedTask, Task, run_task
@@ -117,6 +116,8 @@ def run_search(run_dir: str | Path, config: SearchConfig | None = None, *, resum
             search.run(make_executor(config.executor, config.workers, stop,
                                      address=config.ray_address, worker_fn=worker_fn))
         except BaseException as exc:
+            from studio.atomic import is_disk_error
+
             if isinstance(exc, _DiskStop) or is_disk_error(exc):
                 why = (f"{_disk_reason(exc, store)}; the run is stopped: free space, then "
                        f"`studio search --run-dir {folder} --resume` continues it (what the "
@@ -143,6 +144,8 @@ class _DiskStop(SearchError):
 def _disk_reason(exc: BaseException, store: RunStore) -> str:
     """The first half of the one line of a run stopped by the disk: what could not be
     written, and why."""
+    from studio.errors import StudioError
+
     if isinstance(exc, sqlite3.Error):
         what = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         return f"run store {str(store.path)!r} cannot be written ({what})"
