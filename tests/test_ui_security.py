@@ -129,6 +129,23 @@ def test_check_rules():
     assert AccessPolicy.for_host("0.0.0.0").token  # any other binding gets a token
 
 
+@pytest.mark.parametrize("host", ["[::1]evil.example.com", "[::1]:8080evil.example.com",
+                                  "[::1].evil.example.com:8080", "localhost:8080/evil",
+                                  "127.0.0.1 evil.example.com", "[::1]:", "[evil]:8080",
+                                  "localhost@evil.example.com"])
+def test_a_host_header_is_parsed_whole(host):
+    """The probe's `Host: [::1]evil.example.com` was taken as [::1] (the parser stopped at
+    the bracket); a Host is a name or address and at most a port, or it is refused."""
+    from websockets.datastructures import Headers
+
+    for policy in (AccessPolicy.for_host("127.0.0.1"), AccessPolicy.for_host("0.0.0.0", "t")):
+        reason = policy.check("/?token=t", Headers(Host=host, Upgrade="websocket"), 8080)
+        assert reason is not None and "Host" in reason, (host, reason)
+    local = AccessPolicy.for_host("127.0.0.1")
+    for good in ("[::1]", "[::1]:8080", "localhost", "127.0.0.1:9000"):
+        assert local.check("/", Headers(Host=good), 8080) is None, good
+
+
 # ---- the token --------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def open_studio():
@@ -247,6 +264,33 @@ def test_large_upload_is_refused_when_announced(studio):
     wait_for(lambda: not studio.sessions)
 
 
+def _upload(conn, uuid: str, transfer: str, doc: bytes) -> None:
+    _send(conn, {"type": "FileTransferStartUpload", "source_component_uuid": uuid,
+                 "transfer_uuid": transfer, "filename": f"{transfer}.json",
+                 "mime_type": "application/json", "part_count": 1, "size_bytes": len(doc)})
+    _send(conn, {"type": "FileTransferPart", "source_component_uuid": uuid,
+                 "transfer_uuid": transfer, "part_index": 0, "content": doc})
+
+
+def test_an_upload_that_is_not_valid_unicode_is_refused_with_a_message(studio):
+    """A design named "\\ud800" (valid JSON, not UTF-8 text) used to close the tab's socket
+    (1011) with no message: it is refused in one line, and the tab goes on."""
+    with ws(studio.port) as conn:
+        session = _session(studio, conn)
+        editor = session.editor
+        uuid = editor.upload._impl.uuid
+        params = dict(editor.design.parameters())
+        bad = json.dumps({"schema_version": 1, "name": "\ud800", "parameters": params})
+        _upload(conn, uuid, "t-surrogate", bad.encode())
+        wait_for(lambda: "not valid Unicode" in plain(editor.message.content))
+        assert "t-surrogate.json: the text 'ud800' is not valid Unicode" in \
+            plain(editor.message.content)
+        ok = json.dumps({"schema_version": 1, "name": "after", "parameters": params})
+        _upload(conn, uuid, "t-after", ok.encode())  # the same socket still works
+        wait_for(lambda: session.history.current.name == "after")
+    wait_for(lambda: not studio.sessions)
+
+
 # ---- pool JSON from the browser -------------------------------------------------------------
 def test_pool_paths_outside_the_runs_folder_are_refused_alike(tmp_path):
     from studio.policies.experts import POLICY_DIR
@@ -309,3 +353,49 @@ def test_runs_panel_refuses_outside_pool_paths_and_never_hangs(studio, monkeypat
             panel._launch()
             assert plain(panel.message.content).startswith("**Search not launched:** pool JSON")
     wait_for(lambda: not studio.sessions)
+
+
+# ---- the port and the banner ----------------------------------------------------------------
+class _CtrlC:  # serve() waits on an Event until Ctrl+C: press it at once
+    def wait(self, timeout=None):
+        raise KeyboardInterrupt
+
+
+def test_a_port_in_use_is_one_line_and_port_0_takes_any_free_one(studio, capsys, monkeypatch):
+    import threading
+    import types
+
+    from studio.cli import main
+    from studio.ui import app
+
+    # where a taken port is not caught, serve() serves elsewhere and returns at once (0)
+    monkeypatch.setattr(app, "threading", types.SimpleNamespace(Event=_CtrlC,
+                                                                 Lock=threading.Lock))
+    assert main(["serve", "--port", str(studio.port), "--no-demo", "--runs-dir",
+                 str(studio.runs.runs_dir)]) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert captured.out == ""  # nothing of viser's either
+    assert len(err) == 1 and err[0].startswith(
+        f"studio serve: error: port {studio.port} is in use (the next free one was "), err
+    assert err[0].endswith("choose another --port, or --port 0 for any free port"), err
+    other = Studio(port=0, physics=False, runs_dir=None)
+    try:
+        assert other.port not in (0, studio.port)
+    finally:
+        other.stop()
+
+
+def test_no_url_without_the_token_is_printed_off_loopback(monkeypatch, capsys):
+    import re
+    import threading
+    import types
+
+    from studio.ui import app
+
+    monkeypatch.setattr(app, "threading", types.SimpleNamespace(Event=_CtrlC,
+                                                                 Lock=threading.Lock))
+    app.serve("0.0.0.0", 0, runs_dir=None)
+    out = capsys.readouterr()
+    urls = re.findall(r"(?:https?|wss?)://\S+", out.out + out.err)
+    assert urls and all("?token=" in u for u in urls), urls

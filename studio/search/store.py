@@ -50,6 +50,7 @@ from studio.search.schema import (
     read_as_current,
 )
 from studio.search.snapshot import ENDED, SNAPSHOT_COLUMNS, RunSnapshot, build_snapshot
+from studio.text import short
 
 __all__ = ["SCHEMA_VERSION", "STATUSES", "STORE_FILE", "RunStore", "damaged_store_errors",
            "sha256_file"]
@@ -94,8 +95,12 @@ def policy_problem(path: str | os.PathLike[str], sha: str, name: str | None = No
                    ) -> str | None:
     """Why a policy file must not be loaded (missing, or not the file whose sha256 the run
     recorded), else None. The one check every reader of a run's policies makes."""
-    label = f"policy file {name or str(path)!r}"
-    if not Path(path).is_file():
+    label = f"policy file {short(name or str(path), 160)}"
+    try:
+        present = Path(path).is_file()
+    except OSError:  # a name too long for the file system, and the like: not there
+        present = False
+    if not present:
         return f"{label} is missing"
     if sha256_file(path) != sha:
         return (f"{label} does not match the sha256 recorded when it was written (changed or "
@@ -336,6 +341,16 @@ class RunStore:
                 self._event("candidate", f"candidate {candidate_id} {status}"
                             + (f": {error}" if error else ""),
                             key=f"finished:{candidate_id}", candidate_id=candidate_id)
+
+    def reopen_candidate(self, candidate_id: int, why: str) -> None:
+        """Set a failed candidate running again (its chain goes on from its last stone)."""
+        with self.transaction() as c:
+            cur = c.execute("UPDATE candidates SET status = 'running', error = NULL, "
+                            "finished_at = NULL WHERE id = ? AND status = 'failed'",
+                            (candidate_id,))
+            if cur.rowcount:
+                self._event("candidate", f"candidate {candidate_id} reopened: {why}",
+                            candidate_id=candidate_id)
 
     def add_event(self, kind: str, message: str, **fields: Any) -> None:
         with self.transaction():
