@@ -37,7 +37,7 @@ CHEAP: dict[tuple[str, ...], tuple[str, ...]] = {
     ("bench", "cad"): ("--repeats", "1", "--segments", "16"),
     ("bench", "feasibility"): ("--designs", "3"),
     ("bench", "env"): ("--envs", "18", "--rounds", "1", "--steps", "1", "--skip-eval"),
-    ("bench", "evaluate"): ("--policy", "scripted", "--goals", "1"),
+    ("bench", "evaluate"): ("--design", "v5", "--policy", "scripted", "--goals", "1"),
     ("bench", "planner"): ("--designs", "1"),
     ("bench", "ui"): ("--changes", "3"),
     ("bench", "gallery"): ("--designs", "20", "--updates", "1"),

@@ -207,7 +207,8 @@ class SceneModels:
                 if getattr(spec, kind)(name) is None:
                     raise SimError(f"the scene model has no {kind} {name!r}; the task needs it")
             if contacts and spec.body("mount") is None:
-                raise SimError("the scene model has no body 'mount'; level place needs it")
+                raise SimError("the scene model has no body 'mount'; the task's contact "
+                               "sensors need it (the object against the hand)")
             _add_sensors(spec, contacts)
             try:
                 self.models.append(spec.compile())
