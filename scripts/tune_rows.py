@@ -10,8 +10,9 @@ read from its events: its zero-shot and tuned M on the same episodes. A gate wit
 is not fine-tuned (no instance could change): 0 steps, a gain of 0.
 
 Writes `benchmarks/results/tune_rows.json` after every stone (resumable: stones already in
-it are skipped). Run: `python scripts/tune_rows.py --run-dir checkpoints/search/standard
-[--limit N] [--work DIR]`.
+it are skipped). Run: `python scripts/tune_rows.py --run-dir RUN [--limit N] [--work DIR]`
+(tune_rows.json was measured on the standard run `checkpoints/search/standard`, in git
+history at e14f7bc).
 """
 
 from __future__ import annotations
