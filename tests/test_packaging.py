@@ -10,7 +10,10 @@ import sys
 import venv
 import zipfile
 
+import pytest
 from conftest import ROOT
+
+pytestmark = pytest.mark.wheel
 
 
 def test_the_wheel_in_a_fresh_venv_finds_the_shipped_expert(tmp_path):

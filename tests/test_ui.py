@@ -4,60 +4,34 @@ from __future__ import annotations
 
 import io
 import json
-import time
 import zipfile
 
 import numpy as np
 import pytest
 import trimesh
-from browser_helpers import skip_without_chromium, slider_thumb
+from conftest import screenshot, slider_thumb, wait_for
 
 from studio.design import PARAMETERS, PRESETS
-from studio.ui.app import Studio
-from studio.ui.browser import (
-    close_notifications,
-    headless_page,
-    number_field,
-    open_folder,
-    select_option,
-)
-from studio.ui.editor import CLAMP_AFTER_S, GROUPS
+from studio.ui.browser import number_field, open_folder, select_option
+from studio.ui.editor import GROUPS
 
-skip_without_chromium()
-
-
-@pytest.fixture(scope="module")
-def studio():
-    st = Studio(port=0)
-    yield st
-    st.stop()
-
-
-@pytest.fixture(scope="module")
-def page(studio):
-    with headless_page(f"http://127.0.0.1:{studio.port}") as page:
-        page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
-        page.get_by_text("Print report", exact=True).wait_for(timeout=60000)
-        for _ in range(600):  # the tab's session is registered once its panels are built
-            if studio.sessions:
-                break
-            page.wait_for_timeout(100)
-        close_notifications(page)
-        yield page
+# (`studio` and `page`, the module's server and its browser tab: tests/conftest.py)
 
 
 def session(studio):
-    # The sliders show before the tab's session is registered (at the end of connect).
-    for _ in range(300):
-        if studio.sessions:
-            break
-        time.sleep(0.1)
+    """The tab's session, once its CAD worker is idle."""
     (s,) = studio.sessions.values()
     assert s.cad.idle(20)
     return s
 
 
+def shows(thumb, value: float) -> bool:
+    """Whether the slider `thumb` shows `value` on the page."""
+    return float(thumb.get_attribute("aria-valuenow")) == pytest.approx(value, abs=1e-6)
+
+
 def test_page_has_every_control(page, studio):
+    page.get_by_text("Print report", exact=True).wait_for(timeout=60000)
     s = session(studio)
     assert sum(len(n) for _, n in GROUPS) == 19
     for title, names in GROUPS:
@@ -78,57 +52,47 @@ def test_page_has_every_control(page, studio):
 def test_slider_changes_mesh_and_screen(page, studio):
     s = session(studio)
     before = {k: v.copy() for k, v in s.cad.last_vertices.items()}
-    shot_before = page.screenshot()
+    shot_before = screenshot(page)
     field = number_field(page, "Phalanges", "proximal [mm]")
     field.fill("55")
     field.press("Enter")
-    page.wait_for_function("() => true")
     s = session(studio)
-    deadline = 50
-    while s.history.current.proximal_length != 55 and deadline:
-        page.wait_for_timeout(100)
-        deadline -= 1
+    wait_for(lambda: s.history.current.proximal_length == 55, 5, "the edit")
     assert s.cad.idle(20)
-    assert s.history.current.proximal_length == 55
     # Server side: the finger meshes grew by 10 mm (0.01 m) along the finger; the palm did not.
     grew = s.cad.last_vertices["middle"][:, 1].max() - before["middle"][:, 1].max()
     assert grew == pytest.approx(0.010, abs=1e-5)
     assert np.array_equal(s.cad.last_vertices["palm"], before["palm"])
-    page.wait_for_timeout(800)
-    assert page.screenshot() != shot_before
+    wait_for(lambda: not np.array_equal(screenshot(page), shot_before), 10, "the page to redraw")
 
 
 def test_preset_sets_every_slider(page, studio):
     select_option(page, "preset", "v7")
-    page.wait_for_timeout(500)
     s = session(studio)
-    assert s.history.current == PRESETS["v7"]
+    wait_for(lambda: s.history.current == PRESETS["v7"], 10, "preset v7")
     for title, names in GROUPS:
         open_folder(page, title)
         for name in names:
             spec = next(p for p in PARAMETERS if p.name == name)
-            label = s.editor.sliders[name].label
-            thumb = slider_thumb(page, title, label)
-            assert float(thumb.get_attribute("aria-valuenow")) == pytest.approx(
-                getattr(PRESETS["v7"], name), abs=1e-6), (name, spec.unit)
+            thumb = slider_thumb(page, title, s.editor.sliders[name].label)
+            wait_for(lambda t=thumb, n=name: shows(t, getattr(PRESETS["v7"], n)), 10,
+                     f"slider {name} [{spec.unit}] at v7's value")
 
 
 def test_undo_redo(page, studio):
+    s = session(studio)
     select_option(page, "preset", "v5")
-    page.wait_for_timeout(300)
+    wait_for(lambda: s.history.current == PRESETS["v5"], 10, "preset v5")
     field = number_field(page, "Palm", "width [mm]")
     field.fill("70")
     field.press("Enter")
-    page.wait_for_timeout(500)
-    s = session(studio)
-    assert s.history.current.palm_width == 70
+    wait_for(lambda: s.history.current.palm_width == 70, 10, "the edit")
     page.get_by_text("undo", exact=True).click()
-    page.wait_for_timeout(500)
-    assert session(studio).history.current == PRESETS["v5"]
-    assert float(slider_thumb(page, "Palm", "width [mm]").get_attribute("aria-valuenow")) == 84
+    wait_for(lambda: s.history.current == PRESETS["v5"], 10, "undo")
+    thumb = slider_thumb(page, "Palm", "width [mm]")
+    wait_for(lambda: shows(thumb, 84), 10, "the slider back at 84")
     page.get_by_text("redo", exact=True).click()
-    page.wait_for_timeout(500)
-    assert session(studio).history.current.palm_width == 70
+    wait_for(lambda: s.history.current.palm_width == 70, 10, "redo")
 
 
 def test_export_stl_zip_reloads_watertight(page, studio):
@@ -202,8 +166,9 @@ def test_bad_upload_shows_only_the_error_and_changes_nothing(page, studio, tmp_p
 
 
 def test_a_number_typed_out_of_range_is_set_to_the_bound_and_said(page, studio):
+    s = session(studio)
     select_option(page, "preset", "v5")
-    page.wait_for_timeout(300)
+    wait_for(lambda: s.history.current == PRESETS["v5"], 10, "preset v5")
     watch_toasts(page)
     field = number_field(page, "Phalanges", "proximal [mm]")
     field.click()
@@ -212,10 +177,8 @@ def test_a_number_typed_out_of_range_is_set_to_the_bound_and_said(page, studio):
     field.press("Enter")  # the field keeps its focus, and showed 80 before
     page.locator(".mantine-Notification-root", has_text="set to 55 mm").first.wait_for(
         timeout=30000)
-    page.wait_for_timeout(300)
-    s = session(studio)
-    assert s.history.current.proximal_length == 55
-    assert field.input_value() == "55"
+    wait_for(lambda: s.history.current.proximal_length == 55, 10, "the clamp")
+    wait_for(lambda: field.input_value() == "55", 10, "the field at the bound")
     said = toasts(page)
     assert any("'proximal_length' = 80 is out of range; allowed range [35, 55] mm; set to "
                "55 mm" in t for t in said), said
@@ -227,25 +190,29 @@ def test_a_number_typed_out_of_range_is_set_to_the_bound_and_said(page, studio):
     field.press("Control+a")
     field.press_sequentially("80", delay=100)
     field.press("Tab")
-    page.wait_for_timeout(int(1000 * CLAMP_AFTER_S) + 800)
-    assert session(studio).history.current.palm_width == 80
+    wait_for(lambda: s.history.current.palm_width == 80, 10, "the edit")
+    for timer in list(s.editor._clamps.values()):  # the clamp of 8 decides: nothing to say
+        timer.join(10)
     assert field.input_value() == "80"
     assert not [t for t in toasts(page) if "palm_width" in t or "not changed" in t]
 
 
 def test_tabs_have_their_own_editor(page, studio):
+    s = session(studio)
     select_option(page, "preset", "v5")
+    wait_for(lambda: s.history.current.name == "v5", 10, "preset v5")
     other = page.context.new_page()
     other.goto(f"http://127.0.0.1:{studio.port}")
     other.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
-    assert len(studio.sessions) == 2
+    wait_for(lambda: len(studio.sessions) == 2, 30, "the second tab's session")
     select_option(other, "preset", "v3")
-    other.wait_for_timeout(500)
-    names = sorted(s.history.current.name for s in studio.sessions.values())
-    assert names == ["v3", "v5"]
+
+    def names() -> list[str]:
+        return sorted(t.history.current.name for t in studio.sessions.values())
+
+    wait_for(lambda: names() == ["v3", "v5"], 10, f"v3 in the other tab, v5 here: {names()}")
     other.close()
-    page.wait_for_timeout(500)
-    assert len(studio.sessions) == 1
+    wait_for(lambda: len(studio.sessions) == 1, 10, "the other tab's session to close")
 
 
 def test_physics_preview_poses_follow_the_grasp_slider(page, studio):
@@ -259,10 +226,9 @@ def test_physics_preview_poses_follow_the_grasp_slider(page, studio):
     field = number_field(page, "Physics preview", "grasp")
     field.fill("1")
     field.press("Enter")
-    page.wait_for_timeout(2500)
-    moved = np.linalg.norm(physics.data.site_xpos[tip] - before)
-    assert moved > 0.03  # the index tip swept several cm as the finger closed
-    assert physics.frames_sent > 10
+    # the index tip sweeps several cm as the finger closes, in frames sent to the page
+    wait_for(lambda: np.linalg.norm(physics.data.site_xpos[tip] - before) > 0.03
+             and physics.frames_sent > 10, 30, "the finger to close")
 
 
 def test_play_moves_the_object_and_reports_the_episode(page, studio):
@@ -285,8 +251,7 @@ def test_play_moves_the_object_and_reports_the_episode(page, studio):
     # The page names the planner's grasp the episode runs (board x1: a kept grasp of v5).
     page.get_by_text("in the planner's trial", exact=False).first.wait_for(timeout=5000)
     page.get_by_text("stop", exact=True).click()
-    page.wait_for_timeout(300)
-    assert not player.playing
+    wait_for(lambda: not player.playing, 10, "the player to stop")
     page.locator("button:has(svg.icon-tabler-player-play)").get_by_text(
         "play", exact=True).wait_for(timeout=5000)
 

@@ -4,52 +4,27 @@ board, the board comes up 3 cm and holds under a 0.5 N push drawn as an arrow.""
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
-from browser_helpers import project, skip_without_chromium
-from ws_helpers import wait_for  # noqa: E402
+from conftest import project, settled_screenshot, wait_for
 
 from studio.model.hand import HOME
-from studio.ui.app import Studio
-from studio.ui.browser import (
-    close_notifications,
-    headless_page,
-    number_field,
-    open_folder,
-    select_option,
-)
+from studio.ui.browser import number_field, open_folder, select_option
 
-skip_without_chromium()
+STUDIO_OPTIONS = {"runs_dir": None}
+"""The module's studio and its tab (`studio`, `page`: tests/conftest.py): no runs panel."""
 
 PITCH_DOWN = (math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0)  # palm vertical
 OVER_BOARD = (0.009, 0.0, 0.194)  # palm centre 5.4 cm above the scissor pose [m]
 AT_BOARD = (0.009, 0.0, 0.140)  # the middle of the heights that grip (docs/studio.md)
 
 
-@pytest.fixture(scope="module")
-def studio():
-    st = Studio(port=0, runs_dir=None)
-    yield st
-    st.stop()
-
-
-@pytest.fixture(scope="module")
-def page(studio):
-    with headless_page(f"http://127.0.0.1:{studio.port}") as page:
-        page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
-        close_notifications(page)
-        yield page
-
-
 def drag(page, start: tuple[float, float], offset: tuple[float, float], hold=None) -> None:
-    """Press at `start` [px], move by `offset` in steps, run `hold()` and release."""
+    """Press at `start` [px], move by `offset` in 12 steps, run `hold()` and release."""
     page.mouse.move(*start)
     page.mouse.down()
-    for i in range(1, 13):
-        page.mouse.move(start[0] + offset[0] * i / 12, start[1] + offset[1] * i / 12)
-        page.wait_for_timeout(30)
+    page.mouse.move(start[0] + offset[0], start[1] + offset[1], steps=12)
     if hold is not None:
         hold()
     page.mouse.up()
@@ -98,7 +73,7 @@ def test_board_lifted_by_hand_and_pushed(page, studio):
     # the arrow and orbits the view): set the view and drag again, up to 3 times.
     for attempt in range(3):
         camera.position, camera.look_at = eye, look
-        page.wait_for_timeout(1000)
+        settled_screenshot(page)  # the page has drawn the new view
         drag(page, project(camera, root + np.asarray(HOME) + (0, 0, 0.06)), (0, -50))
         try:
             wait_for(lambda: hand.command().position[2] > HOME[2] + 0.01, timeout=10.0,
@@ -173,7 +148,9 @@ def test_board_lifted_by_hand_and_pushed(page, studio):
     at = np.asarray(hand.push.arrow.position) + start
     assert np.linalg.norm(at - hand.episode.object_pos()) < 0.005  # drawn from the board
     page.get_by_text("push 0.50 N", exact=False).first.wait_for(timeout=10000)
-    time.sleep(1.0)
+    t0 = int(env.t[0])  # held for 1 s of episode time under the push
+    wait_for(lambda: env.t[0] >= t0 + round(1.0 / hand.episode.control_dt)
+             or hand.episode.lift < 0.03, what="1 s of the push")
     assert hand.episode.lift >= 0.03, "the grasp let go under 0.5 N"
 
     page.get_by_role("button", name="release push", exact=True).click()

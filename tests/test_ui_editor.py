@@ -5,23 +5,31 @@ uploads (a refused file's "uploaded successfully" toast is taken down before it 
 from __future__ import annotations
 
 import json
+import threading
 import time
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 
-import pytest
 from viser import _messages
 from ws_helpers import open_tab, send, wait_for
 
 from studio.design import PRESETS
-from studio.ui.app import Studio
 from studio.ui.editor import CLAMP_AFTER_S
 
+STUDIO_OPTIONS = {"physics": False}
+"""The module's `studio` (tests/conftest.py): no physics, an empty runs folder."""
 
-@pytest.fixture(scope="module")
-def studio(tmp_path_factory):
-    st = Studio(port=0, physics=False, runs_dir=tmp_path_factory.mktemp("runs"))
-    yield st
-    st.stop()
+
+@dataclass
+class Typing:
+    """What the editor of a tab made of the values typed into it."""
+
+    typed: list[tuple[str, float]] = field(default_factory=list)
+    """(slider, value) of every value the editor has handled."""
+    clamps: list[threading.Timer] = field(default_factory=list)
+    """Every clamp the editor scheduled (a value out of range, decided once it rests)."""
+    last: dict[str, float] = field(default_factory=dict)
+    """The value last sent to each slider."""
 
 
 @contextmanager
@@ -37,19 +45,39 @@ def tab(studio):
             return show(title, body, *args, **kwargs)
 
         client.add_notification = record  # type: ignore[method-assign]
+        editor, typing = session.editor, Typing()
+        handle = editor._typed
+
+        def typed(name: str, value: float) -> None:
+            handle(name, value)
+            typing.clamps.extend(t for t in editor._clamps.values() if t not in typing.clamps)
+            typing.typed.append((name, value))
+
+        editor._typed = typed  # type: ignore[method-assign]
+        session.typing = typing
         yield conn, session, notes
 
 
 def type_into(conn, session, name: str, *values: float, gap_s: float = 0.05) -> None:
-    """What the number field beside slider `name` sends while one types: a value a keystroke."""
+    """What the number field beside slider `name` sends while one types: a value a keystroke,
+    `gap_s` [s] apart (faster than `CLAMP_AFTER_S`: keystrokes, not a field at rest)."""
+    assert gap_s < CLAMP_AFTER_S
     uuid = session.editor.sliders[name]._impl.uuid
     for v in values:
         send(conn, {"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": v}})
+        session.typing.last[name] = v
         time.sleep(gap_s)
 
 
-def rest() -> None:
-    time.sleep(CLAMP_AFTER_S + 0.6)
+def rest(session) -> None:
+    """Wait until the editor has handled the last value typed into each field and decided
+    every clamp it scheduled (each field has rested `CLAMP_AFTER_S`)."""
+    typing = session.typing
+    wait_for(lambda: all(typed in typing.typed for typed in typing.last.items()), 10,
+             f"the editor to handle {typing.last}")
+    for timer in list(typing.clamps):
+        timer.join(10)
+        assert not timer.is_alive(), "a clamp did not decide in 10 s"
 
 
 # ---- typed values ---------------------------------------------------------------------------
@@ -59,7 +87,7 @@ def test_a_value_left_above_the_range_is_set_to_the_bound_and_said(studio):
         type_into(conn, session, "proximal_length", 8, 80)  # "80", then Enter
         # Until the field rests, nothing is decided, and nothing false is said.
         assert session.history.current.proximal_length == 45 and not notes
-        rest()
+        rest(session)
         assert session.history.current.proximal_length == 55
         assert editor.sliders["proximal_length"].value == 55  # the field shows it too
         text = ("parameter 'proximal_length' = 80 is out of range; allowed range [35, 55] mm; "
@@ -68,7 +96,7 @@ def test_a_value_left_above_the_range_is_set_to_the_bound_and_said(studio):
         assert editor.message.content.replace("\\", "") == text
         # Once more from the bound: the design stays, the field comes back to it.
         type_into(conn, session, "proximal_length", 70)
-        rest()
+        rest(session)
         assert session.history.current.proximal_length == 55
         assert editor.sliders["proximal_length"].value == 55
         assert len(notes) == 2 and "= 70 is out of range" in notes[1][1]
@@ -77,7 +105,7 @@ def test_a_value_left_above_the_range_is_set_to_the_bound_and_said(studio):
 def test_the_browsers_own_clamp_on_leaving_the_field_is_said_too(studio):
     with tab(studio) as (conn, session, notes):
         type_into(conn, session, "distal_length", 9, 90, 45)  # 90, then focus leaves: 45
-        rest()
+        rest(session)
         assert session.history.current.distal_length == 45
         ((title, body, _),) = notes
         assert body.endswith("= 90 is out of range; allowed range [25, 45] mm; set to 45 mm")
@@ -87,7 +115,7 @@ def test_keystrokes_on_the_way_to_a_valid_number_say_nothing(studio):
     with tab(studio) as (conn, session, notes):
         type_into(conn, session, "palm_width", 8, 80)  # 8 is below [69, 99]; 80 is fine
         type_into(conn, session, "proximal_length", 3, 35)  # 3 is below [35, 55]; 35 is the bound
-        rest()
+        rest(session)
         design = session.history.current
         assert (design.palm_width, design.proximal_length) == (80, 35)
         assert notes == [] and session.editor.message.content == ""
@@ -96,7 +124,7 @@ def test_keystrokes_on_the_way_to_a_valid_number_say_nothing(studio):
 def test_undo_after_a_clamp_returns_to_the_design_before(studio):
     with tab(studio) as (conn, session, notes):
         type_into(conn, session, "finger_width", 240)
-        rest()
+        rest(session)
         assert session.history.current.finger_width == 24
         session.editor._history_action("undo")
         assert session.history.current == PRESETS["v5"]

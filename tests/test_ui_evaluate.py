@@ -11,6 +11,7 @@ import time
 
 import pytest
 import viser
+from conftest import wait_for
 
 from studio.design import PRESETS
 from studio.ui.evaluate_panel import EvaluatePanel
@@ -22,13 +23,6 @@ EDITED = dataclasses.replace(V5, palm_width=90.0)
 DOC = {"curve": [{"force": 0.0, "success": 1.0}, {"force": 1.0, "success": 0.0}],
        "per_object": {"board": 50.0}, "auc": 50.0, "auc_se": 1.5, "success_at_zero": 1.0,
        "episodes": 4, "metric_version": "grasp-v2:test"}
-
-
-def wait_for(predicate, timeout: float = 20.0) -> None:
-    end = time.monotonic() + timeout
-    while not predicate():
-        assert time.monotonic() < end, "timed out"
-        time.sleep(0.02)
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +77,7 @@ class _Process:
         self._thread = threading.Thread(target=self._run, daemon=True)
 
     def _run(self):
-        time.sleep(0.2)
+        time.sleep(0.2)  # the child's work: the ETA is reckoned from it
         self._out.put(("progress", 0.25))
         self.gate.wait(20)
         self._out.put(("done", DOC))
@@ -105,10 +99,10 @@ class _Context:
     def __init__(self):
         self.procs: list[_Process] = []
 
-    def Queue(self):  # noqa: N802  # multiprocessing's spelling
+    def Queue(self):  # multiprocessing's spelling
         return queue.Queue()
 
-    def Process(self, target, args, daemon):  # noqa: N802
+    def Process(self, target, args, daemon):
         self.procs.append(_Process(target, args, daemon))
         return self.procs[-1]
 

@@ -4,15 +4,12 @@ the physics preview beside the open control panel, with the runs window collapse
 
 from __future__ import annotations
 
-import io
-
 import numpy as np
 import pytest
 import viser.transforms as tf
-from PIL import Image
-from ws_helpers import open_tab, wait_for
+from conftest import settled_screenshot, wait_for
+from ws_helpers import open_tab
 
-from studio.ui.app import Studio
 from studio.ui.layout import TOP_LEVEL, panel_order
 from studio.ui.mj_meshes import body_meshes
 from studio.ui.physics_view import SIM_OFFSET
@@ -21,11 +18,7 @@ SHOWN = list(TOP_LEVEL)
 """The top-level elements as the page shows them."""
 
 
-@pytest.fixture(scope="module")
-def studio(tmp_path_factory):
-    st = Studio(port=0, runs_dir=tmp_path_factory.mktemp("runs"))
-    yield st
-    st.stop()
+# (`studio`, the module's server with an empty runs folder: tests/conftest.py)
 
 
 def top_level(session) -> list[tuple[float, str]]:
@@ -50,9 +43,6 @@ def test_every_top_level_element_takes_its_order_from_the_table(studio):
 
 
 # ---- the browser ----------------------------------------------------------------------------
-from browser_helpers import browser  # noqa: E402
-
-
 def _open(page, url: str) -> list[str]:
     """Load the studio in `page` and read its control panel's order once it is complete."""
     from studio.ui.browser import top_level_order
@@ -63,12 +53,9 @@ def _open(page, url: str) -> list[str]:
     return top_level_order(page)
 
 
-@browser
-def test_eight_tabs_one_after_another_show_the_same_panel_order(studio):
-    from studio.ui.browser import headless_page
-
+def test_eight_tabs_one_after_another_show_the_same_panel_order(studio, open_browser):
     url = f"http://127.0.0.1:{studio.port}"
-    with headless_page("about:blank") as page:
+    with open_browser("about:blank") as page:
         first = _open(page, url)
         assert first == SHOWN
         for k in range(2, 9):
@@ -90,26 +77,24 @@ def _project(camera, points: np.ndarray, canvas: dict) -> np.ndarray:
                      canvas["y"] + canvas["height"] / 2 + f * p[:, 1] / p[:, 2]], axis=1)
 
 
-def _changed_columns(before: bytes, after: bytes) -> np.ndarray:
+def _changed_columns(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Page x of every pixel column that differs between two screenshots."""
-    a = np.asarray(Image.open(io.BytesIO(before)).convert("RGB"), dtype=int)
-    b = np.asarray(Image.open(io.BytesIO(after)).convert("RGB"), dtype=int)
     changed = np.abs(a - b).sum(axis=-1) > 30
     return np.nonzero(changed)[1]
 
 
-@browser
-def test_the_default_view_shows_the_cad_and_the_preview_beside_the_open_panel(studio):
-    from studio.ui.browser import canvas_left, headless_page, open_runs_window
+def test_the_default_view_shows_the_cad_and_the_preview_beside_the_open_panel(studio,
+                                                                             open_browser):
+    from studio.ui.browser import canvas_left, open_runs_window
 
-    with headless_page(f"http://127.0.0.1:{studio.port}", 1500, 950) as page:
+    with open_browser(f"http://127.0.0.1:{studio.port}", 1500, 950) as page:
         page.get_by_text("Print report", exact=True).wait_for(timeout=60000)
         wait_for(lambda: len(studio.sessions) == 1, what="the tab's session")
         (s,) = studio.sessions.values()
         assert s.cad.idle(60) and s.physics.idle(60)
         wait_for(lambda: s.physics.mirror is not None, what="the preview")
         wait_for(lambda: canvas_left(page) > 0, what="the runs window's placement")
-        page.wait_for_timeout(2500)
+        settled_screenshot(page, still=1.0)  # the first view drawn
         canvas = page.locator("canvas").first.bounding_box()
         panel = page.evaluate("""() => {
             const d = [...document.querySelectorAll('.mantine-Paper-root')].find(p =>
@@ -136,12 +121,11 @@ def test_the_default_view_shows_the_cad_and_the_preview_beside_the_open_panel(st
 
         # On screen: hiding either changes thousands of pixels, none under the panel.
         def columns_of(hide, show) -> np.ndarray:
-            shown = page.screenshot()
+            shown = settled_screenshot(page)
             hide()
-            page.wait_for_timeout(800)
-            hidden = page.screenshot()
+            hidden = settled_screenshot(page, unlike=shown)
             show()
-            page.wait_for_timeout(800)
+            settled_screenshot(page, unlike=hidden)
             return _changed_columns(shown, hidden)
 
         def set_cad(visible: bool) -> None:

@@ -7,13 +7,13 @@ from __future__ import annotations
 import math
 import queue
 import threading
-import time
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 import viser
+from conftest import wait_for
 
 from studio.design import PRESETS
 from studio.model.objects import INSTANCES
@@ -276,10 +276,10 @@ class _Context:
     def __init__(self) -> None:
         self.args: list[tuple] = []
 
-    def Queue(self):  # noqa: N802  # multiprocessing's spelling
+    def Queue(self):  # multiprocessing's spelling
         return queue.Queue()
 
-    def Process(self, target, args, daemon):  # noqa: N802
+    def Process(self, target, args, daemon):
         self.args.append(args[:-1])
         out = args[-1]
 
@@ -313,10 +313,7 @@ def test_evaluate_at_level_poses_passes_the_level_and_lists_m_per_pose(server):
     assert "2" in panel.goals.options
     panel.policy_menu.value = "scripted grasp"
     panel.start()
-    end = time.monotonic() + 20
-    while panel.last is None:
-        assert time.monotonic() < end, "timed out"
-        time.sleep(0.02)
+    wait_for(lambda: panel.last is not None, 20, "the evaluation's result")
     assert ctx.args[0][1:] == ("scripted", 4, "poses", "tilt45")
     text = panel.result.content
     assert "| goal pose | M [%] | S(0) | episodes |" in text

@@ -3,49 +3,20 @@ the object at the palm-frame goal moved by the palm's pose, and the page shows i
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 
 import numpy as np
 import pytest
-from browser_helpers import project, skip_without_chromium
-from PIL import Image
-from ws_helpers import wait_for
+from conftest import project, settled_screenshot, wait_for
 
 from studio.task.definition import TaskConfig
-from studio.ui.app import Studio
-from studio.ui.browser import (
-    close_notifications,
-    headless_page,
-    open_folder,
-    overlay_boxes,
-    select_option,
-)
+from studio.ui.browser import open_folder, overlay_boxes, select_option
 from studio.ui.goal_ghost import GHOST_OPACITY, palm_to_world
 from studio.ui.physics_view import SIM_OFFSET
 
-skip_without_chromium()
-
-WIDTH, HEIGHT = 1400, 900
-
-
-@pytest.fixture(scope="module")
-def studio():
-    st = Studio(port=0, runs_dir=None)
-    yield st
-    st.stop()
-
-
-@pytest.fixture(scope="module")
-def page(studio):
-    with headless_page(f"http://127.0.0.1:{studio.port}", WIDTH, HEIGHT) as page:
-        page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
-        close_notifications(page)
-        yield page
-
-
-def shot(page) -> np.ndarray:
-    return np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB"), dtype=int)
+STUDIO_OPTIONS = {"runs_dir": None}
+"""The module's studio and its tab (`studio`, `page`: tests/conftest.py): no runs panel."""
+WIDTH, HEIGHT = VIEWPORT = (1400, 900)
 
 
 def solid(mask: np.ndarray, r: int = 2) -> np.ndarray:
@@ -58,19 +29,6 @@ def solid(mask: np.ndarray, r: int = 2) -> np.ndarray:
         for dx in range(2 * r + 1):
             out &= pad[dy:dy + h, dx:dx + w]
     return out
-
-
-def settled_shot(page, timeout_s: float = 30.0) -> np.ndarray:
-    """A screenshot once two taken 0.5 s apart agree (fewer than 20 pixels differ)."""
-    page.wait_for_timeout(1000)
-    last = shot(page)
-    for _ in range(int(timeout_s / 0.5)):
-        page.wait_for_timeout(500)
-        now = shot(page)
-        if int((np.abs(now - last).max(axis=2) > 20).sum()) < 20:
-            return now
-        last = now
-    raise AssertionError(f"the view did not settle in {timeout_s} s")
 
 
 @pytest.mark.slow
@@ -119,9 +77,9 @@ def test_play_at_level_poses_shows_the_goal_ghost_at_the_palm_frame_goal(page, s
         # waits for the view to settle; the control panel's pixels do not count, and neither
         # do thin lines: a CI run saw every edge of the scene change by its anti-aliasing
         # when the ghost was hidden, so only solid areas (5 x 5 px all changed) count.
-        with_ghost = settled_shot(page)
+        with_ghost = settled_screenshot(page)
         ghost.frame.visible = False
-        without = settled_shot(page)
+        without = settled_screenshot(page, unlike=with_ghost)
         ghost.frame.visible = True
         changed = solid(np.abs(with_ghost - without).max(axis=2) > 20)
         for x, y, w, h in overlay_boxes(page):

@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import io
 import json
-import time
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 import trimesh
+from conftest import wait_for
 
 from studio.bench.gallery import add_synthetic_design, synthetic_run
 from studio.design import PRESETS, HandDesign
@@ -90,9 +90,6 @@ def test_progress_plots_count_designs_in_whole_numbers_and_show_the_top_label(bi
 
 
 # ---- the browser -----------------------------------------------------------------------------
-from browser_helpers import browser  # noqa: E402
-
-
 def test_new_search_form_sets_the_margin_and_the_confirmed_and_validated_counts(tmp_path):
     """The New search form carries tune_margin, K and V into the config it launches, takes
     each budget's values when the budget changes, and 100 points means every stone below q."""
@@ -126,17 +123,27 @@ def test_new_search_form_sets_the_margin_and_the_confirmed_and_validated_counts(
         studio.stop()
 
 
+def _label(page, label):
+    return page.locator(f"xpath=//label[normalize-space(text())='{label}']").first
+
+
 def field(page, label):
     """The input of the control labelled `label`."""
     return page.locator(f"xpath=//label[normalize-space(text())='{label}']"
                         f"/ancestor::div[2]//input").first
 
 
-def set_field(page, label, value):
+def set_field(page, studio, label, value):
+    """Type `value` into the control labelled `label` and wait until the server has it."""
     f = field(page, label)
     f.fill(str(value))
     f.press("Enter")
-    page.wait_for_timeout(150)
+    uuid = _label(page, label).get_attribute("for")  # (viser's label is for its handle's uuid)
+    handles = [h for s in list(studio.sessions.values())
+               if (h := s.client.gui._gui_input_handle_from_uuid.get(uuid)) is not None]
+    assert len(handles) == 1, f"{label}: {len(handles)} handles"
+    handle = handles[0]
+    wait_for(lambda: handle.value == type(handle.value)(value), 10, f"{label} = {value!r}")
 
 
 def card_button(page, design_name, button):
@@ -147,13 +154,14 @@ def card_button(page, design_name, button):
 
 
 def tab(page, name):
+    """Open the runs window's tab `name`."""
     page.get_by_text(name, exact=True).first.click()
-    page.wait_for_timeout(300)
+    page.locator("[role=tab][aria-selected=true]", has_text=name).first.wait_for(timeout=10000)
 
 
 def runs_panel(studio, k=0):
     """The runs panel of the k-th tab (once the tab's session is registered)."""
-    wait_until(lambda: len(studio.sessions) > k, 30, f"tab {k}")
+    wait_for(lambda: len(studio.sessions) > k, 30, f"tab {k}")
     return list(studio.sessions.values())[k].runs
 
 
@@ -162,22 +170,14 @@ def run_status(folder):
         return store.summary()["status"]
 
 
-def wait_until(pred, timeout, what):
-    end = time.monotonic() + timeout
-    while not pred():
-        assert time.monotonic() < end, f"timed out waiting for {what}"
-        time.sleep(0.2)
-
-
-@browser
-def test_gallery_of_a_500_design_store_shows_the_best_and_follows_commits(big_run):
+def test_gallery_of_a_500_design_store_shows_the_best_and_follows_commits(big_run, open_browser):
     # (before the tests that hold a browser open for the whole module)
     from studio.ui.app import Studio
-    from studio.ui.browser import headless_page, select_option
+    from studio.ui.browser import select_option
 
     studio = Studio(port=0, runs_dir=big_run.parent, physics=False)
     try:
-        with headless_page(f"http://127.0.0.1:{studio.port}") as page:
+        with open_browser(f"http://127.0.0.1:{studio.port}") as page:
             open_runs_window(page)
             tab(page, "Gallery")
             select_option(page, "show top", "12")
@@ -195,7 +195,7 @@ def test_gallery_of_a_500_design_store_shows_the_best_and_follows_commits(big_ru
             page.get_by_text("#1 · M 99.5 %", exact=False).first.wait_for(timeout=10000)
             assert panel.gallery.shown[0].id == rid
             assert [e.id for e in panel.gallery.shown[1:]] == top.id.tolist()[:11]
-            wait_until(lambda: panel.progress.points == 501, 5, "the progress plots")
+            wait_for(lambda: panel.progress.points == 501, 5, "the progress plots")
             evaluated, best, median = panel.progress.auc.data
             assert len(evaluated) == 501 and best[-1] == 99.5
             # its confirmation scores it far lower: it leaves the cards, and the best design
@@ -215,21 +215,20 @@ def test_gallery_of_a_500_design_store_shows_the_best_and_follows_commits(big_ru
             assert [e.id for e in panel.gallery.shown] == top.id.tolist()
             assert "screened" in panel.gallery._cards[1].content
             assert "2 confirmed;" in panel.gallery.header.content
-            wait_until(lambda: panel.progress.auc.data[1][-1] == first.auc, 5,
+            wait_for(lambda: panel.progress.auc.data[1][-1] == first.auc, 5,
                        "the progress plots by the ranking score")
     finally:
         studio.stop()
 
 
-@browser
-def test_a_slider_move_opens_no_store_and_hashes_no_file(tmp_path, monkeypatch):
+def test_a_slider_move_opens_no_store_and_hashes_no_file(tmp_path, monkeypatch, open_browser):
     """With 20 runs in the folder, moving a slider rebuilds the policy menus from the
     watcher's snapshots: no store is opened and no policy file hashed on the UI's threads."""
     import threading
 
     from studio.search import store as store_mod
     from studio.ui.app import Studio
-    from studio.ui.browser import headless_page, number_field
+    from studio.ui.browser import number_field
 
     for k in range(20):
         synthetic_run(tmp_path / f"run{k:02d}", 12)
@@ -249,21 +248,30 @@ def test_a_slider_move_opens_no_store_and_hashes_no_file(tmp_path, monkeypatch):
     studio = Studio(port=0, runs_dir=tmp_path)
     try:
         assert studio.runs is not None
-        wait_until(lambda: len(studio.runs.snapshots()) == 20, 60, "20 runs read")
-        with headless_page(f"http://127.0.0.1:{studio.port}") as page:
+        wait_for(lambda: len(studio.runs.snapshots()) == 20, 60, "20 runs read")
+        with open_browser(f"http://127.0.0.1:{studio.port}") as page:
             page.wait_for_function("document.querySelectorAll('[role=slider]').length > 5")
             # the sliders show before the tab's session is registered (the end of connect)
-            wait_until(lambda: len(studio.sessions) == 1, 30, "the tab's session")
+            wait_for(lambda: len(studio.sessions) == 1, 30, "the tab's session")
             (session,) = studio.sessions.values()
-            wait_until(lambda: session.cad.idle(0.1), 60, "the first CAD build")
+            wait_for(lambda: session.cad.idle(0.1), 60, "the first CAD build")
             watcher_calls = len(calls)
             assert watcher_calls >= 20  # the watcher itself opened every store
+            told = threading.Event()
+            tell = session.design_changed
+
+            def told_panels(design):
+                tell(design)
+                if design.proximal_length == 50:
+                    told.set()
+
+            monkeypatch.setattr(session, "design_changed", told_panels)
             field = number_field(page, "Phalanges", "proximal [mm]")
             field.fill("50")
             field.press("Enter")
-            wait_until(lambda: session.history.current.proximal_length == 50, 30,
-                       "the slider's design change")
-            page.wait_for_timeout(1500)  # the panels' design_changed callbacks have run
+            assert told.wait(30), "the panels were not told of the slider's design change"
+            # and what they queued has run
+            assert session.cad.idle(60) and session.physics.idle(60)
         on_ui = [c for c in calls[watcher_calls:] if not c.endswith("runs-watch")]
         assert on_ui == []
     finally:
@@ -290,14 +298,14 @@ def runs_dir(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def launched(runs_dir, tiny_policy):
+def launched(runs_dir, tiny_policy, open_browser):
     """A studio whose first tab launched a tiny search `t1` from the Runs tab."""
     from studio.ui.app import Studio
-    from studio.ui.browser import close_notifications, headless_page
+    from studio.ui.browser import close_notifications
 
     studio = Studio(port=0, runs_dir=runs_dir)
     try:
-        with headless_page(f"http://127.0.0.1:{studio.port}") as page:
+        with open_browser(f"http://127.0.0.1:{studio.port}") as page:
             open_runs_window(page)
             close_notifications(page)
             yield studio, page, tiny_policy
@@ -316,44 +324,42 @@ def _stop_once(studio):
         studio.stop()
 
 
-@browser
 def test_bad_search_config_shows_one_error_and_launches_nothing(launched, runs_dir):
     studio, page, policy = launched
-    set_field(page, "run name", "bad")
-    set_field(page, "xi", 0)
+    set_field(page, studio, "run name", "bad")
+    set_field(page, studio, "xi", 0)
     page.get_by_text("launch search", exact=True).click()
     page.get_by_text("Search not launched", exact=False).first.wait_for(timeout=5000)
     panel = runs_panel(studio)
     assert "xi = 0" in unescaped(panel.message.content)
     assert "must be a normalized distance in (0, 4.36]" in unescaped(panel.message.content)
-    set_field(page, "xi", 0.5)
-    set_field(page, "pool JSON", '[{"design": "v5", "policy": 3}]')
+    set_field(page, studio, "xi", 0.5)
+    set_field(page, studio, "pool JSON", '[{"design": "v5", "policy": 3}]')
     page.get_by_text("launch search", exact=True).click()
-    page.wait_for_timeout(500)
-    assert "initial_pool[0].policy = 3; expected a file path or null" in unescaped(panel.message.content)
-    set_field(page, "pool JSON", f'[{{"design": "v5", "policy": "{runs_dir}/none.pt"}}]')
+    wait_for(lambda: "initial_pool[0].policy = 3; expected a file path or null" in
+             unescaped(panel.message.content), 10, "the pool's error")
+    set_field(page, studio, "pool JSON", f'[{{"design": "v5", "policy": "{runs_dir}/none.pt"}}]')
     page.get_by_text("launch search", exact=True).click()
     page.get_by_text("does not exist", exact=False).first.wait_for(timeout=10000)
-    set_field(page, "run name", "../escape")
+    set_field(page, studio, "run name", "../escape")
     page.get_by_text("launch search", exact=True).click()
-    page.wait_for_timeout(500)
-    assert "run name '../escape' is not allowed" in unescaped(panel.message.content)
+    wait_for(lambda: "run name '../escape' is not allowed" in unescaped(panel.message.content),
+             10, "the run name's error")
     assert list(runs_dir.iterdir()) == []  # nothing was created
 
 
-@browser
 def test_launch_a_run_see_its_elites_live_load_and_export_one(launched, runs_dir):
     studio, page, policy = launched
-    set_field(page, "run name", "t1")
+    set_field(page, studio, "run name", "t1")
     from studio.ui.browser import select_option
 
     select_option(page, "budget", "tiny")
-    set_field(page, "N", 12)  # long enough to outlive the tab that starts it
-    set_field(page, "q [%]", -1)  # every stone joins the pool
+    set_field(page, studio, "N", 12)  # long enough to outlive the tab that starts it
+    set_field(page, studio, "q [%]", -1)  # every stone joins the pool
     # Pool JSON from the browser may name files in the runs folder (or studio/policies/experts) only.
     inside = runs_dir / "t1-seed.pt"
     inside.write_bytes(policy.read_bytes())
-    set_field(page, "pool JSON", json.dumps([{"design": "v3", "policy": str(inside)},
+    set_field(page, studio, "pool JSON", json.dumps([{"design": "v3", "policy": str(inside)},
                                              {"design": "v5", "policy": str(inside)}]))
     page.get_by_text("launch search", exact=True).click()
     page.get_by_text("Run t1 started", exact=False).first.wait_for(timeout=30000)
@@ -366,21 +372,21 @@ def test_launch_a_run_see_its_elites_live_load_and_export_one(launched, runs_dir
     shown = panel.gallery.shown
     assert any(e.name == "c1s1" for e in shown)
     assert [e.score for e in shown] == sorted((e.score for e in shown), key=lambda m: -(m or -1))
-    wait_until(lambda: all(c.thumb is not None for c in panel.gallery._cards if c.elite),
+    wait_for(lambda: all(c.thumb is not None for c in panel.gallery._cards if c.elite),
                30, "thumbnails")
     assert any(p.suffix == ".png" for p in (folder / "thumbnails").iterdir())
     # load the stone into the editor from its card
     stone = next(e for e in shown if e.name == "c1s1")
     card_button(page, "c1s1", "load").click()
     session = next(iter(studio.sessions.values()))
-    wait_until(lambda: f"Loaded design #{stone.id} into the editor" in
+    wait_for(lambda: f"Loaded design #{stone.id} into the editor" in
                panel.gallery_message.content, 10, "the loaded design")
     assert session.history.current.name == f"t1-d{stone.id}-c1s1"
     assert session.history.current == HandDesign.from_parameters(stone.parameters)
     assert session.editor.sliders["palm_width"].value == stone.parameters["palm_width"]
     # play and evaluate offer (and select) the stone's own policy first
     own = f"own policy of design #{stone.id} (run t1)"
-    wait_until(lambda: session.physics.player.policy_menu.value == own, 10, "play's policy")
+    wait_for(lambda: session.physics.player.policy_menu.value == own, 10, "play's policy")
     assert session.physics.player.policy_menu.options[0] == own
     assert session.evaluate.policy_menu.options[0] == own
     assert session.evaluate.policy_menu.value == own
@@ -399,17 +405,16 @@ def test_launch_a_run_see_its_elites_live_load_and_export_one(launched, runs_dir
         assert {"hand.xml", "scene.xml"} <= set(zf.namelist())
 
 
-@browser
 def test_compare_two_elites_and_play_both(launched):
     studio, page, _ = launched
     panel = runs_panel(studio)
     shown = panel.gallery.shown
     tab(page, "Gallery")
     page.get_by_role("button", name="A", exact=True).nth(0).click()
-    wait_until(lambda: "is A in" in panel.gallery_message.content, 10, "design A")
+    wait_for(lambda: "is A in" in panel.gallery_message.content, 10, "design A")
     a_message = panel.gallery_message.content
     page.get_by_role("button", name="B", exact=True).nth(2).click()
-    wait_until(lambda: "is B in" in panel.gallery_message.content, 10, "design B")
+    wait_for(lambda: "is B in" in panel.gallery_message.content, 10, "design B")
     tab(page, "Compare")
     a, b = panel.compare.picked()
     # the run goes on and may re-rank the cards meanwhile: check against what was picked
@@ -432,10 +437,9 @@ def test_compare_two_elites_and_play_both(launched):
     assert all(s.grasp for s in player.sides)
     assert all(f"**{s.label}** {s.last} with grasp" in player.summary() for s in player.sides)
     page.get_by_text("stop playing", exact=True).click()
-    wait_until(lambda: not player.playing, 10, "playback to stop")
+    wait_for(lambda: not player.playing, 10, "playback to stop")
 
 
-@browser
 def test_seed_a_new_run_with_an_edited_elite(launched, runs_dir, monkeypatch):
     from studio.search.store import sha256_file
     from studio.ui.browser import number_field
@@ -446,13 +450,13 @@ def test_seed_a_new_run_with_an_edited_elite(launched, runs_dir, monkeypatch):
     if not any(e for e in panel.gallery.shown):  # run alone: no earlier test left a run
         synthetic_run(runs_dir / "seeded", 5)
     tab(page, "Gallery")
-    wait_until(lambda: len(panel.gallery.shown) > 0, 60, "an elite in the gallery")
+    wait_for(lambda: len(panel.gallery.shown) > 0, 60, "an elite in the gallery")
     page.get_by_role("button", name="load", exact=True).first.click()
-    wait_until(lambda: "Loaded design" in panel.gallery_message.content, 10, "a loaded elite")
+    wait_for(lambda: "Loaded design" in panel.gallery_message.content, 10, "a loaded elite")
     width = number_field(page, "Palm", "width [mm]")
     width.fill("80")
     width.press("Enter")
-    wait_until(lambda: session.history.current.palm_width == 80, 10, "the edit")
+    wait_for(lambda: session.history.current.palm_width == 80, 10, "the edit")
     edited = session.history.current
     # an edited design starts from the expert of its nearest seed (here: the tiny expert,
     # so that the test does not depend on the shipped experts)
@@ -463,13 +467,12 @@ def test_seed_a_new_run_with_an_edited_elite(launched, runs_dir, monkeypatch):
                                  ("pool: v5", panel.pool_v5, False),
                                  ("pool: editor design", panel.pool_editor, True)):
         field(page, label).click(force=True)
-        wait_until(lambda h=handle, v=value: h.value == v, 10, label)
-    set_field(page, "pool JSON", "")
-    set_field(page, "run name", "t2")
-    set_field(page, "N", 1)
-    page.wait_for_timeout(300)
+        wait_for(lambda h=handle, v=value: h.value == v, 10, label)
+    set_field(page, studio, "pool JSON", "")
+    set_field(page, studio, "run name", "t2")
+    set_field(page, studio, "N", 1)
     page.get_by_text("launch search", exact=True).click()
-    wait_until(lambda: "t2" in panel.message.content and "..." not in panel.message.content,
+    wait_for(lambda: "t2" in panel.message.content and "..." not in panel.message.content,
                60, "the launch")
     assert "Run **t2** started" in panel.message.content, panel.message.content
     folder = runs_dir / "t2"
@@ -481,12 +484,11 @@ def test_seed_a_new_run_with_an_edited_elite(launched, runs_dir, monkeypatch):
     assert seeds.policy_sha256.iloc[0] == sha256_file(policy)
     assert config["initial_pool"] == [{"design": str(folder.resolve() / "editor_design.json"),
                                        "policy": str(policy)}]
-    wait_until(lambda: run_status(folder) != "stopped", 60, "run t2 to start")
+    wait_for(lambda: run_status(folder) != "stopped", 60, "run t2 to start")
     stop_run(folder, wait_s=120)  # free the cores for the tests below
     assert not is_running(folder)
 
 
-@browser
 def test_two_tabs_share_the_run_which_outlives_tabs_and_server(launched, runs_dir):
     from studio.ui.app import Studio
     from studio.ui.browser import select_option
@@ -495,7 +497,7 @@ def test_two_tabs_share_the_run_which_outlives_tabs_and_server(launched, runs_di
     folder = runs_dir / "t1"
     tab(page, "Runs")
     select_option(page, "run", "t1")  # this tab launched t2 last, and follows it
-    wait_until(lambda: runs_panel(studio).selected == "t1", 10, "t1 selected")
+    wait_for(lambda: runs_panel(studio).selected == "t1", 10, "t1 selected")
     context = page.context
     other = context.new_page()
     other.goto(f"http://127.0.0.1:{studio.port}")
@@ -504,21 +506,29 @@ def test_two_tabs_share_the_run_which_outlives_tabs_and_server(launched, runs_di
     first, second = runs_panel(studio, 0), runs_panel(studio, 1)
     assert "| t1 |" in second.table.content and "| t2 |" in second.table.content
     select_option(other, "run", "t1")
-    wait_until(lambda: second.selected == "t1", 10, "t1 selected in the second tab")
+    wait_for(lambda: second.selected == "t1", 10, "t1 selected in the second tab")
     tab(other, "Gallery")
     other.get_by_text("#1 · M", exact=False).first.wait_for(timeout=10000)
-    wait_until(lambda: [e.id for e in second.gallery.shown] == [
+    wait_for(lambda: [e.id for e in second.gallery.shown] == [
         e.id for e in first.gallery.shown], 5, "both tabs to show the same elites")
-    # closing the tab that launched it does not stop the run
+    # closing the tab that launched it does not stop the run: it goes on to its next design
+    with RunStore.open(folder) as store:
+        evaluated = store.summary()["designs_evaluated"]
     page.close()
-    wait_until(lambda: len(studio.sessions) == 1, 10, "the tab to close")
-    time.sleep(1.0)
+    wait_for(lambda: len(studio.sessions) == 1, 10, "the tab to close")
+
+    def went_on() -> bool:
+        with RunStore.open(folder) as store:
+            summary = store.summary()
+        return summary["designs_evaluated"] > evaluated or summary["status"] != "running"
+
+    wait_for(went_on, 240, "the run's next design")
     status = run_status(folder)
     assert status in ("running", "finished"), status
     if status == "running":  # stop it from the other tab; it ends at a stone boundary
         tab(other, "Runs")
         other.get_by_text("stop run", exact=True).click()
-        wait_until(lambda: not is_running(folder), 180, "the run to stop")
+        wait_for(lambda: not is_running(folder), 180, "the run to stop")
         status = run_status(folder)
         assert status in ("stopped", "finished"), status
     with RunStore.open(folder) as store:
@@ -541,10 +551,10 @@ def test_two_tabs_share_the_run_which_outlives_tabs_and_server(launched, runs_di
         if status == "stopped":  # resume it from the new server, then stop it again
             tab(fresh, "Runs")
             fresh.get_by_text("resume run", exact=True).click()
-            wait_until(lambda: is_running(folder), 60, "the run to resume")
+            wait_for(lambda: is_running(folder), 60, "the run to resume")
             fresh.get_by_text("running", exact=True).first.wait_for(timeout=10000)
             fresh.get_by_text("stop run", exact=True).click()
-            wait_until(lambda: not is_running(folder), 180, "the resumed run to stop")
+            wait_for(lambda: not is_running(folder), 180, "the resumed run to stop")
             with RunStore.open(folder) as store:
                 assert store.summary()["status"] in ("stopped", "finished")
                 assert store.integrity_check() == []

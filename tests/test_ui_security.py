@@ -7,11 +7,11 @@ from __future__ import annotations
 
 import http.client
 import json
-import time
 
 import msgspec
 import pytest
 import viser
+from conftest import wait_for
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import connect
 
@@ -51,18 +51,8 @@ def plain(markdown: str) -> str:
     return markdown.replace("\\", "")
 
 
-def wait_for(predicate, timeout: float = 20.0) -> None:
-    end = time.monotonic() + timeout
-    while not predicate():
-        assert time.monotonic() < end, "timed out"
-        time.sleep(0.05)
-
-
-@pytest.fixture(scope="module")
-def studio(tmp_path_factory):
-    st = Studio(port=0, physics=False, runs_dir=tmp_path_factory.mktemp("runs"))
-    yield st
-    st.stop()
+STUDIO_OPTIONS = {"physics": False}
+"""The module's `studio` (tests/conftest.py): no physics, an empty runs folder."""
 
 
 # ---- Origin and Host ------------------------------------------------------------------------

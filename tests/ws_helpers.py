@@ -3,25 +3,18 @@ that drive the server as the page would, without a browser."""
 
 from __future__ import annotations
 
-import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
 import msgspec
 import viser
+from conftest import wait_for
 from websockets.sync.client import connect
 
 __all__ = ["PROTOCOL", "open_tab", "send", "wait_for"]
 
 PROTOCOL = [f"viser-v{viser.__version__}"]
-
-
-def wait_for(predicate: Any, timeout: float = 30.0, what: str = "") -> None:
-    end = time.monotonic() + timeout
-    while not predicate():
-        assert time.monotonic() < end, f"timed out waiting for {what}"
-        time.sleep(0.02)
 
 
 def send(conn: Any, message: dict) -> None:
