@@ -202,7 +202,7 @@ def copy_file_atomic(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -
                           f"{exc.strerror or exc}; nothing was written")
 
     try:
-        fh = open(src, "rb")  # noqa: SIM115 - closed below, after the copy
+        fh = open(src, "rb")  # closed below, after the copy
     except OSError as exc:
         raise unreadable(exc) from None
     with fh:

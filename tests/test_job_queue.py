@@ -123,10 +123,10 @@ class _FakeContext:
     def __init__(self):
         self.procs: list[_FakeProcess] = []
 
-    def Queue(self):  # noqa: N802  # multiprocessing's spelling
+    def Queue(self):  # multiprocessing's spelling
         return queue_mod.Queue()
 
-    def Process(self, target, args, daemon):  # noqa: N802
+    def Process(self, target, args, daemon):
         proc = _FakeProcess(target, args, daemon)
         self.procs.append(proc)
         return proc

@@ -45,7 +45,7 @@ def report_error(client: Any, title: str, text: str, status: Any = None) -> None
         if status is not None:
             status.content = f"**{md_escape(title)}:** {md_escape(text)}"
         client.add_notification(title, text, color="red", auto_close_seconds=8.0)
-    except Exception:  # noqa: BLE001  # the tab may be gone; the log still has it
+    except Exception:  # the tab may be gone; the log still has it
         log.exception("could not show an error to the tab: %s: %s", title, text)
 
 
@@ -64,7 +64,7 @@ def guarded(client: Any, title: str, fn: Callable[P, R],
         except StudioError as exc:
             log.info("%s: %s", title, exc)
             report_error(client, title, error_line(exc), status)
-        except Exception as exc:  # noqa: BLE001  # the point: nothing ends silently
+        except Exception as exc:  # the point: nothing ends silently
             log.exception("%s: unexpected error in %s", title,
                           getattr(fn, "__qualname__", repr(fn)))
             report_error(client, title, error_line(exc), status)

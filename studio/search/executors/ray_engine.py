@@ -63,7 +63,8 @@ def _ray_main(worker_fn: WorkerFn, task: Task, flag: Any) -> Iterator[Message]:
     def body() -> None:
         try:
             done: Message = run_guarded(worker_fn, task, out.put, should_stop)
-        except BaseException as exc:  # SystemExit and the like: still end with a done message
+        except BaseException as exc:  # noqa: BLE001 - SystemExit and the like: still end
+            # with a done message
             done = TaskDone(task.key, should_stop(), f"{type(exc).__name__}: {exc}", crashed=True)
         out.put(done)
 
