@@ -1,9 +1,11 @@
 """The package tree's rules: one-way dependencies between packages, no import cycle between
-modules, no two modules with the same base name (docs/architecture.md)."""
+modules, no two modules with the same base name, and docs/architecture.md's tree and
+dependency table as the code has them."""
 
 from __future__ import annotations
 
 import ast
+import re
 from collections import Counter
 from pathlib import Path
 
@@ -140,8 +142,62 @@ def test_no_private_name_is_imported_across_modules():
     assert not bad, "\n".join(bad)
 
 
+def _doc() -> str:
+    return (ROOT.parent / "docs" / "architecture.md").read_text()
+
+
+def _top(module: str) -> str:
+    """The package (`task`) or top-level module (`errors`) a studio module belongs to."""
+    return module.split(".")[1] if "." in module else module
+
+
+def _package_edges() -> dict[str, set[str]]:
+    """Top-level package or module -> those it imports directly (deferred imports too)."""
+    edges: dict[str, set[str]] = {}
+    for a, deps in _graph().items():
+        edges.setdefault(_top(a), set()).update(_top(b) for b in deps)
+    return {a: deps - {a} for a, deps in edges.items()}
+
+
+def _doc_edges() -> dict[str, set[str]]:
+    """The dependency table of docs/architecture.md: package -> what it imports from."""
+    section = _doc().split("| package | imports from |", 1)[1].split("\n\n", 1)[0]
+    rows = re.findall(r"^\| (`[^|]*`) \| ([^|]*) \|$", section, re.M)
+    assert rows, "docs/architecture.md has no dependency table"
+    table = {}
+    for packages, deps in rows:
+        listed = set() if deps.strip() == "nothing in studio" else {
+            d.strip() for d in deps.split(",")}
+        table.update({p: listed for p in re.findall(r"`(\w+)`", packages)})
+    return table
+
+
+def test_the_architecture_doc_says_what_each_package_imports():
+    real, doc = _package_edges(), _doc_edges()
+    top = {"cli", "commands", "bench", "studio"}  # on top: may import anything
+    assert set(doc) == set(real) - top, (
+        f"docs/architecture.md's dependency table lists {sorted(doc)}; the packages below "
+        f"the command line are {sorted(set(real) - top)}")
+    wrong = [f"{p}: the doc says {sorted(doc[p])}, the code imports {sorted(real[p])}"
+             for p in sorted(doc) if doc[p] != real[p]]
+    assert not wrong, "docs/architecture.md's dependency table:\n" + "\n".join(wrong)
+
+
+def test_the_dependency_table_reader_reads_rows():
+    assert _package_edges()["atomic"] == {"errors"}
+    assert _doc_edges()["errors"] == set() and _doc_edges()["atomic"] == {"errors"}
+
+
+def test_the_architecture_doc_lists_every_script():
+    tree = _doc().split("```text", 1)[1].split("```", 1)[0]
+    listed = {w for line in tree.splitlines() for w in line.split()[:1]}
+    scripts = sorted(p.name for p in (ROOT.parent / "scripts").iterdir() if p.is_file())
+    missing = [s for s in scripts if s not in listed]
+    assert not missing, f"docs/architecture.md does not list scripts/{missing}"
+
+
 def test_the_architecture_doc_lists_every_module():
-    doc = (ROOT.parent / "docs" / "architecture.md").read_text()
+    doc = _doc()
     tree = doc.split("```text", 1)[1].split("```", 1)[0]
     listed = set()
     for line in tree.splitlines():

@@ -142,7 +142,7 @@ def tip_length(design: HandDesign) -> float:
     wedge: the back face slopes from the full section to a WEDGE_EDGE thick edge on the pad
     side over half the distal length; flat: a square end whose pad and back edges are rounded
     with radius tip_length = min(3, t/4). The CAD (finger.py) and the MuJoCo collision
-    shapes (hand_model.py) both read it from here.
+    shapes (model/hand.py) both read it from here.
     """
     w, t = design.finger_width, design.finger_thickness
     if design.fingertip == "rounded":

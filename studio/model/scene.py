@@ -2,7 +2,7 @@
 
 Conventions: world z up; the table top is the plane z = 0 (infinite for contact, drawn
 0.6 x 0.6 m); the floor lies `TABLE_HEIGHT` below it. The hand hangs palm-down on its mount
-with the palm centre at `hand_model.HOME`; fingers curl down toward the table. One compiled
+with the palm centre at `hand.HOME`; fingers curl down toward the table. One compiled
 model per object instance (`scene_spec(design, instance)`): the object is the free body
 `object` (joint `object_free`), resting at the origin at identity; the task moves it by
 writing its free joint's qpos. Table-object contacts use the table's friction (priority 1).

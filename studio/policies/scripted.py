@@ -10,7 +10,7 @@ close, lift, hold. Given a goal in the palm frame, `ScriptedGrasp.pick` takes, a
 grasps that held as well as the best, the one whose hold position is nearest to it. It is
 stateless and vectorized over a batch, so the task can run it as a policy on its
 observations. Targets are in joint space:
-mount targets relative to the home pose (`hand_model.MOUNT_JOINTS` order, [m] and [rad]) and
+mount targets relative to the home pose (`model.hand.MOUNT_JOINTS` order, [m] and [rad]) and
 16 finger joint targets (FINGERS x abd, mcp, pip, dip, [rad]); `finger_ctrl` maps them to the
 `tendon` actuators.
 """
