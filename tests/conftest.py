@@ -22,14 +22,15 @@ TESTS = Path(__file__).resolve().parent
 
 # ---- tiers ------------------------------------------------------------------------------------
 # Each test gets the markers of what it costs (registered in pyproject.toml); the rest get
-# `fast`, the unit tier the README's fast command runs (`pytest -m fast`). `slow` is set by
+# `fast`, the unit tier the README's fast command runs (`pytest -m fast`). `slow` (minutes)
+# and `sim` (a training, a search or an expert's evaluation: seconds to a minute) are set by
 # hand; the others here, at collection:
 #   browser     uses a browser fixture (`page`, `open_browser`) or carries @pytest.mark.browser
 #   cli         starts a process: uses the `cli` fixture, or its code (or a helper of the tests
 #               it calls, or a fixture it uses) names `subprocess` or `run_cli`
 #   wheel       builds the wheel and installs it in a fresh venv (by hand: tests/test_packaging.py)
 #   hypothesis  a Hypothesis property test (hundreds of generated cases)
-COST_MARKERS = ("slow", "browser", "cli", "wheel", "hypothesis")
+COST_MARKERS = ("slow", "sim", "browser", "cli", "wheel", "hypothesis")
 BROWSER_FIXTURES = frozenset({"page", "open_browser"})
 _SPAWNS = frozenset({"subprocess", "run_cli"})
 TIERS = pytest.StashKey[dict[str, set[str]]]()

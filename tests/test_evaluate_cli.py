@@ -54,6 +54,7 @@ def test_force_onset_and_ablation_are_recorded(capsys: pytest.CaptureFixture[str
     assert rc == 2 and "force_onset_s = 9.0; must lie in [0, episode_s = 5) s" in err
 
 
+@pytest.mark.sim
 def test_compare_prints_the_paired_difference(capsys: pytest.CaptureFixture[str]) -> None:
     """A design against itself: the same episodes, so the difference is exactly 0 +- 0."""
     args = ["compare", "v5", "v5", "--policy", "scripted", "--object", "board", "--scale", "1",
@@ -141,6 +142,7 @@ def test_parse_forces() -> None:
         parse_forces("0,x")
 
 
+@pytest.mark.sim
 def test_a_preset_is_scored_with_its_shipped_expert(capsys: pytest.CaptureFixture[str],
                                                     tmp_path: Path, monkeypatch) -> None:
     """`studio evaluate --design v5` picks the shipped expert of the preset and level when it

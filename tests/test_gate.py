@@ -157,6 +157,7 @@ def test_studio_gate_prints_its_record_and_evaluate_warns_at_the_gate_seed(tmp_p
     assert "does not exist" in r.stderr
 
 
+@pytest.mark.sim
 def test_at_level_poses_the_gate_decides_per_cell(tmp_path):
     """At level poses the unit is an instance and a goal pose: a correction that wins on one
     pose of an instance and loses on another is kept where it wins, which a gate per instance

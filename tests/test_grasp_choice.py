@@ -32,6 +32,7 @@ def test_the_rule_takes_a_gain_beyond_its_margin_and_keeps_the_planner_elsewhere
     assert choose_cells(planner, cands, margin_se=3.0)[0] == {}
 
 
+@pytest.mark.sim
 def test_a_chosen_grasp_replaces_the_planners_pick_on_its_instance_only():
     from studio.model.grasp_plan import candidate_grasps, pose_candidates
     from studio.model.objects import INSTANCES
@@ -64,6 +65,7 @@ def test_a_chosen_grasp_replaces_the_planners_pick_on_its_instance_only():
         ScriptedGrasp(design, level="poses", chosen={"pen_1": cand})
 
 
+@pytest.mark.sim
 def test_select_grasps_records_every_cell_and_a_policy_carries_its_choice(pen_task, tmp_path):
     from studio.learn.gate import select_gate
     from studio.learn.grasp_choice import CHOICE_SEED, select_grasps

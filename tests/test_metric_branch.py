@@ -46,6 +46,7 @@ def test_the_shipped_policies_can_branch_and_a_plain_one_cannot(task: Task) -> N
     assert not can_branch(Unbranched(ScriptedPolicy(task)))
 
 
+@pytest.mark.sim
 def test_branched_scripted_scores_equal_the_unbranched_bit_for_bit(task: Task) -> None:
     a = evaluate(task, ScriptedPolicy(task), goals=3, instances=INSTANCES, seed=4)
     b = evaluate(task, Unbranched(ScriptedPolicy(task)), goals=3, instances=INSTANCES, seed=4)
@@ -55,6 +56,7 @@ def test_branched_scripted_scores_equal_the_unbranched_bit_for_bit(task: Task) -
     assert curve[0] > 0 and curve[-1] < curve[0]
 
 
+@pytest.mark.sim
 def test_branched_expert_scores_equal_the_unbranched_in_small_batches(task: Task) -> None:
     from studio.policies.experts import shipped
     from studio.policies.factory import make_policy
@@ -67,6 +69,7 @@ def test_branched_expert_scores_equal_the_unbranched_in_small_batches(task: Task
 
 
 @pytest.mark.parametrize("level", ["poses", "place"])
+@pytest.mark.sim
 def test_branched_scores_equal_the_unbranched_at_the_poses_and_place_levels(level: str) -> None:
     from studio.policies.place import task_for
 

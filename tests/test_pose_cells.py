@@ -109,6 +109,7 @@ def test_a_gate_of_cells_applies_the_correction_only_on_its_cells(poses_task):
     assert np.allclose(acted, [0.1, 0.0, 0.1, 0.0, 0.1])
 
 
+@pytest.mark.sim
 def test_a_focused_poses_training_gives_rows_to_cells_and_resumes_with_them(tmp_path,
                                                                             monkeypatch):
     from studio.learn import trainer

@@ -78,6 +78,7 @@ def test_residual_checkpoint_needs_its_task_and_keeps_its_base(tmp_path, pen_tas
         load_policy(tmp_path / "bad.pt", pen_task)
 
 
+@pytest.mark.sim
 def test_training_a_residual_writes_its_base_and_fine_tuning_keeps_it(tmp_path):
     from studio.learn.trainer import train_design
     from studio.policies.residual import RESIDUAL_SCALE
@@ -97,6 +98,7 @@ def test_training_a_residual_writes_its_base_and_fine_tuning_keeps_it(tmp_path):
     assert not (tmp_path / "c.pt.train").exists()
 
 
+@pytest.mark.sim
 def test_train_to_threshold_stops_at_q_or_at_the_step_limit():
     from studio.learn.trainer import train_to_threshold
 
@@ -143,6 +145,7 @@ def test_a_new_residual_starts_at_its_script_with_the_noise_of_each_block(pen_ta
     assert default_ppo("none", pen_task.layout, 6_000_000, 252).critic_warmup == 0
 
 
+@pytest.mark.sim
 def test_fine_tuning_keeps_the_residual_scale_of_its_init(tmp_path, pen_task):
     """A grasp-v1 policy (hand scale 0.1) fine-tuned stays at 0.1: its outputs keep their
     meaning, and a resumed training reads the scale back from its config."""

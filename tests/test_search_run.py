@@ -687,6 +687,7 @@ def test_missing_or_corrupted_policies_are_reported_not_loaded(tmp_path, seed_po
 
 
 # ---- real simulation -----------------------------------------------------------------------
+@pytest.mark.sim
 def test_tiny_search_end_to_end_in_process(tmp_path, seed_policies):
     # q = -1: the (untrained) policy passes every stone, so nothing is fine-tuned
     config = _config(seed_policies, N=1, q=-1.0)
@@ -960,6 +961,7 @@ def test_bench_search_reports_cost_top_designs_and_preset_ranks(fake_run, tmp_pa
     assert "holds no run.sqlite" in capsys.readouterr().err
 
 
+@pytest.mark.sim
 def test_a_preset_ranks_on_its_shipped_scores_when_they_are_the_run_s_episodes():
     import pandas as pd
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from studio.design import PRESETS
 from studio.policies.builtin import ScriptedPolicy
@@ -15,6 +16,7 @@ from studio.task.definition import TaskConfig
 from studio.task.env import Task, TaskEnv
 
 
+@pytest.mark.sim
 def test_an_untrained_residual_plays_its_script_exactly(tmp_path):
     from studio.learn.trainer import untrained_residual
 

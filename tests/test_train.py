@@ -61,6 +61,7 @@ def sphere_task():
                            objects=["sphere"], scales=[1.0])
 
 
+@pytest.mark.sim
 def test_tiny_training_learns(sphere_task):
     """On the sphere alone, 10k steps of PPO raise the episodic return by more than half."""
     from studio.task.env import TaskEnv
@@ -117,6 +118,7 @@ def test_train_cli_resume_and_layout_errors(cli, tmp_path):
     assert "after 5400 steps" in r.stderr and "gated" not in r.stderr
 
 
+@pytest.mark.sim
 def test_a_gated_fine_tune_puts_its_rows_on_the_gate_on_instances(tmp_path, monkeypatch):
     """gate_focus: one row on each instance the init's gate has off, the rest on those it
     has on; recorded, and rebuilt by a resume."""
@@ -165,6 +167,7 @@ def test_fine_tune_needs_a_ppo_checkpoint(tmp_path):
     assert load_ppo_model(tmp_path / "p.pt", task.layout).hidden == (8,)
 
 
+@pytest.mark.sim
 def test_critic_warmup_trains_the_critic_alone(sphere_task):
     """During `critic_warmup` iterations the actor and its noise keep their values, the
     learning rate does not adapt, and the critic moves; afterwards the actor trains."""
@@ -186,6 +189,7 @@ def test_critic_warmup_trains_the_critic_alone(sphere_task):
     env.close()
 
 
+@pytest.mark.sim
 def test_the_critic_keeps_its_own_learning_rate_and_learns_normalized_returns(sphere_task):
     """The KL-adaptive rate moves the actor's parameter group only; the critic's stays at
     `critic_lr`, and the value statistics follow the returns (PopArt)."""
@@ -225,6 +229,7 @@ class _NoiseEnv:
 
 
 @pytest.mark.parametrize("coef", [0.0, 0.5])
+@pytest.mark.sim
 def test_the_mean_penalty_keeps_a_residual_at_its_base_when_nothing_pays(coef):
     """On advantages that are pure noise the KL-adaptive rate still takes a full step per
     update, so a residual's mean random-walks away from 0; the L2 penalty on the mean (in
@@ -249,6 +254,7 @@ def test_focus_rows_weigh_the_instances_the_script_fails():
     assert all(rows[k] > rows[k + 1] for k in range(0, 18, 2))  # failing ones get more
 
 
+@pytest.mark.sim
 def test_a_focused_training_records_its_rows_and_resumes_with_them(tmp_path, monkeypatch):
     """--focus: the script's per-instance M on a pre-evaluation sets the rows per instance;
     the config records them, the env has them, and a resume rebuilds the same env."""

@@ -40,6 +40,7 @@ def test_bad_config():
         TransferConfig(xi=0)
 
 
+@pytest.mark.sim
 def test_tiny_transfer_chain(tmp_path):
     from studio.learn.gate import gate_policy
     from studio.learn.trainer import train_design
