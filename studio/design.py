@@ -337,13 +337,15 @@ def bounds() -> tuple[np.ndarray, np.ndarray]:
 def normalize(vec: np.ndarray) -> np.ndarray:
     """Scale design vectors (..., D) to [0, 1] per parameter range."""
     lo, hi = bounds()
-    return (np.asarray(vec, dtype=float) - lo) / (hi - lo)
+    unit: np.ndarray = (np.asarray(vec, dtype=float) - lo) / (hi - lo)
+    return unit
 
 
 def denormalize(unit: np.ndarray) -> np.ndarray:
     """Inverse of `normalize`."""
     lo, hi = bounds()
-    return lo + np.asarray(unit, dtype=float) * (hi - lo)
+    vec: np.ndarray = lo + np.asarray(unit, dtype=float) * (hi - lo)
+    return vec
 
 
 PRESETS: dict[str, HandDesign] = {

@@ -48,12 +48,14 @@ def mutate(x: np.ndarray, theta_m: float | np.ndarray, rng: np.random.Generator)
     theta = np.broadcast_to(np.asarray(theta_m, dtype=float), x.shape)
     if np.any(theta < 0) or not np.all(np.isfinite(theta)):
         raise SearchError(f"mutation range theta_M = {theta_m!r}; must be finite and >= 0")
-    return x + rng.uniform(-1.0, 1.0, x.shape) * theta
+    moved: np.ndarray = x + rng.uniform(-1.0, 1.0, x.shape) * theta
+    return moved
 
 
 def clamp(x: np.ndarray) -> np.ndarray:
     """Clamp a normalized vector to the design bounds, `[0, 1]` per element."""
-    return np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
+    clamped: np.ndarray = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
+    return clamped
 
 
 def nearest_source(pool: np.ndarray, x: np.ndarray) -> int:

@@ -47,7 +47,7 @@ from studio.task.definition import (
     task_layout,
 )
 from studio.task.instances import SceneModels, all_instance_names, benchmark_instances
-from studio.task.poses import episode_pose
+from studio.task.poses import PoseSymmetry, episode_pose
 from studio.task.rotations import (
     quat_from_axis_angle,
     quat_mul,
@@ -89,7 +89,7 @@ class Task:
         """Level `poses`: goal centre of each instance in each pose [m], [n_instances, 4, 3]."""
         self.pose_quat = np.zeros((len(scene.instances), 0, 4))
         """Level `poses`: goal orientation of each instance in each pose, [n_instances, 4, 4]."""
-        self.pose_symmetry: list = []
+        self.pose_symmetry: list[PoseSymmetry] = []
         """Level `poses`: each instance's `PoseSymmetry`."""
         if self.config.level == "poses":
             from studio.task.poses import POSES, pose_quat, pose_symmetry
