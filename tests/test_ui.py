@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import re
 import zipfile
 
 import numpy as np
@@ -246,8 +247,11 @@ def test_play_moves_the_object_and_reports_the_episode(page, studio):
         "stop", exact=True).wait_for(timeout=5000)
     player = physics.player
     assert player.episodes >= 1
-    assert player.object_travel > 0.03  # the scripted grasp lifted the board several cm
-    assert "succeeded at 0.00 N" in player.result.content
+    # Episode 1's line (kept until the next one ends; by now the board may be back at rest
+    # for episode 2): the scripted grasp lifted the board several cm.
+    line = player.result.content
+    assert "succeeded at 0.00 N" in line
+    assert float(re.search(r"lift (-?[\d.]+) cm\)", line)[1]) > 3.0, line
     # The page names the planner's grasp the episode runs (board x1: a kept grasp of v5).
     page.get_by_text("in the planner's trial", exact=False).first.wait_for(timeout=5000)
     page.get_by_text("stop", exact=True).click()

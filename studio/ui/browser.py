@@ -73,14 +73,26 @@ def number_field(page: Any, folder: str, label: str) -> Any:
     return page.locator(f'xpath=//*[@id="{ident}"]/following-sibling::div//input').first
 
 
-def open_folder(page: Any, folder: str) -> None:
-    """Expand a collapsed folder (no-op when it is open)."""
+_FOLDER_OPEN = """box => {
+    const body = box.querySelector(':scope > div[aria-hidden]');
+    if (!body || body.getAttribute('aria-hidden') !== 'false') return false;
+    const h = body.getBoundingClientRect().height, still = body.__openHeight === h;
+    body.__openHeight = h;
+    return still && h > 0;
+}"""
+"""Whether a folder's body is open and has stopped sliding (the same height as at the last
+poll)."""
+
+
+def open_folder(page: Any, folder: str, timeout_ms: float = 10000) -> None:
+    """Expand a collapsed folder and wait until it has slid open (no-op when it is open)."""
     box = panel_folder(page, folder)
     title = box.locator("xpath=./div").first
     body = box.locator("xpath=./div[@aria-hidden]").first
     if body.count() == 0 or body.get_attribute("aria-hidden") == "true":
         title.click()
-        page.wait_for_timeout(300)
+        page.wait_for_function(_FOLDER_OPEN, arg=box.element_handle(), timeout=timeout_ms,
+                               polling=100)
 
 
 _CANVAS_X = "() => { const c = document.querySelector('canvas'); " \
