@@ -58,6 +58,7 @@ def test_force_onset_and_ablation_are_recorded(capsys: pytest.CaptureFixture[str
     assert rc == 2 and "force_onset_s = 9.0; must lie in [0, episode_s = 5) s" in err
 
 
+@pytest.mark.sim
 def test_compare_prints_the_paired_difference(capsys: pytest.CaptureFixture[str]) -> None:
     """A design against itself: the same episodes, so the difference is exactly 0 +- 0."""
     args = ["compare", "v5", "v5", "--policy", "scripted", "--object", "board", "--scale", "1",
@@ -159,6 +160,7 @@ def test_parse_forces() -> None:
         parse_forces("0,x")
 
 
+@pytest.mark.sim
 def test_a_stale_shipped_expert_is_not_scored_by_auto(
         capsys: pytest.CaptureFixture[str]) -> None:
     """The experts that ship were trained under benchmark v2: `--policy auto` says so and
@@ -176,6 +178,7 @@ def test_a_stale_shipped_expert_is_not_scored_by_auto(
     assert json.loads(capsys.readouterr().out)["policy"] == str(POLICY_DIR / "v5.pt")
 
 
+@pytest.mark.sim
 def test_a_preset_is_scored_with_its_shipped_expert(capsys: pytest.CaptureFixture[str],
                                                     current_experts: Path, tmp_path: Path,
                                                     monkeypatch) -> None:

@@ -49,7 +49,7 @@ from studio.task.definition import (
     task_layout,
 )
 from studio.task.instances import SceneModels, all_instance_names, benchmark_instances
-from studio.task.poses import episode_pose
+from studio.task.poses import PoseSymmetry, episode_pose
 from studio.task.rotations import (
     quat_from_axis_angle,
     quat_mul,
@@ -91,7 +91,7 @@ class Task:
         """Level `poses`: goal centre of each instance in each pose [m], [n_instances, 4, 3]."""
         self.pose_quat = np.zeros((len(scene.instances), 0, 4))
         """Level `poses`: goal orientation of each instance in each pose, [n_instances, 4, 4]."""
-        self.pose_symmetry: list = []
+        self.pose_symmetry: list[PoseSymmetry] = []
         """Level `poses`: each instance's `PoseSymmetry`."""
         if self.config.level == "poses":
             from studio.task.poses import POSES, pose_quat, pose_symmetry
@@ -223,6 +223,18 @@ class TaskEnv:
         """Level `place`: the hand touches the object (after the last step)."""
         self.held_z = np.zeros(n)
         """Level `place`: the object's height when the hand last touched it [m]."""
+        self._init_hold(n)
+        self.t = np.zeros(n, dtype=int)  # control steps into the episode
+        self.episode = np.full(n, -1, dtype=int)
+        self.diverged = np.zeros(n, dtype=bool)
+        """Rows whose physics blew up (non-finite state) this episode; they never succeed."""
+        self._scratch = [mujoco.MjData(m) for m in s.models]
+        self._dt = float(s.models[0].opt.timestep)
+        self._adr = {k: v for k, v in s.sensor_adr.items()}
+        self.reset()
+
+    def _init_hold(self, n: int) -> None:
+        """Level grasp's per-row hold state (`_track_hold`), for `n` rows."""
         self._hold = self.config.level == "grasp"
         self.hold_pos = np.zeros((n, 3))
         """Level grasp: the object's position in the palm frame at the hold time [m]."""
@@ -235,14 +247,6 @@ class TaskEnv:
         has not): `LEFT_HAND_DIST` from its hold, untouched for `LEFT_HAND_S`."""
         self._untouched = np.zeros(n, dtype=int)  # control steps since the hand last touched
         self._left_steps = max(1, int(round(LEFT_HAND_S / self.config.control_dt)))
-        self.t = np.zeros(n, dtype=int)  # control steps into the episode
-        self.episode = np.full(n, -1, dtype=int)
-        self.diverged = np.zeros(n, dtype=bool)
-        """Rows whose physics blew up (non-finite state) this episode; they never succeed."""
-        self._scratch = [mujoco.MjData(m) for m in s.models]
-        self._dt = float(s.models[0].opt.timestep)
-        self._adr = {k: v for k, v in s.sensor_adr.items()}
-        self.reset()
 
     @property
     def size(self) -> int:
@@ -506,53 +510,47 @@ class TaskEnv:
     def terms(self) -> SuccessTerms:
         """Success terms (task.success_terms) of the current state, each [N]."""
         s = self.scene
-        obj = self._sens("task_object_pos", 3)
-        if self._hold:  # errors to the hold, zero before the hold time
-            before = self.t < self.config.hold_steps
-            pos_err = np.where(before, 0.0, np.linalg.norm(obj - self.hold_pos, axis=1))
-        lift = self.sim.state[:, s.offsets["qpos"] + s.object_qadr + 2] - np.asarray(
-            s.rest_z)[self.instance]
+        z = self.sim.state[:, s.offsets["qpos"] + s.object_qadr + 2]
+        lift = z - np.asarray(s.rest_z)[self.instance]
         if self._place:
             place = self.task.place
             assert place is not None
-            z = self.sim.state[:, s.offsets["qpos"] + s.object_qadr + 2]
             vel = self.sim.state[:, s.offsets["qvel"] + s.object_vadr:
                                  s.offsets["qvel"] + s.object_vadr + 3]
             return place_terms(place.held[self.instance], self.touching,
                                self._sens("task_object_table", 1)[:, 0] > 0,
                                np.linalg.norm(vel, axis=1), self.held_z - z, lift)
-        else:
-            pos_err = np.linalg.norm(obj - self.goal_pos, axis=1)
-        rot_err = np.zeros(self.size)
-        valid = None
-        if self._hold:
-            quat = self._sens("task_object_quat", 4)
-            for k in np.unique(self.instance).tolist():
-                rows = (self.instance == k) & ~before
-                inst = s.instances[k]
-                if inst.full_symmetry or not rows.any():
-                    continue
-                rot_err[rows] = symmetric_rotation_error(quat[rows], self.hold_quat[rows],
-                                                         inst.symmetries, inst.axis)
+        obj = self._sens("task_object_pos", 3)
+        if self._hold:  # errors to the hold, zero before the hold time
+            before = self.t < self.config.hold_steps
+            pos_err = np.where(before, 0.0, np.linalg.norm(obj - self.hold_pos, axis=1))
+            rot_err = self._rotation_error(self.hold_quat, ~before, pose=False)
             valid = np.where(before, True, self.held) & (self.left_at < 0)
-        elif self.config.level == "poses":
-            quat = self._sens("task_object_quat", 4)
-            for k in np.unique(self.instance).tolist():
-                rows = self.instance == k
+            return success_terms(self.config, pos_err, rot_err, lift, valid)
+        pos_err = np.linalg.norm(obj - self.goal_pos, axis=1)
+        rot_err = np.zeros(self.size)
+        if self.config.level in ("poses", "reorient"):
+            rot_err = self._rotation_error(self.goal_quat, np.ones(self.size, dtype=bool),
+                                           pose=self.config.level == "poses")
+        return success_terms(self.config, pos_err, rot_err, lift)
+
+    def _rotation_error(self, target: np.ndarray, rows: np.ndarray, pose: bool) -> np.ndarray:
+        """Symmetry-aware angle from each row's object orientation to `target` [N, 4] [rad],
+        [N]: modulo the goal pose's symmetry (`pose`, level poses) or the object's; 0 where
+        the object looks the same at every orientation and outside `rows` (bool [N])."""
+        quat = self._sens("task_object_quat", 4)
+        out = np.zeros(self.size)
+        for k in np.unique(self.instance).tolist():
+            sel = (self.instance == k) & rows
+            if pose:
                 sym = self.task.pose_symmetry[k]
-                if not sym.free:
-                    rot_err[rows] = symmetric_rotation_error(quat[rows], self.goal_quat[rows],
-                                                             sym.symmetries, sym.axis)
-        elif self.config.level == "reorient":
-            quat = self._sens("task_object_quat", 4)
-            for k in np.unique(self.instance).tolist():
-                rows = self.instance == k
-                inst = s.instances[k]
-                if inst.full_symmetry:
-                    continue
-                rot_err[rows] = symmetric_rotation_error(quat[rows], self.goal_quat[rows],
-                                                         inst.symmetries, inst.axis)
-        return success_terms(self.config, pos_err, rot_err, lift, valid)
+                free, syms, axis = sym.free, sym.symmetries, sym.axis
+            else:
+                inst = self.scene.instances[k]
+                free, syms, axis = inst.full_symmetry, inst.symmetries, inst.axis
+            if not free and sel.any():
+                out[sel] = symmetric_rotation_error(quat[sel], target[sel], syms, axis)
+        return out
 
     def close(self) -> None:
         self.sim.close()
