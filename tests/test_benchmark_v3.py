@@ -219,3 +219,17 @@ def test_the_docs_table_is_the_recorded_one() -> None:
     doc = json.loads(script.OUT.read_text(encoding="utf-8"))
     page = (Path(__file__).resolve().parents[1] / "docs" / "task-and-metric.md").read_text()
     assert script.tables(doc) in page
+
+
+def test_the_readme_tour_quotes_the_recorded_figures() -> None:
+    import json
+    from pathlib import Path
+
+    doc = json.loads(_score_script().OUT.read_text(encoding="utf-8"))
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    v5 = doc["presets"]["v5"]["0"]
+    assert f"# M = {v5['auc']:.1f} +- {v5['auc_se']:.1f} %" in readme
+    pair = doc["paired"]["fabricated"]["v6-v5"]["per_seed"]["0"]
+    assert f"# M(v6) - M(v5) = {pair['diff']:+.1f} +- {pair['diff_se']:.1f}" in readme
+    assert f"# no thumb: {doc['ablate_thumb']['v5']['auc']:.1f} %" in readme
+    assert f"# the paper's 0-1 N: {doc['paper_range']['v5']['auc']:.1f} %" in readme
