@@ -2,7 +2,7 @@
 
 For every stone a search run fine-tuned (`env_steps > 0` in its store), this fine-tunes the
 policy the stone inherited again, with the same stone budget and seed, but with
-`gate_focus` (`studio.learn.trainer.gate_rows`: one row on each instance the inherited gate
+`gate_focus` (`studio.learn.rows.gate_rows`: one row on each instance the inherited gate
 has off, the rest on those it has on) and the inherited gate kept, as `tune_rows: gate`
 does in a search. Both the inherited and the new policy are scored on the run's screening
 episodes (its `eval_goals` and seed), paired. The run's own fine-tune (`tune_rows: all`) is

@@ -64,7 +64,7 @@ def test_rows_with_fixed_poses_keep_them_through_resets(poses_task):
 
 
 def test_cell_rows_cycle_a_merged_cell_through_its_poses(poses_task):
-    from studio.learn.trainer import cell_rows
+    from studio.learn.rows import cell_rows
 
     instance, poses = cell_rows(poses_task, {"cross3d_1/horizontal": 4, "pen_1/vertical": 2})
     k = poses_task.scene.index("cross3d_1")
@@ -115,13 +115,13 @@ def test_a_focused_poses_training_gives_rows_to_cells_and_resumes_with_them(tmp_
 
     monkeypatch.setattr(trainer, "FOCUS_CELL_GOALS", 4)  # one goal per pose
     made = []
-    real = trainer._make_env
+    real = trainer.make_env
 
     def spy(*args, **kw):
         made.append(kw.get("rows_per_cell"))
         return real(*args, **kw)
 
-    monkeypatch.setattr(trainer, "_make_env", spy)
+    monkeypatch.setattr(trainer, "make_env", spy)
     result = trainer.train_design(PRESETS["v5"], tmp_path / "p.pt", "tiny", focus=True,
                                   level="poses")
     focus = json.loads((result.folder / "config.json").read_text())["focus"]

@@ -98,7 +98,7 @@ def test_training_a_residual_writes_its_base_and_fine_tuning_keeps_it(tmp_path):
 
 
 def test_train_to_threshold_stops_at_q_or_at_the_step_limit():
-    from studio.learn.trainer import train_to_threshold
+    from studio.learn.threshold import train_to_threshold
 
     # q below the script's score: reached before any training
     hit = train_to_threshold(PRESETS["v5"], -1.0, eval_goals=1, envs_per_instance=1,
@@ -116,7 +116,7 @@ def test_a_new_residual_starts_at_its_script_with_the_noise_of_each_block(pen_ta
     """The hand's cap is its whole range, yet the untrained policy is the script exactly and
     its exploration noise on the correction is RESIDUAL_INIT_STD, block by block."""
     from studio.learn.ppo import new_state
-    from studio.learn.trainer import RESIDUAL_MEAN_COEF, default_ppo
+    from studio.learn.ppo_defaults import RESIDUAL_MEAN_COEF, default_ppo
     from studio.policies.residual import RESIDUAL_INIT_STD, RESIDUAL_SCALE, scale_vector
 
     assert RESIDUAL_SCALE["hand"] == 1.0

@@ -126,7 +126,7 @@ def test_a_gated_fine_tune_puts_its_rows_on_the_gate_on_instances(tmp_path, monk
     from studio.learn.gate import gate_policy
 
     made = []
-    real = trainer._make_env
+    real = trainer.make_env
 
     def spy(*args, **kw):
         made.append(args[6] if len(args) > 6 else kw.get("rows_per_instance"))
@@ -137,7 +137,7 @@ def test_a_gated_fine_tune_puts_its_rows_on_the_gate_on_instances(tmp_path, monk
         trainer.train_design(PRESETS["v5"], tmp_path / "u.pt", "tiny", init=init,
                              gate_focus=True)
     gate_policy(init, {"on": ["cross3d_0.75", "pen_1"]})
-    monkeypatch.setattr(trainer, "_make_env", spy)
+    monkeypatch.setattr(trainer, "make_env", spy)
     result = trainer.train_design(PRESETS["v5"], tmp_path / "g.pt", "tiny", init=init,
                                   gate_focus=True)
     rows = json.loads((result.folder / "config.json").read_text())["focus"]["rows_per_instance"]
@@ -258,13 +258,13 @@ def test_a_focused_training_records_its_rows_and_resumes_with_them(tmp_path, mon
 
     monkeypatch.setattr(trainer, "FOCUS_GOALS", 1)  # 198 pre-evaluation episodes
     made = []
-    real = trainer._make_env
+    real = trainer.make_env
 
     def spy(*args, **kw):
         made.append(args[6] if len(args) > 6 else kw.get("rows_per_instance"))
         return real(*args, **kw)
 
-    monkeypatch.setattr(trainer, "_make_env", spy)
+    monkeypatch.setattr(trainer, "make_env", spy)
     result = trainer.train_design(PRESETS["v5"], tmp_path / "f.pt", "tiny", focus=True)
     focus = json.loads((result.folder / "config.json").read_text())["focus"]
     rows = list(focus["rows_per_instance"].values())
@@ -284,7 +284,8 @@ def test_learning_curve_points_are_paired_with_the_script(sphere_task, tmp_path)
     fourth panel for it."""
     import pandas as pd
 
-    from studio.learn.trainer import default_ppo, evaluate_point, script_point, write_curve
+    from studio.learn.curve import evaluate_point, script_point, write_curve
+    from studio.learn.ppo_defaults import default_ppo
     from studio.policies.residual import RESIDUAL_SCALE
 
     layout = sphere_task.layout

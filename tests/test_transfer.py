@@ -99,7 +99,7 @@ def test_the_transfer_benchmark_counts_steps_stones_and_ratios(tmp_path, capsys)
     from unittest import mock
 
     from studio.bench.transfer import add_arguments, run
-    from studio.learn.trainer import ThresholdResult
+    from studio.learn.threshold import ThresholdResult
     from studio.progress import Progress
 
     def stone(k, tuned, steps, passed, last):
@@ -130,7 +130,7 @@ def test_the_transfer_benchmark_counts_steps_stones_and_ratios(tmp_path, capsys)
     add_arguments(parser)
     args = parser.parse_args(["--targets", "v6,v7", "--q", "75", "--out-dir", str(tmp_path)])
     with mock.patch("studio.search.transfer.transfer", transfer), \
-            mock.patch("studio.learn.trainer.train_to_threshold", to_threshold):
+            mock.patch("studio.learn.threshold.train_to_threshold", to_threshold):
         doc = run(args)
     v6, v7 = doc["targets"]
     assert (v6["transfer_steps"], v6["stones_fine_tuned"], v6["transfer_reached"]) == (
@@ -240,7 +240,7 @@ def test_a_stone_s_fine_tuning_puts_its_rows_where_the_gate_plays(tmp_path, tune
 
 def test_gate_rows_give_the_gate_on_instances_the_rows():
     from studio.errors import SimError
-    from studio.learn.trainer import gate_rows
+    from studio.learn.rows import gate_rows
 
     names = ["a", "b", "c", "d"]
     assert gate_rows(names, ["b", "d"], 8) == [1, 15, 1, 15]  # 32 rows, 1 on each off one

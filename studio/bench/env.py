@@ -112,7 +112,7 @@ def measure(design_ref: str = "v5", envs: int = 576, rounds: int = 5, steps: int
         "replay_max_diff": diff,
     }
     if train_iters > 0:
-        from studio.learn.trainer import measure_throughput
+        from studio.learn.throughput import measure_throughput
 
         doc.update(measure_throughput(design, "standard", train_iters))
         doc["training_vs_raw"] = round(doc["training_steps_per_s"] / doc["raw_steps_per_s"], 3)

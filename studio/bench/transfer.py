@@ -83,7 +83,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from tqdm import tqdm
 
     from studio.errors import SimError
-    from studio.learn.trainer import BUDGETS, train_to_threshold
+    from studio.learn.budgets import BUDGETS
+    from studio.learn.threshold import train_to_threshold
     from studio.policies.experts import portable_ref, shipped
     from studio.search.config import SearchConfig
     from studio.search.transfer import transfer

@@ -11,7 +11,7 @@ _LAZY = {
     "train": "studio.learn.ppo",
     "BUDGETS": "studio.learn.budgets",
     "train_design": "studio.learn.trainer",
-    "train_to_threshold": "studio.learn.trainer",
+    "train_to_threshold": "studio.learn.threshold",
 }
 
 

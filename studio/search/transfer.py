@@ -59,7 +59,7 @@ class TransferConfig:
     tune_rows: str = "all"
     """Where a stone's fine-tuning puts its env rows: `all` (the stone budget's rows on every
     instance) or `gate` (for a gated policy, on the instances its gate has the correction on,
-    `studio.learn.trainer.gate_rows`; a gate with nothing on is not fine-tuned at all, since
+    `studio.learn.rows.gate_rows`; a gate with nothing on is not fine-tuned at all, since
     no instance could change)."""
     epsilon: float = 1e-6
     """Distance at which a stone counts as the target (normalized, below xi)."""
