@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,19 +49,19 @@ MATERIALS: dict[str, Material] = {
 PART_MATERIAL: dict[str, str] = {**{p: "ninjaflex_edge" for p in ("palm", *FINGERS)},
                                  "housing": "pla"}
 
-_POOL = ThreadPoolExecutor(max_workers=2, thread_name_prefix="cad")
-
-
-def build_parts(design: HandDesign, segments: int = 32, *, with_housing: bool = True
-                ) -> dict[str, Manifold]:
+def build_parts(design: HandDesign, segments: int = 32, *, with_housing: bool = True,
+                pool: Executor | None = None) -> dict[str, Manifold]:
     """Every part in the palm frame, as mounted [mm].
 
     The finger is built once and placed four times: the fingers are identical by design.
-    The palm (the most expensive part) builds on a second thread meanwhile; manifold3d
-    releases the GIL in its booleans.
+    The palm (the most expensive part) and the housing build on `pool` meanwhile (None: two
+    threads of a pool of this call's own); manifold3d releases the GIL in its booleans.
     """
-    palm_job = _POOL.submit(palm, design, segments)
-    house_job = _POOL.submit(housing, design, segments) if with_housing else None
+    if pool is None:
+        with ThreadPoolExecutor(max_workers=2, thread_name_prefix="cad") as own:
+            return build_parts(design, segments, with_housing=with_housing, pool=own)
+    palm_job = pool.submit(palm, design, segments)
+    house_job = pool.submit(housing, design, segments) if with_housing else None
     local = finger(design, segments)
     parts: dict[str, Manifold] = {"palm": palm_job.result()}
     for f in FINGERS:

@@ -7,6 +7,7 @@ import io
 import sys
 import threading
 import webbrowser
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
@@ -109,6 +110,10 @@ class Studio:
                               f"choose another --port, or --port 0 for any free port")
         self.runs = None if runs_dir is None else RunsWatcher(runs_dir)
         self.jobs = JobQueue(eval_slots)
+        # The server's worker threads, shared by every tab and shut down in `stop`: exports
+        # (CAD builds) and the runs panel's actions (launch, stop, export) each have two.
+        self.export_pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="export")
+        self.runs_pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="runs-panel")
         self.initial = initial or PRESETS["v5"]
         self.sessions: dict[int, Session] = {}
         self._lock = threading.Lock()
@@ -159,7 +164,7 @@ class Studio:
                 session.editor.set_design(design)
 
             runs = RunsPanel(client, self.runs, lambda: history.current, load,
-                             physics=self.physics)
+                             physics=self.physics, pool=self.runs_pool)
         housing.on_update(guarded(client, "Housing not toggled",
                                   lambda _: cad.set_housing_visible(housing.value)))
 
@@ -167,7 +172,7 @@ class Studio:
             session_box["s"].design_changed(design)
 
         editor = Editor(client, history, on_change)
-        export = ExportPanel(client, lambda: history.current)
+        export = ExportPanel(client, lambda: history.current, pool=self.export_pool)
         session = Session(client, history, editor, cad, export, runs=runs)
         session_box["s"] = session
         if self.physics:
@@ -198,6 +203,8 @@ class Studio:
             s.close()
         if self.runs is not None:
             self.runs.close()  # the runs themselves go on
+        for pool in (self.export_pool, self.runs_pool):
+            pool.shutdown(wait=False, cancel_futures=True)
         self.server.stop()
 
 

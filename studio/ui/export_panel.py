@@ -6,7 +6,7 @@ import io
 import tempfile
 import zipfile
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Executor
 from pathlib import Path
 from typing import Any
 
@@ -56,10 +56,11 @@ def export_bytes(design: HandDesign, kind: str) -> bytes:
 class ExportPanel:
     """Buttons that build an export on a worker thread and send it to this tab."""
 
-    _pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="export")
-
-    def __init__(self, client: viser.ClientHandle, design: Callable[[], HandDesign]) -> None:
+    def __init__(self, client: viser.ClientHandle, design: Callable[[], HandDesign], *,
+                 pool: Executor) -> None:
+        """`pool` runs the builds: the server's, shared by its tabs and shut down by it."""
         self._client = client
+        self._pool = pool
         self._design = design
         gui = client.gui
         with gui.add_folder("Export", order=panel_order("Export")):

@@ -12,7 +12,7 @@ import json
 import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Executor
 from pathlib import Path
 from typing import Any
 
@@ -86,15 +86,15 @@ def runs_table(runs: dict[str, RunSnapshot], runs_dir: Path) -> str:
 class RunsPanel:
     """Runs, Gallery, Compare and Progress tabs of one browser tab."""
 
-    _pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="runs-panel")
-
     def __init__(self, client: viser.ClientHandle, watcher: RunsWatcher,
                  design: Callable[[], HandDesign],
                  load: Callable[[HandDesign, OwnPolicy | None], None],
-                 physics: bool = True) -> None:
+                 physics: bool = True, *, pool: Executor) -> None:
         """`load(design, own)` puts a gallery design into the editor; `own` is its verified
-        policy, which play and evaluate offer first (None: its policy file is unverified)."""
+        policy, which play and evaluate offer first (None: its policy file is unverified).
+        `pool` runs the slow actions (launch, stop, export): the server's, shut down by it."""
         self._client = client
+        self._pool = pool
         self._watcher = watcher
         self._design = design
         self._load = load
