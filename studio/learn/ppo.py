@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -27,7 +28,30 @@ from studio.policies.sizes import check_hidden
 from studio.progress import Progress, ProgressFn
 from studio.text import short
 
-__all__ = ["PPOConfig", "TrainState", "VecEnv", "gae", "ppo_losses", "train"]
+__all__ = ["THREADS_ENV", "UPDATE_THREADS", "PPOConfig", "TrainState", "VecEnv", "gae",
+           "ppo_losses", "train", "update_threads"]
+
+UPDATE_THREADS = 2
+"""Torch threads of PPO's update by default; the rollout runs on one (its batches are one row
+per env, too small to split). More threads may change the update's float sums in the last
+digits, so a training reproduces bit for bit only on the same count."""
+THREADS_ENV = "STUDIO_TORCH_THREADS"
+"""Environment variable that replaces `UPDATE_THREADS` (a positive integer)."""
+
+
+def update_threads() -> int:
+    """Torch threads of PPO's update: `STUDIO_TORCH_THREADS` if set, else UPDATE_THREADS."""
+    raw = os.environ.get(THREADS_ENV, "").strip()
+    if not raw:
+        return UPDATE_THREADS
+    try:
+        n = int(raw)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise SimError(f"{THREADS_ENV} = {short(raw)}; allowed: an integer >= 1 (default "
+                       f"{UPDATE_THREADS})")
+    return n
 
 
 class VecEnv(Protocol):
@@ -217,6 +241,7 @@ def train(env: VecEnv, config: PPOConfig, state: TrainState, *,
     `should_stop()` ends training early at an iteration boundary (SIGTERM, a UI stop).
     """
     model, opt = state.model, state.optimizer
+    threads = update_threads()
     obs = torch.as_tensor(env.reset(), dtype=torch.float32)
     n_env = obs.shape[0]
     steps_per_it = n_env * config.rollout_steps
@@ -264,7 +289,7 @@ def train(env: VecEnv, config: PPOConfig, state: TrainState, *,
         v_mean, v_std = float(model.v_mean), float(model.v_std)
         b_ret, b_val = (b_ret - v_mean) / v_std, (b_val - v_mean) / v_std
         # ---- update ----------------------------------------------------------------------
-        torch.set_num_threads(2)
+        torch.set_num_threads(threads)
         warming = state.iteration < config.critic_warmup
         batch = b_obs.shape[0]
         mb = max(1, batch // config.minibatches)
