@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
                            position_noise=args.position_noise, yaw_noise=args.yaw_noise,
                            actuation=args.actuation)
         kinds = liftable(design)
-        ctl = ScriptedGrasp(design)
+        ctl = ScriptedGrasp.plan(design)
         chosen = {c.instance: c.trials[c.kept[0]] for c in ctl.choices}
     except StudioError as exc:
         print(f"error: {exc}", file=sys.stderr)

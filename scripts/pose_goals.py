@@ -29,7 +29,7 @@ def main() -> None:
     args = parser.parse_args()
     found: dict[tuple[str, str], list[tuple[str, bool, tuple[float, float, float]]]] = {}
     for name in ("v3", "v5", "v6", "v7"):
-        script = ScriptedGrasp(PRESETS[name], level="poses")
+        script = ScriptedGrasp.plan(PRESETS[name], level="poses")
         for inst, choice, rows in zip(INSTANCES, script.choices, script.pose_rows, strict=True):
             err = pose_errors(inst, choice.trials)
             labels = [t.label for t in choice.trials]

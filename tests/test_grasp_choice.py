@@ -41,8 +41,8 @@ def test_a_chosen_grasp_replaces_the_planners_pick_on_its_instance_only():
     keys = [i.key for i in INSTANCES]
     k = keys.index("ring_1.25")
     label = candidate_grasps(design, INSTANCES[k])[1].label
-    planner = ScriptedGrasp(design)
-    chosen = ScriptedGrasp(design, chosen={"ring_1.25": label})
+    planner = ScriptedGrasp.plan(design)
+    chosen = ScriptedGrasp.plan(design, chosen={"ring_1.25": label})
     assert [chosen.poses[r].label for r in chosen.rows_of[k]] == [label]
     assert planner.poses[planner.default[k]].label != label
     for j in range(len(keys)):  # every other instance keeps the planner's table
@@ -52,16 +52,16 @@ def test_a_chosen_grasp_replaces_the_planners_pick_on_its_instance_only():
     # Level poses: a cell is an instance and a goal pose.
     p = keys.index("pen_1")
     cand = pose_candidates(design, INSTANCES[p])[-1].label
-    poses = ScriptedGrasp(design, level="poses", chosen={"pen_1/vertical": cand})
+    poses = ScriptedGrasp.plan(design, level="poses", chosen={"pen_1/vertical": cand})
     assert poses.poses[poses.pose_rows[p][3]].label == cand
     with pytest.raises(SimError, match="'grip' is not one of its candidate grasps; allowed: "
                                        "scissor, wrap"):
-        ScriptedGrasp(design, chosen={"ring_1.25": "grip"})
+        ScriptedGrasp.plan(design, chosen={"ring_1.25": "grip"})
     with pytest.raises(SimError, match="grasp choice names 'ring_2'; at level 'grasp' it maps "
                                        "instance names"):
-        ScriptedGrasp(design, chosen={"ring_2": label})
+        ScriptedGrasp.plan(design, chosen={"ring_2": label})
     with pytest.raises(SimError, match="maps instance/pose names"):
-        ScriptedGrasp(design, level="poses", chosen={"pen_1": cand})
+        ScriptedGrasp.plan(design, level="poses", chosen={"pen_1": cand})
 
 
 def test_select_grasps_records_every_cell_and_a_policy_carries_its_choice(pen_task, tmp_path):

@@ -52,7 +52,7 @@ def test_v5_lifts_in_tendon_mode() -> None:
 def test_the_chosen_grasp_needs_the_thumb(name: str, scale: float) -> None:
     design = PRESETS["v5"]
     inst = get_instance(name, scale)
-    ctl = ScriptedGrasp(design)
+    ctl = ScriptedGrasp.plan(design)
     pose = ctl.poses[ctl.default[inst.index]]
     assert pose.kind in ("wrap", "pinch"), pose.label
     model = scene_spec(design, inst).compile()
@@ -104,7 +104,7 @@ def test_threaded_trials_match_serial_ones() -> None:
 
 
 def test_pick_takes_the_kept_grasp_nearest_the_goal() -> None:
-    ctl = ScriptedGrasp(PRESETS["v5"])
+    ctl = ScriptedGrasp.plan(PRESETS["v5"])
     k = get_instance("sphere", 1.0).index
     rows = ctl.rows_of[k]
     assert len(rows) >= 2
@@ -115,7 +115,7 @@ def test_pick_takes_the_kept_grasp_nearest_the_goal() -> None:
 
 
 def test_targets_are_vectorized_and_follow_the_object() -> None:
-    ctl = ScriptedGrasp(PRESETS["v5"])
+    ctl = ScriptedGrasp.plan(PRESETS["v5"])
     rng = np.random.default_rng(3)
     n = 7
     idx = rng.integers(0, 18, n)

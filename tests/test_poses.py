@@ -122,7 +122,7 @@ def test_a_poses_episode_draws_the_pose_goal_and_keeps_the_force_of_the_grasp_le
 def test_the_goal_pose_planner_picks_grasps_that_hold_the_pose():
     from studio.policies.scripted import POSE_ROT_TOL, ScriptedGrasp, pose_errors
 
-    script = ScriptedGrasp(PRESETS["v5"], level="poses")
+    script = ScriptedGrasp.plan(PRESETS["v5"], level="poses")
     keys = [i.key for i in INSTANCES]
 
     def chosen(key: str, pose: str):

@@ -57,14 +57,15 @@ class ScriptedPolicy:
         from studio.policies.scripted import ScriptedGrasp
 
         if task.design is None:
-            raise SimError("the scripted controller needs a task built with Task.for_design")
+            raise SimError("the scripted controller needs a task of a design "
+                           "(studio.policies.place.task_for)")
         if task.objects != tuple(i.key for i in INSTANCES):
             raise SimError("the scripted controller needs the benchmark's one-hot object order")
         self.task, lay, cfg = task, task.layout, task.config
         # Its natural TIMELINE, targets held after; at level poses the goal-pose planner.
         # `chosen`: grasps chosen from episodes (`studio.learn.grasp_choice`) over the planner's.
-        self.script = ScriptedGrasp(task.design, level="poses" if cfg.level == "poses"
-                                    else "grasp", chosen=chosen)
+        self.script = ScriptedGrasp.plan(task.design, level="poses" if cfg.level == "poses"
+                                         else "grasp", chosen=chosen)
         self._pose_quat = None
         self._place = None
         if cfg.level == "place":

@@ -60,9 +60,9 @@ def held_starts(task: Task) -> PlaceStarts:
     from studio.policies.scripted import ScriptedGrasp, finger_ctrl, timed_targets
 
     if task.design is None:
-        raise SimError("level place needs a task built with Task.for_design")
+        raise SimError("level place needs a task of a design (task_for)")
     scene, cfg = task.scene, task.config
-    script = ScriptedGrasp(task.design)
+    script = ScriptedGrasp.plan(task.design)
     keys = [i.key for i in INSTANCES]
     out_states: list[np.ndarray] = []
     ctrls: list[np.ndarray] = []
@@ -100,8 +100,8 @@ def held_starts(task: Task) -> PlaceStarts:
 def task_for(design: HandDesign, config: TaskConfig | None = None, *,
              objects: Sequence[str] | None = None,
              scales: Sequence[float] | None = None) -> Task:
-    """`Task.for_design`, with the held starts (`held_starts`) at level place: the task of
-    any level for a design."""
+    """The task of a design at any level: the one way to build one. `Task.for_design`'s
+    scenes, with the held starts (`held_starts`) at level place."""
     task = Task.for_design(design, config, objects=objects, scales=scales)
     if task.config.level == "place":
         task.set_place_starts(held_starts(task))
@@ -121,7 +121,7 @@ class PlaceScript:
         if task.place is None or task.design is None:
             raise SimError("the scripted set-down needs a place task (studio.policies."
                            "place.task_for)")
-        self.script = ScriptedGrasp(task.design)
+        self.script = ScriptedGrasp.plan(task.design)
         keys = [i.key for i in INSTANCES]
         self._row = np.zeros(len(INSTANCES), dtype=int)
         self._lower = np.zeros(len(INSTANCES))

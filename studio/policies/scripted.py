@@ -3,16 +3,16 @@
 For each object instance the planner (`grasp_plan.candidate_grasps`) offers a two-finger
 scissor, thumb-opposed power wraps and thumb-index-middle pinches; `choose_grasps` runs each
 candidate once in simulation (`grasp_trials`: grasp, lift, then a sweep of growing external
-forces) and keeps the ones that hold best, cached per design. At run time
-`ScriptedGrasp.targets` only moves the chosen pose to the object's position and yaw (modulo
-the object's symmetry) and follows a fixed timeline: approach above the object, descend,
-close, lift, hold. Given a goal in the palm frame, `ScriptedGrasp.pick` takes, among the
-grasps that held as well as the best, the one whose hold position is nearest to it. It is
-stateless and vectorized over a batch, so the task can run it as a policy on its
-observations. Targets are in joint space:
-mount targets relative to the home pose (`hand_model.MOUNT_JOINTS` order, [m] and [rad]) and
-16 finger joint targets (FINGERS x abd, mcp, pip, dip, [rad]); `finger_ctrl` maps them to the
-`tendon` actuators.
+forces) and keeps the ones that hold best, cached per design; `ScriptedGrasp.plan` makes
+the controller's table of them. At run time `ScriptedGrasp.targets` only moves the chosen
+pose to the object's position and yaw (modulo the object's symmetry) and follows a fixed
+timeline: approach above the object, descend, close, lift, hold. Given a goal in the palm
+frame, `ScriptedGrasp.pick` takes, among the grasps that held as well as the best, the one
+whose hold position is nearest to it. It is stateless and vectorized over a batch, so the
+task can run it as a policy on its observations. Targets are in joint space: mount targets
+relative to the home pose (`hand_model.MOUNT_JOINTS` order, [m] and [rad]) and 16 finger
+joint targets (FINGERS x abd, mcp, pip, dip, [rad]); `finger_ctrl` maps them to the `tendon`
+actuators.
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from mujoco import rollout
 
 from studio.atomic import write_bytes_atomic
 from studio.design import FINGERS, HandDesign
+from studio.errors import SimError
 from studio.model.grasp_plan import GraspPose, candidate_grasps, pose_candidates
 from studio.model.hand import HOME, Actuation, actuator_names, check_actuation
 from studio.model.objects import INSTANCES, ObjectInstance
@@ -163,7 +164,7 @@ def timed_targets(pose: GraspPose, timeline: Timeline, t: np.ndarray
     from studio.task.definition import TaskConfig
 
     cfg = TaskConfig()
-    one = ScriptedGrasp(None, timeline, poses=(pose,))
+    one = ScriptedGrasp.fixed((pose,), timeline)
     dt = float(t[1] - t[0]) if len(t) > 1 else cfg.control_dt
     per = max(1, int(round(cfg.control_dt / dt)))
     tk = t[::per]
@@ -401,8 +402,6 @@ def pose_grasps(instance: ObjectInstance, trials: Sequence[TrialResult]) -> tupl
 def candidate_index(candidates: Sequence[GraspPose], label: str, cell: str) -> int:
     """Position of the candidate labelled `label` among `candidates` (of cell `cell`: an
     instance, or instance/pose); SimError naming the labels allowed."""
-    from studio.errors import SimError
-
     labels = [c.label for c in candidates]
     if label not in labels:
         raise SimError(f"grasp choice {cell}: {label!r} is not one of its candidate grasps; "
@@ -411,84 +410,37 @@ def candidate_index(candidates: Sequence[GraspPose], label: str, cell: str) -> i
 
 
 class ScriptedGrasp:
-    """The scripted controller of one design, for all 18 instances.
+    """The scripted controller of one design, for all 18 instances: a table of grasps.
 
-    Its table holds every kept grasp (`choose_grasps`); row `default[k]` is instance k's
-    best. `poses` (one per instance, no trials) replaces the planner, e.g. to run a
-    single candidate. `chosen` overrides the planner's pick by candidate label: {instance:
-    label} at level grasp (that grasp alone), {"instance/pose": label} at level poses (the
-    grasp of that goal pose); `studio.learn.grasp_choice` chooses it from episodes.
+    Building one is cheap: the table comes planned. `ScriptedGrasp.plan(design, ...)` runs
+    the planner's trials (`choose_grasps`, cached) and keeps every kept grasp; row
+    `default[k]` is instance k's best. `ScriptedGrasp.fixed(poses)` is a table of given
+    poses, one per instance and no trials (e.g. to run a single candidate).
     """
 
-    def __init__(self, design: HandDesign | None, timeline: Timeline = TIMELINE,
-                 poses: Sequence[GraspPose] | None = None, nthread: int | None = None,
-                 level: str = "grasp", chosen: Mapping[str, str] | None = None) -> None:
+    def __init__(self, poses: Sequence[GraspPose], rows_of: Sequence[Sequence[int]], *,
+                 design: HandDesign | None = None, timeline: Timeline = TIMELINE,
+                 level: str = "grasp", row_trials: Sequence[TrialResult | None] | None = None,
+                 pose_rows: Sequence[tuple[int, ...]] = (),
+                 choices: tuple[GraspChoice, ...] = ()) -> None:
+        """The table from planned data, without simulating: `poses` (R rows), `rows_of` (the
+        rows of each instance, best first), `row_trials` (the planner's trial of each row,
+        None for a fixed pose; default none), `pose_rows` (level `poses`: the row of each
+        instance's grasp for each goal pose), `choices` (the planner's trials)."""
+        rows = list(poses)
+        trials = list(row_trials) if row_trials is not None else [None] * len(rows)
+        if len(trials) != len(rows) or sorted(r for rs in rows_of for r in rs) != \
+                list(range(len(rows))) or not all(rows_of):
+            raise ValueError("a ScriptedGrasp table needs one trial per row and every row in "
+                             "exactly one instance's rows (each instance at least one)")
         self.design = design
         self.timeline = timeline
         self.level = level
-        if chosen:
-            from studio.errors import SimError
-            from studio.task.poses import POSES
-
-            cells = ({f"{i.key}/{p}" for i in INSTANCES for p in POSES} if level == "poses"
-                     else {i.key for i in INSTANCES})
-            bad = sorted(set(chosen) - cells)
-            if poses is not None or level not in ("grasp", "poses"):
-                raise SimError(f"a grasp choice needs the planner (level grasp or poses, no "
-                               f"fixed poses); got level {level!r}")
-            if bad:
-                form = "instance/pose" if level == "poses" else "instance"
-                raise SimError(f"grasp choice names {bad[0]!r}; at level {level!r} it maps "
-                               f"{form} names (e.g. {sorted(cells)[0]!r}) to candidate labels")
-        rows: list[GraspPose] = []
-        holds: list[tuple[float, float, float]] = []
-        trials: list[TrialResult | None] = []
-        self.choices: tuple[GraspChoice, ...] = ()
-        self.rows_of: list[list[int]] = []
-        self.pose_rows: list[tuple[int, ...]] = []
+        self.choices: tuple[GraspChoice, ...] = tuple(choices)
+        self.rows_of: list[list[int]] = [list(r) for r in rows_of]
+        self.pose_rows: list[tuple[int, ...]] = [tuple(r) for r in pose_rows]
         """Level `poses`: the table row of each instance's grasp for each goal pose
         (`studio.task.poses.POSES` order, `pose_grasps`); empty otherwise."""
-        if poses is not None:
-            rows = list(poses)
-            holds = [(0.0, 0.0, 0.0)] * len(rows)
-            trials = [None] * len(rows)
-            self.rows_of = [[k] for k in range(len(rows))]
-        elif level == "poses":
-            if design is None:
-                raise ValueError("a ScriptedGrasp needs a design or poses")
-            from studio.task.poses import POSES
-
-            self.choices = choose_grasps(design, timeline, nthread=nthread, candidates="poses")
-            for inst, choice in zip(INSTANCES, self.choices, strict=True):
-                cands = pose_candidates(design, inst)
-                picks = list(pose_grasps(inst, choice.trials))
-                for p, pose in enumerate(POSES):
-                    label = (chosen or {}).get(f"{inst.key}/{pose}")
-                    if label is not None:
-                        picks[p] = candidate_index(cands, label, f"{inst.key}/{pose}")
-                used = list(dict.fromkeys(picks))
-                first = len(rows)
-                self.rows_of.append(list(range(first, first + len(used))))
-                self.pose_rows.append(tuple(first + used.index(c) for c in picks))
-                for c in used:
-                    rows.append(cands[c])
-                    holds.append(choice.trials[c].hold)
-                    trials.append(choice.trials[c])
-        else:
-            if design is None:
-                raise ValueError("a ScriptedGrasp needs a design or poses")
-            self.choices = choose_grasps(design, timeline, nthread=nthread)
-            for inst, choice in zip(INSTANCES, self.choices, strict=True):
-                cands = candidate_grasps(design, inst)
-                self.rows_of.append([])
-                label = (chosen or {}).get(inst.key)
-                kept = choice.kept if label is None else \
-                    (candidate_index(cands, label, inst.key),)
-                for c in kept:
-                    self.rows_of[-1].append(len(rows))
-                    rows.append(cands[c])
-                    holds.append(choice.trials[c].hold)
-                    trials.append(choice.trials[c])
         self.poses: tuple[GraspPose, ...] = tuple(rows)
         """Every kept grasp, instance by instance."""
         self.row_trials: tuple[TrialResult | None, ...] = tuple(trials)
@@ -497,7 +449,8 @@ class ScriptedGrasp:
         """Row of each instance's best grasp, (18,)."""
         self.row_instance = np.array([k for k, r in enumerate(self.rows_of) for _ in r],
                                      dtype=int)
-        self.holds = np.array(holds).reshape(-1, 3)
+        self.holds = np.array([(0.0, 0.0, 0.0) if tr is None else tr.hold
+                               for tr in trials]).reshape(-1, 3)
         """Hold position of each row in the palm frame, measured in its trial [m], (R, 3)."""
         self._mount = np.array([p.mount for p in rows])  # (R, 4): x, y, z, pitch
         self._open = np.array([p.open for p in rows])  # (R, 16)
@@ -505,6 +458,63 @@ class ScriptedGrasp:
         self._yaw_period = np.array([p.yaw_period for p in rows])  # (R,)
         self._yaw_offset = np.array([p.yaw_offset for p in rows])  # (R,)
         self._hover = np.array([p.hover for p in rows])  # (R,)
+
+    @classmethod
+    def fixed(cls, poses: Sequence[GraspPose], timeline: Timeline = TIMELINE,
+              design: HandDesign | None = None) -> ScriptedGrasp:
+        """A table of the given poses, row k instance k's only grasp; no trials."""
+        return cls(poses, [[k] for k in range(len(poses))], design=design, timeline=timeline)
+
+    @classmethod
+    def plan(cls, design: HandDesign, timeline: Timeline = TIMELINE, *,
+             nthread: int | None = None, level: str = "grasp",
+             chosen: Mapping[str, str] | None = None) -> ScriptedGrasp:
+        """Plan `design`'s table: the candidates' trials (`choose_grasps` on `nthread`
+        threads, cached), kept within `TIE` of the best at level grasp, one per goal pose at
+        level `poses` (`pose_grasps`). `chosen` overrides the planner's pick by candidate
+        label: {instance: label} at level grasp (that grasp alone), {"instance/pose": label}
+        at level poses (the grasp of that goal pose); `studio.learn.grasp_choice` chooses it
+        from episodes."""
+        from studio.task.poses import POSES
+
+        if level not in ("grasp", "poses"):
+            raise SimError(f"the grasp planner plans level grasp or poses; got level {level!r}")
+        if chosen:
+            cells = ({f"{i.key}/{p}" for i in INSTANCES for p in POSES} if level == "poses"
+                     else {i.key for i in INSTANCES})
+            bad = sorted(set(chosen) - cells)
+            if bad:
+                form = "instance/pose" if level == "poses" else "instance"
+                raise SimError(f"grasp choice names {bad[0]!r}; at level {level!r} it maps "
+                               f"{form} names (e.g. {sorted(cells)[0]!r}) to candidate labels")
+        chosen = chosen or {}
+        rows: list[GraspPose] = []
+        trials: list[TrialResult | None] = []
+        rows_of: list[list[int]] = []
+        pose_rows: list[tuple[int, ...]] = []
+        poses_level = level == "poses"
+        choices = choose_grasps(design, timeline, nthread=nthread,
+                                candidates="poses" if poses_level else "grasp")
+        for inst, choice in zip(INSTANCES, choices, strict=True):
+            if poses_level:
+                cands = pose_candidates(design, inst)
+                picks = list(pose_grasps(inst, choice.trials))
+                for p, pose in enumerate(POSES):
+                    label = chosen.get(f"{inst.key}/{pose}")
+                    if label is not None:
+                        picks[p] = candidate_index(cands, label, f"{inst.key}/{pose}")
+                used = list(dict.fromkeys(picks))
+                pose_rows.append(tuple(len(rows) + used.index(c) for c in picks))
+            else:
+                cands = candidate_grasps(design, inst)
+                label = chosen.get(inst.key)
+                used = list(choice.kept) if label is None else \
+                    [candidate_index(cands, label, inst.key)]
+            rows_of.append(list(range(len(rows), len(rows) + len(used))))
+            rows += [cands[c] for c in used]
+            trials += [choice.trials[c] for c in used]
+        return cls(rows, rows_of, design=design, timeline=timeline, level=level,
+                   row_trials=trials, pose_rows=pose_rows, choices=choices)
 
     def pick(self, index: np.ndarray, goal: np.ndarray | None = None,
              pose: np.ndarray | None = None) -> np.ndarray:
@@ -638,7 +648,7 @@ def lift_rates(design: HandDesign, tries: int = 8, seed: int = 0,
     from studio.model.scene import scene_spec
 
     rng = np.random.default_rng(seed)
-    controller = ScriptedGrasp(design)
+    controller = ScriptedGrasp.plan(design)
     out: dict[str, float] = {}
     for inst in instances:
         model = scene_spec(design, inst, actuation).compile()
