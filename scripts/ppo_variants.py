@@ -39,10 +39,10 @@ def _config(name: str, base):
 def run(name: str) -> dict:
     from studio.design import resolve_design
     from studio.learn.trainer import default_ppo, train_design
-    from studio.task.env import Task
+    from studio.policies.place import task_for
 
     design = resolve_design("v5")
-    ppo, changes = _config(name, default_ppo("scripted", Task.for_design(design).layout))
+    ppo, changes = _config(name, default_ppo("scripted", task_for(design).layout))
     t0 = time.perf_counter()
     out = ROOT / "runs" / "ppo_variants" / f"{name}.pt"
     result = train_design(design, out, "stone", ppo=ppo)

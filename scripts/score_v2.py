@@ -17,8 +17,8 @@ from pathlib import Path
 from studio.atomic import write_bytes_atomic
 from studio.design import PRESETS
 from studio.policies.factory import make_policy
+from studio.policies.place import task_for
 from studio.task.definition import TaskConfig
-from studio.task.env import Task
 from studio.task.metric import DEFAULT_GOALS, Evaluation, evaluate, paired_difference
 
 OUT = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "metric_v2.json"
@@ -28,7 +28,7 @@ S0_OBJECTS = ("sphere", "board", "ring", "cross3d")
 
 
 def _score(design, config: TaskConfig, goals: int, seed: int = 0) -> Evaluation:
-    task = Task.for_design(design, config)
+    task = task_for(design, config)
     return evaluate(task, make_policy("scripted", task), goals=goals, seed=seed)
 
 

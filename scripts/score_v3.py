@@ -34,10 +34,10 @@ import numpy as np
 
 from studio.atomic import write_bytes_atomic
 from studio.design import PRESETS, HandDesign
+from studio.policies.place import task_for
 from studio.progress import terminal_bar
 from studio.task.auc import mean_se
 from studio.task.definition import TaskConfig
-from studio.task.env import Task
 from studio.task.metric import DEFAULT_GOALS, Evaluation, evaluate, paired_difference
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,7 +48,7 @@ NAMES = ("v3", "v5", "v6", "v7")
 def _score(design: HandDesign, config: TaskConfig, goals: int, seed: int) -> Evaluation:
     from studio.policies.builtin import ScriptedPolicy
 
-    task = Task.for_design(design, config)
+    task = task_for(design, config)
     label = f"{design.name} {design.fingertip} seed {seed} {config.metric_version[:8]}"
     with terminal_bar(label, "episodes", tty_only=False) as progress:
         return evaluate(task, ScriptedPolicy(task), goals=goals, seed=seed,

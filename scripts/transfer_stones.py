@@ -34,8 +34,8 @@ def main() -> None:
     from studio.policies.builtin import ScriptedPolicy
     from studio.policies.checkpoint import load_policy
     from studio.policies.experts import POLICY_DIR
+    from studio.policies.place import task_for
     from studio.search.transfer import stepping_stones
-    from studio.task.env import Task
     from studio.task.metric import evaluate
 
     bench = json.loads(BENCH.read_text())
@@ -53,7 +53,7 @@ def main() -> None:
         target = far_target(source) if name == "far" else resolve_design(name)
         unit = stepping_stones(source.normalized(), target.normalized(), bench["xi"])[k - 1]
         design = HandDesign.from_normalized(unit, fingertip=target.fingertip, name=f"stone{k}")
-        task = Task.for_design(design)
+        task = task_for(design)
         parent = expert if k == 1 else args.stones / name / f"stone_{k - 1:02d}.pt"
         scores = {}
         for label, policy in (("inherited", load_policy(parent, task)),

@@ -65,9 +65,9 @@ def main() -> None:
     from studio.learn.budgets import BUDGETS
     from studio.learn.trainer import train_design
     from studio.policies.checkpoint import load_policy
+    from studio.policies.place import task_for
     from studio.search.config import config_from_json
     from studio.search.transfer import gate_on, inherit_gate
-    from studio.task.env import Task
     from studio.task.metric import evaluate, paired_difference
 
     config = config_from_json(json.loads((args.run_dir / "config.json").read_text()))
@@ -85,7 +85,7 @@ def main() -> None:
     for s in tqdm([s for s in stones if s["name"] not in done], desc="stones", unit="stone"):
         t0 = time.perf_counter()
         design = HandDesign.from_parameters(s["parameters"], name=s["name"])
-        task = Task.for_design(design)
+        task = task_for(design)
         base = evaluate(task, load_policy(s["inherited"], task), goals=t.eval_goals, seed=t.seed)
         on = gate_on(Path(s["inherited"]))
         row = {k: s[k] for k in ("name", "stone", "inherited_from", "all_zero_shot",

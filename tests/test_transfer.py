@@ -163,7 +163,7 @@ def _stubbed_transfer(tmp_path, auc, config, gate=None, trained=None, **kwargs):
 
     seen: list[int] = []
 
-    def for_design(design):
+    def task_for(design):
         seen.append(len(seen))
         return SimpleNamespace(k=seen[-1])
 
@@ -184,7 +184,7 @@ def _stubbed_transfer(tmp_path, auc, config, gate=None, trained=None, **kwargs):
             mock.patch("studio.policies.checkpoint.load_policy",
                        lambda path, task: SimpleNamespace(path=path)), \
             mock.patch("studio.learn.trainer.train_design", train_design), \
-            mock.patch("studio.task.env.Task.for_design", for_design), \
+            mock.patch("studio.policies.place.task_for", task_for), \
             mock.patch.object(tr, "inherit_gate", lambda parent, child: None), \
             mock.patch.object(tr, "gate_on", lambda policy: gate):
         return tr.transfer(PRESETS["v5"], src, PRESETS["v6"], tmp_path / "chain", config,

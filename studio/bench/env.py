@@ -58,6 +58,7 @@ def measure(design_ref: str = "v5", envs: int = 576, rounds: int = 5, steps: int
     import torch
 
     from studio.policies.checkpoint import MLPPolicy
+    from studio.policies.place import task_for
     from studio.task.backend import BatchedSim
     from studio.task.env import Task, TaskEnv
     from studio.task.metric import DEFAULT_GOALS, evaluate
@@ -65,7 +66,7 @@ def measure(design_ref: str = "v5", envs: int = 576, rounds: int = 5, steps: int
     torch.set_num_threads(torch_threads)
     design = resolve_design(design_ref)
     t_build = time.perf_counter()
-    task = Task.for_design(design)
+    task = task_for(design)
     build_s = time.perf_counter() - t_build
     n_inst = len(task.scene.instances)
     inst = np.repeat(np.arange(n_inst), -(-envs // n_inst))[:envs]  # contiguous per instance

@@ -46,15 +46,15 @@ def measure_one(design_ref: str = "v5", policy_ref: str = "scripted", goals: int
     from studio.policies.builtin import ScriptedPolicy
     from studio.policies.experts import nearest_seed_policy
     from studio.policies.factory import make_policy
+    from studio.policies.place import task_for
     from studio.progress import terminal_bar
-    from studio.task.env import Task
     from studio.task.metric import evaluate
 
     if rounds < 1 or goals < 1:
         raise StudioError(f"--rounds {rounds} and --goals {goals}: each must be >= 1")
     torch.set_num_threads(1)
     design = resolve_design(design_ref)
-    task = Task.for_design(design)
+    task = task_for(design)
     if policy_ref == "scripted":
         def build() -> Any:
             return ScriptedPolicy(task)

@@ -208,8 +208,8 @@ def _preset(name: str, store: Any, pool: pd.DataFrame, config: dict[str, Any]
     from studio.design import resolve_design
     from studio.policies.checkpoint import load_policy
     from studio.policies.experts import POLICY_DIR
+    from studio.policies.place import task_for
     from studio.task.auc import mean_se
-    from studio.task.env import Task
     from studio.task.metric import evaluate
 
     goals, seed = int(config["confirm_goals"]), int(config["seed"])
@@ -228,7 +228,7 @@ def _preset(name: str, store: Any, pool: pd.DataFrame, config: dict[str, Any]
         policy = POLICY_DIR / f"{name}.pt"
         if not policy.is_file():
             raise SearchError(f"preset {name!r} has no shipped expert to rank")
-        task = Task.for_design(resolve_design(name))
+        task = task_for(resolve_design(name))
         ev = evaluate(task, load_policy(policy, task), goals=goals, seed=seed)
         per_goal, source = np.asarray(ev.per_goal, dtype=float), "evaluated"
     auc, se = mean_se(per_goal)

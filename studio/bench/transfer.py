@@ -102,10 +102,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             raise SimError(f"--q-frac {args.q_frac!r}: allowed (0, 1], a share of the source "
                            "expert's M")
         from studio.policies.checkpoint import load_policy
-        from studio.task.env import Task
+        from studio.policies.place import task_for
         from studio.task.metric import evaluate
 
-        task = Task.for_design(source)
+        task = task_for(source)
         ev = evaluate(task, load_policy(Path(policy), task), goals=args.eval_goals,
                       seed=args.seed)
         source_auc = round(ev.auc, 2)

@@ -179,7 +179,8 @@ class TeleopPolicy:
 
     def __init__(self, task: Task) -> None:
         if task.design is None:
-            raise SimError("teleoperation needs a task built with Task.for_design")
+            raise SimError("teleoperation needs a task of a design "
+                           "(studio.policies.place.task_for)")
         scene, cfg = task.scene, task.config
         self._signs = spread_signs(task.design)
         self._nm = scene.n_mount_act

@@ -161,15 +161,15 @@ def _evaluate(design: dict[str, Any], policy: str, goals: int, seed: int,
     with EvaluationCut."""
     from studio.design import HandDesign
     from studio.policies.checkpoint import load_policy
+    from studio.policies.place import task_for
     from studio.progress import Progress
-    from studio.task.env import Task as SimTask
     from studio.task.metric import evaluate
 
     def poll(_: Progress) -> None:
         if should_stop is not None and should_stop():
             raise EvaluationCut("evaluation stopped on request")
 
-    task = SimTask.for_design(HandDesign.from_json(design))
+    task = task_for(HandDesign.from_json(design))
     return evaluate(task, load_policy(policy, task), goals=goals, seed=seed,
                     progress_fn=None if should_stop is None else poll)
 

@@ -180,6 +180,7 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
     None: the source is scored first (one more evaluation)."""
     from studio.learn.trainer import train_design
     from studio.policies.checkpoint import load_policy
+    from studio.policies.place import task_for
     from studio.task.env import Task
     from studio.task.metric import evaluate
 
@@ -190,7 +191,7 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
     records: list[StoneRecord] = []
     failed = 0
     if config.q_frac is not None and source_auc is None:
-        source_task = Task.for_design(source)
+        source_task = task_for(source)
         source_auc = float(evaluate(source_task, load_policy(policy, source_task),
                                     goals=config.eval_goals, seed=config.seed).auc)
     q = config.threshold(source_auc)
@@ -198,7 +199,7 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
     for k, unit in enumerate(stones, start=1):
         t0 = time.perf_counter()
         design = HandDesign.from_normalized(unit, fingertip=target.fingertip, name=f"stone{k}")
-        task = Task.for_design(design)
+        task = task_for(design)
 
         def score(path: Path, task: Task = task) -> Any:
             return evaluate(task, load_policy(path, task), goals=config.eval_goals,

@@ -81,7 +81,7 @@ class Task:
             if tuple(inst.ablate) != want:
                 raise SimError(f"the task config ablates {list(want)} but the scene of "
                                f"{inst.name!r} was built with {list(inst.ablate)}; build the "
-                               "task with Task.for_design")
+                               "task with studio.policies.place.task_for")
         self.goal_center = np.array([self.config.instance_goal_center(i.name, i.rest_height)
                                      for i in scene.instances])
         """Goal centre of each instance in the palm frame [m], [n_instances, 3]: the config's
@@ -113,7 +113,10 @@ class Task:
     def for_design(cls, design: HandDesign, config: TaskConfig | None = None, *,
                    objects: Sequence[str] | None = None,
                    scales: Sequence[float] | None = None) -> Task:
-        """The benchmark task of a hand: all 18 instances, or those of `objects` x `scales`."""
+        """The benchmark task of a hand: all 18 instances, or those of `objects` x `scales`;
+        at level place without its held starts. Build tasks with
+        `studio.policies.place.task_for`, which calls this and adds them: the one factory of
+        a task of any level (the starts need the scripted grasp, a layer above)."""
         config = config or TaskConfig()
         instances = benchmark_instances(design, config.actuation, objects, scales,
                                         config.ablate)

@@ -55,11 +55,11 @@ class LiveEpisode:
                  policy_ref: str | Callable[[Task], Policy], force: float, seed: int = 0,
                  config: TaskConfig | None = None) -> None:
         from studio.policies.factory import make_policy
-        from studio.task.env import Task, TaskEnv
+        from studio.policies.place import task_for
+        from studio.task.env import TaskEnv
 
         self.design, self.instance = design, instance
-        task = Task.for_design(design, config, objects=[instance.name],
-                               scales=[instance.scale])
+        task = task_for(design, config, objects=[instance.name], scales=[instance.scale])
         self.policy = (make_policy(policy_ref, task) if isinstance(policy_ref, str)
                        else policy_ref(task))
         self.env = TaskEnv(task, np.zeros(1, dtype=int), float(force), seed=seed, nthread=1,

@@ -67,14 +67,14 @@ def run_evaluation(design_json: dict[str, Any], policy_ref: str, goals: int,
     from studio.design import HandDesign
     from studio.errors import StudioError
     from studio.policies.factory import make_policy
+    from studio.policies.place import task_for
     from studio.progress import Progress
     from studio.task.definition import TaskConfig
-    from studio.task.env import Task
     from studio.task.metric import evaluate
 
     try:
         design = HandDesign.from_json(design_json)
-        task = Task.for_design(design, TaskConfig(level=level, pose=pose))
+        task = task_for(design, TaskConfig(level=level, pose=pose))
         policy = make_policy(policy_ref, task)
         last = [0.0]
 
