@@ -151,3 +151,31 @@ def test_the_architecture_doc_lists_every_module():
                      if p.stem != "__init__" and p.parent.name not in ("commands", "bench")
                      and p.name not in listed)
     assert not missing, f"docs/architecture.md does not list: {missing}"
+
+
+def _shared_pools(tree: ast.Module) -> list[int]:
+    """Lines of executors created in a module's or a class's own body (not in a function)."""
+    lines = []
+    bodies = [tree.body] + [n.body for n in ast.walk(tree) if isinstance(n, ast.ClassDef)]
+    for body in bodies:
+        for stmt in body:
+            if isinstance(stmt, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                continue
+            lines += [n.lineno for n in ast.walk(stmt) if isinstance(n, ast.Call)
+                      and getattr(n.func, "id", getattr(n.func, "attr", "")).endswith(
+                          ("PoolExecutor", "ThreadPool", "Pool"))]
+    return lines
+
+
+def test_no_module_or_class_owns_a_thread_pool():
+    """A pool belongs to whoever starts it (the server, a call), passed in where shared: a
+    module- or class-level pool would be shared by every tab and test and never shut down."""
+    bad = [f"{name}:{line}" for name, path in _modules().items()
+           for line in _shared_pools(ast.parse(path.read_text()))]
+    assert not bad, "pools in a module or class body: " + ", ".join(bad)
+    sample = ast.parse("from concurrent.futures import ThreadPoolExecutor as T\n"
+                       "import concurrent.futures as cf\n"
+                       "P = cf.ThreadPoolExecutor(2)\n"
+                       "class A:\n    _p = cf.ThreadPoolExecutor(2)\n"
+                       "    def f(self):\n        return cf.ThreadPoolExecutor(2)\n")
+    assert _shared_pools(sample) == [3, 5]

@@ -145,3 +145,22 @@ def test_finger_ctrl_maps_joint_targets_to_tendons() -> None:
     for f in range(len(FINGERS)):
         abd, mcp, pip, dip = q[0, 4 * f:4 * f + 4]
         assert tendon[0, 3 * f:3 * f + 3] == pytest.approx([abd, mcp, pip + dip])
+
+
+def test_a_planned_table_rebuilds_from_its_data_without_simulating(monkeypatch) -> None:
+    """Planning is `ScriptedGrasp.plan`; the constructor only builds the table, so the same
+    data gives the same controller with the trials switched off."""
+    ctl = ScriptedGrasp.plan(PRESETS["v5"])
+    monkeypatch.setattr(scripted, "grasp_trials", None)  # any simulation would fail
+    monkeypatch.setattr(scripted, "choose_grasps", None)
+    again = ScriptedGrasp(ctl.poses, ctl.rows_of, design=ctl.design, row_trials=ctl.row_trials,
+                          choices=ctl.choices)
+    assert np.array_equal(again.holds, ctl.holds) and np.array_equal(again.default, ctl.default)
+    idx, t = np.arange(18), np.linspace(0.0, 3.0, 18)
+    for a, b in zip(again.targets(idx, np.zeros((18, 3)), t, t),
+                    ctl.targets(idx, np.zeros((18, 3)), t, t), strict=True):
+        assert np.array_equal(a, b)
+    one = ScriptedGrasp.fixed(ctl.poses[:1])
+    assert one.rows_of == [[0]] and one.holds.tolist() == [[0.0, 0.0, 0.0]]
+    with pytest.raises(ValueError, match="every row in exactly one instance's rows"):
+        ScriptedGrasp(ctl.poses[:2], [[0], [0]])

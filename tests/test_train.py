@@ -302,3 +302,17 @@ def test_learning_curve_points_are_paired_with_the_script(sphere_task, tmp_path)
     curve = pd.read_csv(tmp_path / "curve.csv")
     assert curve["eval/vs_script"].tolist() == [0.0, 2.5]
     assert (tmp_path / "curve.png").stat().st_size > 10_000
+
+
+def test_the_update_threads_come_from_one_setting(monkeypatch):
+    from studio.learn.ppo import THREADS_ENV, UPDATE_THREADS, update_threads
+
+    monkeypatch.delenv(THREADS_ENV, raising=False)
+    assert update_threads() == UPDATE_THREADS == 2
+    monkeypatch.setenv(THREADS_ENV, " 3 ")
+    assert update_threads() == 3
+    for bad in ("0", "two", "-1"):
+        monkeypatch.setenv(THREADS_ENV, bad)
+        with pytest.raises(SimError, match=f"STUDIO_TORCH_THREADS = '{bad}'; allowed: an "
+                                           r"integer >= 1 \(default 2\)"):
+            update_threads()
