@@ -2,7 +2,7 @@
 
 For every stone a search run fine-tuned (`env_steps > 0` in its store), this fine-tunes the
 policy the stone inherited again, with the same stone budget and seed, but with
-`gate_focus` (`studio.learn.trainer.gate_rows`: one row on each instance the inherited gate
+`gate_focus` (`studio.learn.rows.gate_rows`: one row on each instance the inherited gate
 has off, the rest on those it has on) and the inherited gate kept, as `tune_rows: gate`
 does in a search. Both the inherited and the new policy are scored on the run's screening
 episodes (its `eval_goals` and seed), paired. The run's own fine-tune (`tune_rows: all`) is
@@ -66,9 +66,9 @@ def main() -> None:
     from studio.learn.budgets import BUDGETS
     from studio.learn.trainer import train_design
     from studio.policies.checkpoint import load_policy
+    from studio.policies.place import task_for
     from studio.search.config import config_from_json
     from studio.search.transfer import gate_on, inherit_gate
-    from studio.task.env import Task
     from studio.task.metric import evaluate, paired_difference
 
     config = config_from_json(json.loads((args.run_dir / "config.json").read_text()))
@@ -86,7 +86,7 @@ def main() -> None:
     for s in tqdm([s for s in stones if s["name"] not in done], desc="stones", unit="stone"):
         t0 = time.perf_counter()
         design = HandDesign.from_parameters(s["parameters"], name=s["name"])
-        task = Task.for_design(design)
+        task = task_for(design)
         base = evaluate(task, load_policy(s["inherited"], task), goals=t.eval_goals, seed=t.seed)
         on = gate_on(Path(s["inherited"]))
         row = {k: s[k] for k in ("name", "stone", "inherited_from", "all_zero_shot",

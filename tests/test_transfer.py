@@ -100,7 +100,7 @@ def test_the_transfer_benchmark_counts_steps_stones_and_ratios(tmp_path, capsys)
     from unittest import mock
 
     from studio.bench.transfer import add_arguments, run
-    from studio.learn.trainer import ThresholdResult
+    from studio.learn.threshold import ThresholdResult
     from studio.progress import Progress
 
     def stone(k, tuned, steps, passed, last):
@@ -131,7 +131,7 @@ def test_the_transfer_benchmark_counts_steps_stones_and_ratios(tmp_path, capsys)
     add_arguments(parser)
     args = parser.parse_args(["--targets", "v6,v7", "--q", "75", "--out-dir", str(tmp_path)])
     with mock.patch("studio.search.transfer.transfer", transfer), \
-            mock.patch("studio.learn.trainer.train_to_threshold", to_threshold):
+            mock.patch("studio.learn.threshold.train_to_threshold", to_threshold):
         doc = run(args)
     v6, v7 = doc["targets"]
     assert (v6["transfer_steps"], v6["stones_fine_tuned"], v6["transfer_reached"]) == (
@@ -164,7 +164,7 @@ def _stubbed_transfer(tmp_path, auc, config, gate=None, trained=None, **kwargs):
 
     seen: list[int] = []
 
-    def for_design(design):
+    def task_for(design):
         seen.append(len(seen))
         return SimpleNamespace(k=seen[-1])
 
@@ -185,7 +185,7 @@ def _stubbed_transfer(tmp_path, auc, config, gate=None, trained=None, **kwargs):
             mock.patch("studio.policies.checkpoint.load_policy",
                        lambda path, task: SimpleNamespace(path=path)), \
             mock.patch("studio.learn.trainer.train_design", train_design), \
-            mock.patch("studio.task.env.Task.for_design", for_design), \
+            mock.patch("studio.policies.place.task_for", task_for), \
             mock.patch.object(tr, "inherit_gate", lambda parent, child: None), \
             mock.patch.object(tr, "gate_on", lambda policy: gate):
         return tr.transfer(PRESETS["v5"], src, PRESETS["v6"], tmp_path / "chain", config,
@@ -241,7 +241,7 @@ def test_a_stone_s_fine_tuning_puts_its_rows_where_the_gate_plays(tmp_path, tune
 
 def test_gate_rows_give_the_gate_on_instances_the_rows():
     from studio.errors import SimError
-    from studio.learn.trainer import gate_rows
+    from studio.learn.rows import gate_rows
 
     names = ["a", "b", "c", "d"]
     assert gate_rows(names, ["b", "d"], 8) == [1, 15, 1, 15]  # 32 rows, 1 on each off one
