@@ -152,7 +152,8 @@ def _run(tmp_path: Path, name: str, metric: str) -> RunSnapshot:
                        metric_version=metric, verified=frozenset({1}))
 
 
-def test_checkpoints_are_offered_only_at_their_level(tmp_path):
+def test_checkpoints_are_offered_only_at_their_level(tmp_path, current_experts):
+    POLICY_DIR = current_experts  # the shipped experts as if trained under today's metric
     runs = {"g": _run(tmp_path, "g", "grasp-v2:pos0.02"),
             "p": _run(tmp_path, "p", "poses-v2:pos0.02,rot0.4")}
     grasp = policy_choices(V5, lambda: runs)
@@ -197,7 +198,8 @@ class _View:
         self.lock = threading.RLock()
 
 
-def test_play_at_level_poses_draws_the_goal_ghost_at_the_palm_frame_goal(server):
+def test_play_at_level_poses_draws_the_goal_ghost_at_the_palm_frame_goal(server, current_experts):
+    POLICY_DIR = current_experts  # the shipped experts as if trained under today's metric
     from studio.ui.playback import Player
 
     view = _View()
@@ -230,7 +232,7 @@ def test_play_at_level_poses_draws_the_goal_ghost_at_the_palm_frame_goal(server)
         assert all(m.color == GHOST_COLOR for m in ghost.meshes)
         player.level.level.value = "grasp"  # other rules: the episode stops
         assert not player.playing and not ghost.visible
-        assert "orientation is free" in player.legend.content
+        assert "the hold" in player.legend.content and "never leave the hand" in player.legend.content
     finally:
         player.close()
 
@@ -296,7 +298,8 @@ class _Context:
         return _Proc()
 
 
-def test_evaluate_at_level_poses_passes_the_level_and_lists_m_per_pose(server):
+def test_evaluate_at_level_poses_passes_the_level_and_lists_m_per_pose(server, current_experts):
+    POLICY_DIR = current_experts  # the shipped experts as if trained under today's metric
     from studio.ui.evaluate_panel import EvaluatePanel
     from studio.ui.job_queue import JobQueue
 
