@@ -6,6 +6,7 @@ Run: `python scripts/screenshots.py` (writes screenshots/*.png). Needs Debian's 
 run in it, or one made here: a tiny-trained expert for both seeds, then a tiny-budget run of
 10 candidates with q = 25 %, a few minutes). `--views tabs` takes the control panels of eight
 tabs opened one after another, side by side (`panel_order_tabs.png`): the same order in each.
+`--views infeasible` takes only `infeasible_design.png`: overlapping fingers, their warning.
 `--views poses` takes only `poses_goal.png`: a level poses episode with its goal ghost.
 """
 
@@ -94,9 +95,11 @@ def tiny_run(runs_dir: Path) -> Path:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=OUT)
-    parser.add_argument("--views", choices=("all", "editor", "by-hand", "poses", "runs", "tabs"),
+    parser.add_argument("--views", choices=("all", "editor", "infeasible", "by-hand", "poses",
+                                            "runs", "tabs"),
                         default="all",
-                        help="editor: editor, physics, S(F), export, by-hand and poses; "
+                        help="editor: editor, physics, S(F), export, infeasible, by-hand "
+                             "and poses; infeasible: overlapping fingers and their warning; "
                              "by-hand: the board lifted by hand; poses: a level poses episode "
                              "with its goal ghost; runs: runs, gallery, compare, progress; "
                              "tabs: the panel order of eight tabs")
@@ -111,6 +114,8 @@ def main() -> None:
             tiny_run(runs_dir)
         if args.views in ("all", "editor"):
             editor_views(args.out)
+        if args.views in ("all", "editor", "infeasible"):
+            infeasible_view(args.out)
         if args.views in ("all", "editor", "by-hand"):
             by_hand_view(args.out)
         if args.views in ("all", "editor", "poses"):
@@ -216,6 +221,31 @@ def editor_views(out: Path) -> None:
         _scroll_panel_to(page, "MJCF (zip)")
         page.wait_for_timeout(1200)
         page.screenshot(path=str(out / "export_panel.png"))
+
+
+def infeasible_view(out: Path) -> None:
+    """v5 with index x = 8 and middle x = 20 mm: the fingers overlap; the warning in the
+    Index and Middle placement folders beside the sliders, export refused until "export
+    anyway"."""
+    with _one_tab(None) as (page, s):
+        s.physics.show.value = False
+        _collapse_folders(page)
+        for folder, value in (("Index placement", 8), ("Middle placement", 20)):
+            open_folder(page, folder)
+            field = number_field(page, folder, "x [mm]")
+            field.fill(f"{value:g}")
+            field.press("Enter")
+            page.wait_for_timeout(600)
+        _wait(lambda: s.editor.overlap_notes["middle"].visible, 60)
+        s.cad.set_housing_visible(False)
+        s.client.camera.position = (0.16, -0.10, 0.22)
+        s.client.camera.look_at = (0.0, 0.07, 0.0)
+        open_folder(page, "Export")
+        page.get_by_text("STL parts (zip)", exact=True).click()
+        page.get_by_text("export anyway (fingers overlap)", exact=True).wait_for()
+        close_notifications(page)
+        page.wait_for_timeout(1500)
+        page.screenshot(path=str(out / "infeasible_design.png"))
 
 
 def by_hand_view(out: Path) -> None:

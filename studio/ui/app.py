@@ -167,6 +167,7 @@ class Studio:
             session_box["s"].design_changed(design)
 
         editor = Editor(client, history, on_change)
+        cad.on_check = editor.show_feasibility
         export = ExportPanel(client, lambda: history.current)
         session = Session(client, history, editor, cad, export, runs=runs)
         session_box["s"] = session

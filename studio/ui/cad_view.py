@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -12,6 +13,7 @@ from manifold3d import Manifold
 
 from studio.design import HandDesign
 from studio.errors import StudioError
+from studio.geometry.interference import Interference, interference
 from studio.geometry.parts import DEFAULT_SEGMENTS, build_parts, print_orientation
 from studio.geometry.report import report
 from studio.ui.actions import guarded
@@ -51,6 +53,8 @@ class CadView:
             guarded(client, "No print report", self._report, report_md), "cad-report",
             delay=0.3)
         self.last_vertices: dict[str, np.ndarray] = {}
+        self.on_check: Callable[[HandDesign, Interference], None] | None = None
+        """Told each reported design's interference check (on the report's thread)."""
 
     def request(self, design: HandDesign) -> None:
         """Queue a rebuild; returns at once."""
@@ -101,14 +105,25 @@ class CadView:
         design, parts = item
         printable = {n: print_orientation(n, s, design) for n, s in parts.items()}
         self._report_md.content = report_markdown(report(design, printable))
+        if self.on_check is not None:
+            self.on_check(design, interference(design))  # (cached by the report's check)
 
 
 def report_markdown(doc: dict) -> str:
     """The print report as a markdown table."""
     rows = ["| part | cm³ | g | filament m | bbox mm | ok |", "|---|---|---|---|---|---|"]
+    check = doc.get("interference")
+    overlaps: dict[str, list[str]] = {}  # part -> the fingers it overlaps
+    for o in (check or {}).get("overlaps", ()):
+        first, second = o["fingers"]
+        for a, b in ((first, second), (second, first)):
+            if b not in overlaps.setdefault(a, []):
+                overlaps[a].append(b)
     for p in doc["parts"]:
         bbox = "×".join(f"{v:.0f}" for v in p["bbox_mm"])
         ok = "✔" if p["watertight"] and p["winding_consistent"] else "✘"
+        if p["name"] in overlaps:
+            ok = f"✘ overlaps {', '.join(overlaps[p['name']])}"
         rows.append(f"| {p['name']} | {p['volume_cm3']:.1f} | {p['mass_g']:.1f} | "
                     f"{p['filament_solid_m']:.1f} | {bbox} | {ok} |")
     walls = doc["crease_walls_mm"]
@@ -118,7 +133,6 @@ def report_markdown(doc: dict) -> str:
                 f"DIP {walls['dip']:.2f}). NinjaFlex Edge 1.19 g/cm³, PLA 1.24 g/cm³. "
                 "Filament: 1.75 mm holding the solid volume (100 % infill); print times: "
                 "`studio export --report` with PrusaSlicer (docs/printing.md).")
-    check = doc.get("interference")
     if check is not None and not check["feasible"]:  # shown in red: the design cannot be built
         rows.insert(0, f'<span style="color:#d0021b"><b>Infeasible:</b> {check["message"]}'
                        '</span>\n')

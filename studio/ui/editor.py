@@ -26,7 +26,9 @@ from studio.design import (
     parse_design,
 )
 from studio.errors import DesignError, StudioError
+from studio.geometry.interference import Interference
 from studio.ui.actions import guarded
+from studio.ui.feasibility import placement_notes
 from studio.ui.history import History
 from studio.ui.layout import panel_order
 from studio.ui.markup import md_escape
@@ -78,6 +80,9 @@ class Editor:
         self._base = history.current.name if history.current.name in PRESETS else "v5"
         gui = client.gui
         self.sliders: dict[str, viser.GuiSliderHandle] = {}
+        self.overlap_notes: dict[str, viser.GuiMarkdownHandle] = {}
+        self._feasible = True
+        """Per finger, in its placement folder: the fingers it overlaps (hidden: none)."""
         with gui.add_folder("Design", order=panel_order("Design")):
             self.preset = gui.add_dropdown("preset", (*PRESETS, "custom"),
                                            initial_value=history.current.name
@@ -98,6 +103,9 @@ class Editor:
                         initial_value=float(getattr(history.current, n)),
                         hint=spec.description,
                     )
+                finger = title.split()[0].lower()
+                if title.endswith(" placement"):  # where an overlap of this finger is said
+                    self.overlap_notes[finger] = gui.add_markdown("", visible=False)
         with gui.add_folder("Design file", order=panel_order("Design file")):
             self.download = gui.add_button("download design JSON", icon=viser.Icon.DOWNLOAD)
             self.upload = gui.add_upload_button("upload design JSON", icon=viser.Icon.UPLOAD,
@@ -233,6 +241,31 @@ class Editor:
                 self.name.value = design.name  # type: ignore[misc]
         finally:
             self._syncing.on = False
+
+    def show_feasibility(self, design: HandDesign, check: Interference) -> None:
+        """Say beside the placement sliders which fingers of `design` overlap (`check` is its
+        interference check; called from the CAD report's thread). A result for a design the
+        editor has left is dropped."""
+        if design != self.design:
+            return
+        notes = placement_notes(design, check)
+        was_feasible, self._feasible = self._feasible, check.feasible
+        if was_feasible and check.worst is not None:  # once, as the design becomes infeasible
+            self._client.add_notification(
+                "Fingers overlap", f"fingers {check.worst.first} and {check.worst.second} "
+                "overlap: their placement folders say by how much and which way to move "
+                "them; evaluation is refused and export asks first",
+                color="yellow", auto_close_seconds=8.0)
+        with self._client.atomic():
+            for finger, handle in self.overlap_notes.items():
+                text = notes.get(finger, "")
+                # (the text is ours, finger names and numbers: nothing to escape)
+                content = (f'<span style="color:#d0021b"><b>Infeasible:</b> '
+                           f'{text}</span>' if text else "")
+                if handle.content != content:
+                    handle.content = content
+                if handle.visible != bool(text):
+                    handle.visible = bool(text)
 
     # ---- files -------------------------------------------------------------------------
     def _download(self) -> None:

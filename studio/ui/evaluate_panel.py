@@ -227,8 +227,17 @@ class EvaluatePanel:
                                f"{'s' if self._jobs.slots != 1 else ''} at once)")
 
     def _run(self, args: tuple[Any, ...], design: HandDesign, label: str) -> None:
-        """On the queue's thread: the child process, followed until it ends."""
+        """On the queue's thread: the child process, followed until it ends (a design whose
+        fingers overlap is refused first, as `studio evaluate` refuses it)."""
+        from studio.errors import InfeasibleDesignError
+        from studio.geometry.interference import check_feasible
+
         try:
+            try:
+                check_feasible(design)
+            except InfeasibleDesignError as exc:
+                self.result.content = f"**Cannot evaluate:** {md_escape(exc)}"
+                return
             with self._lock:
                 if self._closed:
                     return

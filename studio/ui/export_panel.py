@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import tempfile
+import threading
 import zipfile
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -15,6 +16,7 @@ import viser
 from studio.design import HandDesign
 from studio.errors import StudioError
 from studio.geometry.export import assembly_bytes, parts_3mf, parts_zip
+from studio.geometry.interference import interference
 from studio.geometry.parts import build_parts, print_orientation
 from studio.ui.actions import guarded
 from studio.ui.layout import panel_order
@@ -69,8 +71,21 @@ class ExportPanel:
             for kind, (label, _) in EXPORTS.items():
                 self.buttons[kind] = gui.add_button(label, icon=viser.Icon.DOWNLOAD)
             self.status = gui.add_markdown("")
+            self.anyway = gui.add_button("export anyway (fingers overlap)",
+                                         icon=viser.Icon.ALERT_TRIANGLE, color="red",
+                                         visible=False)
+        self._lock = threading.Lock()
+        self._refused: tuple[HandDesign, str] | None = None
+        """The infeasible design and the export kind last refused (what "export anyway"
+        sends, as the CLI's --allow-overlap does)."""
         for kind, button in self.buttons.items():
             button.on_click(self._click(kind))
+        send_anyway = guarded(self._client, "Export failed", self._send_anyway, self.status)
+
+        def anyway(_: object) -> None:
+            self._pool.submit(send_anyway)
+
+        self.anyway.on_click(guarded(self._client, "Export failed", anyway, self.status))
 
     def _click(self, kind: str) -> Callable[[object], None]:
         send = guarded(self._client, "Export failed", self._send, self.status)
@@ -81,7 +96,35 @@ class ExportPanel:
         return guarded(self._client, "Export failed", handler, self.status)
 
     def _send(self, kind: str) -> None:
-        send_export(self._client, self._design(), kind, self.status)
+        """On the pool: export `kind`, or refuse an infeasible design until "export anyway"."""
+        design = self._design()
+        check = interference(design)
+        with self._lock:
+            self._refused = None if check.feasible else (design, kind)
+        if not check.feasible:
+            label = EXPORTS[kind][0]
+            self.status.content = (
+                f'<span style="color:#d0021b"><b>Not exported:</b></span> '
+                f"{md_escape(f'design {design.name!r} is infeasible: {check.describe()}')}. "
+                f"**export anyway** downloads {md_escape(label)} as it is (the CLI's "
+                f"`--allow-overlap`).")
+            self.anyway.visible = True
+            return
+        self.anyway.visible = False
+        send_export(self._client, design, kind, self.status)
+
+    def _send_anyway(self) -> None:
+        """On the pool: the refused export, if the editor still holds that design."""
+        with self._lock:
+            refused, self._refused = self._refused, None
+        self.anyway.visible = False
+        if refused is None or refused[0] != self._design():
+            self.status.content = ("The design changed since the export was refused; "
+                                   "choose the export again.")
+            return
+        design, kind = refused
+        send_export(self._client, design, kind, self.status,
+                    what=" anyway (fingers overlap)")
 
 
 def send_export(client: viser.ClientHandle, design: HandDesign, kind: str, status: Any,
