@@ -1,6 +1,6 @@
-"""The evaluate panel and the policy menus without a browser: the ETA, results marked stale
-after an edit, and a loaded elite's own policy offered first (a viser server stands in for a
-tab: it has the same `gui`)."""
+"""The evaluate panel and the policy menus without a browser: results marked stale after an
+edit, the time left as the child says it, and a loaded elite's own policy offered first (a
+viser server stands in for a tab: it has the same `gui`)."""
 
 from __future__ import annotations
 
@@ -48,16 +48,6 @@ class _Editor:
         return self.design
 
 
-def test_eta_worked_example():
-    from studio.ui.evaluate_panel import eta_text
-
-    # A quarter done in 10 s: the other three quarters take 30 s at that rate.
-    assert eta_text(0.25, 10.0) == "25 %, about 30 s left"
-    assert eta_text(0.5, 120.0) == "50 %, about 2 min left"  # 120 s left
-    assert eta_text(0.9, 1.0) == "90 %, about 5 s left"  # never "0 s"
-    assert eta_text(0.0, 3.0) == "0 %"  # no rate yet
-
-
 def test_results_are_marked_stale_after_an_edit_and_fresh_after_undo(server):
     editor = _Editor()
     panel = EvaluatePanel(server, editor, None, jobs=JobQueue(1))  # type: ignore[arg-type]
@@ -84,7 +74,7 @@ class _Process:
 
     def _run(self):
         time.sleep(0.2)
-        self._out.put(("progress", 0.25))
+        self._out.put(("progress", (0.25, "25 %, about 5 s left")))
         self.gate.wait(20)
         self._out.put(("done", DOC))
 
@@ -119,9 +109,11 @@ def test_progress_shows_an_eta_and_a_result_for_an_edited_design_arrives_stale(s
     ctx = _Context()
     panel._ctx = ctx  # type: ignore[assignment]
     panel.start()
-    wait_for(lambda: "left." in panel.result.content)
+    wait_for(lambda: "Evaluating" in panel.result.content)
+    assert panel.result.content.endswith(": estimating the time left.")  # no rate yet
+    wait_for(lambda: "s left." in panel.result.content)
     assert "Evaluating **v5** with" in panel.result.content
-    assert ": 25 %, about 5 s left." in panel.result.content  # 0.2 s for a quarter
+    assert ": 25 %, about 5 s left." in panel.result.content  # the child's words
     editor.design = EDITED  # edited while it runs: the progress line stays
     panel.design_changed(EDITED)
     assert "left." in panel.result.content

@@ -23,26 +23,13 @@ from studio.ui.level_menu import LevelMenu
 from studio.ui.markup import md_escape
 from studio.ui.policy_menu import OwnPolicy, RunsSource, policy_choices, update_menu
 
-__all__ = ["EvaluatePanel", "eta_text", "pose_table", "run_evaluation"]
+__all__ = ["EvaluatePanel", "pose_table", "run_evaluation"]
 
 GOALS = ("2", "4", "8", "16", "32")
 POSE_GOALS = ("4", "8", "16", "32")
 """Goals per level at level poses with every pose: a multiple of 4, so that each instance
 has a goal of each pose (they cycle with the goal index) and every pose gets its score."""
 _PLOT_TITLE = "success rate vs external force"
-
-
-def eta_text(fraction: float, elapsed_s: float) -> str:
-    """Progress and the time left at the rate so far: `eta_text(0.25, 10.0)` is
-    "25 %, about 30 s left" (10 s for a quarter: 30 s for the other three)."""
-    if fraction <= 0.0 or elapsed_s <= 0.0:
-        return f"{100.0 * fraction:.0f} %"
-    left = elapsed_s * (1.0 - fraction) / fraction
-    if left >= 90.0:
-        when = f"about {left / 60.0:.0f} min"
-    else:
-        when = f"about {max(5.0 * round(left / 5.0), 5.0):.0f} s"
-    return f"{100.0 * fraction:.0f} %, {when} left"
 
 
 def pose_table(per_pose: dict[str, dict[str, Any]]) -> str:
@@ -71,20 +58,22 @@ def run_evaluation(design_json: dict[str, Any], policy_ref: str, goals: int,
     from studio.task.definition import TaskConfig
     from studio.task.env import Task
     from studio.task.metric import evaluate
+    from studio.ui.eta import CountedPolicy, Eta, plan
 
     try:
         design = HandDesign.from_json(design_json)
         task = Task.for_design(design, TaskConfig(level=level, pose=pose))
-        policy = make_policy(policy_ref, task)
+        policy = CountedPolicy(make_policy(policy_ref, task))  # its steps: the work done
+        eta = Eta(plan(task, policy, goals))
         last = [0.0]
 
         def progress(p: Progress) -> None:
             now = time.monotonic()
-            if now - last[0] > 0.25 or p.done == p.total:
+            if now - last[0] > 0.25:
                 last[0] = now
-                out.put(("progress", p.fraction))
+                out.put(("progress", (eta.fraction(policy.steps), eta.text(policy.steps))))
 
-        result = evaluate(task, policy, goals=goals, progress_fn=progress)
+        result = evaluate(task, policy, goals=goals, progress_fn=progress)  # type: ignore[arg-type]
         out.put(("done", result.to_json()))
     except StudioError as exc:
         out.put(("error", str(exc)))
@@ -248,7 +237,7 @@ class EvaluatePanel:
             self.progress.value = 0.0  # type: ignore[misc]  # viser types it read-only
             self.progress.visible = True
             running = f"Evaluating **{md_escape(design.name)}** with {md_escape(label)}"
-            self.result.content = f"{running}..."
+            self.result.content = f"{running}: estimating the time left."
             self._watch(q, proc, design, running)
         finally:
             self.button.disabled = False
@@ -264,10 +253,10 @@ class EvaluatePanel:
                     self.result.content = "**Evaluation stopped** (the process ended)."
                     break
                 continue
-            if kind == "progress":
-                self.progress.value = 100.0 * float(payload)  # type: ignore[misc]
-                self.result.content = (f"{running}: "
-                                       f"{eta_text(float(payload), time.perf_counter() - t0)}.")
+            if kind == "progress":  # (fraction of the planned steps, its time-left text)
+                fraction, text = payload
+                self.progress.value = 100.0 * float(fraction)  # type: ignore[misc]
+                self.result.content = f"{running}: {text}."  # (our words and digits)
                 continue
             if kind == "error":
                 self.result.content = f"**Cannot evaluate:** {md_escape(payload)}"
