@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sqlite3
 import time
 from pathlib import Path
@@ -428,8 +429,8 @@ def test_a_screened_high_design_confirmed_lower_drops_in_the_ranking(tmp_path, s
         e_high = snap.elite(int(row.id))
         assert e_high is not None and e_high.confirmed and e_high.score == row.confirmed_auc
         text = elite_markdown(7, e_high, names)
-        assert text.startswith(f"**#7 · M {row.confirmed_auc:.1f} %** ± "
-                               f"{row.confirmed_auc_se:.1f} confirmed · design #{row.id}")
+        assert text.startswith(f"**rank 7 · M {row.confirmed_auc:.1f} %** ± "
+                               f"{row.confirmed_auc_se:.1f} confirmed · design {row.id} ")
         assert f"confirmed at {DROP_AT} goals; screened M {row.auc:.1f} %" in text
         unconfirmed = next(e for e in snap.elites if not e.confirmed and e.auc is not None)
         assert f"M {unconfirmed.auc:.1f} %** screened · " in elite_markdown(9, unconfirmed, names)
@@ -903,9 +904,12 @@ def test_runs_top_calls_a_seed_a_seed(fake_run, capsys):
     assert main(["runs", "top", str(fake_run), "-k", "100"]) == 0
     lines = capsys.readouterr().out.splitlines()
     seeds = [line for line in lines if "seed" in line]
-    assert len(seeds) == 2 and "from #" not in " ".join(seeds)
+    assert len(seeds) == 2 and "from design" not in " ".join(seeds)
     assert "None" not in "\n".join(lines)
-    assert any("from #" in line for line in lines if "candidate" in line)
+    assert any("from design" in line for line in lines if "candidate" in line)
+    # Ranks and ids read differently: `rank 1 · design 26`.
+    assert all(re.match(r"rank \d+ +· design \d+ ", line) for line in lines)
+    assert [int(line.split()[1]) for line in lines] == list(range(1, len(lines) + 1))
 
 
 @pytest.mark.slow

@@ -160,8 +160,10 @@ def test_the_studio_offers_each_runs_nearest_and_best_elites(store, tmp_path):
     runs = {k: v for k, v in choices.items() if k.startswith("run run:")}
     # the seed (M 25) is the nearest elite; c1s1 (M 30) is offered too; c1s3 is not in the
     # pool (M 10 < q) and c1s2 fails its sha256 check
-    assert runs == {"run run: nearest elite #1 (M 25.0 %)": str(run / "p0.pt"),
-                    "run run: elite #2 (M 30.0 %)": str(run / "c1s1.pt")}
+    # (ranks as in the gallery: c1s2 M 45 is rank 1, c1s1 rank 2, the seed rank 3)
+    assert runs == {"run run: nearest elite, rank 3 · design 1 (M 25.0 % screened)":
+                    str(run / "p0.pt"),
+                    "run run: rank 2 · design 2 (M 30.0 % screened)": str(run / "c1s1.pt")}
     assert "scripted grasp" in choices
     assert policy_choices(PRESETS["v5"], dict) == policy_choices(PRESETS["v5"])
 

@@ -167,8 +167,10 @@ def test_checkpoints_are_offered_only_at_their_level(tmp_path):
     assert poses["expert of nearest seed (v5)"] == poses["expert v5"]
     assert not any(v == str(POLICY_DIR / "v5.pt") for v in poses.values())
     # A run's elites at its metric's level only.
-    assert [k for k in grasp if k.startswith("run")] == ["run g: nearest elite #1 (M 40.0 %)"]
-    assert [k for k in poses if k.startswith("run")] == ["run p: nearest elite #1 (M 40.0 %)"]
+    assert [k for k in grasp if k.startswith("run")] == [
+        "run g: nearest elite, rank 1 · design 1 (M 40.0 % screened)"]
+    assert [k for k in poses if k.startswith("run")] == [
+        "run p: nearest elite, rank 1 · design 1 (M 40.0 % screened)"]
     # A loaded elite's own policy at its run's level only.
     own = OwnPolicy(V5, "own policy of design #1 (run p)", str(tmp_path / "p" / "p0.pt"),
                     "poses")

@@ -184,7 +184,7 @@ def test_gallery_of_a_500_design_store_shows_the_best_and_follows_commits(big_ru
             with RunStore.open(big_run) as store:
                 top = store.top(12, pool_only=True)
             for rank, row in enumerate(top.itertuples(), start=1):
-                page.get_by_text(f"#{rank} · M {row.auc:.1f} %", exact=False).first.wait_for(
+                page.get_by_text(f"rank {rank} · M {row.auc:.1f} %", exact=False).first.wait_for(
                     timeout=20000)
             panel = runs_panel(studio)
             assert [e.id for e in panel.gallery.shown] == top.id.tolist()
@@ -192,7 +192,7 @@ def test_gallery_of_a_500_design_store_shows_the_best_and_follows_commits(big_ru
             # a new best design committed to the store becomes #1, no reload
             with RunStore.open(big_run) as store:
                 rid = add_synthetic_design(store, 9999, 99.5, np.random.default_rng(5))
-            page.get_by_text("#1 · M 99.5 %", exact=False).first.wait_for(timeout=10000)
+            page.get_by_text("rank 1 · M 99.5 %", exact=False).first.wait_for(timeout=10000)
             assert panel.gallery.shown[0].id == rid
             assert [e.id for e in panel.gallery.shown[1:]] == top.id.tolist()[:11]
             wait_until(lambda: panel.progress.points == 501, 5, "the progress plots")
@@ -208,8 +208,8 @@ def test_gallery_of_a_500_design_store_shows_the_best_and_follows_commits(big_ru
                     "auc": float(first.auc), "auc_se": 1.25, "success_at_zero": 0.5,
                     "per_object": {"ring": 77.0}, "per_goal": [first.auc - 1, first.auc + 1],
                     "goals": 2, "seed": 0})
-            page.get_by_text(f"#1 · M {first.auc:.1f} % ± 1.2 confirmed · design "
-                             f"#{first.id}", exact=False).first.wait_for(timeout=10000)
+            page.get_by_text(f"rank 1 · M {first.auc:.1f} % ± 1.2 confirmed · design "
+                             f"{first.id}", exact=False).first.wait_for(timeout=10000)
             page.get_by_text("per object M [%]: ring 77", exact=False).first.wait_for(
                 timeout=10000)
             assert [e.id for e in panel.gallery.shown] == top.id.tolist()
@@ -373,13 +373,13 @@ def test_launch_a_run_see_its_elites_live_load_and_export_one(launched, runs_dir
     stone = next(e for e in shown if e.name == "c1s1")
     card_button(page, "c1s1", "load").click()
     session = next(iter(studio.sessions.values()))
-    wait_until(lambda: f"Loaded design #{stone.id} into the editor" in
+    wait_until(lambda: f"Loaded design {stone.id} into the editor" in
                panel.gallery_message.content, 10, "the loaded design")
     assert session.history.current.name == f"t1-d{stone.id}-c1s1"
     assert session.history.current == HandDesign.from_parameters(stone.parameters)
     assert session.editor.sliders["palm_width"].value == stone.parameters["palm_width"]
     # play and evaluate offer (and select) the stone's own policy first
-    own = f"own policy of design #{stone.id} (run t1)"
+    own = f"own policy of design {stone.id} (run t1)"
     wait_until(lambda: session.physics.player.policy_menu.value == own, 10, "play's policy")
     assert session.physics.player.policy_menu.options[0] == own
     assert session.evaluate.policy_menu.options[0] == own
@@ -413,8 +413,8 @@ def test_compare_two_elites_and_play_both(launched):
     tab(page, "Compare")
     a, b = panel.compare.picked()
     # the run goes on and may re-rank the cards meanwhile: check against what was picked
-    assert a_message == f"Design #{a.id} is A in the Compare tab."
-    assert panel.gallery_message.content == f"Design #{b.id} is B in the Compare tab."
+    assert a_message == f"Design {a.id} is A in the Compare tab."
+    assert panel.gallery_message.content == f"Design {b.id} is B in the Compare tab."
     assert a.id != b.id and {a.id, b.id} <= {e.id for e in panel.gallery.shown} | {
         e.id for e in shown}
     differ = [n for n in a.parameters if a.parameters[n] != b.parameters[n]]
@@ -506,7 +506,7 @@ def test_two_tabs_share_the_run_which_outlives_tabs_and_server(launched, runs_di
     select_option(other, "run", "t1")
     wait_until(lambda: second.selected == "t1", 10, "t1 selected in the second tab")
     tab(other, "Gallery")
-    other.get_by_text("#1 · M", exact=False).first.wait_for(timeout=10000)
+    other.get_by_text("rank 1 · M", exact=False).first.wait_for(timeout=10000)
     wait_until(lambda: [e.id for e in second.gallery.shown] == [
         e.id for e in first.gallery.shown], 5, "both tabs to show the same elites")
     # closing the tab that launched it does not stop the run
@@ -534,7 +534,7 @@ def test_two_tabs_share_the_run_which_outlives_tabs_and_server(launched, runs_di
         fresh.get_by_text(status, exact=True).first.wait_for(timeout=10000)
         select_option(fresh, "run", "t1")
         tab(fresh, "Gallery")
-        fresh.get_by_text(f"#1 · M {top.score.iloc[0]:.1f} %", exact=False).first.wait_for(
+        fresh.get_by_text(f"rank 1 · M {top.score.iloc[0]:.1f} %", exact=False).first.wait_for(
             timeout=10000)
         panel = runs_panel(again)
         assert [e.id for e in panel.gallery.shown[:3]] == top.id.tolist()

@@ -97,14 +97,15 @@ def _run(args: argparse.Namespace) -> int:
             rows = top_json(store, args.k, args.pool)
             if args.json:
                 print_json(args, rows)
-            for r in [] if args.json else rows:
+            for rank, r in enumerate([] if args.json else rows, start=1):
                 if r["candidate_id"] is None:
                     where = "seed design of the run"
                 else:
                     where = f"candidate {r['candidate_id']} stone {r['stones']}"
                     if r["source_id"] is not None:
-                        where += f", from #{r['source_id']}"
-                print(f"#{r['id']:<5} {_score_text(r)}  {'pool' if r['in_pool'] else '    '}"
+                        where += f", from design {r['source_id']}"
+                pool = "pool" if r["in_pool"] else "    "
+                print(f"rank {rank:<3} · design {r['id']:<5} {_score_text(r)}  {pool}"
                       f"  {where}")
         else:
             _export(store, args.top, args.format, args.out)

@@ -130,9 +130,11 @@ class Elite:
 
     @property
     def label(self) -> str:
-        """Short text naming it in menus: `#id name (M %)`, M the ranking score."""
-        m = "unscored" if self.score is None else f"M {self.score:.1f} %"
-        return f"#{self.id} {self.name} ({m})"
+        """Short text naming it in menus: `design 26 c17s1 (M 88.3 % confirmed)`, M the
+        ranking score marked confirmed or screened (a rank reads `rank 1`, never `#`)."""
+        m = ("unscored" if self.score is None
+             else f"M {self.score:.1f} % {'confirmed' if self.confirmed else 'screened'}")
+        return f"design {self.id} {self.name} ({m})"
 
 
 @dataclass(frozen=True)

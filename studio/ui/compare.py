@@ -3,6 +3,7 @@ curves), and both played at once under the same force."""
 
 from __future__ import annotations
 
+import re
 import threading
 
 import numpy as np
@@ -46,7 +47,7 @@ def parameter_differences(a: Elite, b: Elite) -> tuple[str, str]:
                                         f"{float(vb):.1f} | {d:+.1f} |"))
     ma = "unscored" if a.score is None else f"{a.score:.1f} %"
     mb = "unscored" if b.score is None else f"{b.score:.1f} %"
-    head = (f"**A** #{a.id} {md_escape(a.name, code=True)} M {ma} · **B** #{b.id} "
+    head = (f"**A** design {a.id} {md_escape(a.name, code=True)} M {ma} · **B** design {b.id} "
             f"{md_escape(b.name, code=True)} M {mb}; "
             f"{len(rows)} of {len(_SPEC)} parameters differ (table below).")
     pair = b.validated_vs(a)
@@ -111,11 +112,12 @@ class Compare:
             wanted = [self._id(self.a.value), self._id(self.b.value)]
             if wanted == [None, None] and len(elites) >= 2:
                 wanted = [elites[0].id, elites[1].id]
-            labels = (_NONE, *(e.label for e in elites))
+            labels = (_NONE, *(_label(r, e) for r, e in enumerate(elites, start=1)))
             for menu, want in zip((self.a, self.b), wanted, strict=True):
                 if tuple(menu.options) != labels:
                     menu.options = labels
-                keep = next((e.label for e in elites if e.id == want), _NONE)
+                keep = next((_label(r, e) for r, e in enumerate(elites, start=1)
+                             if e.id == want), _NONE)
                 if menu.value != keep:
                     menu.value = keep  # type: ignore[misc]  # viser types it read-only
             self._update()
@@ -124,9 +126,10 @@ class Compare:
         """Make `elite` design A or B."""
         with self._lock:
             menu = self.a if side == "A" else self.b
-            if elite.label not in menu.options:
+            label = next((o for o in menu.options if self._id(o) == elite.id), None)
+            if label is None:
                 return
-            menu.value = elite.label  # type: ignore[misc]
+            menu.value = label  # type: ignore[misc]
         self._update()
 
     def picked(self) -> tuple[Elite | None, Elite | None]:
@@ -139,9 +142,8 @@ class Compare:
 
     @staticmethod
     def _id(label: str) -> int | None:
-        if not label.startswith("#"):
-            return None
-        return int(label[1:].split(" ", 1)[0])
+        found = re.match(r"rank \d+ · design (\d+) ", label)
+        return None if found is None else int(found.group(1))
 
     def _update(self) -> None:
         with self._lock:
@@ -192,8 +194,7 @@ class Compare:
             return
         sides = []
         for label, e in (("A", a), ("B", b)):
-            m = "unscored" if e.score is None else f"M {e.score:.1f} %"
-            sides.append(Side(label, f"#{e.id} {e.name} ({m})", e.design(snap.name),
+            sides.append(Side(label, e.label, e.design(snap.name),
                               str(snap.run_dir / e.policy)))
         instance = next(i for i in INSTANCES if instance_label(i) == self.instance.value)
         self.play.disabled = True
@@ -235,3 +236,8 @@ def _on_grid(curve: list[dict[str, float]], grid: np.ndarray = _FORCES) -> np.nd
         if hit.size:
             out[hit[0]] = float(point["success"])
     return out
+
+
+def _label(rank: int, elite: Elite) -> str:
+    """A design in the A / B menus: `rank 1 · design 26 c17s1 (M 88.3 % confirmed)`."""
+    return f"rank {rank} · {elite.label}"

@@ -69,7 +69,7 @@ def elite_markdown(rank: int, elite: Elite, names: dict[int, str],
     the validated M and its paired difference to `reference` (`validation_text`)."""
     m = "not scored yet" if elite.score is None else f"M {elite.score:.1f} %"
     mark = "" if elite.score is None else f" {score_mark(elite)}"
-    head = f"**#{rank} · {m}**{mark} · design #{elite.id} {md_escape(elite.name, code=True)}"
+    head = f"**rank {rank} · {m}**{mark} · design {elite.id} {md_escape(elite.name, code=True)}"
     s0 = elite.confirmed_success_at_zero if elite.confirmed else elite.success_at_zero
     if s0 is not None:
         head += f" · S(0) {s0:.2f}"
@@ -79,12 +79,13 @@ def elite_markdown(rank: int, elite: Elite, names: dict[int, str],
     if elite.kind == "seed":
         origin = "seed design of the run"
     else:
-        source = "" if elite.source_id is None else \
-            f"from #{elite.source_id} {md_escape(names.get(elite.source_id, '?'), code=True)}, "
+        source = "" if elite.source_id is None else (
+            f"from design {elite.source_id} "
+            f"{md_escape(names.get(elite.source_id, '?'), code=True)}, ")
         stones = f"{elite.stone} stone{'s' if elite.stone != 1 else ''}"
         tuned = f"fine-tuned {elite.env_steps / 1e3:.1f}k steps" if elite.fine_tuned else \
             "source's policy passed"
-        chain = " → ".join(f"#{i}" for i in (*elite.lineage, elite.id))
+        chain = "designs " + " → ".join(str(i) for i in (*elite.lineage, elite.id))
         cand = "" if elite.candidate_id is None else f" of candidate {elite.candidate_id}"
         origin = f"{source}{stones}{cand} ({tuned}); {chain}"
     confirmation = "" if not elite.confirmed or elite.auc is None else (

@@ -144,9 +144,12 @@ def run_policies(runs: Mapping[str, RunSnapshot], design: HandDesign,
         picks = [int(np.argmin(dist))]
         picks += [i for i in np.argsort([-(e.score or 0.0) for e in pool], kind="stable")[:limit]
                   if i not in picks]
-        for rank, i in enumerate(picks):
+        rank = {e.id: r for r, e in enumerate(snap.elites, start=1)}  # the gallery's ranks
+        for k, i in enumerate(picks):
             e = pool[int(i)]
-            what = "nearest elite" if rank == 0 else "elite"
-            label = f"run {snap.run_dir.name}: {what} #{e.id} (M {float(e.score or 0.0):.1f} %)"
+            what = "nearest elite, " if k == 0 else ""
+            mark = "confirmed" if e.confirmed else "screened"
+            label = (f"run {snap.run_dir.name}: {what}rank {rank[e.id]} · design {e.id} "
+                     f"(M {float(e.score or 0.0):.1f} % {mark})")
             out[label] = str(snap.run_dir / e.policy)
     return out

@@ -363,7 +363,7 @@ class RunsPanel:
         if action == "load":
             design = elite.design(snap.name)
             policy = snap.run_dir / elite.policy
-            own = OwnPolicy(design, f"own policy of design #{elite.id} (run "
+            own = OwnPolicy(design, f"own policy of design {elite.id} (run "
                                     f"{snap.run_dir.name})", str(policy),
                             metric_level(snap.metric_version)) \
                 if elite.id in snap.verified else None
@@ -374,18 +374,18 @@ class RunsPanel:
                      "Its policy file is not verified yet, so Play and Evaluate do not offer "
                      "it. ")
             self.gallery_message.content = (
-                f"Loaded design #{elite.id} into the editor as **{md_escape(design.name)}**. "
+                f"Loaded design {elite.id} into the editor as **{md_escape(design.name)}**. "
                 f"{offer}Tick 'pool: editor design' in the Runs tab to seed a new run with it.")
         elif action in ("A", "B"):
             self.compare.pick(action, elite)
-            self.gallery_message.content = f"Design #{elite.id} is {action} in the Compare tab."
+            self.gallery_message.content = f"Design {elite.id} is {action} in the Compare tab."
         else:
             self._pool.submit(guarded(self._client, "Export failed", self._export,
                                       self.gallery_message), snap, elite, EXPORT_KINDS[action])
 
     def _export(self, snap: RunSnapshot, elite: Elite, kind: str) -> None:
         send_export(self._client, elite.design(snap.name), kind, self.gallery_message,
-                    f" of design #{elite.id}")
+                    f" of design {elite.id}")
 
     def design_changed(self, design: HandDesign) -> None:
         """Nothing here follows the editor's design live (launch reads it when clicked)."""
