@@ -65,7 +65,11 @@ def test_a_value_left_above_the_range_is_set_to_the_bound_and_said(studio):
         text = ("parameter 'proximal_length' = 80 is out of range; allowed range [35, 55] mm; "
                 "set to 55 mm")
         assert notes == [("Set to the nearest allowed value", text, "yellow")]
-        assert editor.message.content.replace("\\", "") == text
+        # Said at the field, in its folder, not under "Design file".
+        note = editor.field_notes["Phalanges"]
+        assert note.visible and note.content.replace("\\", "") == (
+            f"**Set to the nearest allowed value:** {text}")
+        assert editor.message.content == ""
         # Once more from the bound: the design stays, the field comes back to it.
         type_into(conn, session, "proximal_length", 70)
         rest()

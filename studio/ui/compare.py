@@ -185,6 +185,7 @@ class Compare:
             self.player.stop()
             self.player.restore_camera()
             self.play.label = "play A and B together"
+            self.play.icon = viser.Icon.PLAYER_PLAY
             return
         with self._lock:
             snap = self._snap
@@ -208,6 +209,7 @@ class Compare:
             self.play.disabled = False
         self.player.look()
         self.play.label = "stop playing"
+        self.play.icon = viser.Icon.PLAYER_STOP
         self.play_result.content = (f"Playing A and B on **{self.instance.value}** at "
                                     f"{float(self.force.value):.2f} N (camera moved to them).")
 

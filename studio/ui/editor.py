@@ -59,6 +59,7 @@ _LABELS = {
     "finger_thickness": "thickness",
 }
 _SPEC = {p.name: p for p in PARAMETERS}
+_GROUP = {n: title for title, names in GROUPS for n in names}
 
 
 def _label(spec: ParameterSpec) -> str:
@@ -81,6 +82,9 @@ class Editor:
         gui = client.gui
         self.sliders: dict[str, viser.GuiSliderHandle] = {}
         self.overlap_notes: dict[str, viser.GuiMarkdownHandle] = {}
+        self.field_notes: dict[str, viser.GuiMarkdownHandle] = {}
+        """Per slider group, under its sliders: a value set to the nearest bound (hidden:
+        none since the last edit)."""
         self._feasible = True
         """Per finger, in its placement folder: the fingers it overlaps (hidden: none)."""
         with gui.add_folder("Design", order=panel_order("Design")):
@@ -103,6 +107,7 @@ class Editor:
                         initial_value=float(getattr(history.current, n)),
                         hint=spec.description,
                     )
+                self.field_notes[title] = gui.add_markdown("", visible=False)
                 finger = title.split()[0].lower()
                 if title.endswith(" placement"):  # where an overlap of this finger is said
                     self.overlap_notes[finger] = gui.add_markdown("", visible=False)
@@ -178,7 +183,9 @@ class Editor:
             return  # typed on (to a valid number, e.g. 3 then 35), or edited since
         # else the browser clamped the field to the bound when it lost focus
         text = f"{_range_error(spec, typed)}; set to {bound:g} {spec.unit}"
-        self.message.content = md_escape(text)
+        note = self.field_notes[_GROUP[name]]  # at the field, not under "Design file"
+        note.content = f"**Set to the nearest allowed value:** {md_escape(text)}"
+        note.visible = True
         self._client.add_notification("Set to the nearest allowed value", text,
                                       color="yellow", auto_close_seconds=8.0)
 
@@ -224,6 +231,9 @@ class Editor:
     def _commit(self, design: HandDesign) -> None:
         self.sync_controls(design)
         self.message.content = ""
+        for note in self.field_notes.values():
+            if note.visible:
+                note.visible = False
         self._on_change(design)
 
     def sync_controls(self, design: HandDesign) -> None:

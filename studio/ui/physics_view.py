@@ -126,6 +126,7 @@ class PhysicsView:
         self._design = design
         self.player.stop()
         self.player.refresh_choices(design)
+        self.player.mark_stale(design)
         self._builder.submit((design, self._instance))
 
     def idle(self, timeout: float = 20.0) -> bool:

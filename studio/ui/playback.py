@@ -115,6 +115,10 @@ class Player:
         self.own: OwnPolicy | None = None
         """The policy the editor's design was loaded with (see `offer_own`)."""
         self._grasp_label: str | None = None
+        self._shown: tuple[HandDesign, str] | None = None
+        """The design the result on show was played on, and its text."""
+        self.stale = False
+        """Whether the result on show is of another design than the preview's."""
         gui = client.gui
         with gui.add_folder("Play policy", order=panel_order("Play policy")):
             self.level = LevelMenu(gui, guarded(client, "Level not changed",
@@ -164,6 +168,7 @@ class Player:
                                   self._choices[self.policy_menu.value],
                                   float(self.force.value), seed=self.episodes, config=config)
         except StudioError as exc:
+            self._shown = None
             self.result.content = f"**Cannot play:** {md_escape(exc)}"
             return
         with self._lock:
@@ -246,11 +251,28 @@ class Player:
             pose = f" (goal pose {pose_label(ep.config, ep.goal_pose_index)})"
             rot = f", orientation error {math.degrees(res.rot_error):.0f} deg"
         at = "" if level == "grasp" else f" at level {level}"
-        self.result.content = (
+        text = (
             f"Episode {self.episodes}{pose}: {verdict} ({episode_outcome(res, level, rot)}). "
             f"{count[0]}/{count[1]} succeeded at {force:.2f} N on {md_escape(name)} with "
             f"{md_escape(policy)}{at}.")
+        self._shown = (self._view.design if ep is None else ep.design, text)
+        self.stale = False
+        self.result.content = text
         self._pause = _PAUSE_S
+
+    def mark_stale(self, design: HandDesign) -> None:
+        """Label the result on show stale when `design` is not the one it was played on
+        (fresh again after an undo back to it), as Evaluate does."""
+        with self._lock:
+            if self._shown is None:
+                return
+            played, text = self._shown
+            self.stale = design != played
+            content = (f"**Stale:** played on {md_escape(played.name)} before the design "
+                       f"changed; play again for the design in the editor.\n\n{text}"
+                       if self.stale else text)
+            if self.result.content != content:
+                self.result.content = content
 
     def _draw(self, ep: LiveEpisode) -> None:
         """Pose the preview at the episode's state and the ghost at its goal (the palm-frame
