@@ -161,3 +161,77 @@ def test_the_default_view_shows_the_cad_and_the_preview_beside_the_open_panel(st
 
         open_runs_window(page)  # a click on a tab name opens the window
         assert canvas_left(page) > 400
+
+
+def _panel_left(page) -> float:
+    """Where the control panel (the container of the Design folder) starts [px]."""
+    return float(page.evaluate("""() => {
+        const d = [...document.querySelectorAll('.mantine-Paper-root')].find(p =>
+            p.firstElementChild && p.firstElementChild.textContent.trim() === 'Design');
+        return d.parentElement.getBoundingClientRect().x;
+    }"""))
+
+
+def _hand_inside(page, s) -> None:
+    """Every corner of the CAD's and the preview's boxes projects inside the visible canvas:
+    right of whatever is docked left, left of the control panel, within the height."""
+    from studio.ui.app import _hand_points
+
+    canvas = page.locator("canvas").first.bounding_box()
+    points = _hand_points(s)
+    assert points is not None and len(points) == 16  # both boxes: the CAD and the preview
+    uv = _project(s.client.camera, points, canvas)
+    left, right = canvas["x"], _panel_left(page)
+    assert left < uv[:, 0].min() and uv[:, 0].max() < right, (uv[:, 0].min(), uv[:, 0].max(),
+                                                              left, right)
+    assert canvas["y"] < uv[:, 1].min() and uv[:, 1].max() < canvas["y"] + canvas["height"]
+
+
+def _settled(page, s, framed: int) -> None:
+    """Wait until the tab was framed more than `framed` times and its camera stands still."""
+    wait_for(lambda: s.framer.framed > framed, timeout=60, what="framing")
+    last = None
+    for _ in range(40):
+        page.wait_for_timeout(250)
+        now = (tuple(np.round(s.client.camera.position, 4)), s.client.camera.image_width)
+        if now == last:
+            return
+        last = now
+    raise AssertionError("the camera never stood still")
+
+
+@browser
+@pytest.mark.parametrize("width,height", [(1000, 800), (1400, 900), (1920, 1080)])
+def test_the_hand_is_framed_in_the_free_canvas_at_every_width(studio, width, height):
+    from studio.ui.browser import headless_page, open_runs_window, select_option
+
+    before = set(studio.sessions)  # (a closed tab of an earlier test may linger a moment)
+    with headless_page(f"http://127.0.0.1:{studio.port}", width, height) as page:
+        page.get_by_text("Print report", exact=True).wait_for(timeout=60000)
+        wait_for(lambda: set(studio.sessions) - before, what="the tab's session")
+        (s,) = [studio.sessions[k] for k in set(studio.sessions) - before]
+        assert s.cad.idle(60) and s.physics.idle(60)
+        wait_for(lambda: s.physics.box() is not None, what="the preview")
+        _settled(page, s, 0)  # on load: framed by the later of the two builds, with both
+        _hand_inside(page, s)
+
+        # A preset change frames the new hand.
+        framed = s.framer.framed
+        select_option(page, "preset", "v3")
+        assert s.cad.idle(60) and s.physics.idle(60)
+        _settled(page, s, framed)
+        _hand_inside(page, s)
+
+        # The user looks elsewhere; "frame the hand" brings it back.
+        s.client.camera.position = (0.9, -0.9, 0.9)
+        page.wait_for_timeout(800)
+        framed = s.framer.framed
+        page.get_by_text("frame the hand", exact=True).click()
+        _settled(page, s, framed)
+        _hand_inside(page, s)
+
+        # The runs window (gallery) opened beside it: the hand moves into what is left.
+        framed = s.framer.framed
+        open_runs_window(page)
+        _settled(page, s, framed)
+        _hand_inside(page, s)

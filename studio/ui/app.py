@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
+import numpy as np
 import viser
 
 from studio.design import PRESETS, HandDesign
@@ -19,6 +20,7 @@ from studio.ui.actions import guarded
 from studio.ui.cad_view import CadView
 from studio.ui.editor import Editor
 from studio.ui.export_panel import ExportPanel
+from studio.ui.framing import HandFramer, box_corners
 from studio.ui.history import History
 from studio.ui.job_queue import JobQueue
 from studio.ui.layout import frame_default_view, panel_order
@@ -62,6 +64,8 @@ class Session:
     """The background evaluation panel (None without physics)."""
     runs: RunsPanel | None = None
     """Runs, gallery, compare and progress (None without a runs folder)."""
+    framer: HandFramer | None = None
+    """Points the camera at the hand (on load, a preset change, the button)."""
 
     def panels(self) -> list[Panel]:
         """The panels that follow the design, in the order they are told of a change."""
@@ -181,6 +185,14 @@ class Studio:
             session.by_hand = ByHandPanel(client, session.physics)
             session.evaluate = EvaluatePanel(client, lambda: history.current, snapshots,
                                              jobs=self.jobs)
+        framer = HandFramer(client, lambda: _hand_points(session))
+        session.framer = framer
+        cad.on_built = framer.built
+        editor.on_preset = framer.request
+        editor.frame_button.on_click(guarded(client, "View not framed",
+                                             lambda _: framer.request()))
+        if session.physics is not None:
+            session.physics.on_built = framer.built
         with self._lock:
             self.sessions[client.client_id] = session
         cad.request(history.current)
@@ -200,6 +212,19 @@ class Studio:
         if self.runs is not None:
             self.runs.close()  # the runs themselves go on
         self.server.stop()
+
+
+def _hand_points(session: Session) -> np.ndarray | None:
+    """Corners of the boxes around the CAD and the physics preview [m] (None before the
+    CAD's first build)."""
+    cad = list(session.cad.last_vertices.values())
+    if not cad:
+        return None
+    boxes = [box_corners(np.concatenate(cad))]
+    sim = None if session.physics is None else session.physics.box()
+    if sim is not None:
+        boxes.append(box_corners(sim))
+    return np.concatenate(boxes)
 
 
 def serve(host: str = "127.0.0.1", port: int = 8080, open_browser: bool = False,

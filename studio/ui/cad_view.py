@@ -53,6 +53,8 @@ class CadView:
             guarded(client, "No print report", self._report, report_md), "cad-report",
             delay=0.3)
         self.last_vertices: dict[str, np.ndarray] = {}
+        self.on_built: Callable[[], None] | None = None
+        """Told after each rebuild (on the worker's thread): the tab frames the hand."""
         self.on_check: Callable[[HandDesign, Interference], None] | None = None
         """Told each reported design's interference check (on the report's thread)."""
 
@@ -99,6 +101,8 @@ class CadView:
             self.stats.latencies_ms.append(dt)
             self.stats.builds += 1
             self.stats.last_triangles = sum(len(m.tri_verts) for m in meshes.values())
+        if self.on_built is not None:
+            self.on_built()
         self._reporter.submit((design, parts))
 
     def _report(self, item: tuple[HandDesign, dict[str, Manifold]], _t0: float) -> None:

@@ -95,6 +95,11 @@ class Editor:
             row = gui.add_button_group("history", ("undo", "redo", "reset"))
             self.tip = gui.add_dropdown("fingertip", _SPEC["fingertip"].choices or (),
                                         initial_value=history.current.fingertip)
+            self.frame_button = gui.add_button(
+                "frame the hand", icon=viser.Icon.FOCUS_CENTERED,
+                hint="point the camera at the CAD and the physics preview")
+        self.on_preset: Callable[[], None] | None = None
+        """Told after a preset is loaded: the tab frames the new hand once it is built."""
         for title, names in GROUPS:
             with gui.add_folder(title, expand_by_default=title in ("Palm", "Phalanges"),
                                 order=panel_order(title)):
@@ -214,6 +219,8 @@ class Editor:
             return
         self._base = name
         self.set_design(PRESETS[name])
+        if self.on_preset is not None:
+            self.on_preset()
 
     def set_design(self, design: HandDesign) -> None:
         """Make `design` current (a new undo step) and move every control to it."""

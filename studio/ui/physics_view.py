@@ -71,6 +71,8 @@ class PhysicsView:
         self._settle_until = 0.0
         self._closed = threading.Event()
         self.frames_sent = 0
+        self.on_built: Callable[[], None] | None = None
+        """Told after each build (on the builder's thread): the tab frames the hand."""
         gui = client.gui
         self.root = client.scene.add_frame(SIM_ROOT, show_axes=False, position=SIM_OFFSET)
         with gui.add_folder("Physics preview", order=panel_order("Physics preview")):
@@ -189,6 +191,16 @@ class PhysicsView:
                                f"actuators; object **{instance_label(instance)}** "
                                f"({instance.mass * 1000:.0f} g)")
         self._kick()
+        if self.on_built is not None:
+            self.on_built()
+
+    def box(self) -> np.ndarray | None:
+        """Bounding box (2, 3) of the preview in the scene [m] (None before a build)."""
+        with self._lock:
+            mirror = self.mirror
+        if mirror is None or mirror.box is None:
+            return None
+        return mirror.box + np.asarray(SIM_OFFSET)
 
     def push_poses(self) -> None:
         with self._lock:

@@ -38,6 +38,13 @@ class SceneMirror:
         self.updates = 0
         """Pose updates sent (tests and benchmarks read it)."""
         meshes = body_meshes(model, world_extent=world_extent)
+        self.box: np.ndarray | None = None
+        """Bounding box (2, 3) of every mesh at the first pose, in `root`'s frame [m]."""
+        if any(meshes.values()):
+            world = np.concatenate([
+                mesh.vertices @ _rotation(data.xquat[body]).T + data.xpos[body]
+                for body, items in meshes.items() for mesh, _ in items])
+            self.box = np.stack([world.min(axis=0), world.max(axis=0)])
         scene = client.scene
         with client.atomic():
             for body, items in meshes.items():
@@ -64,3 +71,10 @@ class SceneMirror:
             for frame in self.frames.values():
                 frame.remove()
         self.frames, self.meshes = {}, {}
+
+
+def _rotation(wxyz: np.ndarray) -> np.ndarray:
+    """The rotation matrix (3, 3) of a unit quaternion (w, x, y, z)."""
+    out = np.zeros(9)
+    mujoco.mju_quat2Mat(out, np.asarray(wxyz, dtype=float))
+    return out.reshape(3, 3)
