@@ -73,3 +73,25 @@ def test_benchmark_results_hold_no_machine_paths():
     for path in sorted((ROOT / "benchmarks" / "results").glob("*.json")):
         text = path.read_text()
         assert not re.search(r'"/(work|home|tmp|root|Users)/', text), path.name
+
+
+def test_the_demos_best_design_is_described_from_its_data(tmp_path):
+    """The README's line on the demo's best elite is what `seed_changes` says of it."""
+    import shutil
+
+    from studio.search.changes import seed_changes
+    from studio.search.demo import shipped_demos
+    from studio.search.store import RunStore
+    from studio.ui.gallery import seed_of
+
+    (demo,) = shipped_demos()
+    run = tmp_path / demo.name
+    shutil.copytree(demo, run)
+    with RunStore.open(run) as store:
+        snap = store.snapshot(demo.name)
+    best = snap.elites[0]
+    seed = seed_of(best, snap)
+    assert seed is not None
+    said = seed_changes(best.parameters, seed.parameters, seed.name).describe()
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert f"the best, {best.name} ({said}), confirms at {best.score:.1f}" in readme

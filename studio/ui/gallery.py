@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
+from studio.search.changes import seed_changes
 from studio.search.pool import current_metric_version
 from studio.search.snapshot import Elite, RunSnapshot
 from studio.task.auc import difference_verdict
@@ -27,7 +28,8 @@ from studio.ui.actions import guarded
 from studio.ui.markup import md_escape
 from studio.ui.thumbnails import THUMB_SIZE, design_hash
 
-__all__ = ["ACTIONS", "SHOW_TOP", "Gallery", "elite_markdown", "score_mark", "validation_text"]
+__all__ = ["ACTIONS", "SHOW_TOP", "Gallery", "elite_markdown", "score_mark", "seed_of",
+           "validation_text"]
 
 SHOW_TOP = ("6", "12", "24")
 """How many of the best elites the gallery shows."""
@@ -62,11 +64,19 @@ def validation_text(elite: Elite, reference: Elite | None) -> str:
     return text
 
 
+def seed_of(elite: Elite, snap: RunSnapshot) -> Elite | None:
+    """The seed design `elite` descends from (the root of its lineage; None for a seed)."""
+    if elite.kind == "seed" or not elite.lineage:
+        return None
+    return snap.elite(elite.lineage[0])
+
+
 def elite_markdown(rank: int, elite: Elite, names: dict[int, str],
-                   reference: Elite | None = None) -> str:
+                   reference: Elite | None = None, seed: Elite | None = None) -> str:
     """A card's text: rank, M ± SE (confirmed or screened), S(0), per-object M, lineage
     (source and stones); S(0) and per-object M are the confirmation's where there is one;
-    the validated M and its paired difference to `reference` (`validation_text`)."""
+    the validated M and its paired difference to `reference` (`validation_text`); what it
+    changed from `seed` (its three largest changes and the fingertip, `seed_changes`)."""
     m = "not scored yet" if elite.score is None else f"M {elite.score:.1f} %"
     mark = "" if elite.score is None else f" {score_mark(elite)}"
     head = f"**rank {rank} · {m}**{mark} · design {elite.id} {md_escape(elite.name, code=True)}"
@@ -90,7 +100,10 @@ def elite_markdown(rank: int, elite: Elite, names: dict[int, str],
         origin = f"{source}{stones}{cand} ({tuned}); {chain}"
     confirmation = "" if not elite.confirmed or elite.auc is None else (
         f"confirmed at {elite.confirmed_goals} goals; screened M {elite.auc:.1f} %")
-    lines = [head, validation_text(elite, reference),
+    changed = "" if seed is None else md_escape(
+        seed_changes(elite.parameters, seed.parameters, seed.name).describe())
+    changed = f"**changed** {changed}" if changed else ""
+    lines = [head, changed, validation_text(elite, reference),
              f"per object M [%]: {objects}" if objects else "", confirmation, origin]
     return "\n\n".join(line for line in lines if line)
 
@@ -195,7 +208,7 @@ class Gallery:
 
     def _fill(self, card: _Card, rank: int, elite: Elite, snap: RunSnapshot,
               names: dict[int, str]) -> None:
-        content = elite_markdown(rank, elite, names, snap.reference)
+        content = elite_markdown(rank, elite, names, snap.reference, seed_of(elite, snap))
         key = design_hash(elite.parameters)
         if card.content != content:
             card.text.content = content

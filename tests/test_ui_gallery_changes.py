@@ -1,0 +1,60 @@
+"""What changed, visibly: each gallery card says what its design changed from its seed (the
+three largest changes in mm or deg, the fingertip if it changed), computed by
+`studio.search.changes.seed_changes`; checked on numbers and on the shipped demo in Chromium."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+from browser_helpers import browser
+from ws_helpers import wait_for
+
+from studio.design import PRESETS
+from studio.search.changes import seed_changes
+
+
+def test_the_largest_changes_first_in_their_units_and_the_fingertip():
+    v5 = PRESETS["v5"]
+    design = dataclasses.replace(v5, ring_x=v5.ring_x + 2.0, middle_yaw=v5.middle_yaw - 3.5,
+                                 palm_width=v5.palm_width + 0.5,
+                                 index_y=v5.index_y - 1.25, fingertip="rounded")
+    said = seed_changes(design.parameters(), v5.parameters(), "v5")
+    assert [c.name for c in said.changes] == ["middle_yaw", "ring_x", "index_y", "palm_width"]
+    assert said.differ == 5 and said.parameters == 20
+    assert said.describe() == ("from v5: middle yaw -3.5 deg, ring x +2.0 mm, index y -1.2 mm, "
+                               "fingertip flat → rounded; 5 of 20 parameters differ")
+    assert seed_changes(v5.parameters(), v5.parameters(), "v5").describe() == \
+        "the seed v5 itself"
+
+
+@pytest.fixture(scope="module")
+def studio(tmp_path_factory):
+    from studio.search.demo import install_demo
+    from studio.ui.app import Studio
+
+    runs = tmp_path_factory.mktemp("runs")
+    assert install_demo(runs)
+    st = Studio(port=0, runs_dir=runs, physics=False)
+    yield st
+    st.stop()
+
+
+@browser
+def test_a_gallery_card_names_its_changes_from_its_seed(studio):
+    from studio.ui.browser import headless_page, open_runs_window
+
+    with headless_page(f"http://127.0.0.1:{studio.port}", 1400, 900) as page:
+        page.get_by_text("Print report", exact=True).wait_for(timeout=60000)
+        wait_for(lambda: len(studio.sessions) == 1, what="the tab's session")
+        open_runs_window(page)
+        page.get_by_text("Gallery", exact=True).first.click()
+        page.get_by_text("rank 1 · M 88.3 %", exact=False).first.wait_for(timeout=60000)
+        card = page.get_by_text("changed from v5: ring x +2.0 mm, middle yaw -1.7 deg, ring yaw "
+                                "-1.6 deg; 19 of 20 parameters differ", exact=False).first
+        card.wait_for(timeout=10000)
+        # A seed's card has no such line; every other card of the top 6 has one.
+        (s,) = studio.sessions.values()
+        cards = [c for c in s.runs.gallery._cards if c.elite is not None]
+        for c in cards:
+            assert ("**changed**" in c.content) == (c.elite.kind != "seed"), c.elite.name
