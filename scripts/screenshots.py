@@ -7,6 +7,7 @@ run in it, or one made here: a tiny-trained expert for both seeds, then a tiny-b
 10 candidates with q = 25 %, a few minutes). `--views tabs` takes the control panels of eight
 tabs opened one after another, side by side (`panel_order_tabs.png`): the same order in each.
 `--views infeasible` takes only `infeasible_design.png`: overlapping fingers, their warning.
+`--views gallery` takes only `gallery.png` (its cards say what changed from the seed).
 `--views poses` takes only `poses_goal.png`: a level poses episode with its goal ghost.
 """
 
@@ -96,7 +97,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=OUT)
     parser.add_argument("--views", choices=("all", "editor", "infeasible", "by-hand", "poses",
-                                            "runs", "tabs"),
+                                            "runs", "gallery", "tabs"),
                         default="all",
                         help="editor: editor, physics, S(F), export, infeasible, by-hand "
                              "and poses; infeasible: overlapping fingers and their warning; "
@@ -109,7 +110,7 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         runs_dir = args.runs_dir
-        if args.views in ("all", "runs") and runs_dir is None:
+        if args.views in ("all", "runs", "gallery") and runs_dir is None:
             runs_dir = Path(tmp)
             tiny_run(runs_dir)
         if args.views in ("all", "editor"):
@@ -123,6 +124,9 @@ def main() -> None:
         if args.views in ("all", "runs"):
             assert runs_dir is not None
             runs_views(args.out, runs_dir)
+        if args.views == "gallery":
+            assert runs_dir is not None
+            gallery_view(args.out, runs_dir)
         if args.views in ("all", "tabs"):
             tabs_view(args.out, Path(tmp) / "tabs-runs")
     print(f"wrote {sorted(p.name for p in args.out.glob('*.png'))}")
@@ -167,6 +171,27 @@ def runs_views(out: Path, runs_dir: Path) -> None:
         page.get_by_text("Progress", exact=True).first.click()
         page.wait_for_timeout(1500)
         page.screenshot(path=str(out / "progress.png"))
+
+
+def gallery_view(out: Path, runs_dir: Path) -> None:
+    """The gallery alone (`gallery.png`): its cards, each saying what it changed from its
+    seed, the best design loaded into the editor's CAD."""
+    with _one_tab(runs_dir, 1000) as (page, s):
+        runs = s.runs
+        s.physics.show.value = False
+        page.get_by_text("Runs", exact=True).first.click()
+        page.wait_for_timeout(1000)
+        page.get_by_text("Gallery", exact=True).first.click()
+        _wait(lambda: len(runs.gallery.shown) >= 3)
+        page.get_by_role("button", name="load", exact=True).first.click()
+        _wait(lambda: all(c.thumb is not None for c in runs.gallery._cards if c.elite), 60)
+        s.cad.idle(30)
+        s.cad.set_housing_visible(False)
+        s.client.camera.position = (0.3, -0.17, 0.3)
+        s.client.camera.look_at = (0.07, 0.1, 0.0)
+        page.mouse.move(700, 900)
+        page.wait_for_timeout(2000)
+        page.screenshot(path=str(out / "gallery.png"))
 
 
 def editor_views(out: Path) -> None:

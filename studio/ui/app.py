@@ -215,13 +215,14 @@ class Studio:
 
 
 def _hand_points(session: Session) -> np.ndarray | None:
-    """Corners of the boxes around the CAD and the physics preview [m] (None before the
-    CAD's first build)."""
+    """Corners of the boxes around the CAD and the physics preview when it is shown [m]
+    (None before the CAD's first build)."""
     cad = list(session.cad.last_vertices.values())
     if not cad:
         return None
     boxes = [box_corners(np.concatenate(cad))]
-    sim = None if session.physics is None else session.physics.box()
+    physics = session.physics
+    sim = None if physics is None or not physics.show.value else physics.box()  # (hidden: not)
     if sim is not None:
         boxes.append(box_corners(sim))
     return np.concatenate(boxes)
