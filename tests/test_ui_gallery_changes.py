@@ -58,3 +58,25 @@ def test_a_gallery_card_names_its_changes_from_its_seed(studio):
         cards = [c for c in s.runs.gallery._cards if c.elite is not None]
         for c in cards:
             assert ("**changed**" in c.content) == (c.elite.kind != "seed"), c.elite.name
+
+
+def test_the_thumbnail_draws_the_seeds_outline_over_the_design():
+    import numpy as np
+
+    from studio.ui.thumbnails import render_thumbnail, thumb_key
+
+    v5 = PRESETS["v5"]
+    moved = dataclasses.replace(v5, ring_x=v5.ring_x + 2.0, middle_length=v5.middle_length - 5)
+    plain = render_thumbnail(moved)
+    diff = render_thumbnail(moved, outline=v5)
+
+    def red(img):  # the outline's colour, or blended half with its neighbours at least
+        d = img.astype(int)
+        return (d[..., 0] - d[..., 1] > 60) & (d[..., 0] - d[..., 2] > 60)
+
+    assert red(plain).sum() == 0 and red(diff).sum() > 300  # the outline, and only with a seed
+    # Where the outline runs off the design's silhouette, the change is visible: red pixels on
+    # the background beyond the fingertips, 5 mm shorter.
+    background = np.all(plain == plain[0, 0], axis=-1)
+    assert (red(diff) & background).sum() > 20
+    assert thumb_key(moved.parameters()) != thumb_key(moved.parameters(), v5.parameters())

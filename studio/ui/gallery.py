@@ -26,9 +26,9 @@ from studio.search.snapshot import Elite, RunSnapshot
 from studio.task.auc import difference_verdict
 from studio.ui.actions import guarded
 from studio.ui.markup import md_escape
-from studio.ui.thumbnails import THUMB_SIZE, design_hash
+from studio.ui.thumbnails import THUMB_SIZE, thumb_key
 
-__all__ = ["ACTIONS", "SHOW_TOP", "Gallery", "elite_markdown", "score_mark", "seed_of",
+__all__ = ["ACTIONS", "SHOW_TOP", "Gallery", "card_key", "elite_markdown", "score_mark", "seed_of",
            "validation_text"]
 
 SHOW_TOP = ("6", "12", "24")
@@ -69,6 +69,12 @@ def seed_of(elite: Elite, snap: RunSnapshot) -> Elite | None:
     if elite.kind == "seed" or not elite.lineage:
         return None
     return snap.elite(elite.lineage[0])
+
+
+def card_key(elite: Elite, snap: RunSnapshot) -> str:
+    """The key of a card's thumbnail: the design with its seed's outline (a seed: alone)."""
+    seed = seed_of(elite, snap)
+    return thumb_key(elite.parameters, None if seed is None else seed.parameters)
 
 
 def elite_markdown(rank: int, elite: Elite, names: dict[int, str],
@@ -154,7 +160,7 @@ class Gallery:
         with self._lock:
             if self._snap is not None and any(
                     c.elite is not None and c.thumb != key and
-                    design_hash(c.elite.parameters) == key for c in self._cards):
+                    card_key(c.elite, self._snap) == key for c in self._cards):
                 self._redraw()
 
     def _redraw(self) -> None:
@@ -209,7 +215,7 @@ class Gallery:
     def _fill(self, card: _Card, rank: int, elite: Elite, snap: RunSnapshot,
               names: dict[int, str]) -> None:
         content = elite_markdown(rank, elite, names, snap.reference, seed_of(elite, snap))
-        key = design_hash(elite.parameters)
+        key = card_key(elite, snap)
         if card.content != content:
             card.text.content = content
             card.content = content

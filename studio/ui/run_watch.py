@@ -17,7 +17,7 @@ from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -26,7 +26,7 @@ from studio.search.config import SearchConfig
 from studio.search.snapshot import Elite, RunSnapshot
 from studio.search.store import STORE_FILE, RunStore, policy_problem
 from studio.ui.actions import log
-from studio.ui.thumbnails import design_hash, thumbnail
+from studio.ui.thumbnails import thumb_key, thumbnail
 
 __all__ = ["POLL_S", "RUN_NAME", "RunsListener", "RunsWatcher"]
 
@@ -231,10 +231,13 @@ class RunsWatcher:
         return sent
 
     # ---- thumbnails -----------------------------------------------------------------------
-    def thumbnail(self, run_dir: Path, elite: Elite) -> np.ndarray | None:
-        """The elite's thumbnail if it is cached (memory or run folder); else None, and it is
-        rendered on the thumbnail thread, after which listeners get `thumbnail_ready(key)`."""
-        key = design_hash(elite.parameters)
+    def thumbnail(self, run_dir: Path, elite: Elite,
+                  seed: Elite | None = None) -> np.ndarray | None:
+        """The elite's thumbnail (with `seed`'s outline over it) if it is cached (memory or
+        run folder); else None, and it is rendered on the thumbnail thread, after which
+        listeners get `thumbnail_ready(key)` (`thumbnails.thumb_key`)."""
+        seed_params = None if seed is None else seed.parameters
+        key = thumb_key(elite.parameters, seed_params)
         with self._lock:
             image = self._thumbs.get(key)
             if image is not None:
@@ -245,15 +248,16 @@ class RunsWatcher:
             self._rendering.add(key)
         path = run_dir / "thumbnails" / f"{key}.png"
         if path.is_file():
-            image = self._load(run_dir, elite, key)
+            image = self._load(run_dir, elite, key, seed_params)
             if image is not None:
                 return image
-        self._renderer.submit(self._render, run_dir, elite, key)
+        self._renderer.submit(self._render, run_dir, elite, key, seed_params)
         return None
 
-    def _load(self, run_dir: Path, elite: Elite, key: str) -> np.ndarray | None:
+    def _load(self, run_dir: Path, elite: Elite, key: str,
+              seed: dict[str, Any] | None = None) -> np.ndarray | None:
         try:
-            image = thumbnail(run_dir, elite.parameters, elite.name)
+            image = thumbnail(run_dir, elite.parameters, elite.name, seed)
         except (StudioError, OSError) as exc:
             log.warning("thumbnail of design #%s: %s", elite.id, exc)
             image = None
@@ -267,10 +271,11 @@ class RunsWatcher:
                     self._thumbs.popitem(last=False)
         return image
 
-    def _render(self, run_dir: Path, elite: Elite, key: str) -> None:
+    def _render(self, run_dir: Path, elite: Elite, key: str,
+                seed: dict[str, Any] | None = None) -> None:
         if self._closed.is_set():
             return
-        if self._load(run_dir, elite, key) is None:
+        if self._load(run_dir, elite, key, seed) is None:
             return
         with self._lock:
             listeners = list(self._listeners.values())

@@ -34,7 +34,7 @@ from studio.search.snapshot import Elite, RunSnapshot
 from studio.ui.actions import guarded
 from studio.ui.compare import Compare
 from studio.ui.export_panel import send_export
-from studio.ui.gallery import EXPORT_KINDS, Gallery
+from studio.ui.gallery import EXPORT_KINDS, Gallery, seed_of
 from studio.ui.markup import md_escape
 from studio.ui.policy_menu import OwnPolicy, metric_level
 from studio.ui.progress_plots import ProgressPlots
@@ -356,7 +356,7 @@ class RunsPanel:
         self.gallery.thumbnail_ready(key)
 
     def _thumbnail(self, snap: RunSnapshot, elite: Elite) -> np.ndarray | None:
-        return self._watcher.thumbnail(snap.run_dir, elite)
+        return self._watcher.thumbnail(snap.run_dir, elite, seed_of(elite, snap))
 
     # ---- gallery actions ------------------------------------------------------------------
     def _card_action(self, action: str, snap: RunSnapshot, elite: Elite) -> None:

@@ -19,7 +19,8 @@ import numpy as np
 from studio.atomic import write_bytes_atomic
 from studio.design import HandDesign
 
-__all__ = ["THUMB_DIR", "THUMB_SIZE", "design_hash", "render_thumbnail", "thumbnail"]
+__all__ = ["OUTLINE_COLOUR", "THUMB_DIR", "THUMB_SIZE", "design_hash", "render_thumbnail",
+           "thumb_key", "thumbnail"]
 
 THUMB_SIZE = (320, 150)
 """Thumbnail (width, height) [px]."""
@@ -33,6 +34,8 @@ _BACKGROUND = (246, 247, 250)
 _COLOURS = {"palm": (224, 212, 188), "finger": (120, 160, 214)}
 _LIGHT = np.array([-0.25, 0.5, 0.83])
 """Light direction in camera coordinates (right, up, toward the viewer)."""
+OUTLINE_COLOUR = (214, 40, 40)
+"""The seed's outline drawn over a searched design's thumbnail (its visual diff)."""
 _CENTRE = np.array([0.0, 108.0, 12.0])
 """Palm-frame point at the image centre [mm]: the middle of the largest hand of the box."""
 
@@ -41,6 +44,15 @@ def design_hash(parameters: Mapping[str, object]) -> str:
     """Short stable hash of a design's parameters (16 hex digits)."""
     text = json.dumps(dict(parameters), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def thumb_key(parameters: Mapping[str, object],
+              seed: Mapping[str, object] | None = None) -> str:
+    """The cache key of a thumbnail: the design's hash, and its seed's when the seed's
+    outline is drawn over it."""
+    if seed is None:
+        return design_hash(parameters)
+    return design_hash({"design": design_hash(parameters), "seed": design_hash(seed)})
 
 
 def _view() -> np.ndarray:
@@ -57,23 +69,39 @@ def _view() -> np.ndarray:
     return np.vstack([right, up, toward])
 
 
-def render_thumbnail(design: HandDesign, size: tuple[int, int] = THUMB_SIZE) -> np.ndarray:
-    """RGB image (H, W, 3) uint8 of the design's palm and fingers (no motor housing)."""
-    from PIL import Image, ImageDraw
-
+def _triangles(design: HandDesign) -> list[tuple[str, np.ndarray]]:
+    """(part name, its triangles (T, 3, 3) in camera coordinates [mm]) of the palm and
+    fingers."""
     from studio.geometry.parts import build_parts
 
-    parts = build_parts(design, _SEGMENTS, with_housing=False)
-    w, h = size[0] * _SUPER, size[1] * _SUPER
-    scale = _SUPER / (_MM_PER_PX * size[0] / THUMB_SIZE[0])  # px per mm
     rot = _view()
-    polys, shades = [], []
-    for name, solid in parts.items():
+    out = []
+    for name, solid in build_parts(design, _SEGMENTS, with_housing=False).items():
         mesh = solid.to_mesh()
         verts = np.asarray(mesh.vert_properties, dtype=float)[:, :3]  # (V, 3) [mm]
         tris = np.asarray(mesh.tri_verts, dtype=np.int64)  # (T, 3)
-        cam = (verts - _CENTRE) @ rot.T  # (V, 3): right, up, toward
-        tri = cam[tris]  # (T, 3, 3)
+        out.append((name, ((verts - _CENTRE) @ rot.T)[tris]))
+    return out
+
+
+def render_thumbnail(design: HandDesign, size: tuple[int, int] = THUMB_SIZE,
+                     outline: HandDesign | None = None) -> np.ndarray:
+    """RGB image (H, W, 3) uint8 of the design's palm and fingers (no motor housing);
+    `outline`: a design (the seed) whose silhouette is drawn over it in `OUTLINE_COLOUR`,
+    so that a change of a millimetre or two shows as a gap between the two edges."""
+    from PIL import Image, ImageChops, ImageDraw, ImageFilter
+
+    w, h = size[0] * _SUPER, size[1] * _SUPER
+    scale = _SUPER / (_MM_PER_PX * size[0] / THUMB_SIZE[0])  # px per mm
+
+    def pixels(tri: np.ndarray) -> np.ndarray:
+        px = np.empty((len(tri), 3, 2))
+        px[:, :, 0] = w / 2 + tri[:, :, 0] * scale
+        px[:, :, 1] = h / 2 - tri[:, :, 1] * scale
+        return px
+
+    polys, shades = [], []
+    for name, tri in _triangles(design):
         normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
         length = np.linalg.norm(normal, axis=1)
         keep = (normal[:, 2] > 0) & (length > 1e-12)  # faces toward the viewer
@@ -87,30 +115,39 @@ def render_thumbnail(design: HandDesign, size: tuple[int, int] = THUMB_SIZE) -> 
     tri = np.concatenate(polys)  # (T, 3, 3)
     colour = np.concatenate(shades).astype(np.uint8)  # (T, 3)
     order = np.argsort(tri[:, :, 2].mean(axis=1))  # far to near
-    px = np.empty((len(tri), 3, 2))
-    px[:, :, 0] = w / 2 + tri[:, :, 0] * scale
-    px[:, :, 1] = h / 2 - tri[:, :, 1] * scale
+    px = pixels(tri)
     image = Image.new("RGB", (w, h), _BACKGROUND)
     draw = ImageDraw.Draw(image)
     for k in order:
         draw.polygon([tuple(p) for p in px[k]], fill=tuple(int(c) for c in colour[k]))
+    if outline is not None:  # the seed's silhouette: its mask, less the mask shrunk
+        mask = Image.new("L", (w, h), 0)
+        paint = ImageDraw.Draw(mask)
+        for _, seed_tri in _triangles(outline):
+            for p in pixels(seed_tri):
+                paint.polygon([tuple(q) for q in p], fill=255)
+        edge = ImageChops.subtract(mask, mask.filter(ImageFilter.MinFilter(2 * _SUPER + 1)))
+        image.paste(OUTLINE_COLOUR, (0, 0, w, h), edge)
     image = image.resize(size, Image.Resampling.LANCZOS)
     return np.asarray(image, dtype=np.uint8)
 
 
 def thumbnail(run_dir: str | Path, parameters: Mapping[str, object],
-              name: str = "design") -> np.ndarray:
-    """The cached thumbnail of a design of a run, rendering and caching it when missing."""
+              name: str = "design", seed: Mapping[str, object] | None = None) -> np.ndarray:
+    """The cached thumbnail of a design of a run, rendering and caching it when missing
+    (`seed`: the parameters of the seed whose outline is drawn over it)."""
     from PIL import Image
 
-    path = Path(run_dir) / THUMB_DIR / f"{design_hash(parameters)}.png"
+    path = Path(run_dir) / THUMB_DIR / f"{thumb_key(parameters, seed)}.png"
     if path.is_file():
         try:
             with Image.open(path) as img:
                 return np.asarray(img.convert("RGB"), dtype=np.uint8)
         except OSError:
             pass  # a damaged cache file is rendered again
-    rgb = render_thumbnail(HandDesign.from_parameters(dict(parameters), name=name))
+    rgb = render_thumbnail(HandDesign.from_parameters(dict(parameters), name=name),
+                           outline=None if seed is None
+                           else HandDesign.from_parameters(dict(seed), name="seed"))
     buf = io.BytesIO()
     Image.fromarray(rgb).save(buf, format="PNG", optimize=True)
     try:
