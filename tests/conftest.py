@@ -174,6 +174,19 @@ except Exception:  # noqa: BLE001 - whatever is missing, the browser tests canno
     HAVE_CHROMIUM = False
 
 
+def browser(func: Any) -> Any:
+    """Marks a test that opens Chromium itself (not through `page` or `open_browser`):
+    `browser`, and skipped where Debian's chromium is missing."""
+    skip = pytest.mark.skipif(not HAVE_CHROMIUM, reason="Debian chromium is not installed")
+    return pytest.mark.browser(skip(func))
+
+
+def skip_without_chromium() -> None:
+    """Skip the whole calling test module where Debian's chromium is missing."""
+    if not HAVE_CHROMIUM:
+        pytest.skip("Debian chromium is not installed", allow_module_level=True)
+
+
 _BROWSERS: list[Any] = []
 """The Chromium of the outermost open tab, while it is open (Playwright's sync API runs one
 at a time in a thread: a tab opened inside another one opens in the same browser)."""

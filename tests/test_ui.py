@@ -278,8 +278,8 @@ def test_evaluate_in_background_plots_s_of_f(page, studio):
     assert panel.stale
     page.get_by_text("Stale:", exact=False).first.wait_for(timeout=5000)
     doc = panel.last
-    assert doc is not None and len(doc["curve"]) == 11
-    assert doc["episodes"] == 18 * 11 * 2
+    assert doc is not None and len(doc["curve"]) == 31
+    assert doc["episodes"] == 18 * 31 * 2
     assert doc["curve"][0]["success"] > doc["curve"][-1]["success"]
     assert panel.plot.visible
     assert session(studio).history.current.palm_width == 86

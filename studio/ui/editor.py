@@ -26,7 +26,9 @@ from studio.design import (
     parse_design,
 )
 from studio.errors import DesignError, StudioError
+from studio.geometry.interference import Interference
 from studio.ui.actions import guarded
+from studio.ui.feasibility import placement_notes
 from studio.ui.history import History
 from studio.ui.layout import panel_order
 from studio.ui.markup import md_escape
@@ -57,6 +59,7 @@ _LABELS = {
     "finger_thickness": "thickness",
 }
 _SPEC = {p.name: p for p in PARAMETERS}
+_GROUP = {n: title for title, names in GROUPS for n in names}
 
 
 def _label(spec: ParameterSpec) -> str:
@@ -78,6 +81,12 @@ class Editor:
         self._base = history.current.name if history.current.name in PRESETS else "v5"
         gui = client.gui
         self.sliders: dict[str, viser.GuiSliderHandle] = {}
+        self.overlap_notes: dict[str, viser.GuiMarkdownHandle] = {}
+        self.field_notes: dict[str, viser.GuiMarkdownHandle] = {}
+        """Per slider group, under its sliders: a value set to the nearest bound (hidden:
+        none since the last edit)."""
+        self._feasible = True
+        """Per finger, in its placement folder: the fingers it overlaps (hidden: none)."""
         with gui.add_folder("Design", order=panel_order("Design")):
             self.preset = gui.add_dropdown("preset", (*PRESETS, "custom"),
                                            initial_value=history.current.name
@@ -86,6 +95,11 @@ class Editor:
             row = gui.add_button_group("history", ("undo", "redo", "reset"))
             self.tip = gui.add_dropdown("fingertip", _SPEC["fingertip"].choices or (),
                                         initial_value=history.current.fingertip)
+            self.frame_button = gui.add_button(
+                "frame the hand", icon=viser.Icon.FOCUS_CENTERED,
+                hint="point the camera at the CAD and the physics preview")
+        self.on_preset: Callable[[], None] | None = None
+        """Told after a preset is loaded: the tab frames the new hand once it is built."""
         for title, names in GROUPS:
             with gui.add_folder(title, expand_by_default=title in ("Palm", "Phalanges"),
                                 order=panel_order(title)):
@@ -98,6 +112,10 @@ class Editor:
                         initial_value=float(getattr(history.current, n)),
                         hint=spec.description,
                     )
+                self.field_notes[title] = gui.add_markdown("", visible=False)
+                finger = title.split()[0].lower()
+                if title.endswith(" placement"):  # where an overlap of this finger is said
+                    self.overlap_notes[finger] = gui.add_markdown("", visible=False)
         with gui.add_folder("Design file", order=panel_order("Design file")):
             self.download = gui.add_button("download design JSON", icon=viser.Icon.DOWNLOAD)
             self.upload = gui.add_upload_button("upload design JSON", icon=viser.Icon.UPLOAD,
@@ -170,7 +188,9 @@ class Editor:
             return  # typed on (to a valid number, e.g. 3 then 35), or edited since
         # else the browser clamped the field to the bound when it lost focus
         text = f"{_range_error(spec, typed)}; set to {bound:g} {spec.unit}"
-        self.message.content = md_escape(text)
+        note = self.field_notes[_GROUP[name]]  # at the field, not under "Design file"
+        note.content = f"**Set to the nearest allowed value:** {md_escape(text)}"
+        note.visible = True
         self._client.add_notification("Set to the nearest allowed value", text,
                                       color="yellow", auto_close_seconds=8.0)
 
@@ -199,6 +219,8 @@ class Editor:
             return
         self._base = name
         self.set_design(PRESETS[name])
+        if self.on_preset is not None:
+            self.on_preset()
 
     def set_design(self, design: HandDesign) -> None:
         """Make `design` current (a new undo step) and move every control to it."""
@@ -216,6 +238,9 @@ class Editor:
     def _commit(self, design: HandDesign) -> None:
         self.sync_controls(design)
         self.message.content = ""
+        for note in self.field_notes.values():
+            if note.visible:
+                note.visible = False
         self._on_change(design)
 
     def sync_controls(self, design: HandDesign) -> None:
@@ -233,6 +258,31 @@ class Editor:
                 self.name.value = design.name  # type: ignore[misc]
         finally:
             self._syncing.on = False
+
+    def show_feasibility(self, design: HandDesign, check: Interference) -> None:
+        """Say beside the placement sliders which fingers of `design` overlap (`check` is its
+        interference check; called from the CAD report's thread). A result for a design the
+        editor has left is dropped."""
+        if design != self.design:
+            return
+        notes = placement_notes(design, check)
+        was_feasible, self._feasible = self._feasible, check.feasible
+        if was_feasible and check.worst is not None:  # once, as the design becomes infeasible
+            self._client.add_notification(
+                "Fingers overlap", f"fingers {check.worst.first} and {check.worst.second} "
+                "overlap: their placement folders say by how much and which way to move "
+                "them; evaluation is refused and export asks first",
+                color="yellow", auto_close_seconds=8.0)
+        with self._client.atomic():
+            for finger, handle in self.overlap_notes.items():
+                text = notes.get(finger, "")
+                # (the text is ours, finger names and numbers: nothing to escape)
+                content = (f'<span style="color:#d0021b"><b>Infeasible:</b> '
+                           f'{text}</span>' if text else "")
+                if handle.content != content:
+                    handle.content = content
+                if handle.visible != bool(text):
+                    handle.visible = bool(text)
 
     # ---- files -------------------------------------------------------------------------
     def _download(self) -> None:

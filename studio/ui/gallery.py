@@ -20,14 +20,16 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
+from studio.search.changes import seed_changes
 from studio.search.pool import current_metric_version
 from studio.search.snapshot import Elite, RunSnapshot
 from studio.task.auc import difference_verdict
 from studio.ui.actions import guarded
 from studio.ui.markup import md_escape
-from studio.ui.thumbnails import THUMB_SIZE, design_hash
+from studio.ui.thumbnails import THUMB_SIZE, thumb_key
 
-__all__ = ["ACTIONS", "SHOW_TOP", "Gallery", "elite_markdown", "score_mark", "validation_text"]
+__all__ = ["ACTIONS", "SHOW_TOP", "Gallery", "card_key", "elite_markdown", "score_mark", "seed_of",
+           "validation_text"]
 
 SHOW_TOP = ("6", "12", "24")
 """How many of the best elites the gallery shows."""
@@ -62,14 +64,28 @@ def validation_text(elite: Elite, reference: Elite | None) -> str:
     return text
 
 
+def seed_of(elite: Elite, snap: RunSnapshot) -> Elite | None:
+    """The seed design `elite` descends from (the root of its lineage; None for a seed)."""
+    if elite.kind == "seed" or not elite.lineage:
+        return None
+    return snap.elite(elite.lineage[0])
+
+
+def card_key(elite: Elite, snap: RunSnapshot) -> str:
+    """The key of a card's thumbnail: the design with its seed's outline (a seed: alone)."""
+    seed = seed_of(elite, snap)
+    return thumb_key(elite.parameters, None if seed is None else seed.parameters)
+
+
 def elite_markdown(rank: int, elite: Elite, names: dict[int, str],
-                   reference: Elite | None = None) -> str:
+                   reference: Elite | None = None, seed: Elite | None = None) -> str:
     """A card's text: rank, M ± SE (confirmed or screened), S(0), per-object M, lineage
     (source and stones); S(0) and per-object M are the confirmation's where there is one;
-    the validated M and its paired difference to `reference` (`validation_text`)."""
+    the validated M and its paired difference to `reference` (`validation_text`); what it
+    changed from `seed` (its three largest changes and the fingertip, `seed_changes`)."""
     m = "not scored yet" if elite.score is None else f"M {elite.score:.1f} %"
     mark = "" if elite.score is None else f" {score_mark(elite)}"
-    head = f"**#{rank} · {m}**{mark} · design #{elite.id} {md_escape(elite.name, code=True)}"
+    head = f"**rank {rank} · {m}**{mark} · design {elite.id} {md_escape(elite.name, code=True)}"
     s0 = elite.confirmed_success_at_zero if elite.confirmed else elite.success_at_zero
     if s0 is not None:
         head += f" · S(0) {s0:.2f}"
@@ -79,17 +95,21 @@ def elite_markdown(rank: int, elite: Elite, names: dict[int, str],
     if elite.kind == "seed":
         origin = "seed design of the run"
     else:
-        source = "" if elite.source_id is None else \
-            f"from #{elite.source_id} {md_escape(names.get(elite.source_id, '?'), code=True)}, "
+        source = "" if elite.source_id is None else (
+            f"from design {elite.source_id} "
+            f"{md_escape(names.get(elite.source_id, '?'), code=True)}, ")
         stones = f"{elite.stone} stone{'s' if elite.stone != 1 else ''}"
         tuned = f"fine-tuned {elite.env_steps / 1e3:.1f}k steps" if elite.fine_tuned else \
             "source's policy passed"
-        chain = " → ".join(f"#{i}" for i in (*elite.lineage, elite.id))
+        chain = "designs " + " → ".join(str(i) for i in (*elite.lineage, elite.id))
         cand = "" if elite.candidate_id is None else f" of candidate {elite.candidate_id}"
         origin = f"{source}{stones}{cand} ({tuned}); {chain}"
     confirmation = "" if not elite.confirmed or elite.auc is None else (
         f"confirmed at {elite.confirmed_goals} goals; screened M {elite.auc:.1f} %")
-    lines = [head, validation_text(elite, reference),
+    changed = "" if seed is None else md_escape(
+        seed_changes(elite.parameters, seed.parameters, seed.name).describe())
+    changed = f"**changed** {changed}" if changed else ""
+    lines = [head, changed, validation_text(elite, reference),
              f"per object M [%]: {objects}" if objects else "", confirmation, origin]
     return "\n\n".join(line for line in lines if line)
 
@@ -140,7 +160,7 @@ class Gallery:
         with self._lock:
             if self._snap is not None and any(
                     c.elite is not None and c.thumb != key and
-                    design_hash(c.elite.parameters) == key for c in self._cards):
+                    card_key(c.elite, self._snap) == key for c in self._cards):
                 self._redraw()
 
     def _redraw(self) -> None:
@@ -194,8 +214,8 @@ class Gallery:
 
     def _fill(self, card: _Card, rank: int, elite: Elite, snap: RunSnapshot,
               names: dict[int, str]) -> None:
-        content = elite_markdown(rank, elite, names, snap.reference)
-        key = design_hash(elite.parameters)
+        content = elite_markdown(rank, elite, names, snap.reference, seed_of(elite, snap))
+        key = card_key(elite, snap)
         if card.content != content:
             card.text.content = content
             card.content = content
