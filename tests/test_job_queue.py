@@ -96,7 +96,7 @@ class _FakeProcess:
         self.terminated = False
 
     def _run(self):
-        self._out.put(("progress", 0.5))
+        self._out.put(("progress", (0.5, "50 %, about 1 s left")))
         self.gate.wait(20)
         if not self.terminated:
             self._out.put(("done", {"curve": [{"force": 0.0, "success": 1.0},
