@@ -225,7 +225,8 @@ class ByHandPanel:
         design, instance = item
         if not self.running:
             return
-        episode = LiveEpisode(design, instance, TeleopPolicy, 0.0, config=TELEOP_CONFIG)
+        episode = LiveEpisode(design, instance, TeleopPolicy, 0.0, config=TELEOP_CONFIG,
+                              end_when_settled=False)
         with self._lock:
             if not self.running:
                 episode.close()

@@ -53,12 +53,15 @@ class LiveEpisode:
 
     def __init__(self, design: HandDesign, instance: ObjectInstance,
                  policy_ref: str | Callable[[Task], Policy], force: float, seed: int = 0,
-                 config: TaskConfig | None = None) -> None:
+                 config: TaskConfig | None = None, end_when_settled: bool = True) -> None:
         from studio.policies.factory import make_policy
         from studio.policies.place import task_for
         from studio.task.env import TaskEnv
 
         self.design, self.instance = design, instance
+        self.end_when_settled = end_when_settled
+        """End the episode as soon as the metric's rules settle it (level grasp: not lifted
+        when the force came on, or left the hand); off for a person playing by hand."""
         task = task_for(design, config, objects=[instance.name], scales=[instance.scale])
         self.policy = (make_policy(policy_ref, task) if isinstance(policy_ref, str)
                        else policy_ref(task))
@@ -94,7 +97,7 @@ class LiveEpisode:
             self.obs = res.obs
             # Level grasp: an object that left the hand (or was not held when the force came
             # on) has failed for good; the episode ends there, as the metric's do.
-            if res.done[0] or self.env.settled[0]:
+            if res.done[0] or (self.end_when_settled and self.env.settled[0]):
                 self.done, self._budget = True, 0.0
                 terms = self.env.terms()
                 left = int(self.env.left_at[0])
