@@ -21,6 +21,7 @@ import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 from PIL import Image, ImageDraw, ImageFont
 
@@ -132,6 +133,19 @@ def main() -> None:
     print(f"wrote {sorted(p.name for p in args.out.glob('*.png'))}")
 
 
+
+def _gallery_best_loaded(page: Any, runs: Any, s: Any) -> None:
+    """Open the Gallery, load its best design into the editor's CAD (housing hidden) and
+    aim the camera at it, once every card's thumbnail is drawn."""
+    page.get_by_text("Gallery", exact=True).first.click()
+    _wait(lambda: len(runs.gallery.shown) >= 3)
+    page.get_by_role("button", name="load", exact=True).first.click()
+    _wait(lambda: all(c.thumb is not None for c in runs.gallery._cards if c.elite), 60)
+    s.cad.idle(30)
+    s.cad.set_housing_visible(False)
+    s.client.camera.position = (0.3, -0.17, 0.3)
+    s.client.camera.look_at = (0.07, 0.1, 0.0)
+
 def runs_views(out: Path, runs_dir: Path) -> None:
     """The runs tab with its New search form, the gallery of a run, two elites compared
     (and played), the progress plots."""
@@ -147,14 +161,7 @@ def runs_views(out: Path, runs_dir: Path) -> None:
         page.wait_for_timeout(800)
         page.screenshot(path=str(out / "runs.png"))
         # 1. The gallery, its best design loaded into the editor's CAD.
-        page.get_by_text("Gallery", exact=True).first.click()
-        _wait(lambda: len(runs.gallery.shown) >= 3)
-        page.get_by_role("button", name="load", exact=True).first.click()
-        _wait(lambda: all(c.thumb is not None for c in runs.gallery._cards if c.elite), 60)
-        s.cad.idle(30)
-        s.cad.set_housing_visible(False)
-        s.client.camera.position = (0.3, -0.17, 0.3)
-        s.client.camera.look_at = (0.07, 0.1, 0.0)
+        _gallery_best_loaded(page, runs, s)
         page.wait_for_timeout(2000)
         page.screenshot(path=str(out / "gallery.png"))
         # 2. Designs #1 and #2 compared, both playing under the same force.
@@ -181,14 +188,7 @@ def gallery_view(out: Path, runs_dir: Path) -> None:
         s.physics.show.value = False
         page.get_by_text("Runs", exact=True).first.click()
         page.wait_for_timeout(1000)
-        page.get_by_text("Gallery", exact=True).first.click()
-        _wait(lambda: len(runs.gallery.shown) >= 3)
-        page.get_by_role("button", name="load", exact=True).first.click()
-        _wait(lambda: all(c.thumb is not None for c in runs.gallery._cards if c.elite), 60)
-        s.cad.idle(30)
-        s.cad.set_housing_visible(False)
-        s.client.camera.position = (0.3, -0.17, 0.3)
-        s.client.camera.look_at = (0.07, 0.1, 0.0)
+        _gallery_best_loaded(page, runs, s)
         page.mouse.move(700, 900)
         page.wait_for_timeout(2000)
         page.screenshot(path=str(out / "gallery.png"))
