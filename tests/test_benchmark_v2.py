@@ -1,5 +1,5 @@
-"""Benchmark v2 measures the hand: the thumb matters, every object counts, infeasible designs
-are refused (docs/task-and-metric.md). Scripted grasps on real rollouts; slow-marked where a
+"""What benchmark v2 made the benchmark measure, still true under v3: the thumb matters,
+every object counts, infeasible designs are refused (docs/task-and-metric.md). Scripted grasps on real rollouts; slow-marked where a
 test runs more than a few hundred episodes."""
 
 from __future__ import annotations
@@ -36,18 +36,19 @@ def test_switching_the_thumb_off_costs_grasps():
 
 @pytest.mark.slow
 def test_where_the_thumb_sits_changes_the_score_beyond_the_noise():
-    """v5 with its thumb in a corner of the thumb box scores differently from v5 by more
-    than 3 paired standard errors, on the same episodes."""
+    """v5 with its thumb moved to the bottom middle of the palm (where v6 and v7 have theirs)
+    scores differently from v5 by more than 3 paired standard errors, on the same episodes
+    (benchmark v3's range, coarsely: 0, 10, 20, 30 N; measured +9.3 +- 1.6 at 8 goals; the
+    corner (-20, 40, -45) that cost 16 points under v2's goal region is +2.0 +- 1.6 now)."""
     v5 = PRESETS["v5"]
-    corner = dataclasses.replace(v5, thumb_x=-20.0, thumb_y=40.0, thumb_yaw=-45.0,
-                                 name="corner")
+    middle = dataclasses.replace(v5, thumb_x=0.0, thumb_yaw=0.0, name="middle")
 
     def ev(design):
         task = Task.for_design(design)
-        return evaluate(task, make_policy("scripted", task), forces=[0.0, 0.5, 1.0],
+        return evaluate(task, make_policy("scripted", task), forces=[0.0, 10.0, 20.0, 30.0],
                         goals=8, seed=0)
 
-    d = paired_difference(ev(v5), ev(corner))
+    d = paired_difference(ev(v5), ev(middle))
     assert abs(d["diff"]) > 3 * d["diff_se"], d
 
 

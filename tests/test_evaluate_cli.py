@@ -221,30 +221,38 @@ def test_a_stale_expert_is_not_passed_off_as_the_preset_s(
 
 @pytest.mark.slow
 @pytest.mark.parametrize("design, on, off", [
-    ("v3", ("ring", "1.25"), ("board", "1")),  # measured: +68.8 +- 12.0
-    ("v5", ("pen", "0.75"), ("board", "1")),  # measured: +20.3 +- 5.7
-    ("v6", ("pen", "0.75"), ("barbell", "1")),  # measured: +31.3 +- 5.8
-    ("v7", ("pen", "0.75"), ("pen", "1")),  # measured: +20.3 +- 6.5
+    ("v3", ("ring", "1.25"), ("board", "1")),  # under v2: +68.8 +- 12.0 where on
+    ("v5", ("pen", "0.75"), ("board", "1")),  # under v2: +20.3 +- 5.7
+    ("v6", ("pen", "0.75"), ("barbell", "1")),  # under v2: +31.3 +- 5.8
+    ("v7", ("pen", "0.75"), ("pen", "1")),  # under v2: +20.3 +- 6.5
 ])
-def test_a_shipped_expert_beats_its_script_where_its_gate_is_on(
-        design: str, on: tuple[str, str], off: tuple[str, str],
-        capsys: pytest.CaptureFixture[str]) -> None:
-    """Paired on the same episodes: on an instance its gate turned on the learned
-    correction scores well above the scripted grasp; on one it refused (the ungated
-    correction lost there) the expert is its script, episode for episode."""
-    from studio.policies.experts import POLICY_DIR
+def test_a_shipped_expert_acts_only_where_its_gate_is_on(
+        design: str, on: tuple[str, str], off: tuple[str, str]) -> None:
+    """On an instance its gate turned on, the learned correction changes the script's
+    actions; on one it refused, the expert acts exactly as its script, step for step. (The
+    gains in the comments were measured under benchmark v2, where these experts were
+    trained; under v3 they are not expected to hold, and `--policy auto` does not pick these
+    experts.)"""
+    import numpy as np
 
-    common = ["--design", design, "--goals", "16", "--forces", "3", "--json", "--no-progress",
-              "--against", "scripted", "--seed", "4"]
-    policy = str(POLICY_DIR / f"{design}.pt")
-    assert main(["evaluate", "--policy", policy, "--object", on[0], "--scale", on[1],
-                 *common]) == 0
-    paired = json.loads(capsys.readouterr().out)["against"]["paired"]
-    assert paired["diff"] > 2 * paired["diff_se"] > 0, paired
-    assert main(["evaluate", "--policy", policy, "--object", off[0], "--scale", off[1],
-                 *common]) == 0
-    paired = json.loads(capsys.readouterr().out)["against"]["paired"]
-    assert paired["diff"] == 0.0 and paired["diff_se"] == 0.0
+    from studio.policies.builtin import ScriptedPolicy
+    from studio.policies.experts import POLICY_DIR
+    from studio.policies.factory import make_policy
+    from studio.task.env import TaskEnv
+
+    task = Task.for_design(PRESETS[design], objects=[on[0], off[0]],
+                           scales=sorted({float(on[1]), float(off[1])}))
+    rows = np.array([task.scene.index(f"{on[0]}_{on[1]}"),
+                     task.scene.index(f"{off[0]}_{off[1]}")])
+    expert, script = make_policy(str(POLICY_DIR / f"{design}.pt"), task), ScriptedPolicy(task)
+    differ = np.zeros(2, dtype=bool)
+    with TaskEnv(task, rows, 0.0, seed=4, auto_reset=False) as env:
+        obs = env.observe()
+        for _ in range(40):
+            a, b = expert.act(obs), script.act(obs)
+            differ |= np.abs(a - b).max(axis=1) > 0
+            obs = env.step(a).obs
+    assert differ.tolist() == [True, False]
 
 
 def test_level_poses_prints_a_table_per_pose_and_a_single_pose_names_itself(

@@ -103,7 +103,7 @@ def run(args: argparse.Namespace) -> dict:
         try:
             with headless_page(f"http://127.0.0.1:{studio.port}") as page:
                 page.get_by_text("Gallery", exact=True).click()
-                page.get_by_text("#1 · M", exact=False).first.wait_for(timeout=30000)
+                page.get_by_text("rank 1 · M", exact=False).first.wait_for(timeout=30000)
                 with RunStore.open(folder) as store:
                     for k in range(args.updates):
                         auc = 61.0 + k
@@ -111,7 +111,7 @@ def run(args: argparse.Namespace) -> dict:
                         add_synthetic_design(store, 10_000 + k, auc, rng)
                         page.wait_for_function(
                             "t => document.body.innerText.includes(t)",
-                            arg=f"#1 · M {auc:.1f} %", timeout=10000, polling=10)
+                            arg=f"rank 1 · M {auc:.1f} %", timeout=10000, polling=10)
                         latency.append((time.perf_counter() - t0) * 1e3)
                         time.sleep(0.2)
             refresh = studio.runs.refresh_ms[-args.updates:] if studio.runs else []
