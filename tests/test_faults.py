@@ -68,6 +68,8 @@ def _slow_ev(*a, **k):
     return _Ev()
 metric.evaluate = _slow_ev
 env.Task.for_design = classmethod(lambda cls, *a, **k: None)
+import studio.policies.place as place
+place.task_for = lambda *a, **k: None  # the one task factory (it would read the None task)
 ck.load_policy = lambda path, task: ck.load_checkpoint(path)  # the file must be whole
 import studio.search.chain as chain
 chain._evaluate = lambda design, policy, goals, seed, should_stop=None: (
