@@ -9,6 +9,7 @@ import subprocess
 import sys
 import venv
 import zipfile
+from pathlib import Path
 
 import pytest
 from conftest import ROOT
@@ -43,8 +44,12 @@ def test_the_wheel_in_a_fresh_venv_finds_the_shipped_expert(tmp_path):
                          check=False)
     assert run.returncode == 0, run.stderr
     doc = json.loads(run.stdout)
-    # The shipped v5 expert (current: `auto` plays it) is found inside the venv.
+    # The shipped v5 expert is found inside the venv; trained under benchmark v2, `auto`
+    # scores the script and its note names the installed expert.
     installed = str(env_dir.resolve())
-    assert doc["policy"].endswith("experts/v5.pt"), doc["policy"]
-    assert os.path.realpath(doc["policy"]).startswith(installed), doc["policy"]
-    assert str(ROOT) not in doc["policy"]
+    assert doc["policy"] == "scripted", doc["policy"]
+    note = next(line for line in run.stderr.splitlines() if line.startswith("note: "))
+    path = note.split("--policy ", 1)[1].split(" scores the expert", 1)[0]
+    assert path.endswith("experts/v5.pt") and Path(path).is_file(), note
+    assert os.path.realpath(path).startswith(installed), path
+    assert str(ROOT) not in path
