@@ -57,16 +57,24 @@ def test_tiny_transfer_chain(tmp_path):
     assert [r.index for r in recs] == [1, 2]
     # A stone fine-tuned from a gated parent keeps the parent's gate, marked inherited; the
     # parent is named relative to the stone's folder (no machine path in the file).
+    # A fine-tune that scored worse than its parent on the same episodes is undone: the stone
+    # is then its parent's file, gate and all (which of the two happens depends on the tiny
+    # budget's luck, so the test takes each as it comes).
+    from studio.search.store import sha256_file
+
     for rec, parent in zip(recs, ["../v5.pt", "stone_01.pt"]):
         doc = load_checkpoint(rec.policy)[1]
         gate = doc["gate"]
-        assert gate["on"] == ["board_1"] and gate["inherited_from"] == parent
-        assert doc["training"]["init"] == parent
-        assert (Path(rec.policy).parent / parent).resolve() in (
-            Path(policy).resolve(), Path(recs[0].policy).resolve())
-    assert all(r.fine_tuned and not r.passed and r.env_steps == 5400 for r in recs)
+        assert gate["on"] == ["board_1"]
+        parent_path = (Path(rec.policy).parent / parent).resolve()
+        assert parent_path in (Path(policy).resolve(), Path(recs[0].policy).resolve())
+        if rec.fine_tuned:
+            assert gate["inherited_from"] == parent and doc["training"]["init"] == parent
+        else:
+            assert sha256_file(rec.policy) == sha256_file(parent_path)
+    assert all(not r.passed and r.env_steps == 5400 for r in recs)
     # Each record carries the stone's S(F) and per-object scores (no second evaluation).
-    assert [c["force"] for c in recs[0].curve] == pytest.approx([0.1 * k for k in range(11)])
+    assert [c["force"] for c in recs[0].curve] == pytest.approx([float(k) for k in range(31)])
     assert set(recs[0].per_object) == {"barbell", "board", "cross3d", "pen", "ring", "sphere"}
     assert recs[0].distance_to_target == pytest.approx(
         np.linalg.norm(target.normalized() - src.normalized()) - 0.1, abs=1e-9)
