@@ -4,6 +4,8 @@ the physics preview beside the open control panel, with the runs window collapse
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import pytest
 import viser.transforms as tf
@@ -186,11 +188,17 @@ def _settled(page, s, framed: int) -> None:
 
 @browser
 @pytest.mark.parametrize("width,height", [(1000, 800), (1400, 900), (1920, 1080)])
-def test_the_hand_is_framed_in_the_free_canvas_at_every_width(studio, width, height):
+def test_the_hand_is_framed_in_the_free_canvas_at_every_width(tmp_path, width, height):
+    from studio.ui.app import Studio
     from studio.ui.browser import headless_page, open_runs_window, select_option
 
-    before = set(studio.sessions)  # (a closed tab of an earlier test may linger a moment)
-    with headless_page(f"http://127.0.0.1:{studio.port}", width, height) as page:
+    # A server of its own: the module's shared tab would share its runs window and camera.
+    studio = Studio(port=0, runs_dir=tmp_path / "runs")
+    before = set(studio.sessions)
+    with contextlib.ExitStack() as stack:
+        stack.callback(studio.stop)
+        page = stack.enter_context(headless_page(f"http://127.0.0.1:{studio.port}", width,
+                                                 height))
         page.get_by_text("Print report", exact=True).wait_for(timeout=60000)
         wait_for(lambda: set(studio.sessions) - before, what="the tab's session")
         (s,) = [studio.sessions[k] for k in set(studio.sessions) - before]

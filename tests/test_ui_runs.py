@@ -427,7 +427,8 @@ def test_compare_two_elites_and_play_both(launched):
     for n in differ:
         assert f"| {n}" in panel.compare.diff.content
     forces, sa, sb = panel.compare.plot.data
-    assert len(forces) == 11 and np.isfinite(sa).all() and np.isfinite(sb).all()
+    # the run's own grid (benchmark v3: 31 levels to 30 N)
+    assert len(forces) == 31 and np.isfinite(sa).all() and np.isfinite(sb).all()
     page.get_by_text("play A and B together", exact=True).click()
     page.get_by_text("Episode 1 at 0.00 N", exact=False).first.wait_for(timeout=60000)
     player = panel.compare.player

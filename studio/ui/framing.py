@@ -20,7 +20,7 @@ import viser
 
 from studio.ui.layout import CAMERA_FOV, CAMERA_LOOK_AT, CAMERA_POSITION
 
-__all__ = ["FIRST_BUILDS_S", "PANEL_PX", "REQUEST_BUILDS_S", "HandFramer", "box_corners",
+__all__ = ["ECHO_S", "FIRST_BUILDS_S", "PANEL_PX", "REQUEST_BUILDS_S", "HandFramer", "box_corners",
            "frame_points"]
 
 PANEL_PX = 24 * 16 + 32
@@ -30,6 +30,10 @@ FIRST_BUILDS_S = 60.0
 """How long after a tab opens its builds frame the hand [s] (the first preview build)."""
 REQUEST_BUILDS_S = 15.0
 """How long after a preset change or the button the builds frame the hand [s]."""
+ECHO_S = 2.0
+"""Camera reports within this long after a framing are the tab animating toward it, not the
+user moving the camera [s] (viser's client eases the camera to a new pose and reports the
+poses on the way)."""
 _MIN_FREE_PX = 100
 """Narrowest free part the hand is framed in [px] (narrower: the whole canvas)."""
 _MARGIN = 0.06
@@ -114,6 +118,7 @@ class HandFramer:
         """The positions set lately: the tab echoes each, perhaps after a newer one is set."""
         self.framed = 0
         """How many times the camera was framed (tests read it)."""
+        self._set_at = 0.0  # when the camera was last framed (time.monotonic)
         client.camera.on_update(self._camera_moved)
 
     def request(self) -> None:
@@ -148,6 +153,7 @@ class HandFramer:
         with self._lock:
             self._set = (position, size)
             self._recent = [*self._recent[-7:], position]
+            self._set_at = time.monotonic()
             self.framed += 1
         cam = self._client.camera
         with self._client.atomic():
@@ -160,12 +166,12 @@ class HandFramer:
         """The tab's camera changed: by our own framing, by a new canvas size or the tab's
         first report of it (frame again while auto), or by the user (auto stops)."""
         with self._lock:
-            last, recent = self._set, list(self._recent)
+            last, recent, since = self._set, list(self._recent), time.monotonic() - self._set_at
         if last is None:
             return
         _, size = last
         at = np.asarray(camera.position)
-        moved = all(float(np.linalg.norm(at - p)) > 2e-3 for p in recent)
+        moved = since > ECHO_S and all(float(np.linalg.norm(at - p)) > 2e-3 for p in recent)
         resized = (int(camera.image_width), int(camera.image_height)) != size
         if moved and not resized:
             with self._lock:
