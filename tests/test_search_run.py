@@ -933,7 +933,7 @@ def test_a_quick_search_from_the_shipped_v3_and_v5_experts(tmp_path, capsys):
     with RunStore.open(tmp_path / "run") as store:
         _no_duplicates_and_sound(store)
         stones = store.designs().query("kind == 'stone'")
-        assert (stones.auc > 0).all() and stones.curve.map(len).eq(11).all()
+        assert (stones.auc > 0).all() and stones.curve.map(len).eq(31).all()
 
 
 def test_bench_search_reports_cost_top_designs_and_preset_ranks(fake_run, tmp_path, capsys):
