@@ -107,8 +107,18 @@ def test_board_lifted_by_hand_and_pushed(page, studio):
 
     # The gizmo's pose, set from the server (exact numbers): palm vertical above the board.
     hand.move_mount(OVER_BOARD, PITCH_DOWN)
-    fill(page, "spread", 1)  # index and ring open wide
-    fill(page, "middle", 1)  # the middle finger folds out of the way
+    # Each typed value is checked on the server, and typed again if the tab's field was
+    # redrawn under the keystrokes (the panel updates its read-outs while the hand moves).
+    for label, value, taken in (
+            ("spread", 1, lambda: hand.command().spread == 1.0),  # index and ring open wide
+            ("middle", 1, lambda: hand.command().fingers[1] == 1.0)):  # middle out of the way
+        for _ in range(3):
+            fill(page, label, value)
+            try:
+                wait_for(taken, timeout=5.0, what=f"{label} = {value}")
+                break
+            except AssertionError:
+                continue
     wait_for(lambda: abs(env.sim.state[0, mount_q[4]] - math.pi / 2) < 0.02
                and abs(env.sim.state[0, mount_q[2]] - (OVER_BOARD[2] - 0.2)) < 0.003,
                what="the mount at the gizmo's pose")

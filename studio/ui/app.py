@@ -190,14 +190,15 @@ class Studio:
             session.by_hand = ByHandPanel(client, session.physics)
             session.evaluate = EvaluatePanel(client, lambda: history.current, snapshots,
                                              jobs=self.jobs)
-        framer = HandFramer(client, lambda: _hand_points(session))
+        framer = HandFramer(client, lambda: _hand_points(session),
+                            ("cad", "physics") if session.physics is not None else ("cad",))
         session.framer = framer
-        cad.on_built = framer.built
+        cad.on_built = lambda: framer.built("cad")
         editor.on_preset = framer.request
         editor.frame_button.on_click(guarded(client, "View not framed",
                                              lambda _: framer.request()))
         if session.physics is not None:
-            session.physics.on_built = framer.built
+            session.physics.on_built = lambda: framer.built("physics")
         with self._lock:
             self.sessions[client.client_id] = session
         cad.request(history.current)

@@ -20,16 +20,12 @@ import viser
 
 from studio.ui.layout import CAMERA_FOV, CAMERA_LOOK_AT, CAMERA_POSITION
 
-__all__ = ["ECHO_S", "FIRST_BUILDS_S", "PANEL_PX", "REQUEST_BUILDS_S", "HandFramer", "box_corners",
+__all__ = ["ECHO_S", "PANEL_PX", "HandFramer", "box_corners",
            "frame_points"]
 
 PANEL_PX = 24 * 16 + 32
 """Canvas width the control panel covers on the right [px]: viser's large control width
 (24 em of 16 px) and its margins."""
-FIRST_BUILDS_S = 60.0
-"""How long after a tab opens its builds frame the hand [s] (the first preview build)."""
-REQUEST_BUILDS_S = 15.0
-"""How long after a preset change or the button the builds frame the hand [s]."""
 ECHO_S = 2.0
 """Camera reports within this long after a framing are the tab animating toward it, not the
 user moving the camera [s] (viser's client eases the camera to a new pose and reports the
@@ -103,15 +99,18 @@ class HandFramer:
     """Frames one tab's hand (`points()`: the scene points to show, None before a build)."""
 
     def __init__(self, client: viser.ClientHandle,
-                 points: Callable[[], np.ndarray | None]) -> None:
+                 points: Callable[[], np.ndarray | None],
+                 kinds: tuple[str, ...] = ("cad", "physics")) -> None:
         self._client = client
         self._points = points
         self._lock = threading.Lock()
         self.auto = True
         """Frame again on a canvas resize (until the user moves the camera)."""
-        self._until = time.monotonic() + FIRST_BUILDS_S
-        """Builds that finish before this time frame the hand (the ones a load or a preset
-        change started; a slider's rebuild does not move the camera)."""
+        self._kinds = tuple(kinds)
+        self._pending = set(self._kinds)
+        """The builds (`kinds`: the CAD's, the preview's) still to frame the hand after the
+        load, a preset change or the button: the next build of each frames it once; later
+        ones (a slider's rebuild, a by-hand episode's preview) do not move the camera."""
         self._set: tuple[np.ndarray, tuple[int, int]] | None = None
         """The position last set and the canvas size it was framed for."""
         self._recent: list[np.ndarray] = []
@@ -125,14 +124,15 @@ class HandFramer:
         """Frame now and after the builds to come (load, preset change, the button)."""
         with self._lock:
             self.auto = True
-            self._until = time.monotonic() + REQUEST_BUILDS_S
+            self._pending = set(self._kinds)
         self.frame()
 
-    def built(self) -> None:
-        """A build finished (CAD or preview): frame the new hand if a load, a preset or the
-        button asked for it lately and the user has not moved the camera since."""
+    def built(self, kind: str) -> None:
+        """A build of `kind` finished: frame the new hand if it is the first of its kind since
+        the load, a preset change or the button, and the user has not moved the camera."""
         with self._lock:
-            due = self.auto and time.monotonic() < self._until
+            due = self.auto and kind in self._pending
+            self._pending.discard(kind)
         if due:
             self.frame()
 
