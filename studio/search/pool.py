@@ -20,8 +20,9 @@ __all__ = ["confine_entry", "create_run", "design_json", "entry_policy"]
 def entry_policy(entry: PoolEntry) -> Path | None:
     """The expert file of a pool entry: its own, or the shipped expert of a preset; None when
     the preset's shipped expert was trained under an older metric than this studio scores
-    (none today): the run then seeds that design with its script (`untrained_residual`), so
-    its chains never fine-tune from a policy the current metric has not measured."""
+    (today every preset's: they were trained under benchmark v2): the run then seeds that
+    design with its script (`untrained_residual`), so its chains never fine-tune from a
+    policy the current metric has not measured."""
     from studio.policies.experts import POLICY_DIR, is_current
 
     if entry.policy is not None:
