@@ -391,16 +391,23 @@ def test_launch_a_run_see_its_elites_live_load_and_export_one(launched, runs_dir
     assert session.evaluate.policy_menu.options[0] == own
     assert session.evaluate.policy_menu.value == own
     assert "Play and Evaluate offer its own policy first" in panel.gallery_message.content
-    # export it from its card
-    with page.expect_download(timeout=60000) as info:
-        card_button(page, "c1s1", "STL").click()
+    # export it from its card (the run goes on: a card can re-rank between finding its
+    # button and the click, which then exports the design now on that card: click again)
+    for _ in range(3):
+        with page.expect_download(timeout=60000) as info:
+            card_button(page, "c1s1", "STL").click()
+        if info.value.suggested_filename == f"t1-d{stone.id}-c1s1_parts.zip":
+            break
     assert info.value.suggested_filename == f"t1-d{stone.id}-c1s1_parts.zip"
     with zipfile.ZipFile(io.BytesIO(Path(info.value.path()).read_bytes())) as zf:
         assert len(zf.namelist()) == 6
         for n in zf.namelist():
             assert trimesh.load(io.BytesIO(zf.read(n)), file_type="stl").is_watertight, n
-    with page.expect_download(timeout=60000) as info:
-        card_button(page, "c1s1", "MJCF").click()
+    for _ in range(3):
+        with page.expect_download(timeout=60000) as info:
+            card_button(page, "c1s1", "MJCF").click()
+        if f"-d{stone.id}-" in info.value.suggested_filename:
+            break
     with zipfile.ZipFile(io.BytesIO(Path(info.value.path()).read_bytes())) as zf:
         assert {"hand.xml", "scene.xml"} <= set(zf.namelist())
 
