@@ -329,7 +329,7 @@ def test_kill_9_of_a_search_at_random_points_then_resume(tmp_path):
     for _ in range(4):
         _store_sound(run)
         proc = _spawn(driver, "search", "--run-dir", str(run), "--resume")
-        time.sleep(rng.uniform(2.0, 5.0))
+        time.sleep(rng.uniform(1.0, 3.0))  # (a loaded machine's resume can end within 5 s)
         if proc.poll() is not None:
             break
         os.killpg(proc.pid, signal.SIGKILL)

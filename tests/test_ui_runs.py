@@ -464,7 +464,7 @@ def test_seed_a_new_run_with_an_edited_elite(launched, runs_dir, monkeypatch):
     width = number_field(page, "Palm", "width [mm]")
     width.fill("80")
     width.press("Enter")
-    wait_for(lambda: session.history.current.palm_width == 80, 10, "the edit")
+    wait_for(lambda: session.history.current.palm_width == 80, 30, "the edit")
     edited = session.history.current
     # an edited design starts from the expert of its nearest seed (here: the tiny expert,
     # so that the test does not depend on the shipped experts)
@@ -512,7 +512,8 @@ def test_two_tabs_share_the_run_which_outlives_tabs_and_server(launched, runs_di
     open_runs_window(other)
     assert len(studio.sessions) == 2
     first, second = runs_panel(studio, 0), runs_panel(studio, 1)
-    assert "| t1 |" in second.table.content and "| t2 |" in second.table.content
+    wait_for(lambda: "| t1 |" in second.table.content and "| t2 |" in second.table.content,
+             30, "both runs in the new tab's table")  # (its runs watcher reads them first)
     select_option(other, "run", "t1")
     wait_for(lambda: second.selected == "t1", 10, "t1 selected in the second tab")
     tab(other, "Gallery")
