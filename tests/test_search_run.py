@@ -91,8 +91,27 @@ def _fake_evaluate(design: dict, policy: str, goals: int, seed: int,
     return _FakeEval(_fake_auc(d.normalized()) - drop + luck, goals, seed)
 
 
+RACED: list[tuple[int | None, float]] = []
+"""(reference id, reference M) of every stone raced by the stand-in."""
+
+
+def _fake_race(auc: float, config, race_against, race_ref) -> tuple[dict | None, int, list]:
+    """A race's record without the physics: dropped when M is more than a point below the
+    reference's mean (after the screen), else scored to `race_goals`."""
+    if config.race_goals is None or race_against is None:
+        goals = config.eval_goals
+        return None, goals, list(_FakeEval(auc, goals).per_goal)
+    ref = float(np.mean(race_against[:config.race_goals]))
+    RACED.append((race_ref, ref))
+    dropped = auc < ref - 1.0
+    goals = config.eval_goals if dropped else config.race_goals
+    race = {"dropped": dropped, "goals": goals, "diff": auc - ref, "diff_se": 0.3,
+            "against": race_ref}
+    return race, goals, list(_FakeEval(auc, goals).per_goal)
+
+
 def _fake_transfer(source, source_policy, target, out_dir, config, *, progress_fn=None,
-                   should_stop=None):
+                   should_stop=None, race_against=None, race_ref=None):
     """transfer()'s contract without the physics: same stones, stop rules and records."""
     from studio.learn.budgets import BUDGETS
 
@@ -106,13 +125,18 @@ def _fake_transfer(source, source_policy, target, out_dir, config, *, progress_f
         policy = out / f"stone_{k:02d}.pt"
         policy.write_bytes(f"{out.name}/{k}".encode())
         passed = auc >= config.q
-        failed = 0 if passed else failed + 1
         steps = 0 if passed else BUDGETS[config.stone_budget].total_steps
         if not passed and should_stop is not None and should_stop():
             steps //= 2  # fine-tuning cut short by a stop request
+        race, goals, per_goal = _fake_race(auc, config, race_against, race_ref)
+        tuned = not passed
+        passed = passed and not (race is not None and race["dropped"])
+        failed = 0 if passed else failed + 1
         rec = StoneRecord(k, design.parameters(), float(np.linalg.norm(target.normalized() - x)),
-                          auc, 0.5, not passed, passed, steps, 0.0, str(policy), q=config.q,
-                          zero_shot_auc=auc - (0.0 if passed else 0.5))
+                          auc, 0.5, tuned, passed, steps, 0.0, str(policy), q=config.q,
+                          zero_shot_auc=auc - (0.5 if tuned else 0.0), goals=goals,
+                          seed=config.seed, per_goal=per_goal, race=race,
+                          auc_se=_FakeEval(auc, goals).auc_se)
         records.append(rec)
         if progress_fn is not None:
             progress_fn(Progress(k, len(stones), "stones", result=rec))

@@ -60,6 +60,7 @@ from studio.search.lock import run_lock
 from studio.search.messages import Confirmed, Message, SeedScored, StoneDone, TaskDone
 from studio.search.operators import propose
 from studio.search.pool import check_metric_version, create_run, design_json
+from studio.search.race import reference
 from studio.search.snapshot import ENDED
 from studio.search.store import RunStore, damaged_store_errors, verify_policy_file
 from studio.search.transfer import stepping_stones
@@ -202,8 +203,8 @@ class _Search:
                     self.stopping = True
                     self.store.add_event("run", "stop requested: finishing the running stones")
                 while not self.stopping and len(self.active) < executor.slots:
-                    if not self.pending and self._seeds_in_hand():
-                        break  # q_frac: no chain starts before the seeds' M are known
+                    if not self.pending and (self._seeds_in_hand() or self._reference_in_hand()):
+                        break  # no chain starts before its threshold or reference is known
                     task = self.pending.popleft() if self.pending else (
                         self._confirmation() or self._sample() or self._validation())
                     if task is None:
@@ -223,6 +224,17 @@ class _Search:
         (`q_frac`): a chain sampled now could start from a seed without its M."""
         return self.config.transfer.q_frac is not None and any(
             isinstance(t, SeedTask) for t in self.active.values())
+
+    def _reference_in_hand(self) -> bool:
+        """Whether racing waits for its reference: no pool design is confirmed yet, and a
+        seed's score or a confirmation that will give one is in hand."""
+        if not self.config.race or self._race_reference() is not None:
+            return False
+        return any(isinstance(t, (SeedTask, ConfirmTask)) for t in self.active.values())
+
+    def _race_reference(self) -> tuple[int, tuple[float, ...]] | None:
+        return reference(self.store, self.config.confirm_top, self.config.confirm_goals,
+                         self.config.seed)
 
     def complete(self) -> bool:
         """Every candidate sampled and ended, every seed scored (when asked for), the pool's
@@ -340,6 +352,7 @@ class _Search:
         start = self._design_row(cand["source_id"]) if stones.empty else stones.iloc[-1]
         path = self._abs(start["policy"])
         self._check_policy(path, start)
+        ref = self._race_reference() if self.config.race else None
         task = ChainTask(
             cid, design_json(start["parameters"], str(start["name"])), path,
             start["policy_sha256"], design_json(cand["parameters"], f"c{cid}"), len(stones),
@@ -347,7 +360,10 @@ class _Search:
                 / f"from{len(stones):02d}"),
             asdict(replace(self.config.transfer, q=q, q_frac=None,
                            max_failed=self.config.transfer.max_failed - trailing,
-                           index_offset=len(stones))))
+                           index_offset=len(stones),
+                           race_goals=self.config.confirm_goals if ref else None)),
+            race_against=None if ref is None else ref[1],
+            race_ref=None if ref is None else ref[0])
         if queue:
             self.pending.append(task)
         return task
@@ -379,7 +395,8 @@ class _Search:
                 else self.store.stones(cid).set_index("stone").loc[k - 1])
         # A stone on the way may have overlapping fingers though both ends have not.
         feasible = interference(HandDesign.from_parameters(rec.parameters, f"c{cid}s{k}")).feasible
-        in_pool = passes_q(rec.auc, self._chain_q(cand)) and feasible
+        dropped = rec.race is not None and bool(rec.race["dropped"])
+        in_pool = passes_q(rec.auc, self._chain_q(cand)) and feasible and not dropped
         rid, _ = self.store.add_design({
             "key": f"c{cid}:s{k}", "kind": "stone", "name": f"c{cid}s{k}", "candidate_id": cid,
             "stone": k, "source_id": int(cand["source_id"]), "parent_a": int(cand["parent_a"]),
@@ -392,10 +409,19 @@ class _Search:
             "policy": self._rel(rec.policy), "policy_sha256": msg.policy_sha256,
             "status": "passed" if rec.passed else "failed", "in_pool": in_pool,
         }, event_data={"q": self._chain_q(cand), "zero_shot_auc": rec.zero_shot_auc,
-                       "tuned_auc": rec.tuned_auc},
+                       "tuned_auc": rec.tuned_auc, "goals": rec.goals, "race": rec.race},
             event=f"candidate {cid} stone {k}: M {rec.auc:.2f} %"
+                 + (f" at {rec.goals} goals" if rec.race is not None else "")
+                 + (" (dropped by its race)" if dropped else "")
                  + (" (joins the pool)" if in_pool else "")
                  + ("" if feasible else " (fingers overlap: not pooled)"))
+        raced_to_confirm = rec.goals >= self.config.confirm_goals and rec.seed == self.config.seed
+        if rec.race is not None and not dropped and raced_to_confirm:
+            # A survivor ran the confirmation's episodes: that is its confirmed score.
+            self.store.set_confirmed(rid, {
+                "auc": rec.auc, "auc_se": rec.auc_se, "success_at_zero": rec.success_at_zero,
+                "per_object": rec.per_object, "curve": rec.curve, "per_goal": rec.per_goal,
+                "goals": rec.goals, "seed": rec.seed, "wall_s": rec.wall_s})
         self._progress(f"candidate {cid} stone {k}/{cand['stones_planned']}: M "
                        f"{rec.auc:.2f} %{', pooled' if in_pool else ''} (design #{rid})")
 

@@ -92,6 +92,11 @@ class ChainTask:
     """Folder for this chain segment's stone policies (absolute)."""
     transfer: dict[str, Any]
     """TransferConfig fields (`dataclasses.asdict`)."""
+    race_against: tuple[float, ...] | None = None
+    """Per-goal M of the design its stones race against (`studio.search.race`), at the
+    run's seed; None: not raced."""
+    race_ref: int | None = None
+    """designs.id of that design."""
 
     @property
     def key(self) -> str:
@@ -146,7 +151,8 @@ def _run_chain(task: ChainTask, emit: Emit, should_stop: Callable[[], bool]) -> 
 
     transfer(HandDesign.from_json(task.start), task.start_policy,
              HandDesign.from_json(task.target), Path(task.out_dir), config,
-             progress_fn=on_stone, should_stop=should_stop)
+             progress_fn=on_stone, should_stop=should_stop, race_against=task.race_against,
+             race_ref=task.race_ref)
 
 
 def _check(policy: str, sha: str) -> None:

@@ -93,6 +93,12 @@ class SearchConfig:
     """Goals per instance and force level of a confirmation, with the run's `seed` for every
     design (the same episodes: paired scores); the reporting goal count by default
     (`studio.task.metric.DEFAULT_GOALS`, not imported here: it would load MuJoCo)."""
+    race: bool = False
+    """Race every stone (docs/search.md#racing, `studio.search.race`): after its screen it is
+    scored on in batches of `eval_goals` to `confirm_goals` on the run's episodes and dropped
+    as soon as its paired bound (`race_z` SE) is below the pool's K-th confirmed design; a
+    survivor's score is its confirmed score. Needs `confirm_top` >= 1. False: every stone is
+    screened at `eval_goals` and the top K confirmed afterwards."""
     validate_top: int = 3
     """V: once every chain has ended and the top K is confirmed, the best V by confirmed M
     and every seed are re-scored at `confirm_goals` on held-out episodes
@@ -108,16 +114,7 @@ class SearchConfig:
         check_int("seed", self.seed, 0)
         if self.transfer.seed != self.seed:  # one seed: the search's
             object.__setattr__(self, "transfer", replace(self.transfer, seed=self.seed))
-        if isinstance(self.theta_M, dict):
-            unknown = [k for k in self.theta_M if k not in SEARCH_NAMES]
-            if unknown:
-                raise SearchError(f"theta_M names unknown parameter {unknown[0]!r}; allowed: "
-                                  f"{', '.join(SEARCH_NAMES)}")
-            for k, v in self.theta_M.items():
-                check_number(f"theta_M[{k!r}]", v, "a fraction of the range in [0, 1]", 0.0,
-                             1.0)
-        else:
-            check_number("theta_M", self.theta_M, "a fraction of the range in [0, 1]", 0.0, 1.0)
+        _check_theta_m(self.theta_M)
         object.__setattr__(self, "initial_pool", tuple(self.initial_pool))
         if not self.initial_pool or not all(isinstance(e, PoolEntry) for e in self.initial_pool):
             raise SearchError("initial_pool must list at least one {design, policy} entry")
@@ -138,6 +135,11 @@ class SearchConfig:
                   MAX_CONFIRM_GOALS, f"at least 2 for a standard error, and at least "
                   f"eval_goals ({self.transfer.eval_goals}): a confirmation is the finer score")
         check_int("validate_top", self.validate_top, 0, MAX_CONFIRM_TOP)
+        if not isinstance(self.race, bool):
+            raise SearchError(f"race = {self.race!r}; must be true or false")
+        if self.race and self.confirm_top < 1:
+            raise SearchError("race needs confirm_top >= 1: a stone races against the pool's "
+                              "K-th confirmed design")
 
     @property
     def validated_top(self) -> int:
@@ -180,10 +182,22 @@ class SearchConfig:
         return cls().with_fields(**{**SEARCH_BUDGETS[budget], **changes})
 
 
+def _check_theta_m(theta_m: object) -> None:
+    if isinstance(theta_m, dict):
+        unknown = [k for k in theta_m if k not in SEARCH_NAMES]
+        if unknown:
+            raise SearchError(f"theta_M names unknown parameter {unknown[0]!r}; allowed: "
+                              f"{', '.join(SEARCH_NAMES)}")
+        for k, v in theta_m.items():
+            check_number(f"theta_M[{k!r}]", v, "a fraction of the range in [0, 1]", 0.0, 1.0)
+    else:
+        check_number("theta_M", theta_m, "a fraction of the range in [0, 1]", 0.0, 1.0)
+
+
 MAX_CONFIG_BYTES = 1 << 20
 """Largest search config file read [bytes]."""
 TRANSFER_FIELDS = ("xi", "q", "q_frac", "tune_margin", "tune_rows", "epsilon", "stone_budget",
-                   "eval_goals", "max_failed")
+                   "eval_goals", "max_failed", "race_z")
 """TransferConfig fields a search config sets (by the same names, flat in its JSON)."""
 
 SEARCH_BUDGETS: dict[str, dict[str, Any]] = {

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,6 +27,7 @@ from studio.design import SEARCH_NAMES, HandDesign
 from studio.errors import SearchError
 from studio.progress import Progress, ProgressFn
 from studio.search.checks import check_int, check_number
+from studio.search.race import race
 from studio.task.auc import passes_q
 
 __all__ = ["MAX_EVAL_GOALS", "TUNE_ROWS", "StoneRecord", "TransferConfig", "inherit_gate",
@@ -74,6 +75,13 @@ class TransferConfig:
     index_offset: int = 0
     """Stones of this chain done before (a resumed chain): keeps the fine-tuning seeds of a
     resumed chain equal to those of an uninterrupted one."""
+    race_goals: int | None = None
+    """Race each stone (`studio.search.race`) against the reference given to `transfer`: after
+    its `eval_goals` screen (and any fine-tuning) it is scored on in batches of `eval_goals`
+    to `race_goals` goals, dropped (failed, not pooled) as soon as its paired bound is below
+    the reference; None: no race, a stone is scored at `eval_goals` only."""
+    race_z: float = 2.0
+    """The race's drop bound in paired SE."""
 
     def threshold(self, source_auc: float | None) -> float:
         """The q a chain's stones must reach [%]: `q`, or `q_frac` x `source_auc` (the M of
@@ -109,6 +117,10 @@ class TransferConfig:
         check_int("max_failed", self.max_failed, 1)
         check_int("seed", self.seed, 0)
         check_int("index_offset", self.index_offset, 0)
+        if self.race_goals is not None:
+            check_int("race_goals", self.race_goals, self.eval_goals, MAX_EVAL_GOALS,
+                      f"at least eval_goals ({self.eval_goals}): a race goes on from the screen")
+        check_number("race_z", self.race_z, "a bound in paired SE in [0, 10]", 0.0, 10.0)
 
 
 @dataclass(frozen=True)
@@ -150,6 +162,15 @@ class StoneRecord:
     """M of the fine-tuned policy [%] (None: no fine-tuning ran). The stone keeps it only if
     it scores at least the inherited policy on the same episodes; else `fine_tuned` is False
     and the stone plays the inherited policy, its steps still counted in `env_steps`."""
+    goals: int = 0
+    """Goals per instance and force level of `auc` (the screen's, or a race's)."""
+    seed: int = 0
+    """Episode seed of `auc`."""
+    per_goal: list[float] = field(default_factory=list)
+    """M of each goal index of `auc` [%] (pairs with any design scored at the seed)."""
+    race: dict[str, Any] | None = None
+    """How its race ended (`studio.search.race.RaceResult.to_json`); None: not raced. A
+    dropped stone has `passed` False."""
 
 
 def stepping_stones(source: np.ndarray, target: np.ndarray, xi: float,
@@ -173,15 +194,17 @@ def stepping_stones(source: np.ndarray, target: np.ndarray, xi: float,
 def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
              out_dir: str | Path, config: TransferConfig | None = None, *,
              source_auc: float | None = None, progress_fn: ProgressFn | None = None,
-             should_stop: Callable[[], bool] | None = None) -> list[StoneRecord]:
+             should_stop: Callable[[], bool] | None = None,
+             race_against: Sequence[float] | None = None,
+             race_ref: int | None = None) -> list[StoneRecord]:
     """Transfer `source_policy` from `source` to `target`; one record per stone visited.
 
     With `config.q_frac`, `source_auc` is the source's M at the config's goals and seed;
-    None: the source is scored first (one more evaluation)."""
-    from studio.learn.trainer import train_design
+    None: the source is scored first (one more evaluation). With `config.race_goals` and
+    `race_against` (the reference's per-goal M at the config's seed, `race_ref` its
+    designs.id) every stone is raced against it; without `race_against` it is not."""
     from studio.policies.checkpoint import load_policy
     from studio.policies.place import task_for
-    from studio.task.env import Task
     from studio.task.metric import evaluate
 
     config = config or TransferConfig()
@@ -197,47 +220,10 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
     q = config.threshold(source_auc)
     stones = stepping_stones(source.normalized(), target.normalized(), config.xi, config.epsilon)
     for k, unit in enumerate(stones, start=1):
-        t0 = time.perf_counter()
-        design = HandDesign.from_normalized(unit, fingertip=target.fingertip, name=f"stone{k}")
-        task = task_for(design)
-
-        def score(path: Path, task: Task = task) -> Any:
-            return evaluate(task, load_policy(path, task), goals=config.eval_goals,
-                            seed=config.seed)
-
-        ev, steps, tuned, tuned_auc = score(policy), 0, False, None
-        zero_shot = float(ev.auc)
-        stone_policy = out / f"stone_{k:02d}.pt"
-        within = config.tune_margin is None or q - ev.auc <= config.tune_margin
-        on = gate_on(policy) if config.tune_rows == "gate" else None  # one read a stone
-        gated = on is not None
-        if gated and not on:
-            within = False  # the gate has nothing on: no fine-tuning can change the play
-        if not passes_q(ev.auc, q) and within:
-            result = train_design(design, stone_policy, config.stone_budget, init=policy,
-                                  seed=config.seed + config.index_offset + k,
-                                  should_stop=should_stop, gate_focus=gated)
-            steps = result.steps
-            inherit_gate(policy, stone_policy)
-            tuned_ev = score(stone_policy)
-            tuned_auc = float(tuned_ev.auc)
-            # Kept only if it does at least as well on the same episodes: a fine-tuning that
-            # made the policy worse is undone, not passed down the chain.
-            if tuned_ev.auc >= ev.auc:
-                ev, tuned = tuned_ev, True
-            else:
-                copy_file_atomic(policy, stone_policy)
-        else:
-            copy_file_atomic(policy, stone_policy)  # whole or not at all
-        policy = stone_policy
-        passed = passes_q(ev.auc, q)
-        failed = 0 if passed else failed + 1
-        doc = ev.to_json()
-        rec = StoneRecord(k, design.parameters(), float(np.linalg.norm(target.normalized() - unit)),
-                          float(ev.auc), float(ev.success_at_zero), tuned, passed, int(steps),
-                          time.perf_counter() - t0, str(stone_policy),
-                          dict(ev.per_object), doc["curve"], doc["auc_se"], q, zero_shot,
-                          tuned_auc)
+        rec = _stone(k, unit, target, policy, out, config, q, should_stop, race_against,
+                     race_ref)
+        policy = Path(rec.policy)
+        failed = 0 if rec.passed else failed + 1
         records.append(rec)
         if progress_fn is not None:
             progress_fn(Progress(k, len(stones), "stones",
@@ -247,6 +233,66 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
         if failed >= config.max_failed or (should_stop is not None and should_stop()):
             break
     return records
+
+
+def _stone(k: int, unit: np.ndarray, target: HandDesign, policy: Path, out: Path,
+           config: TransferConfig, q: float, should_stop: Callable[[], bool] | None,
+           race_against: Sequence[float] | None, race_ref: int | None) -> StoneRecord:
+    """Stone `k` at `unit` (normalized) from the previous stone's `policy`: scored, fine-tuned
+    below q (kept only if no worse), raced when asked; its policy file written whole."""
+    from studio.learn.trainer import train_design
+    from studio.policies.checkpoint import load_policy
+    from studio.policies.place import task_for
+    from studio.task.metric import evaluate
+
+    t0 = time.perf_counter()
+    design = HandDesign.from_normalized(unit, fingertip=target.fingertip, name=f"stone{k}")
+    task = task_for(design)
+
+    def score(path: Path, goals: int = config.eval_goals, offset: int = 0) -> Any:
+        return evaluate(task, load_policy(path, task), goals=goals, seed=config.seed,
+                        goal_offset=offset)
+
+    ev, steps, tuned, tuned_auc = score(policy), 0, False, None
+    zero_shot = float(ev.auc)
+    stone_policy = out / f"stone_{k:02d}.pt"
+    within = config.tune_margin is None or q - ev.auc <= config.tune_margin
+    on = gate_on(policy) if config.tune_rows == "gate" else None  # one read a stone
+    gated = on is not None
+    if gated and not on:
+        within = False  # the gate has nothing on: no fine-tuning can change the play
+    if not passes_q(ev.auc, q) and within:
+        result = train_design(design, stone_policy, config.stone_budget, init=policy,
+                              seed=config.seed + config.index_offset + k,
+                              should_stop=should_stop, gate_focus=gated)
+        steps = result.steps
+        inherit_gate(policy, stone_policy)
+        tuned_ev = score(stone_policy)
+        tuned_auc = float(tuned_ev.auc)
+        # Kept only if it does at least as well on the same episodes: a fine-tuning that
+        # made the policy worse is undone, not passed down the chain.
+        if tuned_ev.auc >= ev.auc:
+            ev, tuned = tuned_ev, True
+        else:
+            copy_file_atomic(policy, stone_policy)
+    else:
+        copy_file_atomic(policy, stone_policy)  # whole or not at all
+    raced = None
+    if config.race_goals is not None and race_against is not None:
+        def batch(offset: int, n: int) -> Any:
+            return score(stone_policy, goals=n, offset=offset)
+
+        ev, ended = race(ev, batch, race_against, batch=config.eval_goals,
+                         goals=config.race_goals, z=config.race_z, against_id=race_ref)
+        raced = ended.to_json()
+    passed = passes_q(ev.auc, q) and not (raced is not None and raced["dropped"])
+    doc = ev.to_json()
+    return StoneRecord(k, design.parameters(), float(np.linalg.norm(target.normalized() - unit)),
+                       float(ev.auc), float(ev.success_at_zero), tuned, passed, int(steps),
+                       time.perf_counter() - t0, str(stone_policy),
+                       dict(ev.per_object), doc["curve"], doc["auc_se"], q, zero_shot,
+                       tuned_auc, int(ev.goals), int(ev.seed),
+                       [float(v) for v in ev.per_goal], raced)
 
 
 def gate_on(policy: Path) -> list[str] | None:

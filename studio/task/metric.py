@@ -35,7 +35,8 @@ from studio.task.protocol import Policy, layout_of
 from studio.task.spaces import check_layout
 from studio.task.sweep import ForceSweep, episode_key
 
-__all__ = ["DEFAULT_GOALS", "Evaluation", "ForceSweep", "cell_goal_scores", "episode_key",
+__all__ = ["DEFAULT_GOALS", "Evaluation", "ForceSweep", "cell_goal_scores", "combine",
+           "episode_key",
            "evaluate", "goal_scores", "instance_goal_scores", "paired_difference",
            "pose_scores", "score"]
 
@@ -100,6 +101,9 @@ class Evaluation:
     them ran); in `exact` mode, every such cell."""
     exact: bool = False
     """Every force level of every goal was simulated (`evaluate(exact=True)`)."""
+    goal_offset: int = 0
+    """First goal index of the evaluation (`evaluate(goal_offset=...)`): its goals are
+    `goal_offset .. goal_offset + goals - 1`."""
 
     @property
     def auc_se(self) -> float:
@@ -155,7 +159,7 @@ class Evaluation:
 def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray | None = None,
              goals: int = DEFAULT_GOALS, instances: Sequence[str] | None = None, seed: int = 0,
              nthread: int | None = None, max_batch: int = 4096, exact: bool = False,
-             progress_fn: ProgressFn | None = None) -> Evaluation:
+             goal_offset: int = 0, progress_fn: ProgressFn | None = None) -> Evaluation:
     """Run `goals` episodes per instance and force level, and score them.
 
     A goal's episodes at the force levels are the same until the force's onset, so a policy
@@ -185,6 +189,9 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
       nthread: physics threads (default: all cores).
       max_batch: most simulations stepped together (bounds memory).
       exact: simulate every force level of every goal (no bisection).
+      goal_offset: the first goal index: goals `goal_offset .. goal_offset + goals - 1` run,
+        the same episodes as those goal indices of a longer evaluation at the seed (a batch
+        of a race, joined to the batches before it by `combine`).
       progress_fn: called after every control step with a `Progress` in episodes whose
         outcome is known (a caller may raise from it to stop the evaluation).
     """
@@ -194,6 +201,9 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
             else check_force_grid(forces))
     if isinstance(goals, bool) or not isinstance(goals, (int, np.integer)) or goals < 1:
         raise SimError(f"goals = {goals!r} per instance; must be an integer >= 1")
+    if isinstance(goal_offset, bool) or not isinstance(goal_offset, (int, np.integer)) \
+            or goal_offset < 0:
+        raise SimError(f"goal_offset = {goal_offset!r}; must be an integer >= 0")
     declared = layout_of(policy)
     if declared is not None:
         check_layout(task.layout, declared)
@@ -204,14 +214,14 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
     sweep = ForceSweep(task, policy, grid, seed=seed, nthread=nthread, max_batch=max_batch,
                        exact=exact, progress_fn=progress_fn)
     # Units are (instance, goal); a unit's episode key is shared by every force level.
-    uk, ug = np.meshgrid(inst, np.arange(goals), indexing="ij")
+    uk, ug = np.meshgrid(inst, goal_offset + np.arange(goals), indexing="ij")
     outcome = sweep.run(uk.ravel(), ug.ravel())  # [U, K]
     # One row per (instance, force, goal), in the order of the exact loop.
     aa, ff, gg = (a.ravel() for a in np.meshgrid(np.arange(inst.size), np.arange(grid.size),
                                                  np.arange(goals), indexing="ij"))
     ii = inst[aa]
     success = outcome[aa * goals + gg, ff]
-    keys = episode_key(task.onehot_index[ii], gg)
+    keys = episode_key(task.onehot_index[ii], goal_offset + gg)
     diverged = sweep.diverged
     curves, per_instance, per_object, m = score(task.scene.instances, grid, ii, ff, success)
     table = instance_goal_scores(grid, ii, ff, gg, success)  # [I, G], ascending index
@@ -234,7 +244,55 @@ def evaluate(task: Task, policy: Policy, *, forces: Sequence[float] | np.ndarray
                       ablate=tuple(task.config.ablate), per_pose=per_pose,
                       physics=mujoco.__version__, per_instance_goal=per_instance_goal,
                       simulated=sweep.simulated, steps=sweep.steps,
-                      non_monotone=sweep.non_monotone, exact=exact)
+                      non_monotone=sweep.non_monotone, exact=exact,
+                      goal_offset=int(goal_offset))
+
+
+def combine(first: Evaluation, second: Evaluation) -> Evaluation:
+    """One evaluation of the goals of `first` followed by those of `second` (the next goal
+    indices of the same seed): the evaluation a single `evaluate` of all those goals gives,
+    up to `wall_s` (summed). A race scores a design batch by batch this way.
+
+    Raises:
+      SimError: the two are not consecutive goal batches of the same benchmark and seed.
+    """
+    for name in ("metric_version", "seed", "forces", "level", "force_onset_s", "ablate",
+                 "physics"):
+        if getattr(first, name) != getattr(second, name):
+            raise SimError(f"combining evaluations needs the same {name}: "
+                           f"{getattr(first, name)!r} vs {getattr(second, name)!r}")
+    if list(first.per_instance) != list(second.per_instance):
+        raise SimError("combining evaluations needs the same object instances")
+    if second.goal_offset != first.goal_offset + first.goals:
+        raise SimError(f"combining evaluations needs consecutive goals: goals "
+                       f"{first.goal_offset}-{first.goal_offset + first.goals - 1}, then from "
+                       f"{second.goal_offset}")
+    if first.per_pose or second.per_pose:
+        raise SimError("combining evaluations of level poses is not supported")
+    a, b = first.curves, second.curves
+    if list(a["instance"]) != list(b["instance"]) or list(a["force"]) != list(b["force"]):
+        raise SimError("combining evaluations needs the same curve rows")
+    ea, eb = a["episodes"].to_numpy(), b["episodes"].to_numpy()
+    curves = a.copy()
+    curves["episodes"] = ea + eb
+    curves["success"] = (a["success"].to_numpy() * ea + b["success"].to_numpy() * eb) / (ea + eb)
+    grid = np.asarray(first.forces)
+    per_instance = {str(n): 100.0 * auc(grid, g["success"].to_numpy())
+                    for n, g in curves.groupby("instance", sort=False)}
+    by_object: dict[str, list[float]] = {}
+    for n, g in curves.groupby("instance", sort=False):
+        by_object.setdefault(str(g["object"].iloc[0]), []).append(per_instance[str(n)])
+    return replace(
+        first, curves=curves, auc=float(np.mean(list(per_instance.values()))),
+        per_instance=per_instance, per_object={k: float(np.mean(v)) for k, v in by_object.items()},
+        episodes=first.episodes + second.episodes, wall_s=first.wall_s + second.wall_s,
+        goals=first.goals + second.goals, diverged=first.diverged + second.diverged,
+        per_goal=first.per_goal + second.per_goal,
+        per_instance_goal={k: v + second.per_instance_goal[k]
+                           for k, v in first.per_instance_goal.items()},
+        simulated=first.simulated + second.simulated, steps=first.steps + second.steps,
+        non_monotone=first.non_monotone + second.non_monotone,
+        exact=first.exact and second.exact)
 
 
 def _version(config: TaskConfig, grid: np.ndarray) -> str:
