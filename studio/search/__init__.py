@@ -1,4 +1,5 @@
-"""Co-design search (docs/search.md): GA + policy transfer, run store, runs, executors.
+"""Co-design search (docs/search.md): GA + policy transfer, run store, runs, executors, and a
+Bayesian-optimization proposer (`propose_bo`, not yet used by the search loop).
 
 Start here: `run_search(DIR, SearchConfig.for_budget("quick"))` in this process, or
 `start_run(DIR, config)` for a detached run; read a run with `RunStore.open(DIR)`.
@@ -7,6 +8,7 @@ Start here: `run_search(DIR, SearchConfig.for_budget("quick"))` in this process,
 from __future__ import annotations
 
 from studio.search.algorithm import run_search
+from studio.search.bo import BOProposal, Observation, propose_bo
 from studio.search.config import (
     DEFAULT_BUDGET,
     EXECUTORS,
@@ -33,10 +35,12 @@ from studio.search.runner import run_foreground, start_run, stop_run
 from studio.search.store import STORE_FILE, RunStore
 
 __all__ = [
+    "BOProposal",
     "DEFAULT_BUDGET",
     "EXECUTORS",
     "SEARCH_BUDGETS",
     "STORE_FILE",
+    "Observation",
     "PoolEntry",
     "Proposal",
     "RunStore",
@@ -51,6 +55,7 @@ __all__ = [
     "mutate",
     "nearest_source",
     "propose",
+    "propose_bo",
     "run_foreground",
     "run_lock",
     "run_search",
