@@ -29,6 +29,10 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     p.add_argument("--budget", choices=tuple(SEARCH_BUDGETS),
                    help=f"named config the --config file's keys apply to (default "
                         f"{DEFAULT_BUDGET}): {sizes}")
+    p.add_argument("--algorithm", choices=("ga", "bo"),
+                   help="who proposes candidates (config field algorithm): ga, the paper's "
+                        "genetic algorithm (default), or bo, Gaussian-process Bayesian "
+                        "optimization with the fingers' overlap as a constraint")
     p.add_argument("--candidates", type=int, metavar="N",
                    help="candidates to sample (config field N)")
     p.add_argument("--top-k", type=int, metavar="K",
@@ -120,7 +124,8 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
-_FIELD_FLAGS = {"--candidates": "N", "--top-k": "confirm_top", "--confirm-goals": "confirm_goals",
+_FIELD_FLAGS = {"--algorithm": "algorithm", "--candidates": "N", "--top-k": "confirm_top",
+                "--confirm-goals": "confirm_goals",
                 "--validate": "validate_top", "--tune-margin": "tune_margin"}
 """Flag -> the SearchConfig field it sets, by its JSON name."""
 

@@ -58,7 +58,7 @@ from studio.search.confirm import source_m, unconfirmed_top, unvalidated, valida
 from studio.search.executors import Executor, WorkerFn, make_executor
 from studio.search.lock import run_lock
 from studio.search.messages import Confirmed, Message, SeedScored, StoneDone, TaskDone
-from studio.search.operators import propose
+from studio.search.operators import Proposal, nearest_source, propose
 from studio.search.pool import check_metric_version, create_run, design_json
 from studio.search.race import reference
 from studio.search.snapshot import ENDED
@@ -294,23 +294,54 @@ class _Search:
             return None
         i, pool = self.next_i, self.store.pool()
         vectors = np.vstack(pool.vector.to_list())  # (P, D)
-        prop = propose(vectors, self.theta, self.rng)
+        data: dict[str, Any] = {}
+        if self.config.algorithm == "bo":
+            prop, tip, tries = self._propose_bo(i, vectors)
+            data["infeasible_tries"] = tries
+        else:
+            prop = propose(vectors, self.theta, self.rng)
+            tip = self._fingertip(pool, prop.parents, i)
         source = pool.iloc[prop.source]
-        tip = self._fingertip(pool, prop.parents, i)
         target = HandDesign.from_normalized(prop.vector, fingertip=tip, name=f"c{i}")
         x, s = target.normalized(), np.asarray(source.vector)
         t = self.config.transfer
         planned = len(stepping_stones(s, x, t.xi, t.epsilon))
-        q = None if t.q_frac is None else t.threshold(source_m(source))
+        if t.q_frac is not None:
+            data["q"] = t.threshold(source_m(source))
         self.store.add_candidate({
             "id": i, "parent_a": int(pool.iloc[prop.parents[0]].id),
             "parent_b": int(pool.iloc[prop.parents[1]].id), "source_id": int(source.id),
             "vector": x.tolist(), "parameters": target.parameters(),
             "distance": float(np.linalg.norm(x - s)), "stones_planned": planned,
-            "status": "running"}, dict(self.rng.bit_generator.state),
-            None if q is None else {"q": q})
+            "status": "running"}, dict(self.rng.bit_generator.state), data or None)
         self.next_i = i + 1
         return self._continue(i, queue=False)
+
+    def _propose_bo(self, i: int, vectors: np.ndarray
+                    ) -> tuple[Proposal, Fingertip, list[dict[str, Any]]]:
+        """Candidate `i` by Bayesian optimization (`studio.search.bo`) over every design the
+        run has scored (ranking score: confirmed M where there is one) and every proposal
+        found infeasible, from a sampler seeded by (seed, i): a resumed run proposes the same.
+        Its source (and both "parents") is the nearest pool design; returns the proposal, its
+        tip and the infeasible tries to record with it."""
+        from studio.search.bo import Observation, propose_bo
+
+        designs, cands = self.store.designs(), self.store.candidates()
+        seen = [Observation(np.asarray(r.vector, dtype=float), str(r.parameters["fingertip"]),
+                            float(r.score)) for r in designs[designs.score.notna()].itertuples()]
+        for r in cands.itertuples():
+            if r.status == "infeasible":
+                seen.append(Observation(np.asarray(r.vector, dtype=float),
+                                        str(r.parameters["fingertip"]), None, False))
+            data = self.store.event_data(f"candidate:{int(r.id)}")
+            for t in (data or {}).get("infeasible_tries", []) if isinstance(data, dict) else []:
+                seen.append(Observation(np.asarray(t["vector"]), t["fingertip"], None, False))
+        out = propose_bo(seen, seed=self.config.seed, index=i, fingertip=self.config.fingertip,
+                         feasible=lambda x, tip: interference(HandDesign.from_normalized(
+                             x, fingertip=tip)).feasible)  # type: ignore[arg-type]
+        src = nearest_source(vectors, out.vector)
+        tries = [{"vector": t.vector.tolist(), "fingertip": t.fingertip} for t in out.tries]
+        return Proposal((src, src), out.vector, src), out.fingertip, tries  # type: ignore[return-value]
 
     def _fingertip(self, pool: pd.DataFrame, parents: tuple[int, int], i: int) -> Fingertip:
         """Candidate `i`'s fingertip: the config's, or the categorical gene (one parent's tip

@@ -23,10 +23,12 @@ from studio.search.executors import EXECUTORS, ExecutorName
 from studio.search.transfer import MAX_EVAL_GOALS, TransferConfig
 from studio.text import check_text
 
-__all__ = ["BUDGET_WALL_TIME", "DEFAULT_BUDGET", "EXECUTORS", "SEARCH_BUDGETS", "TRANSFER_FIELDS",
-           "PoolEntry", "SearchConfig", "budget_summary", "config_from_json", "load_config",
-           "save_config"]
+__all__ = ["ALGORITHMS", "BUDGET_WALL_TIME", "DEFAULT_BUDGET", "EXECUTORS", "SEARCH_BUDGETS",
+           "TRANSFER_FIELDS", "PoolEntry", "SearchConfig", "budget_summary", "config_from_json",
+           "load_config", "save_config"]
 
+ALGORITHMS = ("ga", "bo")
+"""Candidate proposers (`SearchConfig.algorithm`)."""
 MAX_CONFIRM_TOP = 1000
 """Largest `confirm_top` (K)."""
 MAX_CONFIRM_GOALS = MAX_EVAL_GOALS
@@ -57,6 +59,11 @@ class SearchConfig:
 
     N: int = 40
     """Candidates to sample (Algorithm 1's loop count)."""
+    algorithm: str = "ga"
+    """Who proposes each candidate: `ga`, Algorithm 1's crossover and mutation of two pool
+    designs, or `bo`, Gaussian-process Bayesian optimization of M over every design scored so
+    far with the fingers' overlap as a constraint (`studio.search.bo`); either way the
+    candidate's policy is transferred from its nearest pool design."""
     transfer: TransferConfig = field(default_factory=TransferConfig)
     """How each candidate's chain transfers its policy: stone spacing xi, pool threshold q
     (a stone with M >= q passes and joins the pool), epsilon, the stone budget, the goals of
@@ -108,6 +115,9 @@ class SearchConfig:
 
     def __post_init__(self) -> None:
         check_int("N", self.N, 1)
+        if self.algorithm not in ALGORITHMS:
+            raise SearchError(f"algorithm = {self.algorithm!r} is unknown; allowed: "
+                              f"{', '.join(ALGORITHMS)}")
         if not isinstance(self.transfer, TransferConfig):
             raise SearchError("transfer must be a TransferConfig")
         check_number("q", self.transfer.q, "an AUC threshold in [-100, 100] %", -100.0, 100.0)
