@@ -29,6 +29,7 @@ from studio.search.operators import (
     sample_parents,
 )
 from studio.search.pool import create_run
+from studio.search.repair import RepairResult, repair
 from studio.search.runner import run_foreground, start_run, stop_run
 from studio.search.store import STORE_FILE, RunStore
 
@@ -39,6 +40,7 @@ __all__ = [
     "STORE_FILE",
     "PoolEntry",
     "Proposal",
+    "RepairResult",
     "RunStore",
     "SearchConfig",
     "budget_summary",
@@ -51,6 +53,7 @@ __all__ = [
     "mutate",
     "nearest_source",
     "propose",
+    "repair",
     "run_foreground",
     "run_lock",
     "run_search",
