@@ -31,6 +31,7 @@ from studio.search.operators import (
     sample_parents,
 )
 from studio.search.pool import create_run
+from studio.search.repair import RepairResult, repair
 from studio.search.runner import run_foreground, start_run, stop_run
 from studio.search.store import STORE_FILE, RunStore
 
@@ -43,6 +44,7 @@ __all__ = [
     "Observation",
     "PoolEntry",
     "Proposal",
+    "RepairResult",
     "RunStore",
     "SearchConfig",
     "budget_summary",
@@ -56,6 +58,7 @@ __all__ = [
     "nearest_source",
     "propose",
     "propose_bo",
+    "repair",
     "run_foreground",
     "run_lock",
     "run_search",
