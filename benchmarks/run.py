@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from studio.atomic import write_bytes_atomic
-from studio.commands.bench import BENCHES
+from studio.commands.bench import BENCHES, module_name
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -20,11 +20,11 @@ def main(argv: list[str] | None = None) -> None:
     if not argv or argv[0] not in BENCHES:
         sys.exit(f"usage: run.py {{{','.join(BENCHES)}}} [options]")
     name = argv[0]
-    module = importlib.import_module(f"studio.bench.{name}")
+    module = importlib.import_module(module_name(name))
     parser = argparse.ArgumentParser(prog=f"run.py {name}", description=BENCHES[name])
     module.add_arguments(parser)
     doc = module.run(parser.parse_args(argv[1:]))
-    out = Path(__file__).parent / "results" / f"{name}.json"
+    out = Path(__file__).parent / "results" / f"{name.replace('-', '_')}.json"
     write_bytes_atomic(out, (json.dumps(doc, indent=2) + "\n").encode())  # whole or not at all
     print(json.dumps(doc, indent=2))
 

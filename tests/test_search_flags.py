@@ -33,7 +33,7 @@ def test_flags_set_the_config_over_budget_and_file(tmp_path, captured) -> None:
                  "--tune-margin", "1.5", "--confirm-goals", "16"]) == 0
     c = captured["config"]
     assert (c.confirm_top, c.validate_top, c.confirm_goals) == (5, 2, 16)
-    assert c.transfer.tune_margin == 1.5 and c.transfer.q_frac == 1.0  # the budget's q_frac
+    assert c.transfer.tune_margin == 1.5 and c.race and c.repair  # the budget's race, repair
     assert c.N == 7  # a field without a flag keeps the file's value
 
 

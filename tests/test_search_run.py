@@ -913,9 +913,11 @@ def test_search_help_gives_each_budgets_size(capsys):
     for name, fields in SEARCH_BUDGETS.items():
         c = SearchConfig.for_budget(name)
         assert c.N == fields.get("N", SearchConfig().N)
-        assert f"{name} ({c.N} candidates, stones {c.transfer.xi:g} apart" in text
+        assert f"{name} ({c.N} candidates (mutation {c.theta_M:g} of each range" in text
+        assert f"stones {c.transfer.xi:g} apart" in text
         assert f"{BUDGET_WALL_TIME[name]} on 2 cores)" in text
     assert "up to 5,400 fine-tuning steps a stone" in text  # tiny's stone budget
+    assert "raced to 32 goals against the pool's K-th design (K 10), no fine-tuning" in text
 
 
 def test_runs_list_of_an_empty_folder_says_where_it_looked(tmp_path, capsys):

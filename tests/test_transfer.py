@@ -176,9 +176,11 @@ def _stubbed_transfer(tmp_path, auc, config, gate=None, trained=None, **kwargs):
         seen.append(len(seen))
         return SimpleNamespace(k=seen[-1])
 
-    def evaluate(task, policy, goals, seed):
+    def evaluate(task, policy, goals, seed, goal_offset=0):
         tuned = Path(policy.path).read_bytes() == b"tuned"
-        return SimpleNamespace(auc=auc(task.k, tuned), success_at_zero=0.5, per_object={},
+        m = auc(task.k, tuned)
+        return SimpleNamespace(auc=m, success_at_zero=0.5, per_object={}, goals=goals,
+                               seed=seed, per_goal=(m,) * goals,
                                to_json=lambda: {"curve": [], "auc_se": None})
 
     def train_design(design, out, budget, init, seed, should_stop, gate_focus):

@@ -35,7 +35,7 @@ import pandas as pd
 
 from studio.errors import SearchError
 
-__all__ = ["add_arguments", "run"]
+__all__ = ["add_arguments", "distances_to_presets", "run"]
 
 PLACEMENT = ("thumb_x", "thumb_y", "thumb_yaw", "index_x", "index_y", "index_yaw", "middle_x",
              "middle_y", "middle_yaw", "ring_x", "ring_y", "ring_yaw")
@@ -70,7 +70,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         pool = store.top(100_000, pool_only=True)
         seeds = designs[designs.kind == "seed"]
         doc = _cost(designs, summary)
-        doc["fine_tuning"] = _fine_tuning(designs, store.events())
+        events = store.events()
+        doc["fine_tuning"] = _fine_tuning(designs, events)
+        doc["racing"] = _racing(designs, events)
+        doc["repair"] = _repair(store.candidates(), events)
         doc["seeds"] = [_design(r) for _, r in seeds.iterrows()]
         doc["top"] = []
         for _, r in top.iterrows():
@@ -112,7 +115,9 @@ def _cost(designs: pd.DataFrame, summary: dict[str, Any]) -> dict[str, Any]:
     return {
         "run_dir": summary["run_dir"], "status": summary["status"],
         "metric_version": summary["metric_version"],
-        "config": {k: config.get(k) for k in ("N", "xi", "q", "q_frac", "theta_M",
+        "algorithm": config.get("algorithm", "ga"),
+        "config": {k: config.get(k) for k in ("N", "algorithm", "xi", "q", "q_frac", "theta_M",
+                                              "repair", "race", "race_z", "tune_margin",
                                               "stone_budget", "eval_goals", "max_failed",
                                               "confirm_top", "confirm_goals",
                                               "validate_top", "seed",
@@ -136,6 +141,49 @@ def _cost(designs: pd.DataFrame, summary: dict[str, Any]) -> dict[str, Any]:
                     "validating": round(validate_s, 1),
                     "screen_median": None if math.isnan(screen) else round(screen, 1)},
     }
+
+
+def _racing(designs: pd.DataFrame, events: pd.DataFrame) -> dict[str, Any]:
+    """What racing spent: stones raced, dropped and kept, and the goals (and nominal
+    episodes: goals x 18 instances x the force levels) each kind was scored on. A dropped
+    stone was scored on at least its first batch, so it counts as an evaluated design."""
+    from studio.task.definition import FORCE_LEVELS
+
+    stones = designs[designs.kind == "stone"].set_index("id")
+    races = {}
+    for e in events[events.design_id.notna()].itertuples():
+        data = e.data if isinstance(e.data, dict) else {}
+        if isinstance(data.get("race"), dict) and int(e.design_id) in stones.index:
+            races[int(e.design_id)] = data["race"]
+    per_goal = 18 * FORCE_LEVELS
+    out: dict[str, Any] = {"stones_raced": len(races), "episodes_per_goal": per_goal}
+    for kind, keep in (("dropped", True), ("kept", False)):
+        goals = [int(r["goals"]) for r in races.values() if bool(r["dropped"]) == keep]
+        out[kind] = len(goals)
+        out[f"goals_per_{kind}"] = round(float(np.mean(goals)), 2) if goals else None
+        out[f"episodes_per_{kind}"] = round(float(np.mean(goals)) * per_goal) if goals else None
+    out["goals_total"] = int(sum(int(r["goals"]) for r in races.values()))
+    return out
+
+
+def _repair(candidates: pd.DataFrame, events: pd.DataFrame) -> dict[str, Any]:
+    """How the GA's children fared: the fraction feasible as proposed, repaired (by
+    method) and feasible after repair, from each candidate's recorded repair."""
+    keyed = {str(e.key): e.data for e in events.itertuples() if isinstance(e.data, dict)}
+    found = [keyed.get(f"candidate:{int(c)}", {}).get("repair") for c in candidates.id]
+    recs: list[dict[str, Any]] = [r for r in found if isinstance(r, dict)]
+    if not recs:
+        return {"children": 0}
+    methods = [str(r["method"]) for r in recs]
+    n = len(recs)
+    return {"children": n,
+            "feasible_as_proposed": round(sum(r["checks"] == 1 and r["feasible"]
+                                              for r in recs) / n, 3),
+            "repaired": {m: methods.count(m) for m in ("spread", "segment")},
+            "feasible_after_repair": round(sum(bool(r["feasible"]) for r in recs) / n, 3),
+            "repair_distance_mean": round(float(np.mean([r["distance"] for r in recs
+                                                         if r["method"] != "none"] or [0.0])),
+                                          4)}
 
 
 def _fine_tuning(designs: pd.DataFrame, events: pd.DataFrame) -> dict[str, Any]:
@@ -188,7 +236,17 @@ def _design(r: pd.Series) -> dict[str, Any]:
                            "goals": int(r["validated_goals"]), "seed": int(r["validated_seed"])}
                           if bool(r.get("validated", False)) else None),
             "placement": {k: params.get(k) for k in PLACEMENT if k in params},
+            "distance_to_presets": distances_to_presets(r["vector"]),
             "parameters": params}
+
+
+def distances_to_presets(vector: Any) -> dict[str, float]:
+    """Normalized L2 distance of a design vector to each preset (docs/design-space.md)."""
+    from studio.design import PRESETS
+
+    x = np.asarray(vector, dtype=float)
+    return {name: round(float(np.linalg.norm(x - d.normalized())), 4)
+            for name, d in PRESETS.items()}
 
 
 def _paired(store: Any, a: int, b: int, held_out: bool = False) -> dict[str, Any] | None:

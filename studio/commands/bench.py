@@ -23,7 +23,15 @@ BENCHES = {
     "transfer": "env steps to reach the pool threshold q: transfer from v5 against scratch",
     "search": "what a co-design run found: cost per stage, top designs confirmed and paired "
               "against the seeds, where other presets would rank",
+    "search-quality": "each proposer (ga, bo) at the same wall budget from the same seeds: "
+                      "the best design's held-out paired difference to v5 against wall time, "
+                      "designs per hour, episodes per design",
 }
+
+
+def module_name(bench: str) -> str:
+    """The studio.bench module of benchmark `bench` (a dash in a name is an underscore)."""
+    return f"studio.bench.{bench.replace('-', '_')}"
 
 
 def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
@@ -34,7 +42,7 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
     for name, desc in BENCHES.items():
         q = names.add_parser(name, help=desc, description=desc)
         q.add_argument("--json", action="store_true", help="print the figures as JSON")
-        module = importlib.import_module(f"studio.bench.{name}")
+        module = importlib.import_module(module_name(name))
         module.add_arguments(q)
         q.set_defaults(func=_runner(module))
 

@@ -39,6 +39,7 @@ import contextlib
 import os
 import socket
 import sqlite3
+import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, replace
@@ -61,6 +62,7 @@ from studio.search.messages import Confirmed, Message, SeedScored, StoneDone, Ta
 from studio.search.operators import Proposal, nearest_source, propose
 from studio.search.pool import check_metric_version, create_run, design_json
 from studio.search.race import reference
+from studio.search.repair import repair
 from studio.search.snapshot import ENDED
 from studio.search.store import RunStore, damaged_store_errors, verify_policy_file
 from studio.search.transfer import stepping_stones
@@ -208,7 +210,7 @@ class _Search:
                     task = self.pending.popleft() if self.pending else (
                         self._confirmation() or self._sample() or self._validation())
                     if task is None:
-                        if self.next_i > self.config.N:
+                        if self._sampled_all():
                             break
                         continue  # a candidate with nothing to do (it is its own source)
                     self.active[task.key] = task
@@ -224,6 +226,14 @@ class _Search:
         (`q_frac`): a chain sampled now could start from a seed without its M."""
         return self.config.transfer.q_frac is not None and any(
             isinstance(t, SeedTask) for t in self.active.values())
+
+    def _sampled_all(self) -> bool:
+        """No candidate is sampled any more: N of them were, or the run's `wall_s` is spent
+        (wall-clock time since the run was created, a resumed run's pause included)."""
+        if self.next_i > self.config.N:
+            return True
+        limit = self.config.wall_s
+        return limit is not None and time.time() - float(self.store.meta("created_at")) >= limit
 
     def _reference_in_hand(self) -> bool:
         """Whether racing waits for its reference: no pool design is confirmed yet, and a
@@ -246,7 +256,7 @@ class _Search:
         cands, designs = self.store.candidates(), self.store.designs()
         unscored = self.config.evaluate_seeds and bool(
             designs[designs.kind == "seed"].auc.isna().any())
-        return self.next_i > self.config.N and not (cands.status == "running").any() \
+        return self._sampled_all() and not (cands.status == "running").any() \
             and not unscored and unconfirmed_top(self.store, self.config.confirm_top).empty
 
     def _busy(self) -> set[str]:
@@ -290,7 +300,7 @@ class _Search:
 
     def _sample(self) -> ChainTask | None:
         """Algorithm 1, lines 4-8, for candidate `next_i`; records it with the rng state."""
-        if self.next_i > self.config.N:
+        if self._sampled_all():
             return None
         i, pool = self.next_i, self.store.pool()
         vectors = np.vstack(pool.vector.to_list())  # (P, D)
@@ -301,6 +311,13 @@ class _Search:
         else:
             prop = propose(vectors, self.theta, self.rng)
             tip = self._fingertip(pool, prop.parents, i)
+            if self.config.repair:
+                fixed = repair(prop.vector, tip, vectors)
+                if fixed.repaired:  # an overlapping child moved to a feasible design near it
+                    prop = Proposal(prop.parents, fixed.vector,
+                                    nearest_source(vectors, fixed.vector))
+                data["repair"] = {"method": fixed.method, "distance": round(fixed.distance, 6),
+                                  "checks": fixed.checks, "feasible": fixed.feasible}
         source = pool.iloc[prop.source]
         target = HandDesign.from_normalized(prop.vector, fingertip=tip, name=f"c{i}")
         x, s = target.normalized(), np.asarray(source.vector)

@@ -59,6 +59,10 @@ class SearchConfig:
 
     N: int = 40
     """Candidates to sample (Algorithm 1's loop count)."""
+    wall_s: float | None = None
+    """Stop sampling candidates once the run is this old [s] (wall clock since it was
+    created), even before N: its chains then end, its top K is confirmed and validated as
+    usual; None: N alone decides (`studio bench search-quality` races algorithms this way)."""
     algorithm: str = "ga"
     """Who proposes each candidate: `ga`, Algorithm 1's crossover and mutation of two pool
     designs, or `bo`, Gaussian-process Bayesian optimization of M over every design scored so
@@ -71,6 +75,11 @@ class SearchConfig:
     theta_M: float | dict[str, float] = 0.05
     """Mutation range, a fraction of each parameter's range: one number for all, or
     {parameter: fraction} (parameters not named are not mutated)."""
+    repair: bool = False
+    """A GA child whose fingers overlap is repaired to a feasible design near it
+    (`studio.search.repair`: its finger bases spread apart, else a point toward the nearest
+    pool design), recorded with the candidate; False: it is recorded infeasible and never
+    run (the paper's GA)."""
     initial_pool: tuple[PoolEntry, ...] = (PoolEntry("v3"), PoolEntry("v5"))
     """The designs with expert policies the search starts from."""
     fingertip: str | None = None
@@ -115,9 +124,6 @@ class SearchConfig:
 
     def __post_init__(self) -> None:
         check_int("N", self.N, 1)
-        if self.algorithm not in ALGORITHMS:
-            raise SearchError(f"algorithm = {self.algorithm!r} is unknown; allowed: "
-                              f"{', '.join(ALGORITHMS)}")
         if not isinstance(self.transfer, TransferConfig):
             raise SearchError("transfer must be a TransferConfig")
         check_number("q", self.transfer.q, "an AUC threshold in [-100, 100] %", -100.0, 100.0)
@@ -145,8 +151,17 @@ class SearchConfig:
                   MAX_CONFIRM_GOALS, f"at least 2 for a standard error, and at least "
                   f"eval_goals ({self.transfer.eval_goals}): a confirmation is the finer score")
         check_int("validate_top", self.validate_top, 0, MAX_CONFIRM_TOP)
-        if not isinstance(self.race, bool):
-            raise SearchError(f"race = {self.race!r}; must be true or false")
+        self._check_search_v2()
+
+    def _check_search_v2(self) -> None:
+        if self.wall_s is not None:
+            check_number("wall_s", self.wall_s, "seconds > 0, or null", 0.0, 1e9, low_open=True)
+        if self.algorithm not in ALGORITHMS:
+            raise SearchError(f"algorithm = {self.algorithm!r} is unknown; allowed: "
+                              f"{', '.join(ALGORITHMS)}")
+        for name in ("race", "repair"):
+            if not isinstance(getattr(self, name), bool):
+                raise SearchError(f"{name} = {getattr(self, name)!r}; must be true or false")
         if self.race and self.confirm_top < 1:
             raise SearchError("race needs confirm_top >= 1: a stone races against the pool's "
                               "K-th confirmed design")
@@ -216,21 +231,25 @@ SEARCH_BUDGETS: dict[str, dict[str, Any]] = {
     "tiny": {"N": 2, "xi": 0.5, "stone_budget": "tiny", "eval_goals": 1, "confirm_top": 1,
              "confirm_goals": 2, "validate_top": 0},
     # CI-sized: a handful of candidates, one or two stones each (about 0.15 normalized
-    # apart); the best three confirmed at 8 goals (4x a screen), none validated (a trial of
-    # the tool: the validation would add as much time again).
+    # apart), search v2's operators (mutation 0.1 of each range, overlapping children
+    # repaired) and racing; the best three confirmed at 8 goals (4x a screen), none validated
+    # (a trial of the tool: the validation would add as much time again).
     "quick": {"N": 4, "xi": 0.2, "stone_budget": "stone", "eval_goals": 2, "confirm_top": 3,
-              "confirm_goals": 8, "validate_top": 0},
-    # The defaults of SearchConfig, but for the threshold: a stone must keep its chain
-    # source's M (confirmed where it has one, docs/search.md#the-chains-threshold); one that
-    # falls short by up to 2 points (less than the SE of a 4-goal screen, about 3) is
-    # fine-tuned, one further below fails at once. (These are not SearchConfig's defaults, so
-    # a stored config without them reads as written.)
-    "standard": {"q_frac": 1.0, "tune_margin": 2.0},
+              "confirm_goals": 8, "validate_top": 0, "theta_M": 0.1, "repair": True,
+              "race": True},
+    # Search v2 (docs/search.md#search-v2): mutation 0.1 of each range (measured:
+    # docs/results/2026-12-24-theta-m.md), overlapping children repaired, every stone raced
+    # against the pool's 10th confirmed design, so the race is the pool's bar (q 0: every M
+    # passes q); no fine-tuning (the v2 measurement: +0.10 +- 0.60 points a stone for 35 % of
+    # a run; tune_margin 0); the best five validated. (These are not SearchConfig's
+    # defaults, so a stored config without them reads as written.)
+    "standard": {"N": 48, "theta_M": 0.1, "repair": True, "race": True, "q": 0.0,
+                 "tune_margin": 0.0, "validate_top": 5},
 }
 """Named sets of SearchConfig fields (`studio search --budget NAME`)."""
 DEFAULT_BUDGET = "quick"
 """The budget `studio search` and the studio's New search form start from."""
-BUDGET_WALL_TIME = {"tiny": "1-2 min", "quick": "2-5 min", "standard": "1.5-4 h"}
+BUDGET_WALL_TIME = {"tiny": "1-2 min", "quick": "3-8 min", "standard": "1-3 h"}
 """Rough wall time of each budget on 2 cores from the shipped v3 and v5 experts (measured:
 docs/search.md#measured-runs; fine-tuned stones make a run longer)."""
 
@@ -244,15 +263,23 @@ def budget_summary(budget: str) -> str:
     c = SearchConfig.for_budget(budget)
     t = c.transfer
     steps = BUDGETS[t.stone_budget].total_steps
-    passes = (f"a stone passes at {t.q_frac:g} x its source's M" if t.q_frac is not None
-              else f"a stone passes at M >= {t.q:g} %")
-    if t.tune_margin is not None:
+    if c.race:
+        passes = (f"each stone raced to {c.confirm_goals} goals against the pool's K-th "
+                  f"design (K {c.confirm_top})")
+    else:
+        passes = (f"a stone passes at {t.q_frac:g} x its source's M" if t.q_frac is not None
+                  else f"a stone passes at M >= {t.q:g} %")
+    tunes = not (t.tune_margin == 0.0 or (c.race and t.q <= 0.0 and t.q_frac is None))
+    if tunes and t.tune_margin is not None:
         passes += f" (fine-tuned when within {t.tune_margin:g} points)"
+    theta = c.theta_M if isinstance(c.theta_M, float) else "per parameter"
     checked = (f", the best {c.validated_top} and the seeds validated on held-out episodes"
                if c.validated_top else "")
-    return (f"{c.N} candidates, stones {t.xi:g} apart, {passes}, up to {steps:,} fine-tuning "
-            f"steps a stone, {t.eval_goals} goal{'s' if t.eval_goals != 1 else ''} per "
-            f"evaluation{checked}, {BUDGET_WALL_TIME[budget]} on 2 cores")
+    tuning = f"up to {steps:,} fine-tuning steps a stone" if tunes else "no fine-tuning"
+    return (f"{c.N} candidates (mutation {theta} of each range"
+            f"{', overlaps repaired' if c.repair else ''}), stones {t.xi:g} apart, {passes}, "
+            f"{tuning}, {t.eval_goals} goal{'s' if t.eval_goals != 1 else ''} a batch"
+            f"{checked}, {BUDGET_WALL_TIME[budget]} on 2 cores")
 
 _FIELDS = {f.name for f in fields(SearchConfig)} - {"transfer"} | set(TRANSFER_FIELDS)
 

@@ -1,0 +1,234 @@
+"""How well the search searches: each proposer (`ga`, `bo`) at the same wall budget, from the
+same seeds, a few seeds each (`studio bench search-quality`).
+
+Each (algorithm, seed) is a real search run (`studio search`, the `standard` budget by default
+with `algorithm`, `seed` and `wall_s` set) in its own folder under `--out-dir`: sampling stops
+at the wall budget, then the run ends its chains, confirms its top K and validates its best
+and its seeds on held-out episodes, as any run does. A folder that holds a stopped run is
+resumed and a finished one is read as it is, so the benchmark can span sessions.
+
+Per run it reports:
+- designs evaluated (seeds and stones; a stone dropped by its race counts, it was scored on
+  at least one goal batch), the run's wall time (created to last write), designs per hour;
+- goals and nominal episodes per evaluated design (goals x 18 instances x the force levels,
+  from the stored goal counts: screens, races, confirmations and validations);
+- the best design by confirmed M and its paired difference to v5 on the held-out episodes
+  (validated scores: the numbers a gain stands on), and to v5 on the run's episodes;
+- the curve: after each confirmed pool design, by wall time, the best confirmed paired
+  difference to v5 so far;
+- each top design's distance from the presets.
+A plot of the curves (held-out end points marked) is written beside the JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from studio.errors import SearchError
+
+__all__ = ["add_arguments", "measure_run", "run"]
+
+DEFAULT_PLOT = "benchmarks/results/search_quality.png"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--wall-min", type=float, default=45.0,
+                        help="wall budget of each run's sampling [min] (default 45)")
+    parser.add_argument("--algorithms", default="ga,bo", help="comma-separated (default ga,bo)")
+    parser.add_argument("--seeds", default="0,1", help="comma-separated search seeds "
+                                                       "(default 0,1)")
+    parser.add_argument("--budget", default="standard",
+                        help="search budget the runs start from (default standard)")
+    parser.add_argument("--out-dir", default="out/search-quality",
+                        help="folder of the runs, one per algorithm and seed (default "
+                             "out/search-quality); existing runs are resumed or read")
+    parser.add_argument("--plot", default=None, help=f"plot PNG (default {DEFAULT_PLOT})")
+
+
+def run(args: argparse.Namespace, worker_fn: Any = None,
+        changes: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The benchmark (module docstring); `worker_fn` and config `changes` are for tests (a
+    stand-in simulation, a small pool)."""
+    from studio.search.config import ALGORITHMS, SEARCH_BUDGETS
+
+    algorithms = [a for a in args.algorithms.split(",") if a]
+    bad = [a for a in algorithms if a not in ALGORITHMS]
+    if bad or not algorithms:
+        raise SearchError(f"--algorithms {args.algorithms!r}; allowed: "
+                          f"{', '.join(ALGORITHMS)}, comma-separated")
+    try:
+        seeds = [int(s) for s in args.seeds.split(",") if s]
+    except ValueError:
+        seeds = []
+    if not seeds or min(seeds) < 0:
+        raise SearchError(f"--seeds {args.seeds!r}; expected integers >= 0, comma-separated")
+    if not (math.isfinite(args.wall_min) and args.wall_min > 0):
+        raise SearchError(f"--wall-min {args.wall_min}; must be minutes > 0")
+    if args.budget not in SEARCH_BUDGETS:
+        raise SearchError(f"--budget {args.budget!r}; allowed: {', '.join(SEARCH_BUDGETS)}")
+    out = Path(args.out_dir)
+    runs = [_one(out / f"{a}-s{s}", a, s, args, worker_fn, changes or {})
+            for a in algorithms for s in seeds]
+    doc: dict[str, Any] = {"wall_budget_s": round(60.0 * args.wall_min, 1),
+                           "budget": args.budget, "runs": runs,
+                           "by_algorithm": {a: _mean(r for r in runs if r["algorithm"] == a)
+                                            for a in algorithms}}
+    doc["plot"] = str(_plot(runs, Path(args.plot or DEFAULT_PLOT)))
+    return doc
+
+
+def _one(folder: Path, algorithm: str, seed: int, args: argparse.Namespace,
+         worker_fn: Any, changes: dict[str, Any]) -> dict[str, Any]:
+    from studio.search.algorithm import run_search
+    from studio.search.config import SearchConfig
+    from studio.search.store import RunStore
+
+    kw = {} if worker_fn is None else {"worker_fn": worker_fn}
+    if (folder / "run.sqlite").is_file():
+        with RunStore.open(folder, readonly=True) as store:
+            status = store.summary()["status"]
+        if status != "finished":
+            run_search(folder, resume=True, **kw)
+    else:
+        config = SearchConfig.for_budget(args.budget, **{
+            "algorithm": algorithm, "seed": seed, "wall_s": 60.0 * args.wall_min, "N": 100_000,
+            **changes})
+        run_search(folder, config, **kw)
+    with RunStore.open(folder, readonly=True) as store:
+        return measure_run(store)
+
+
+def measure_run(store: Any) -> dict[str, Any]:
+    """One run's figures (module docstring) from its store."""
+    from studio.bench.search import distances_to_presets
+    from studio.search.confirm import paired_difference
+    from studio.task.definition import FORCE_LEVELS
+
+    summary = store.summary()
+    designs = store.designs()
+    config = summary["config"]
+    wall = float(store.meta("updated_at")) - float(store.meta("created_at"))
+    scored = designs[designs.auc.notna()]
+    goals = _goals(store, scored)
+    seeds = designs[designs.kind == "seed"].set_index("name")
+    if "v5" not in seeds.index:
+        raise SearchError(f"run {summary['run_dir']!r} has no v5 seed to compare with")
+    v5 = int(seeds.loc["v5", "id"])
+    curve = []
+    best_so_far = -math.inf
+    pool = designs[designs.in_pool.astype(bool) & designs.confirmed.astype(bool)]
+    t0 = float(store.meta("created_at"))
+    for _, r in pool.sort_values("confirmed_at").iterrows():
+        if int(r["id"]) == v5:
+            continue
+        p = paired_difference(store, v5, int(r["id"]))
+        if p["diff"] > best_so_far:
+            best_so_far = p["diff"]
+            curve.append({"t_s": round(float(r["confirmed_at"]) - t0, 1), "design": str(r["name"]),
+                          "diff": p["diff"], "diff_se": p["diff_se"]})
+    top = store.top(5, pool_only=True)
+    best = None
+    non_seed = top[top.kind != "seed"]
+    if len(non_seed):
+        r = non_seed.iloc[0]
+        best = {"id": int(r["id"]), "name": str(r["name"]),
+                "confirmed": _pair(paired_difference, store, v5, int(r["id"]), False),
+                "held_out": _pair(paired_difference, store, v5, int(r["id"]), True),
+                "distance_to_presets": distances_to_presets(r["vector"])}
+    per_goal = 18 * FORCE_LEVELS
+    return {"run_dir": summary["run_dir"], "algorithm": config.get("algorithm", "ga"),
+            "seed": int(config["seed"]), "status": summary["status"],
+            "metric_version": summary["metric_version"], "wall_s": round(wall, 1),
+            "designs": len(scored), "candidates": summary["candidates"],
+            "designs_per_hour": round(3600.0 * len(scored) / wall, 1) if wall > 0 else None,
+            "goals_per_design": round(goals / len(scored), 2) if len(scored) else None,
+            "episodes_per_design": round(per_goal * goals / len(scored)) if len(scored) else None,
+            "best": best, "curve": curve,
+            "top": [{"name": str(r["name"]), "auc": round(float(r["score"]), 3),
+                     "distance_to_presets": distances_to_presets(r["vector"])}
+                    for _, r in top.iterrows()]}
+
+
+def _goals(store: Any, scored: pd.DataFrame) -> int:
+    """Goals the run scored its designs on: each design's screen or race (its event's
+    `goals`, else the config's eval_goals), plus confirmations not run by a race, plus
+    validations."""
+    eval_goals = int(store.summary()["config"].get("eval_goals", 4))
+    events = store.events()
+    raced: dict[int, int] = {}
+    for e in events[events.design_id.notna()].itertuples():
+        data = e.data if isinstance(e.data, dict) else {}
+        if data.get("goals") and data.get("race") is not None:
+            raced[int(e.design_id)] = int(data["goals"])
+    total = 0
+    for _, r in scored.iterrows():
+        rid = int(r["id"])
+        total += raced.get(rid, eval_goals)
+        if bool(r["confirmed"]) and rid not in raced:
+            total += int(r["confirmed_goals"])
+        if bool(r.get("validated", False)):
+            total += int(r["validated_goals"])
+    return total
+
+
+def _pair(fn: Any, store: Any, a: int, b: int, held_out: bool) -> dict[str, Any] | None:
+    try:
+        p = fn(store, a, b, held_out=held_out)
+    except SearchError:
+        return None
+    return {"diff": p["diff"], "diff_se": p["diff_se"],
+            "in_se": round(p["diff"] / p["diff_se"], 2) if p["diff_se"] else None}
+
+
+def _mean(runs: Any) -> dict[str, Any]:
+    rows = list(runs)
+    held = [r["best"]["held_out"]["diff"] for r in rows
+            if r["best"] and r["best"]["held_out"] is not None]
+    return {"runs": len(rows),
+            "designs_per_hour": round(float(np.mean([r["designs_per_hour"] or 0 for r in rows])),
+                                      1) if rows else None,
+            "best_held_out_diff_mean": round(float(np.mean(held)), 3) if held else None,
+            "best_held_out_diffs": held}
+
+
+def _plot(runs: list[dict[str, Any]], path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from studio.atomic import write_bytes_atomic
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.2), dpi=110)
+    colors = {"ga": "tab:blue", "bo": "tab:orange"}
+    for r in runs:
+        c = colors.get(r["algorithm"], "k")
+        label = f"{r['algorithm']} seed {r['seed']}"
+        if r["curve"]:
+            t = [p["t_s"] / 60 for p in r["curve"]] + [r["wall_s"] / 60]
+            d = [p["diff"] for p in r["curve"]] + [r["curve"][-1]["diff"]]
+            ax.step(t, d, where="post", c=c, lw=1.2,
+                    ls="-" if r["seed"] % 2 == 0 else "--", label=label + " (confirmed)")
+        held = (r["best"] or {}).get("held_out")
+        if held is not None:
+            ax.errorbar([r["wall_s"] / 60], [held["diff"]], yerr=[2 * (held["diff_se"] or 0)],
+                        fmt="D", c=c, ms=6, mfc="none", capsize=3)
+    ax.axhline(0.0, c="gray", lw=0.8)
+    ax.set_xlabel("wall time [min]")
+    ax.set_ylabel("best design's M - v5's M [points], paired")
+    ax.set_title("best confirmed design against v5 (steps); held-out at the end (diamonds, "
+                 "+-2 SE)", fontsize=8)
+    ax.legend(fontsize=7, loc="lower right")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    return write_bytes_atomic(path, buf.getvalue())

@@ -1,0 +1,60 @@
+"""`studio bench search-quality` and the search v2 figures of `studio bench search`, on the
+stand-in simulation of test_search_run.py."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import pytest
+from test_search_run import FAKE, _config, fake_worker, seed_policies  # noqa: F401
+
+from studio.bench import search_quality
+from studio.errors import SearchError
+from studio.search.algorithm import run_search
+from studio.search.store import RunStore
+
+
+def _args(tmp_path, **kw) -> argparse.Namespace:
+    return argparse.Namespace(**{"wall_min": 30.0, "algorithms": "ga,bo", "seeds": "0",
+                                 "budget": "standard", "out_dir": str(tmp_path / "runs"),
+                                 "plot": str(tmp_path / "q.png"), **kw})
+
+
+@pytest.mark.slow
+def test_search_quality_runs_each_algorithm_and_reports_held_out_gains(tmp_path,
+                                                                        seed_policies):  # noqa: F811
+    pool = _config(seed_policies).initial_pool
+    changes = {"initial_pool": pool, "executor": "inline", "N": 4, "xi": 0.3, "eval_goals": 2,
+               "confirm_goals": 8, "confirm_top": 3, "validate_top": 2}
+    doc = search_quality.run(_args(tmp_path), worker_fn=fake_worker, changes=changes)
+    assert [(r["algorithm"], r["seed"]) for r in doc["runs"]] == [("ga", 0), ("bo", 0)]
+    for r in doc["runs"]:
+        assert r["status"] == "finished" and r["designs"] >= 3 and r["designs_per_hour"] > 0
+        assert r["goals_per_design"] >= 2 and r["episodes_per_design"] > 0
+        if r["best"] is not None:  # the best stone, paired with v5 on held-out episodes
+            assert r["best"]["held_out"] is not None and r["best"]["confirmed"] is not None
+            assert set(r["best"]["distance_to_presets"]) == {"v3", "v5", "v6", "v7"}
+        assert [p["diff"] for p in r["curve"]] == sorted(p["diff"] for p in r["curve"])
+    assert set(doc["by_algorithm"]) == {"ga", "bo"}
+    assert (tmp_path / "q.png").read_bytes()[:4] == b"\x89PNG"
+    # a second call reads the finished runs as they are
+    again = search_quality.run(_args(tmp_path), worker_fn=fake_worker, changes=changes)
+    assert json.dumps(again["runs"]) == json.dumps(doc["runs"])
+
+
+def test_a_spent_wall_budget_samples_no_more_candidates(tmp_path, seed_policies):  # noqa: F811
+    config = _config(seed_policies, **{**FAKE, "wall_s": 1e-3})
+    s = run_search(tmp_path / "run", config, worker_fn=fake_worker)
+    assert s["status"] == "finished" and s["candidates"]["sampled"] == 0
+    with RunStore.open(tmp_path / "run") as store:
+        assert (store.designs().kind == "seed").all()
+
+
+def test_search_quality_refuses_bad_arguments(tmp_path):
+    with pytest.raises(SearchError, match="--algorithms 'ga,cmaes'; allowed: ga, bo"):
+        search_quality.run(_args(tmp_path, algorithms="ga,cmaes"))
+    with pytest.raises(SearchError, match="--seeds 'x'"):
+        search_quality.run(_args(tmp_path, seeds="x"))
+    with pytest.raises(SearchError, match="--wall-min 0"):
+        search_quality.run(_args(tmp_path, wall_min=0.0))
