@@ -47,3 +47,20 @@ def test_the_algorithm_is_named_and_checked():
     assert SearchConfig.for_budget("tiny", algorithm="bo").algorithm == "bo"
     with pytest.raises(SearchError, match="algorithm = 'cmaes' is unknown; allowed: ga, bo"):
         SearchConfig(algorithm="cmaes")
+
+
+def test_a_ga_with_repair_runs_every_child_and_records_each_repair(tmp_path,
+                                                                   seed_policies):  # noqa: F811
+    from studio.design import HandDesign
+    from studio.geometry.interference import interference
+
+    config = _config(seed_policies, **{**FAKE, "theta_M": 0.2, "repair": True, "N": 6})
+    run_search(tmp_path / "run", config, worker_fn=fake_worker)
+    with RunStore.open(tmp_path / "run") as store:
+        cands = store.candidates()
+        records = [store.event_data(f"candidate:{int(c)}")["repair"] for c in cands.id]
+        assert not (cands.status == "infeasible").any()
+        assert all(r["feasible"] for r in records)
+        assert any(r["method"] != "none" for r in records)  # at 0.2, most children overlap
+        for c in cands.itertuples():
+            assert interference(HandDesign.from_parameters(c.parameters, "c")).feasible

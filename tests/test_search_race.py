@@ -118,3 +118,16 @@ def test_a_raced_search_pools_survivors_confirmed_by_their_race(tmp_path, seed_p
             assert row.confirmed_auc == pytest.approx(row.auc)
         for i in dropped:
             assert races[i]["goals"] == 2 and not designs.loc[i, "confirmed"]
+    # the run's report counts them, and the goals each kind cost
+    import argparse
+
+    from studio.bench import search as bench_search
+
+    doc = bench_search.run(argparse.Namespace(run_dir=str(tmp_path / "run"), top=3, presets="",
+                                              plot=str(tmp_path / "p.png")))
+    r = doc["racing"]
+    assert (r["stones_raced"], r["dropped"], r["kept"]) == (len(races), len(dropped), len(kept))
+    assert (r["goals_per_dropped"], r["goals_per_kept"]) == (2.0, 8.0)
+    assert r["episodes_per_kept"] == 8 * r["episodes_per_goal"]
+    assert doc["config"]["race"] is True and doc["algorithm"] == "ga"
+    assert all(set(t["distance_to_presets"]) == {"v3", "v5", "v6", "v7"} for t in doc["top"])
