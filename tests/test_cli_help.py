@@ -19,7 +19,8 @@ def _subcommands(p: argparse.ArgumentParser) -> list[str]:
 def test_the_summary_names_every_command_and_benchmark(capsys):
     with pytest.raises(SystemExit):
         main(["--help"])
-    text = " ".join(capsys.readouterr().out.split())
+    # argparse wraps lines after a hyphen ("search-" / "quality"): join those back
+    text = " ".join(capsys.readouterr().out.split()).replace("- ", "-")
     from studio.cli import parser
 
     commands = _subcommands(parser())

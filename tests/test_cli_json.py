@@ -44,6 +44,9 @@ CHEAP: dict[tuple[str, ...], tuple[str, ...]] = {
     ("bench", "transfer"): ("--targets", "v5", "--eval-goals", "1", "--budget", "tiny",
                             "--max-steps", "1", "--check-every", "1", "--q", "-100"),
     ("bench", "search"): ("--run-dir", "{run}", "--presets", "", "--plot", "{plot}"),
+    ("bench", "search-quality"): ("--algorithms", "ga", "--seeds", "0", "--budget", "tiny",
+                                  "--wall-min", "0.01", "--out-dir", "{quality}",
+                                  "--plot", "{plot}"),
 }
 
 
@@ -74,7 +77,8 @@ def test_every_json_command_prints_only_json(tmp_path):
                                   "executor": "inline"}))
     names = {"run": str(tmp_path / "run"), "config": str(config),
              "policy": str(_zero_residual(tmp_path / "residual.pt")),
-             "gated": str(tmp_path / "gated.pt"), "plot": str(tmp_path / "progress.png")}
+             "gated": str(tmp_path / "gated.pt"), "plot": str(tmp_path / "progress.png"),
+             "quality": str(tmp_path / "quality")}
     # the commands that read the run after the one that makes it
     order = sorted(json_commands(parser()),
                    key=lambda c: c[0] == "runs" or c == ("bench", "search"))

@@ -266,7 +266,7 @@ def disk(monkeypatch):
         raise OSError(errno.ENOSPC, "No space left on device")
 
     def fake_transfer(source, source_policy, target, out_dir, config, *, progress_fn=None,
-                      should_stop=None):
+                      should_stop=None, race_against=None, race_ref=None):
         from studio.progress import Progress
 
         stones = stepping_stones(source.normalized(), target.normalized(), config.xi,

@@ -165,8 +165,8 @@ def test_config_defaults_budgets_and_json_round_trip(tmp_path):
     ({"initial_pool": []}, "initial_pool must be a non-empty list"),
     ({"initial_pool": [{"design": "v5", "expert": "x"}]}, r"initial_pool\[0\] = "),
     ({"workers": 0}, "workers = 0; must be an integer >= 1"),
-    ({"generations": 3}, "unknown key 'generations'; allowed: N, confirm_goals, confirm_top, "
-                         "epsilon"),
+    ({"generations": 3}, "unknown key 'generations'; allowed: N, algorithm, confirm_goals, "
+                         "confirm_top, epsilon"),
     ({"confirm_top": -1}, r"confirm_top = -1; must be an integer in \[0, 1000\]$"),
     ({"confirm_top": True}, r"confirm_top = True; must be an integer in \[0, 1000\]$"),
     ({"validate_top": -1}, r"validate_top = -1; must be an integer in \[0, 1000\]$"),
@@ -189,23 +189,29 @@ def test_bad_config_names_the_field(doc, message):
         config_from_json(doc, "cfg.json")
 
 
-def test_the_standard_budget_asks_each_stone_to_keep_its_source_s_m():
+def test_the_standard_budget_is_search_v2_and_older_configs_read_as_written():
     from studio.search.config import budget_summary
     from studio.search.transfer import TransferConfig
 
     standard = SearchConfig.for_budget("standard")
-    assert (standard.transfer.q_frac, standard.transfer.tune_margin) == (1.0, 2.0)
-    assert ("a stone passes at 1 x its source's M (fine-tuned when within 2 points)"
+    assert (standard.theta_M, standard.repair, standard.race) == (0.1, True, True)
+    assert (standard.transfer.q, standard.transfer.q_frac, standard.transfer.tune_margin) == (
+        0.0, None, 0.0)
+    assert standard.validate_top == 5 and standard.algorithm == "ga"
+    assert ("raced to 32 goals against the pool's K-th design (K 10), no fine-tuning"
             in budget_summary("standard"))
-    # a stored config without the field (older runs) reads as written: the absolute q
+    # a stored config without the new fields (older runs) reads as written: the paper's GA
     old = SearchConfig().to_json()
-    del old["q_frac"], old["tune_margin"]
-    assert config_from_json(old).transfer.q_frac is None
-    assert config_from_json(old).transfer.tune_margin is None
+    for key in ("race", "repair", "algorithm", "wall_s", "race_z", "tune_margin"):
+        del old[key]
+    older = config_from_json(old)
+    assert (older.race, older.repair, older.algorithm, older.theta_M) == (False, False, "ga",
+                                                                          0.05)
+    assert older.transfer.tune_margin is None
     assert config_from_json(standard.to_json()) == standard
     assert SearchConfig.for_budget("quick").transfer.q_frac is None
-    assert "M >= 20 %" in budget_summary("quick")
-    assert "the best 3 and the seeds validated on held-out episodes" in budget_summary("standard")
+    assert "M >= 20 %" not in budget_summary("quick")  # raced: the race is the bar
+    assert "the best 5 and the seeds validated on held-out episodes" in budget_summary("standard")
     assert "validated" not in budget_summary("quick")
     t = TransferConfig(q=20.0, q_frac=0.95)
     assert t.threshold(80.0) == pytest.approx(76.0)

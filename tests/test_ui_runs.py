@@ -107,7 +107,7 @@ def test_new_search_form_sets_the_margin_and_the_confirmed_and_validated_counts(
             form._budget_defaults("standard")
             std = SearchConfig.for_budget("standard")
             assert (form.tune_margin.value, form.K.value, form.V.value) == (
-                std.transfer.tune_margin, std.confirm_top, std.validate_top) == (2.0, 10, 3)
+                std.transfer.tune_margin, std.confirm_top, std.validate_top) == (0.0, 10, 5)
             form.tune_margin.value, form.K.value, form.V.value = 0.5, 6.0, 2.0
             config = form.config(tmp_path / "runs" / "r")
             assert (config.transfer.tune_margin, config.confirm_top, config.validate_top,
