@@ -108,8 +108,11 @@ def test_new_search_form_sets_the_margin_and_the_confirmed_and_validated_counts(
             std = SearchConfig.for_budget("standard")
             assert (form.tune_margin.value, form.K.value, form.V.value) == (
                 std.transfer.tune_margin, std.confirm_top, std.validate_top) == (0.0, 10, 5)
+            assert (form.q.value, form.theta.value) == (0.0, 0.1)  # search v2's standard
             form.tune_margin.value, form.K.value, form.V.value = 0.5, 6.0, 2.0
+            form.algorithm.value = "bo"
             config = form.config(tmp_path / "runs" / "r")
+            assert config.algorithm == "bo" and config.race and config.repair
             assert (config.transfer.tune_margin, config.confirm_top, config.validate_top,
                     config.validated_top) == (0.5, 6, 2, 2)
             form.tune_margin.value = 100.0

@@ -132,6 +132,11 @@ class RunsPanel:
             self.budget = gui.add_dropdown("budget", _BUDGETS, initial_value=DEFAULT_BUDGET)
             self.budget_size = gui.add_markdown(_budget_text(DEFAULT_BUDGET))
             base = SearchConfig.for_budget(DEFAULT_BUDGET)
+            self.algorithm = gui.add_dropdown(
+                "algorithm", ("ga", "bo"), initial_value=base.algorithm,
+                hint="ga: the paper's genetic algorithm (crossover and mutation of pool "
+                     "designs); bo: Gaussian-process Bayesian optimization of M, fingers' "
+                     "overlap as a constraint")
             self.N = gui.add_number("N", base.N, step=1, hint="candidates to sample")
             self.xi = gui.add_number("xi", base.transfer.xi, step=0.01,
                                      hint="stepping-stone spacing (normalized distance)")
@@ -181,6 +186,8 @@ class RunsPanel:
         base = SearchConfig.for_budget(budget)
         self.N.value = base.N
         self.xi.value = base.transfer.xi
+        self.q.value = base.transfer.q
+        self.theta.value = float(base.theta_M)  # type: ignore[arg-type]
         self.q_frac.value = base.transfer.q_frac or 0.0
         self.tune_margin.value = _margin_value(base.transfer.tune_margin)
         self.K.value = base.confirm_top
@@ -214,7 +221,8 @@ class RunsPanel:
             raise SearchError("the initial pool is empty: tick v3, v5 or the editor design, "
                               "or give pool JSON")
         return SearchConfig.for_budget(
-            self.budget.value, N=_integral(self.N.value), xi=self.xi.value, q=self.q.value,
+            self.budget.value, algorithm=self.algorithm.value, N=_integral(self.N.value),
+            xi=self.xi.value, q=self.q.value,
             q_frac=float(self.q_frac.value) or None, theta_M=self.theta.value,
             tune_margin=_margin(self.tune_margin.value), confirm_top=_integral(self.K.value),
             validate_top=_integral(self.V.value), initial_pool=tuple(pool))
