@@ -101,8 +101,10 @@ def _checked(name: str, doc: dict[str, Any]) -> dict[str, Any]:
     path = _policy_dir() / f"{name}.pt"
     ckpt = torch.load(path, weights_only=True)
     gate = ckpt.get("gate") or {}
+    choice = (ckpt.get("grasp_choice") or {}).get("choice") or {}
     return {**doc, "policy": path.name, "training": ckpt.get("training", {}),
-            "gate_on": list(gate.get("on", [])), "gate_seed": gate.get("seed")}
+            "gate_on": list(gate.get("on", [])), "gate_seed": gate.get("seed"),
+            "grasp_choice": dict(choice)}
 
 
 def _write(name: str, doc: dict[str, Any]) -> None:
@@ -125,16 +127,19 @@ def _current() -> list[dict[str, Any]]:
 
 
 def _table(docs: list[dict[str, Any]]) -> None:
-    print("| design | expert M [%] | script M [%] | paired diff | S(0) expert / script | "
-          "training steps | wall [s] | correction on |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| design | expert M [%] | script M [%] | paired diff | in SE | S(0) expert / "
+          "script | training steps | wall [s] | grasp choice | correction on |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for d in docs:
         a, p, t = d["against"], d["against"]["paired"], d["training"]
+        z = p["diff"] / p["diff_se"] if p.get("diff_se") else float("nan")
+        flag = "" if z > 3 else " (not above 3 SE)"
+        choice = ", ".join(f"{k}: {v}" for k, v in (d.get("grasp_choice") or {}).items())
         print(f"| {d['design']} | {d['auc']:.1f} +- {d['auc_se']:.1f} | {a['auc']:.1f} +- "
-              f"{a['auc_se']:.1f} | {p['diff']:+.2f} +- {p['diff_se']:.2f} | "
+              f"{a['auc_se']:.1f} | {p['diff']:+.2f} +- {p['diff_se']:.2f} | {z:.1f}{flag} | "
               f"{d['success_at_zero']:.2f} / {a['success_at_zero']:.2f} | "
               f"{int(t.get('steps', 0)):,} | {float(t.get('wall_s', 0)):.0f} | "
-              f"{', '.join(d['gate_on']) or '-'} |")
+              f"{choice or '-'} | {', '.join(d['gate_on']) or '-'} |")
 
 
 def _between(docs: list[dict[str, Any]]) -> None:

@@ -161,21 +161,18 @@ def test_parse_forces() -> None:
 
 
 @pytest.mark.sim
-def test_a_stale_shipped_expert_is_not_scored_by_auto(
-        capsys: pytest.CaptureFixture[str]) -> None:
-    """The experts that ship were trained under benchmark v2: `--policy auto` says so and
-    scores the script; the expert still runs when named."""
-    from studio.policies.experts import POLICY_DIR
+def test_the_shipped_v5_expert_is_scored_by_auto(capsys: pytest.CaptureFixture[str]) -> None:
+    """v5's shipped expert was trained under the current benchmark (v3): `--policy auto`, the
+    default, scores it, not the script."""
+    from studio.policies.experts import POLICY_DIR, is_current
 
+    assert is_current(POLICY_DIR / "v5.pt")
     common = ["--object", "board", "--scale", "1", "--goals", "1", "--forces", "2", "--json",
               "--no-progress"]
     assert main(["evaluate", "--design", "v5", *common]) == 0
     out = capsys.readouterr()
-    assert json.loads(out.out)["policy"] == "scripted"
-    assert "note: the shipped v5 expert was trained under grasp-v2:" in out.err
-    assert main(["evaluate", "--design", "v5", "--policy", str(POLICY_DIR / "v5.pt"),
-                 *common]) == 0
-    assert json.loads(capsys.readouterr().out)["policy"] == str(POLICY_DIR / "v5.pt")
+    assert json.loads(out.out)["policy"] == str(POLICY_DIR / "v5.pt")
+    assert "note:" not in out.err
 
 
 @pytest.mark.sim
@@ -221,18 +218,17 @@ def test_a_stale_expert_is_not_passed_off_as_the_preset_s(
 
 @pytest.mark.slow
 @pytest.mark.parametrize("design, on, off", [
-    ("v3", ("ring", "1.25"), ("board", "1")),  # under v2: +68.8 +- 12.0 where on
-    ("v5", ("pen", "0.75"), ("board", "1")),  # under v2: +20.3 +- 5.7
+    ("v3", ("ring", "1.25"), ("board", "1")),  # v3 (grasp-v3): its grasp choice, no gate on
+    ("v5", ("cross3d", "0.75"), ("board", "1")),  # v5 (grasp-v3): +4.3 points where on
     ("v6", ("pen", "0.75"), ("barbell", "1")),  # under v2: +31.3 +- 5.8
     ("v7", ("pen", "0.75"), ("pen", "1")),  # under v2: +20.3 +- 6.5
 ])
 def test_a_shipped_expert_acts_only_where_its_gate_is_on(
         design: str, on: tuple[str, str], off: tuple[str, str]) -> None:
-    """On an instance its gate turned on, the learned correction changes the script's
-    actions; on one it refused, the expert acts exactly as its script, step for step. (The
-    gains in the comments were measured under benchmark v2, where these experts were
-    trained; under v3 they are not expected to hold, and `--policy auto` does not pick these
-    experts.)"""
+    """On an instance its gate turned on (or whose grasp its grasp choice replaced) the
+    expert's actions differ from the planner's script; on one its gate refused, it acts
+    exactly as its script, step for step. (v6 and v7 ship their grasp-v2 experts until
+    retrained; the gains in the comments are of their training's benchmark.)"""
     import numpy as np
 
     from studio.policies.builtin import ScriptedPolicy

@@ -38,8 +38,9 @@ def test_an_untrained_residual_plays_its_script_exactly(tmp_path):
 def test_a_stale_shipped_expert_seeds_the_run_with_its_script(tmp_path, stale_v3):
     shipped_v5 = stale_v3.parent / "v5.pt"
     assert not is_current(stale_v3) and is_current(shipped_v5)
-    # v5's shipped expert is trained under benchmark v3; v3's is not yet (benchmark v2).
-    assert not is_current(POLICY_DIR / "v3.pt") and is_current(POLICY_DIR / "v5.pt")
+    # the shipped v3 and v5 experts are trained under benchmark v3 (the fixture's copy of
+    # v3's is stale)
+    assert is_current(POLICY_DIR / "v3.pt") and is_current(POLICY_DIR / "v5.pt")
     assert entry_policy(PoolEntry("v3")) is None
     assert entry_policy(PoolEntry("v5")) == shipped_v5
     config = SearchConfig.for_budget("tiny", initial_pool=(PoolEntry("v3"), PoolEntry("v5")))
