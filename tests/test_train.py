@@ -322,3 +322,24 @@ def test_the_update_threads_come_from_one_setting(monkeypatch):
         with pytest.raises(SimError, match=f"STUDIO_TORCH_THREADS = '{bad}'; allowed: an "
                                            r"integer >= 1 \(default 2\)"):
             update_threads()
+
+
+def test_hand_noise_sets_a_new_residual_s_exploration_and_is_checked():
+    from studio.design import PRESETS
+    from studio.learn.ppo_defaults import default_ppo
+    from studio.policies.residual import RESIDUAL_INIT_STD, RESIDUAL_SCALE
+    from studio.task.env import Task
+
+    layout = Task.for_design(PRESETS["v5"], objects=["sphere"], scales=[1.0]).layout
+    blocks = [name for name, k in layout.act for _ in range(k)]
+    base = default_ppo("scripted", layout).act_unit
+    wider = default_ppo("scripted", layout, noise={"hand": 0.05}).act_unit
+    for name, a, b in zip(blocks, base, wider, strict=True):
+        want = 0.05 if name == "hand" else RESIDUAL_INIT_STD[name]
+        assert b == pytest.approx(want / RESIDUAL_SCALE[name])
+        assert a == pytest.approx(RESIDUAL_INIT_STD[name] / RESIDUAL_SCALE[name])
+    from studio.cli import main
+
+    assert main(["train", "--design", "v5", "--out", "x.pt", "--hand-noise", "2"]) == 2
+    assert main(["train", "--design", "v5", "--out", "x.pt", "--hand-noise", "0.05",
+                 "--init", "y.pt"]) == 2

@@ -50,6 +50,10 @@ def add_parser(sub: argparse._SubParsersAction, help_text: str) -> None:
                         "(studio.learn.grasp_choice: a candidate replaces the planner's pick "
                         "on an instance only where it wins by > 2 paired SE) and trains on "
                         "that script")
+    p.add_argument("--hand-noise", type=float, default=None, metavar="F",
+                   help="a new residual's initial exploration noise on the hand's actions, a "
+                        "fraction of each joint's range (default 0.01; the mount's stays "
+                        "0.03)")
     p.add_argument("--gate-goals", type=int, default=None, metavar="G",
                    help="validation goals per instance and force level of the gate (default "
                         "that of `studio gate`)")
@@ -107,11 +111,12 @@ def run(args: argparse.Namespace) -> int:
             raise StudioError(f"--budget {args.budget!r} is unknown; allowed: "
                               f"{', '.join(BUDGETS)}")
         design = resolve_design(args.design)
+        noise = _noise(args)
         choice = _choose(design, args) if args.choose_grasps else None
         result = train_design(design, args.out, args.budget, init=args.init, seed=args.seed,
                               progress_fn=progress, should_stop=lambda: stop["flag"],
                               base=args.base, level=args.level, focus=args.focus,
-                              grasp_choice=choice)
+                              grasp_choice=choice, noise=noise)
     for bar in bars:
         bar.close()
     state = "stopped" if stop["flag"] else "finished"
@@ -120,6 +125,21 @@ def run(args: argparse.Namespace) -> int:
     if not stop["flag"] and not args.no_gate:
         _gate(result, args.gate_goals)
     return 0
+
+
+def _noise(args: argparse.Namespace) -> dict[str, float] | None:
+    """--hand-noise as a RESIDUAL_INIT_STD override (one clear error when out of range)."""
+    import math
+
+    if args.hand_noise is None:
+        return None
+    if not (math.isfinite(args.hand_noise) and 0.0 < args.hand_noise <= 1.0):
+        raise StudioError(f"--hand-noise {args.hand_noise:g}: must be a fraction of the joint "
+                          f"range in (0, 1]")
+    if args.init is not None or args.base != "scripted":
+        raise StudioError("--hand-noise is for a new residual (--base scripted, no --init): a "
+                          "fine-tuning keeps its init's noise")
+    return {"hand": float(args.hand_noise)}
 
 
 def _choose(design, args: argparse.Namespace) -> dict:

@@ -94,7 +94,8 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
                  ppo: PPOConfig | None = None, base: str = DEFAULT_BASE,
                  level: str = "grasp", residual_scale: dict[str, float] | None = None,
                  focus: bool = False, grasp_choice: dict[str, Any] | None = None,
-                 gate_focus: bool = False) -> TrainResult:
+                 gate_focus: bool = False, noise: dict[str, float] | None = None
+                 ) -> TrainResult:
     """Train (or fine-tune from `init`, a policy file) an expert for `design`.
 
     `base` is the controller the policy is a residual of (`studio.policies.residual`): `scripted`
@@ -107,6 +108,8 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
     `studio.learn.grasp_choice.select_grasps` record) sets the grasps of the script the
     residual trains on; a fine-tuning keeps its init's. `gate_focus` (a fine-tuning of a
     gated residual only) gives the instances its init's gate has on the rows (`gate_rows`).
+    `noise` (a new residual only) replaces blocks of its initial exploration noise
+    (`RESIDUAL_INIT_STD`, a fraction of each action's range: `{"hand": 0.05}`).
     """
     from studio.policies.experts import portable_ref
     from studio.policies.residual import RESIDUAL_SCALE, check_base
@@ -195,7 +198,7 @@ def train_design(design: HandDesign, out: str | Path, budget: str = "quick", *,
               else sum(rows) if rows is not None
               else b.envs_per_instance * len(task.scene.names))
     config = replace(ppo or default_ppo(base, task.layout, b.total_steps, n_rows,
-                                        fine_tune=init is not None),
+                                        fine_tune=init is not None, noise=noise),
                      total_steps=b.total_steps, seed=seed)
     meta = {"design": design.to_json(), "budget": budget, "seed": seed,
             "init": None if init is None else portable_ref(init, Path(out).parent),
