@@ -27,7 +27,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="docs/images/v5-expert-learned.png")
     p.add_argument("--json", default=None, help="also write the figures' numbers here")
+    p.add_argument("--from-json", default=None,
+                   help="redraw from numbers --json wrote (no evaluation)")
     args = p.parse_args(argv)
+    if args.from_json:
+        _plot(json.loads(Path(args.from_json).read_text()), Path(args.out))
+        return
 
     from studio.design import resolve_design
     from studio.policies.checkpoint import load_checkpoint, load_policy
@@ -39,8 +44,10 @@ def main(argv: list[str] | None = None) -> None:
     expert = evaluate(task, load_policy(Path(args.policy), task), goals=args.goals,
                       seed=args.seed)
     script = evaluate(task, make_policy("scripted", task), goals=args.goals, seed=args.seed)
-    gate = load_checkpoint(Path(args.policy))[1].get("gate") or {}
+    record = load_checkpoint(Path(args.policy))[1]
+    gate = record.get("gate") or {}
     on = set(gate.get("on") or [])
+    chosen = (record.get("grasp_choice") or {}).get("choice") or {}
     rows = []
     for name in expert.per_instance:
         d = np.asarray(expert.per_instance_goal[name]) - np.asarray(script.per_instance_goal[name])
@@ -48,7 +55,7 @@ def main(argv: list[str] | None = None) -> None:
         rows.append({"instance": name, "expert": round(expert.per_instance[name], 3),
                      "script": round(script.per_instance[name], 3),
                      "diff": round(float(d.mean()), 3), "diff_se": round(se, 3),
-                     "correction_on": name in on})
+                     "correction_on": name in on, "grasp_chosen": chosen.get(name)})
     pair = paired_difference(script, expert)
     doc = {"design": args.design, "policy": args.policy, "goals": args.goals, "seed": args.seed,
            "metric_version": expert.metric_version, "expert_auc": round(expert.auc, 3),
@@ -87,13 +94,15 @@ def _plot(doc: dict, out: Path) -> None:
     a.legend(fontsize=8, loc="lower left")
     rows = doc["instances"]
     x = np.arange(len(rows))
-    colors = ["tab:blue" if r["correction_on"] else "tab:gray" for r in rows]
+    colors = ["tab:blue" if r["correction_on"] else "tab:orange" if r.get("grasp_chosen")
+              else "tab:gray" for r in rows]
     b.bar(x, [r["diff"] for r in rows], yerr=[2 * r["diff_se"] for r in rows], color=colors,
           capsize=2)
     b.axhline(0, c="k", lw=0.8)
     b.set_xticks(x, [r["instance"] for r in rows], rotation=70, fontsize=7)
     b.set_ylabel("M(expert) - M(script) [points], ±2 SE")
-    b.set_title("per instance; blue: the gate lets the correction act", fontsize=8)
+    b.set_title("per instance; blue: the gate lets the residual act; orange: a grasp the "
+                "expert chose", fontsize=8)
     b.grid(alpha=0.3, axis="y")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
