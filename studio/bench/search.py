@@ -35,7 +35,7 @@ import pandas as pd
 
 from studio.errors import SearchError
 
-__all__ = ["add_arguments", "distances_to_presets", "run"]
+__all__ = ["add_arguments", "distances_to_presets", "run", "save_plot"]
 
 PLACEMENT = ("thumb_x", "thumb_y", "thumb_yaw", "index_x", "index_y", "index_yaw", "middle_x",
              "middle_y", "middle_yaw", "ring_x", "ring_y", "ring_yaw")
@@ -310,7 +310,6 @@ def _plot(designs: pd.DataFrame, path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from studio.atomic import write_bytes_atomic
 
     d = designs[designs.auc.notna()].sort_values("id").reset_index(drop=True)
     n = np.arange(1, len(d) + 1)
@@ -331,6 +330,15 @@ def _plot(designs: pd.DataFrame, path: Path) -> Path:
     ax.step(n, best, where="post", c="k", lw=1.2, label="best ranking score in the pool")
     ax.set_xlabel("designs evaluated (seeds and stones, in order)")
     ax.set_ylabel("M [%] (AUC of success against force)")
+    return save_plot(fig, ax, path)
+
+
+def save_plot(fig: Any, ax: Any, path: Path) -> Path:
+    """Finish a one-axes progress plot (legend, grid) and write it as PNG, atomically."""
+    import matplotlib.pyplot as plt
+
+    from studio.atomic import write_bytes_atomic
+
     ax.legend(fontsize=7, loc="lower right")
     ax.grid(alpha=0.3)
     fig.tight_layout()

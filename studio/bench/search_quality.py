@@ -23,7 +23,6 @@ A plot of the curves (held-out end points marked) is written beside the JSON.
 from __future__ import annotations
 
 import argparse
-import io
 import math
 from pathlib import Path
 from typing import Any
@@ -204,7 +203,7 @@ def _plot(runs: list[dict[str, Any]], path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from studio.atomic import write_bytes_atomic
+    from studio.bench.search import save_plot
 
     fig, ax = plt.subplots(figsize=(7.5, 4.2), dpi=110)
     colors = {"ga": "tab:blue", "bo": "tab:orange"}
@@ -225,10 +224,4 @@ def _plot(runs: list[dict[str, Any]], path: Path) -> Path:
     ax.set_ylabel("best design's M - v5's M [points], paired")
     ax.set_title("best confirmed design against v5 (steps); held-out at the end (diamonds, "
                  "+-2 SE)", fontsize=8)
-    ax.legend(fontsize=7, loc="lower right")
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
-    return write_bytes_atomic(path, buf.getvalue())
+    return save_plot(fig, ax, path)
