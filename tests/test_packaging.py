@@ -44,12 +44,10 @@ def test_the_wheel_in_a_fresh_venv_finds_the_shipped_expert(tmp_path):
                          check=False)
     assert run.returncode == 0, run.stderr
     doc = json.loads(run.stdout)
-    # The shipped v5 expert is found inside the venv; trained under benchmark v2, `auto`
-    # scores the script and its note names the installed expert.
+    # The shipped v5 expert (trained under benchmark v3: `auto` scores it) is the one inside
+    # the venv, not the repository's.
     installed = str(env_dir.resolve())
-    assert doc["policy"] == "scripted", doc["policy"]
-    note = next(line for line in run.stderr.splitlines() if line.startswith("note: "))
-    path = note.split("--policy ", 1)[1].split(" scores the expert", 1)[0]
-    assert path.endswith("experts/v5.pt") and Path(path).is_file(), note
+    path = doc["policy"]
+    assert path.endswith("experts/v5.pt") and Path(path).is_file(), path
     assert os.path.realpath(path).startswith(installed), path
     assert str(ROOT) not in path

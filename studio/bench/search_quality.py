@@ -125,9 +125,10 @@ def measure_run(store: Any) -> dict[str, Any]:
     pool = designs[designs.in_pool.astype(bool) & designs.confirmed.astype(bool)]
     t0 = float(store.meta("created_at"))
     for _, r in pool.sort_values("confirmed_at").iterrows():
-        if int(r["id"]) == v5:
+        p = None if int(r["id"]) == v5 else _pair(paired_difference, store, v5, int(r["id"]),
+                                                   False)
+        if p is None:  # v5 itself, or v5 not confirmed (a run whose top K left it out)
             continue
-        p = paired_difference(store, v5, int(r["id"]))
         if p["diff"] > best_so_far:
             best_so_far = p["diff"]
             curve.append({"t_s": round(float(r["confirmed_at"]) - t0, 1), "design": str(r["name"]),
