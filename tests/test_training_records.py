@@ -55,8 +55,11 @@ def _tracked() -> list[str]:
 
 
 def test_the_tree_holds_no_training_state_and_stays_light():
+    """No training state ships; one may sit under `checkpoints/` only while its training
+    spans sessions (committed to be resumed, removed when it finishes: .gitignore)."""
     tracked = _tracked()
-    states = [n for n in tracked if n.endswith("/state.pt") or ".pt.train/" in n]
+    states = [n for n in tracked if (n.endswith("/state.pt") or ".pt.train/" in n)
+              and not n.startswith("checkpoints/")]
     assert not states, f"training states belong in git history, not the tree: {states[:5]}"
     size = sum((ROOT / n).stat().st_size for n in tracked if (ROOT / n).is_file())
     assert size < TREE_LIMIT, f"tracked files take {size / 1e6:.1f} MB"
