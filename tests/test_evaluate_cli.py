@@ -221,14 +221,13 @@ def test_a_stale_expert_is_not_passed_off_as_the_preset_s(
     ("v3", ("ring", "1.25"), ("board", "1")),  # v3 (grasp-v3): its grasp choice, no gate on
     ("v5", ("cross3d", "0.75"), ("board", "1")),  # v5 (grasp-v3): +4.3 points where on
     ("v6", ("ring", "1"), ("barbell", "1")),  # v6 (grasp-v3): gate on ring 1, cross3d 1.25
-    ("v7", ("pen", "0.75"), ("pen", "1")),  # under v2: +20.3 +- 6.5
+    ("v7", ("cross3d", "0.75"), ("pen", "1")),  # v7 (grasp-v3): gate on cross3d 0.75
 ])
 def test_a_shipped_expert_acts_only_where_its_gate_is_on(
         design: str, on: tuple[str, str], off: tuple[str, str]) -> None:
     """On an instance its gate turned on (or whose grasp its grasp choice replaced) the
     expert's actions differ from the planner's script; on one its gate refused, it acts
-    exactly as its script, step for step. (v7 ships its grasp-v2 expert until retrained;
-    the gains in the comments are of their training's benchmark.)"""
+    exactly as its script, step for step."""
     import numpy as np
 
     from studio.policies.builtin import ScriptedPolicy
