@@ -35,7 +35,7 @@ import pandas as pd
 
 from studio.errors import SearchError
 
-__all__ = ["add_arguments", "distances_to_presets", "run", "save_plot"]
+__all__ = ["add_arguments", "distances_to_presets", "paired", "run", "save_plot"]
 
 PLACEMENT = ("thumb_x", "thumb_y", "thumb_yaw", "index_x", "index_y", "index_yaw", "middle_x",
              "middle_y", "middle_yaw", "ring_x", "ring_y", "ring_yaw")
@@ -78,11 +78,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         doc["top"] = []
         for _, r in top.iterrows():
             row = _design(r)
-            row["vs_seeds"] = {str(s["name"]): _paired(store, int(s["id"]), int(r["id"]))
+            row["vs_seeds"] = {str(s["name"]): paired(store, int(s["id"]), int(r["id"]))
                                for _, s in seeds.iterrows()}
             if row["validated"] is not None:
                 row["validated"]["vs_seeds"] = {
-                    str(s["name"]): _paired(store, int(s["id"]), int(r["id"]), held_out=True)
+                    str(s["name"]): paired(store, int(s["id"]), int(r["id"]), held_out=True)
                     for _, s in seeds.iterrows()}
             doc["top"].append(row)
         doc["presets"] = [_preset(name, store, pool, config)
@@ -249,7 +249,9 @@ def distances_to_presets(vector: Any) -> dict[str, float]:
             for name, d in PRESETS.items()}
 
 
-def _paired(store: Any, a: int, b: int, held_out: bool = False) -> dict[str, Any] | None:
+def paired(store: Any, a: int, b: int, held_out: bool = False) -> dict[str, Any] | None:
+    """The paired difference M(b) - M(a) of two confirmed (or validated) designs with its
+    SE in SE units; None when one of them has no such score."""
     from studio.search.confirm import paired_difference
 
     try:

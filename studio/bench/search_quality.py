@@ -106,8 +106,7 @@ def _one(folder: Path, algorithm: str, seed: int, args: argparse.Namespace,
 
 def measure_run(store: Any) -> dict[str, Any]:
     """One run's figures (module docstring) from its store."""
-    from studio.bench.search import distances_to_presets
-    from studio.search.confirm import paired_difference
+    from studio.bench.search import distances_to_presets, paired
     from studio.task.definition import FORCE_LEVELS
 
     summary = store.summary()
@@ -125,8 +124,7 @@ def measure_run(store: Any) -> dict[str, Any]:
     pool = designs[designs.in_pool.astype(bool) & designs.confirmed.astype(bool)]
     t0 = float(store.meta("created_at"))
     for _, r in pool.sort_values("confirmed_at").iterrows():
-        p = None if int(r["id"]) == v5 else _pair(paired_difference, store, v5, int(r["id"]),
-                                                   False)
+        p = None if int(r["id"]) == v5 else paired(store, v5, int(r["id"]))
         if p is None:  # v5 itself, or v5 not confirmed (a run whose top K left it out)
             continue
         if p["diff"] > best_so_far:
@@ -139,8 +137,8 @@ def measure_run(store: Any) -> dict[str, Any]:
     if len(non_seed):
         r = non_seed.iloc[0]
         best = {"id": int(r["id"]), "name": str(r["name"]),
-                "confirmed": _pair(paired_difference, store, v5, int(r["id"]), False),
-                "held_out": _pair(paired_difference, store, v5, int(r["id"]), True),
+                "confirmed": paired(store, v5, int(r["id"])),
+                "held_out": paired(store, v5, int(r["id"]), held_out=True),
                 "distance_to_presets": distances_to_presets(r["vector"])}
     per_goal = 18 * FORCE_LEVELS
     return {"run_dir": summary["run_dir"], "algorithm": config.get("algorithm", "ga"),
@@ -176,15 +174,6 @@ def _goals(store: Any, scored: pd.DataFrame) -> int:
         if bool(r.get("validated", False)):
             total += int(r["validated_goals"])
     return total
-
-
-def _pair(fn: Any, store: Any, a: int, b: int, held_out: bool) -> dict[str, Any] | None:
-    try:
-        p = fn(store, a, b, held_out=held_out)
-    except SearchError:
-        return None
-    return {"diff": p["diff"], "diff_se": p["diff_se"],
-            "in_se": round(p["diff"] / p["diff_se"], 2) if p["diff_se"] else None}
 
 
 def _mean(runs: Any) -> dict[str, Any]:

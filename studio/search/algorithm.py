@@ -182,6 +182,7 @@ class _Search:
         self.pending: deque[Task] = deque()
         self.tries: dict[str, int] = {}
         self.theta = config.mutation_range()
+        self._created_at: float | None = None
 
     # ---- the loop ----------------------------------------------------------------------
     def run(self, executor: Executor) -> None:
@@ -233,7 +234,11 @@ class _Search:
         if self.next_i > self.config.N:
             return True
         limit = self.config.wall_s
-        return limit is not None and time.time() - float(self.store.meta("created_at")) >= limit
+        if limit is None:
+            return False
+        if self._created_at is None:
+            self._created_at = float(self.store.meta("created_at"))
+        return time.time() - self._created_at >= limit
 
     def _reference_in_hand(self) -> bool:
         """Whether racing waits for its reference: no pool design is confirmed yet, and a
@@ -346,13 +351,12 @@ class _Search:
         designs, cands = self.store.designs(), self.store.candidates()
         seen = [Observation(np.asarray(r.vector, dtype=float), str(r.parameters["fingertip"]),
                             float(r.score)) for r in designs[designs.score.notna()].itertuples()]
-        for r in cands.itertuples():
-            if r.status == "infeasible":
-                seen.append(Observation(np.asarray(r.vector, dtype=float),
-                                        str(r.parameters["fingertip"]), None, False))
-            data = self.store.event_data(f"candidate:{int(r.id)}")
-            for t in (data or {}).get("infeasible_tries", []) if isinstance(data, dict) else []:
-                seen.append(Observation(np.asarray(t["vector"]), t["fingertip"], None, False))
+        seen += [Observation(np.asarray(r.vector, dtype=float), str(r.parameters["fingertip"]),
+                             None, False) for r in cands[cands.status == "infeasible"].itertuples()]
+        for data in self.store.events().data:  # one read: every candidate's refused tries
+            tries = data.get("infeasible_tries", []) if isinstance(data, dict) else []
+            seen += [Observation(np.asarray(t["vector"]), t["fingertip"], None, False)
+                     for t in tries]
         out = propose_bo(seen, seed=self.config.seed, index=i, fingertip=self.config.fingertip,
                          feasible=lambda x, tip: interference(HandDesign.from_normalized(
                              x, fingertip=tip)).feasible)  # type: ignore[arg-type]
@@ -469,7 +473,8 @@ class _Search:
             self.store.set_confirmed(rid, {
                 "auc": rec.auc, "auc_se": rec.auc_se, "success_at_zero": rec.success_at_zero,
                 "per_object": rec.per_object, "curve": rec.curve, "per_goal": rec.per_goal,
-                "goals": rec.goals, "seed": rec.seed, "wall_s": rec.wall_s})
+                # its time is the stone's (wall_s), counted once in a run's work time
+                "goals": rec.goals, "seed": rec.seed, "wall_s": 0.0})
         self._progress(f"candidate {cid} stone {k}/{cand['stones_planned']}: M "
                        f"{rec.auc:.2f} %{', pooled' if in_pool else ''} (design #{rid})")
 

@@ -276,15 +276,9 @@ def combine(first: Evaluation, second: Evaluation) -> Evaluation:
     curves = a.copy()
     curves["episodes"] = ea + eb
     curves["success"] = (a["success"].to_numpy() * ea + b["success"].to_numpy() * eb) / (ea + eb)
-    grid = np.asarray(first.forces)
-    per_instance = {str(n): 100.0 * auc(grid, g["success"].to_numpy())
-                    for n, g in curves.groupby("instance", sort=False)}
-    by_object: dict[str, list[float]] = {}
-    for n, g in curves.groupby("instance", sort=False):
-        by_object.setdefault(str(g["object"].iloc[0]), []).append(per_instance[str(n)])
+    per_instance, per_object, m = _curve_scores(curves, np.asarray(first.forces))
     return replace(
-        first, curves=curves, auc=float(np.mean(list(per_instance.values()))),
-        per_instance=per_instance, per_object={k: float(np.mean(v)) for k, v in by_object.items()},
+        first, curves=curves, auc=m, per_instance=per_instance, per_object=per_object,
         episodes=first.episodes + second.episodes, wall_s=first.wall_s + second.wall_s,
         goals=first.goals + second.goals, diverged=first.diverged + second.diverged,
         per_goal=first.per_goal + second.per_goal,
@@ -461,10 +455,17 @@ def score(instances: Sequence[InstanceSpec], forces: Sequence[float] | np.ndarra
                             "scale": instances[k].scale, "force": f,
                             "success": float(success[sel].mean()), "episodes": int(sel.sum())})
     curves = pd.DataFrame.from_records(records)
+    per_instance, per_object, m = _curve_scores(curves, grid)
+    return curves, per_instance, per_object, m
+
+
+def _curve_scores(curves: pd.DataFrame, grid: np.ndarray
+                  ) -> tuple[dict[str, float], dict[str, float], float]:
+    """(per_instance M, per_object M, M) [%] of success curves (`Evaluation.curves`)."""
     per_instance = {str(n): 100.0 * auc(grid, g["success"].to_numpy())
                     for n, g in curves.groupby("instance", sort=False)}
     by_object: dict[str, list[float]] = {}
     for n, g in curves.groupby("instance", sort=False):
         by_object.setdefault(str(g["object"].iloc[0]), []).append(per_instance[str(n)])
     per_object = {k: float(np.mean(v)) for k, v in by_object.items()}
-    return curves, per_instance, per_object, float(np.mean(list(per_instance.values())))
+    return per_instance, per_object, float(np.mean(list(per_instance.values())))
