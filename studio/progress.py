@@ -11,7 +11,7 @@ from typing import Any, Literal
 
 __all__ = ["Progress", "ProgressFn", "Unit", "terminal_bar"]
 
-Unit = Literal["steps", "episodes", "stones", "candidates"]
+Unit = Literal["steps", "episodes", "stones", "candidates", "seconds"]
 
 
 @dataclass(frozen=True)
@@ -25,7 +25,7 @@ class Progress:
     unit: Unit
     """What is counted: policy `steps` (training), `episodes` (evaluation: episodes whose
     outcome is known, simulated or filled in by the force sweep), `stones` (transfer),
-    `candidates` (search)."""
+    `candidates` (search), `seconds` (a search with a wall budget: its working time)."""
     metrics: Mapping[str, float] = field(default_factory=dict)
     """Namespaced figures of the latest unit (`charts/success_rate`, `transfer/auc`,
     `search/best_auc`, ...)."""

@@ -51,6 +51,26 @@ def test_a_spent_wall_budget_samples_no_more_candidates(tmp_path, seed_policies)
         assert (store.designs().kind == "seed").all()
 
 
+def test_a_wall_budget_counts_working_time_not_the_pause_before_a_resume(tmp_path,
+                                                                       seed_policies):  # noqa: F811
+    config = _config(seed_policies, **{**FAKE, "wall_s": 600.0, "N": 2})
+    s = run_search(tmp_path / "run", config, worker_fn=fake_worker, should_stop=lambda: True)
+    assert s["status"] == "stopped" and 0.0 <= s["active_s"] < 60.0
+    with RunStore.open(tmp_path / "run") as store:  # the run paused for an hour
+        store.set_meta(created_at=store.meta("created_at") - 3600.0)
+    progress = []
+    s = run_search(tmp_path / "run", resume=True, worker_fn=fake_worker,
+                   progress_fn=progress.append)
+    assert s["status"] == "finished" and s["candidates"]["sampled"] == 2  # N, not the clock
+    assert 0.0 < s["active_s"] < 120.0
+    assert {p.unit for p in progress} == {"seconds"} and progress[-1].total == 600
+    with RunStore.open(tmp_path / "run") as store:
+        (_, before), (began, worked) = store.meta("sessions")
+        assert before == 0.0 and worked == pytest.approx(s["active_s"], abs=20.0)
+        assert store.working_time() == s["active_s"]
+        assert store.working_time(began + 5.0) == pytest.approx(worked + 5.0)  # not + 3600
+
+
 def test_search_quality_refuses_bad_arguments(tmp_path):
     with pytest.raises(SearchError, match="--algorithms 'ga,cmaes'; allowed: ga, bo"):
         search_quality.run(_args(tmp_path, algorithms="ga,cmaes"))
@@ -58,3 +78,19 @@ def test_search_quality_refuses_bad_arguments(tmp_path):
         search_quality.run(_args(tmp_path, seeds="x"))
     with pytest.raises(SearchError, match="--wall-min 0"):
         search_quality.run(_args(tmp_path, wall_min=0.0))
+
+
+def test_a_wall_budget_run_shows_its_minutes_not_candidates_of_n(tmp_path):
+    from pathlib import Path
+
+    from studio.search.snapshot import RunSnapshot
+    from studio.ui.runs_panel import runs_table
+
+    snap = RunSnapshot("q", Path("runs/q"), "running", N=100000, candidates_done=12,
+                       active_s=900.0, config={"N": 100000, "wall_s": 2700.0})
+    assert snap.fraction_done == pytest.approx(1 / 3)  # 15 of 45 min, not 12 of 100000
+    assert "| 12 (15/45 min) |" in runs_table({"q": snap}, Path("runs"))
+    plain = RunSnapshot("p", Path("runs/p"), "running", N=48, candidates_done=12)
+    assert plain.fraction_done == 0.25 and "| 12/48 |" in runs_table({"p": plain}, Path("runs"))
+    assert RunSnapshot("f", Path("runs/f"), "finished", N=48, candidates_done=3,
+                       config={"wall_s": 60.0}).fraction_done == 1.0

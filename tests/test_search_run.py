@@ -479,8 +479,9 @@ def test_a_screened_high_design_confirmed_lower_drops_in_the_ranking(tmp_path, s
     assert len(lines) == 5 and all(" % confirmed  pool" in line for line in lines[:3])
     assert main(["runs", "show", str(tmp_path / "b")]) == 0
     out = capsys.readouterr().out
-    best = next(line for line in out.splitlines() if "best: design #" in line)
-    assert f"best: design #{summary['best']['id']} M " in best and " % confirmed" in best
+    best = next(line for line in out.splitlines() if "best: design " in line)
+    assert f"best: design {summary['best']['name']} (#{summary['best']['id']}) M " in best
+    assert " % confirmed" in best
     assert f"confirmed {summary['designs_confirmed']}" in out
 
 
@@ -851,7 +852,7 @@ def test_runs_show_and_top_json(fake_run, capsys):
 def test_runs_text_output(fake_run, capsys):
     assert main(["runs", "show", str(fake_run)]) == 0
     out = capsys.readouterr().out
-    assert "finished" in out and "candidates 6/6 sampled" in out and "best: design #" in out
+    assert "finished" in out and "candidates 6/6 sampled" in out and "best: design " in out and " (#" in out
     assert main(["runs", "top", str(fake_run), "-k", "2"]) == 0
     assert len(capsys.readouterr().out.splitlines()) == 2
 

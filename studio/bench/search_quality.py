@@ -9,7 +9,8 @@ resumed and a finished one is read as it is, so the benchmark can span sessions.
 
 Per run it reports:
 - designs evaluated (seeds and stones; a stone dropped by its race counts, it was scored on
-  at least one goal batch), the run's wall time (created to last write), designs per hour;
+  at least one goal batch), the run's wall time (its working time,
+  `RunStore.working_time`: pauses between resumes left out), designs per hour;
 - goals and nominal episodes per evaluated design (goals x 18 instances x the force levels,
   from the stored goal counts: screens, races, confirmations and validations);
 - the best design by confirmed M and its paired difference to v5 on the held-out episodes
@@ -112,7 +113,7 @@ def measure_run(store: Any) -> dict[str, Any]:
     summary = store.summary()
     designs = store.designs()
     config = summary["config"]
-    wall = float(store.meta("updated_at")) - float(store.meta("created_at"))
+    wall = store.working_time()  # pauses between resumes left out
     scored = designs[designs.auc.notna()]
     goals = _goals(store, scored)
     seeds = designs[designs.kind == "seed"].set_index("name")
@@ -122,14 +123,14 @@ def measure_run(store: Any) -> dict[str, Any]:
     curve = []
     best_so_far = -math.inf
     pool = designs[designs.in_pool.astype(bool) & designs.confirmed.astype(bool)]
-    t0 = float(store.meta("created_at"))
     for _, r in pool.sort_values("confirmed_at").iterrows():
         p = None if int(r["id"]) == v5 else paired(store, v5, int(r["id"]))
         if p is None:  # v5 itself, or v5 not confirmed (a run whose top K left it out)
             continue
         if p["diff"] > best_so_far:
             best_so_far = p["diff"]
-            curve.append({"t_s": round(float(r["confirmed_at"]) - t0, 1), "design": str(r["name"]),
+            curve.append({"t_s": round(store.working_time(float(r["confirmed_at"])), 1),
+                          "design": str(r["name"]),
                           "diff": p["diff"], "diff_se": p["diff_se"]})
     top = store.top(5, pool_only=True)
     best = None

@@ -167,14 +167,18 @@ def _print_show(s: dict[str, Any], events: Any) -> None:
     c = s["candidates"]
     print(f"run {s['run_dir']}: {s['status']}" + (f" ({cut(s['reason'], 300)})" if s["reason"]
                                                    else ""))
-    print(f"  candidates {c['sampled']}/{c['total']} sampled: done {c['done']}, abandoned "
+    wall, active = s["config"].get("wall_s"), s.get("active_s")
+    of = (f"{c['sampled']} sampled (wall budget {float(wall) / 60:g} min, "
+          f"{'-' if active is None else f'{float(active) / 60:.1f} min'} worked)"
+          if wall is not None else f"{c['sampled']}/{c['total']} sampled")
+    print(f"  candidates {of}: done {c['done']}, abandoned "
           f"{c['abandoned']}, failed {c['failed']}, infeasible {c['infeasible']}, "
           f"running {c['running']}")
     print(f"  designs evaluated {s['designs_evaluated']}, pool {s['pool_size']}, confirmed "
           f"{s['designs_confirmed']}, validated {s['designs_validated']}")
     if s["best"] is not None:
         b = s["best"]
-        print(f"  best: design #{b['id']} {_score_text(b)}"
+        print(f"  best: design {cut(str(b['name']))} (#{b['id']}) {_score_text(b)}"
               + ("" if b["candidate_id"] is None else
                  f" (candidate {b['candidate_id']} stone {b['stone']})")
               + _validated_text(b))

@@ -164,7 +164,8 @@ def _shown(value: Any) -> str:
 
 
 class _Progress:
-    """A tqdm bar over candidates on a terminal; one line per result otherwise (logs)."""
+    """A tqdm bar over candidates (with a wall budget: over its seconds) on a terminal; one
+    line per result otherwise (logs)."""
 
     def __init__(self, total: int | None) -> None:
         self.tty = sys.stderr.isatty()
@@ -175,13 +176,17 @@ class _Progress:
         pool = int(p.metrics.get("search/pool_size", 0))
         best = p.metrics.get("search/best_auc")
         if not self.tty:
-            print(f"[{p.done}/{p.total}] {p.message}; pool {pool}, best {_m(best)}",
+            where = (f"{p.done / 60:.1f}/{p.total / 60:.0f} min" if p.unit == "seconds"
+                     else f"{p.done}/{p.total}")
+            print(f"[{where}] {p.message}; pool {pool}, best {_m(best)}",
                   file=sys.stderr, flush=True)
             return
         if self.bar is None:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=p.total, unit="cand", file=sys.stderr, dynamic_ncols=True)
+            # a wall budget (`wall_s`) counts seconds of the run's working time
+            self.bar = tqdm(total=p.total, unit="s" if p.unit == "seconds" else "cand",
+                            file=sys.stderr, dynamic_ncols=True)
         self.bar.n = p.done
         self.bar.set_postfix(evaluated=int(p.metrics.get("search/designs_evaluated", 0)),
                              pool=pool, best=_m(best), refresh=False)

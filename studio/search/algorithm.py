@@ -182,10 +182,19 @@ class _Search:
         self.pending: deque[Task] = deque()
         self.tries: dict[str, int] = {}
         self.theta = config.mutation_range()
-        self._created_at: float | None = None
+        # the run's working time [s]: its earlier processes' (meta active_s; a run from
+        # before it was recorded: its first write to its last) plus this process's so far
+        before = store.meta("active_s")
+        if before is None:
+            before = float(store.meta("updated_at", 0.0)) - float(store.meta("created_at", 0.0))
+        self._active_before, self._started = max(0.0, float(before)), time.monotonic()
+        self._active_saved = 0.0
 
     # ---- the loop ----------------------------------------------------------------------
     def run(self, executor: Executor) -> None:
+        # when this process began and the working time then (`RunStore.working_time`)
+        self.store.set_meta(sessions=[*(self.store.meta("sessions") or []),
+                                      [time.time(), round(self._active_before, 1)]])
         designs = self.store.designs()
         if self.config.evaluate_seeds:
             for row in designs[(designs.kind == "seed") & designs.auc.isna()].itertuples():
@@ -219,8 +228,23 @@ class _Search:
                 if not self.active:
                     return
                 executor.poll(self._sink, 0.5)
+                self._save_active()
         finally:
             executor.close()
+            self._save_active(force=True)
+
+    def active_s(self) -> float:
+        """The run's working time so far [s]: wall time its run processes have spent,
+        every process of a resumed run added up, pauses between them left out."""
+        return self._active_before + time.monotonic() - self._started
+
+    def _save_active(self, force: bool = False) -> None:
+        """Record `active_s` in the store's meta (every 10 s, or now with `force`), so a
+        resumed run goes on from it and a killed one loses at most 10 s."""
+        now = self.active_s()
+        if force or now - self._active_saved >= 10.0:
+            self.store.set_meta(active_s=round(now, 1))
+            self._active_saved = now
 
     def _seeds_in_hand(self) -> bool:
         """Whether a seed is being scored while the threshold needs the sources' M
@@ -230,15 +254,10 @@ class _Search:
 
     def _sampled_all(self) -> bool:
         """No candidate is sampled any more: N of them were, or the run's `wall_s` is spent
-        (wall-clock time since the run was created, a resumed run's pause included)."""
+        (its working time, `active_s`: a resumed run's pause is not counted)."""
         if self.next_i > self.config.N:
             return True
-        limit = self.config.wall_s
-        if limit is None:
-            return False
-        if self._created_at is None:
-            self._created_at = float(self.store.meta("created_at"))
-        return time.time() - self._created_at >= limit
+        return self.config.wall_s is not None and self.active_s() >= self.config.wall_s
 
     def _reference_in_hand(self) -> bool:
         """Whether racing waits for its reference: no pool design is confirmed yet, and a
@@ -523,8 +542,13 @@ class _Search:
                    "search/pool_size": float(s["pool_size"])}
         if s["best"] is not None:
             metrics["search/best_auc"] = float(s["best"]["score"])
-        self.progress_fn(Progress(sum(c[k] for k in ENDED), self.config.N,
-                                  "candidates", metrics, message))
+        metrics["search/active_s"] = self.active_s()
+        if self.config.wall_s is not None:  # the wall budget decides: progress in seconds
+            p = Progress(int(self.active_s()), int(self.config.wall_s), "seconds", metrics,
+                         message)
+        else:
+            p = Progress(sum(c[k] for k in ENDED), self.config.N, "candidates", metrics, message)
+        self.progress_fn(p)
 
     def _candidate(self, cid: int) -> pd.Series:
         cands = self.store.candidates().set_index("id", drop=False)

@@ -183,6 +183,9 @@ class RunSnapshot:
     """Environment steps spent fine-tuning, all designs."""
     updated_at: float | None = None
     """Last write of the run's meta [s since the epoch]."""
+    active_s: float | None = None
+    """The run's working time so far [s] (its run processes' wall time, pauses left out;
+    None: recorded before it was)."""
     elites: tuple[Elite, ...] = ()
     """The elite pool ranked by ranking score (`Elite.score`), best first (ties: the
     earlier); unscored seeds last."""
@@ -200,8 +203,21 @@ class RunSnapshot:
 
     @property
     def fraction_done(self) -> float:
-        """Candidates ended / N, in [0, 1]."""
-        return min(1.0, self.candidates_done / self.N) if self.N else 0.0
+        """Candidates ended / N, in [0, 1]; with a wall budget (config `wall_s`) the larger
+        of that and working time / wall_s (a finished run: 1)."""
+        if self.status == "finished":
+            return 1.0
+        done = min(1.0, self.candidates_done / self.N) if self.N else 0.0
+        wall = self.wall_s
+        if wall and self.active_s is not None:
+            done = max(done, min(1.0, self.active_s / wall))
+        return done
+
+    @property
+    def wall_s(self) -> float | None:
+        """The run's wall budget [s] (config `wall_s`; None: N alone decides)."""
+        v = self.config.get("wall_s")
+        return None if v is None else float(v)
 
     def elite(self, design_id: int) -> Elite | None:
         return next((e for e in self.elites if e.id == design_id), None)
@@ -261,7 +277,8 @@ def build_snapshot(run_dir: Path, name: str | None, meta: dict[str, Any],
         candidates_running=int(by_status.get("running", 0)),
         designs_evaluated=len(scored_auc), pool_size=len(elites),
         best_auc=max(scored_auc) if scored_auc else None, env_steps=steps_total,
-        updated_at=meta.get("updated_at"), elites=tuple(elites),
+        updated_at=meta.get("updated_at"), active_s=_float(meta.get("active_s")),
+        elites=tuple(elites),
         progress=_progress(scored_auc, scored_pool, scored_steps), events=events,
         config=config, metric_version=meta.get("metric_version"))
 

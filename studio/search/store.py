@@ -481,8 +481,25 @@ class RunStore:
             "seeds": [{"id": int(r["id"]), "name": r["name"], "auc": _opt_float(r["auc"]),
                        **_score(r)} for _, r in seeds.iterrows()],
             "created_at": self.meta("created_at"), "updated_at": self.meta("updated_at"),
-            "config": config, "metric_version": self.meta("metric_version"),
+            "active_s": self.meta("active_s"), "config": config,
+            "metric_version": self.meta("metric_version"),
         }
+
+    def working_time(self, t: float | None = None) -> float:
+        """The run's working time [s] at wall-clock time `t` (None: its last record, meta
+        `active_s`): the time its run processes had worked by then, pauses between them left
+        out. Each process records when it began and the working time then (meta
+        `sessions`); a run from before they were recorded counts from its creation."""
+        created = float(self.meta("created_at"))
+        if t is None:
+            active = self.meta("active_s")
+            return float(active) if active is not None else (
+                float(self.meta("updated_at")) - created)
+        began = [(float(a), float(b)) for a, b in self.meta("sessions") or [] if a <= t]
+        if not began:
+            return max(0.0, t - created)
+        start, before = began[-1]
+        return before + t - start
 
     def integrity_check(self, check_files: bool = True) -> list[str]:
         """Problems found (empty: the store is sound): SQLite's own check, references,
@@ -512,7 +529,8 @@ class RunStore:
 
 
 def _brief(row: pd.Series) -> dict[str, Any]:
-    return {"id": int(row["id"]), "auc": float(row["auc"]), **_score(row),
+    return {"id": int(row["id"]), "name": str(row["name"]), "auc": float(row["auc"]),
+            **_score(row),
             "parameters": row["parameters"], "in_pool": bool(row["in_pool"]),
             "candidate_id": _opt_int(row["candidate_id"]), "stone": int(row["stone"])}
 

@@ -77,10 +77,17 @@ def runs_table(runs: dict[str, RunSnapshot], runs_dir: Path) -> str:
             "best M | metric |", "|---|---|---|---|---|---|---|"]
     for snap in sorted(runs.values(), key=lambda s: -(s.updated_at or 0.0)):
         best = "-" if snap.best_auc is None else f"{snap.best_auc:.1f} %"
-        n = "?" if snap.N is None else snap.N
-        rows.append(f"| {md_escape(snap.name)} | {_status(snap)} | {snap.candidates_done}/{n} | "
+        rows.append(f"| {md_escape(snap.name)} | {_status(snap)} | {_candidates(snap)} | "
                     f"{snap.designs_evaluated} | {snap.pool_size} | {best} | {_metric(snap)} |")
     return "\n".join(rows)
+
+
+def _candidates(snap: RunSnapshot) -> str:
+    """Candidates ended of N, or with a wall budget of its minutes worked."""
+    if snap.wall_s is not None:
+        worked = "-" if snap.active_s is None else f"{snap.active_s / 60:.0f}"
+        return f"{snap.candidates_done} ({worked}/{snap.wall_s / 60:g} min)"
+    return f"{snap.candidates_done}/{'?' if snap.N is None else snap.N}"
 
 
 class RunsPanel:
@@ -354,8 +361,7 @@ class RunsPanel:
         lines = [f"**{md_escape(snap.name)}**: {_status(snap)}"
                  + (f" ({md_escape(snap.reason)})"
                     if snap.reason and _status(snap) != "starting" else "")
-                 + f"; {snap.candidates_done}/{'?' if snap.N is None else snap.N} "
-                   f"candidates ended, "
+                 + f"; {_candidates(snap)} candidates ended, "
                    f"{snap.candidates_running} running."]
         lines += [f"- {md_escape(m)}" for m in snap.events[:4]]
         self.state.content = "\n".join(lines)
