@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 from conftest import ROOT
 
@@ -62,11 +63,24 @@ def test_nothing_points_outside_the_repository():
             assert needle not in text, f"{path.relative_to(ROOT)} mentions {needle}"
 
 
+def _anchors(page: Path) -> set[str]:
+    """GitHub's heading anchors of a markdown page: lower case, punctuation but `-` and `_`
+    dropped, spaces to `-`."""
+    text = re.sub(r"```.*?```", "", page.read_text(), flags=re.S)
+    heads = re.findall(r"^#{1,6} +(.+?) *$", text, flags=re.M)
+    return {re.sub(r"[^\w\- ]", "", h.replace("`", "").lower()).replace(" ", "-") for h in heads}
+
+
 def test_docs_links_resolve():
-    for page in sorted((ROOT / "docs").glob("*.md")):
-        for link in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", page.read_text()):
-            if not link.startswith(("http://", "https://", "mailto:")):
-                assert (page.parent / link).exists(), f"{page.name} links a missing {link}"
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    for page in pages:
+        for link, anchor in re.findall(r"\]\(([^)#\s]*)(?:#([^)\s]*))?\)", page.read_text()):
+            if link.startswith(("http://", "https://", "mailto:")):
+                continue
+            target = page.parent / link if link else page
+            assert target.exists(), f"{page.name} links a missing {link}"
+            if anchor and target.suffix == ".md":
+                assert anchor in _anchors(target), f"{page.name} links a missing {link}#{anchor}"
 
 
 def test_benchmark_results_hold_no_machine_paths():
