@@ -9,7 +9,7 @@ import pytest
 
 from studio.design import FINGERTIPS, SEARCH_NAMES
 from studio.errors import SearchError
-from studio.search.bo import BOProposal, Observation, propose_bo
+from studio.search.bo import BOProposal, Observation, ProposalsExhausted, propose_bo
 
 D = len(SEARCH_NAMES)
 CENTER = np.linspace(0.3, 0.7, D)  # (D,) the bowl's optimum
@@ -114,11 +114,12 @@ def test_an_infeasible_region_is_avoided_and_its_tries_reported():
     assert sum(tries[5:]) <= 5, f"the GP's proposals were refused {tries[5:]} times"
 
 
-def test_only_infeasible_proposals_stop_with_a_clear_error():
-    with pytest.raises(SearchError, match=r"^Bayesian optimization proposed 4 infeasible designs "
-                       r"in a row \(fingers overlap\) at proposal 7; raise max_tries or widen "
-                       r"the feasible region$"):
+def test_only_infeasible_proposals_stop_with_a_clear_error_and_their_tries():
+    with pytest.raises(ProposalsExhausted, match=r"^Bayesian optimization proposed 4 infeasible "
+                       r"designs in a row \(fingers overlap\) at proposal 7$") as info:
         propose_bo(_observed(3), seed=0, index=7, feasible=lambda v, t: False, max_tries=4)
+    assert len(info.value.tries) == 4 and not any(t.feasible for t in info.value.tries)
+    assert isinstance(info.value, SearchError)  # the search catches it: the GA proposes
 
 
 def test_observations_that_are_all_infeasible_still_give_a_proposal():

@@ -64,3 +64,57 @@ def test_a_ga_with_repair_runs_every_child_and_records_each_repair(tmp_path,
         assert any(r["method"] != "none" for r in records)  # at 0.2, most children overlap
         for c in cands.itertuples():
             assert interference(HandDesign.from_parameters(c.parameters, "c")).feasible
+
+
+def test_a_model_that_proposes_only_overlapping_hands_hands_the_candidate_to_the_ga(
+        tmp_path, seed_policies, monkeypatch):  # noqa: F811
+    from studio.search import bo
+
+    seen: list[list[bo.Observation]] = []
+
+    def exhausted(observed, **kw):
+        seen.append(list(observed))
+        tries = (bo.Observation(np.full(len(observed[0].vector), 0.5), "flat", None, False),)
+        raise bo.ProposalsExhausted("Bayesian optimization proposed 1 infeasible designs", tries)
+
+    monkeypatch.setattr(bo, "propose_bo", exhausted)
+    config = _config(seed_policies, **{**BO, "N": 2, "repair": True})
+    s = run_search(tmp_path / "run", config, worker_fn=fake_worker)
+    assert s["status"] == "finished" and s["candidates"]["sampled"] == 2
+    with RunStore.open(tmp_path / "run") as store:
+        for c in store.candidates().id:
+            data = store.event_data(f"candidate:{int(c)}")
+            assert data["proposed_by"] == "ga" and "repair" in data
+            assert len(data["infeasible_tries"]) == 1
+        assert store.events().message.str.contains("proposed by the GA").sum() == 2
+    # the second proposal saw the first one's refused try as an infeasible observation
+    assert sum(not o.feasible for o in seen[1]) == sum(not o.feasible for o in seen[0]) + 1
+
+
+def test_a_scored_stone_whose_fingers_overlap_is_an_infeasible_observation(
+        tmp_path, seed_policies, monkeypatch):  # noqa: F811
+    import re
+
+    from studio.geometry.interference import Interference, Overlap
+    from studio.search import algorithm, bo
+
+    real = algorithm.interference
+    overlap = Interference((Overlap("index", "middle", 5.0, 0.0),))
+    # every stone's check at its commit (named c<i>s<k>) overlaps; the candidates' pass
+    monkeypatch.setattr(algorithm, "interference",
+                        lambda d: overlap if re.fullmatch(r"c\d+s\d+", d.name) else real(d))
+    seen: list[list[bo.Observation]] = []
+    propose = bo.propose_bo
+
+    def spy(observed, **kw):
+        seen.append(list(observed))
+        return propose(observed, **kw)
+
+    monkeypatch.setattr(bo, "propose_bo", spy)
+    run_search(tmp_path / "run", _config(seed_policies, **{**BO, "N": 2}), worker_fn=fake_worker)
+    with RunStore.open(tmp_path / "run") as store:
+        stones = store.designs().query("kind == 'stone'")
+        assert len(stones) and not stones.in_pool.astype(bool).any()
+    # candidate 2's model saw the seeds as scored, candidate 1's scored stones as infeasible
+    first = [o for o in seen[-1] if o.feasible]
+    assert len(first) == 2 and sum(not o.feasible for o in seen[-1]) >= 1

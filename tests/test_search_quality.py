@@ -36,7 +36,11 @@ def test_search_quality_runs_each_algorithm_and_reports_held_out_gains(tmp_path,
             assert r["best"]["held_out"] is not None and r["best"]["confirmed"] is not None
             assert set(r["best"]["distance_to_presets"]) == {"v3", "v5", "v6", "v7"}
         assert [p["diff"] for p in r["curve"]] == sorted(p["diff"] for p in r["curve"])
+        # within its 30 min budget the whole curve (these runs end long before)
+        assert r["best_confirmed_in_budget"] == (r["curve"][-1] if r["curve"] else None)
     assert set(doc["by_algorithm"]) == {"ga", "bo"}
+    for a in doc["by_algorithm"].values():  # a run without a held-out best is counted
+        assert a["best_held_out_missing"] + len(a["best_held_out_diffs"]) == a["runs"] == 1
     assert (tmp_path / "q.png").read_bytes()[:4] == b"\x89PNG"
     # a second call reads the finished runs as they are
     again = search_quality.run(_args(tmp_path), worker_fn=fake_worker, changes=changes)

@@ -130,4 +130,20 @@ def test_a_raced_search_pools_survivors_confirmed_by_their_race(tmp_path, seed_p
     assert (r["goals_per_dropped"], r["goals_per_kept"]) == (2.0, 8.0)
     assert r["episodes_per_kept"] == 8 * r["episodes_per_goal"]
     assert doc["config"]["race"] is True and doc["algorithm"] == "ga"
+    assert r["seconds_per_kept"] is not None and r["seconds_per_dropped"] is not None
+    # wall time is the run's working time; work time the sum of its tasks' times
+    with RunStore.open(tmp_path / "run") as store:
+        assert doc["wall_s"] == pytest.approx(store.working_time(), abs=0.1)
+        with store.transaction() as c:  # the stand-in's tasks take no time: 5 s a stone
+            c.execute("UPDATE designs SET wall_s = 5.0 WHERE kind = 'stone'")
+    args = argparse.Namespace(run_dir=str(tmp_path / "run"), top=3, presets="",
+                              plot=str(tmp_path / "p.png"))
+    doc = bench_search.run(args)
+    assert doc["work_s"] >= 5.0 * len(races) and doc["designs_per_work_hour"] > 0
+    # a store from before survivors' confirmations were recorded as 0 s held the stone's
+    # time there again: it is still counted once
+    with RunStore.open(tmp_path / "run") as store, store.transaction() as c:
+        c.executemany("UPDATE designs SET confirmed_wall_s = wall_s WHERE id = ?",
+                      [(i,) for i in kept])
+    assert bench_search.run(args)["work_s"] == doc["work_s"]
     assert all(set(t["distance_to_presets"]) == {"v3", "v5", "v6", "v7"} for t in doc["top"])

@@ -128,3 +128,24 @@ def test_bad_arguments_are_refused_with_the_shapes_and_limits():
         repair(V5.normalized(), "flat", np.zeros((0, D)))
     with pytest.raises(SearchError, match="max_checks = 4 and segment_checks = 5; needs"):
         repair(V5.normalized(), "flat", POOL, max_checks=4)
+
+
+def test_a_segment_whose_only_feasible_point_is_the_pool_design_is_no_repair():
+    from studio.search.repair import _segment
+
+    u0 = np.full(D, 0.3)
+    pool = np.array([np.full(D, 0.6), np.full(D, 0.9)])
+    ends = {tuple(p) for p in pool}
+
+    def check(x: np.ndarray) -> Interference:  # only the pool designs themselves are feasible
+        ok = tuple(x) in ends
+        return Interference(()) if ok else Interference((Overlap("index", "middle", 1.0, 0.0),))
+
+    budget = [40]
+
+    def left() -> int:
+        budget[0] -= 1
+        return max(budget[0], 0)
+
+    found, row = _segment(u0, pool, check, left)
+    assert found is None and row is None  # not the pool design itself, with another tip

@@ -352,3 +352,32 @@ def test_a_seed_from_a_shipped_expert_is_logged_by_its_place_in_the_package(tmp_
 
     assert _where(POLICY_DIR / "v5.pt") == "the shipped expert studio/policies/experts/v5.pt"
     assert _where(tmp_path / "mine.pt") == str(tmp_path / "mine.pt")
+
+
+def test_a_survivor_is_recorded_with_its_confirmed_score_in_one_write(store, monkeypatch):
+    store.add_candidate(_candidate(1), {})
+    confirmed = {**_confirmation(31.0), "wall_s": 0.0}
+    rid, inserted = store.add_design(_stone(1, 1, 31.0, store.run_dir), event="stone 1",
+                                     confirmed=confirmed)
+    row = store.designs().set_index("id").loc[rid]
+    assert inserted and row.confirmed and row.confirmed_auc == 31.0 and row.confirmed_goals == 4
+    # a write that fails part-way leaves neither the row nor its confirmation
+    monkeypatch.setattr(store, "_rescored_in", lambda *a: (_ for _ in ()).throw(OSError("disk")))
+    with pytest.raises(OSError):
+        store.add_design(_stone(1, 2, 35.0, store.run_dir), confirmed=confirmed)
+    assert store.designs().key.tolist() == ["seed:0", "c1:s1"]
+
+
+def test_the_working_time_of_a_run_from_before_it_was_recorded_is_its_processes_spans(store):
+    with store.transaction() as c:  # two processes: 0-100 s, then after a pause 1000-1030 s
+        c.execute("DELETE FROM events")
+        for when, kind, message in [(0.0, "status", "run started"), (100.0, "design", "x"),
+                                    (1000.0, "status", "run started"), (1030.0, "run", "y")]:
+            c.execute("INSERT INTO events(time, kind, message) VALUES (?, ?, ?)",
+                      (when, kind, message))
+        c.execute("UPDATE meta SET value = '1030.0' WHERE key = 'updated_at'")
+    assert store.meta("active_s") is None and store.meta("sessions") is None
+    assert store.working_time() == pytest.approx(130.0)
+    assert store.working_time(50.0) == pytest.approx(50.0)
+    assert store.working_time(500.0) == pytest.approx(100.0)  # the pause is not work
+    assert store.working_time(1010.0) == pytest.approx(110.0)

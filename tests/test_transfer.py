@@ -271,3 +271,13 @@ def test_portable_ref_names_a_source_policy_without_a_machine_path(tmp_path):
     run = tmp_path / "run" / "policies" / "c0002"
     assert portable_ref(run / "from00" / "stone_01.pt", run / "from00") == "stone_01.pt"
     assert portable_ref(tmp_path / "v5.pt", run) == "../../../v5.pt"
+
+
+def test_a_target_that_differs_only_in_its_fingertip_is_one_stone():
+    from studio.search.transfer import stepping_stones
+
+    u = np.full(4, 0.5)
+    assert stepping_stones(u, u.copy(), 0.1) == []
+    (only,) = stepping_stones(u, u.copy(), 0.1, tip_changes=True)
+    assert np.array_equal(only, u)
+    assert len(stepping_stones(u, u + 0.1, 0.1, tip_changes=True)) == 2  # 0.2 apart: as before

@@ -3,10 +3,12 @@
 `studio bench search --run-dir DIR` (`python benchmarks/run.py search --run-dir DIR` ->
 `benchmarks/results/search.json`) reads a run folder and reports:
 
-- its size and cost: designs evaluated, candidates by status, the run's work time (the sum
-  of its tasks' wall times: seeds, stones, confirmations; with one worker, its wall time),
-  designs per hour, stones fine-tuned and their training steps, and what each stage cost
-  (screening, fine-tuning, confirming);
+- its size and cost: designs evaluated, candidates by status, the run's wall time (its
+  working time, `RunStore.working_time`: the wall time of its run processes, pauses between
+  resumes left out) and designs per hour of it, the run's work time (the sum of its tasks'
+  wall times: seeds, stones, confirmations, validations; with two workers about twice the
+  wall time) and designs per hour of that, stones fine-tuned and their training steps, and
+  what each stage cost (screening and racing, fine-tuning, confirming, validating);
 - the seeds and the top designs by ranking score, each with M +- SE marked confirmed or
   screened, S(0), parameters, thumb and finger placements, and each top design's paired
   difference against each seed (confirmed scores: the same episodes); where the run was
@@ -69,10 +71,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         top = store.top(args.top, pool_only=True)
         pool = store.top(100_000, pool_only=True)
         seeds = designs[designs.kind == "seed"]
-        doc = _cost(designs, summary)
         events = store.events()
+        races = _races(designs, events)
+        doc = _cost(designs, summary, races, store.working_time())
         doc["fine_tuning"] = _fine_tuning(designs, events)
-        doc["racing"] = _racing(designs, events)
+        doc["racing"] = _racing(designs, races)
         doc["repair"] = _repair(store.candidates(), events)
         doc["seeds"] = [_design(r) for _, r in seeds.iterrows()]
         doc["top"] = []
@@ -92,18 +95,35 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     return doc
 
 
-def _cost(designs: pd.DataFrame, summary: dict[str, Any]) -> dict[str, Any]:
+def _races(designs: pd.DataFrame, events: pd.DataFrame) -> dict[int, dict[str, Any]]:
+    """Each raced stone's race record (`studio.search.race.RaceResult`) by designs.id."""
+    stones = set(designs.loc[designs.kind == "stone", "id"].astype(int))
+    races = {}
+    for e in events[events.design_id.notna()].itertuples():
+        data = e.data if isinstance(e.data, dict) else {}
+        if isinstance(data.get("race"), dict) and int(e.design_id) in stones:
+            races[int(e.design_id)] = data["race"]
+    return races
+
+
+def _cost(designs: pd.DataFrame, summary: dict[str, Any], races: dict[int, dict[str, Any]],
+          elapsed: float) -> dict[str, Any]:
     stones = designs[designs.kind == "stone"]
     tuned = stones[stones.fine_tuned.astype(bool)]
     trained = stones[stones.env_steps.fillna(0) > 0]  # fine-tuning ran (kept or undone)
-    untuned = stones[stones.env_steps.fillna(0) == 0]
+    # an unraced, untuned stone's time is one screen (a raced one's holds its race too)
+    screened = stones[(stones.env_steps.fillna(0) == 0) & ~stones.id.isin(list(races))]
     seeds = designs[designs.kind == "seed"]
-    screen = float(untuned.wall_s.median()) if len(untuned) else math.nan
-    confirm_s = float(designs.confirmed_wall_s.fillna(0.0).sum())
+    screen = float(screened.wall_s.median()) if len(screened) else math.nan
+    # A raced survivor's confirmation is its race, timed with the stone; stores written
+    # before that was recorded as 0 s hold the stone's time there again: not counted twice.
+    survivors = [i for i, r in races.items() if not bool(r["dropped"])]
+    confirm_s = float(designs.loc[~designs.id.isin(survivors),
+                                  "confirmed_wall_s"].fillna(0.0).sum())
     validate_s = float(designs.validated_wall_s.fillna(0.0).sum())
     stone_s = float(stones.wall_s.fillna(0.0).sum())
     seed_s = float(seeds.wall_s.fillna(0.0).sum())
-    wall = stone_s + confirm_s + seed_s + validate_s
+    work = stone_s + confirm_s + seed_s + validate_s
     # a fine-tuned stone is screened twice (before and after) and trained in between
     tune_s = float((trained.wall_s - 2 * screen).clip(lower=0.0).sum()) if len(trained) else 0.0
     evaluated = int(designs.auc.notna().sum())
@@ -127,15 +147,17 @@ def _cost(designs: pd.DataFrame, summary: dict[str, Any]) -> dict[str, Any]:
         "designs_confirmed": summary["designs_confirmed"],
         "designs_validated": summary["designs_validated"],
         "validation_seeds": sorted(int(v) for v in designs.validated_seed.dropna().unique()),
-        "wall_s": round(wall, 1),
-        "designs_per_hour": round(3600.0 * evaluated / wall, 1) if wall > 0 else None,
+        "wall_s": round(elapsed, 1),
+        "designs_per_hour": round(3600.0 * evaluated / elapsed, 1) if elapsed > 0 else None,
+        "work_s": round(work, 1),
+        "designs_per_work_hour": round(3600.0 * evaluated / work, 1) if work > 0 else None,
         "stones_fine_tuned": len(tuned),
         "stones_trained": len(trained),
         "fine_tuned_fraction": round(len(tuned) / len(stones), 3) if len(stones) else None,
         "fine_tune_steps": int(stones.env_steps.fillna(0).sum()),
         "fine_tuned_passed": int((trained.status == "passed").sum()),
         "stage_s": {"seeds": round(seed_s, 1),
-                    "screening": round(stone_s - tune_s, 1),
+                    "screening_and_racing": round(stone_s - tune_s, 1),
                     "fine_tuning": round(tune_s, 1),
                     "confirming": round(confirm_s, 1),
                     "validating": round(validate_s, 1),
@@ -143,25 +165,24 @@ def _cost(designs: pd.DataFrame, summary: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def _racing(designs: pd.DataFrame, events: pd.DataFrame) -> dict[str, Any]:
+def _racing(designs: pd.DataFrame, races: dict[int, dict[str, Any]]) -> dict[str, Any]:
     """What racing spent: stones raced, dropped and kept, and the goals (and nominal
-    episodes: goals x 18 instances x the force levels) each kind was scored on. A dropped
-    stone was scored on at least its first batch, so it counts as an evaluated design."""
+    episodes: goals x 18 instances x the force levels) and median seconds each kind was
+    scored in. A dropped stone was scored on at least its first batch, so it counts as an
+    evaluated design."""
     from studio.task.definition import FORCE_LEVELS
 
-    stones = designs[designs.kind == "stone"].set_index("id")
-    races = {}
-    for e in events[events.design_id.notna()].itertuples():
-        data = e.data if isinstance(e.data, dict) else {}
-        if isinstance(data.get("race"), dict) and int(e.design_id) in stones.index:
-            races[int(e.design_id)] = data["race"]
+    wall = designs.set_index("id").wall_s
     per_goal = 18 * FORCE_LEVELS
     out: dict[str, Any] = {"stones_raced": len(races), "episodes_per_goal": per_goal}
     for kind, keep in (("dropped", True), ("kept", False)):
-        goals = [int(r["goals"]) for r in races.values() if bool(r["dropped"]) == keep]
+        ids = [i for i, r in races.items() if bool(r["dropped"]) == keep]
+        goals = [int(races[i]["goals"]) for i in ids]
         out[kind] = len(goals)
         out[f"goals_per_{kind}"] = round(float(np.mean(goals)), 2) if goals else None
         out[f"episodes_per_{kind}"] = round(float(np.mean(goals)) * per_goal) if goals else None
+        out[f"seconds_per_{kind}"] = (round(float(wall.loc[ids].median()), 1)
+                                      if ids else None)
     out["goals_total"] = int(sum(int(r["goals"]) for r in races.values()))
     return out
 

@@ -16,7 +16,8 @@ Per run it reports:
 - the best design by confirmed M and its paired difference to v5 on the held-out episodes
   (validated scores: the numbers a gain stands on), and to v5 on the run's episodes;
 - the curve: after each confirmed pool design, by wall time, the best confirmed paired
-  difference to v5 so far;
+  difference to v5 so far, and its last point within the wall budget (the same budget for
+  every run: the tail of chains, confirmations and validations after it differs);
 - each top design's distance from the presets.
 A plot of the curves (held-out end points marked) is written beside the JSON.
 """
@@ -141,6 +142,10 @@ def measure_run(store: Any) -> dict[str, Any]:
                 "confirmed": paired(store, v5, int(r["id"])),
                 "held_out": paired(store, v5, int(r["id"]), held_out=True),
                 "distance_to_presets": distances_to_presets(r["vector"])}
+    # the tail after the budget (chains that were running end, the top K is confirmed and
+    # validated) is not the same length for every run: the best confirmed by the budget too
+    budget = config.get("wall_s")
+    in_budget = [p for p in curve if budget is None or p["t_s"] <= float(budget)]
     per_goal = 18 * FORCE_LEVELS
     return {"run_dir": summary["run_dir"], "algorithm": config.get("algorithm", "ga"),
             "seed": int(config["seed"]), "status": summary["status"],
@@ -150,6 +155,7 @@ def measure_run(store: Any) -> dict[str, Any]:
             "goals_per_design": round(goals / len(scored), 2) if len(scored) else None,
             "episodes_per_design": round(per_goal * goals / len(scored)) if len(scored) else None,
             "best": best, "curve": curve,
+            "best_confirmed_in_budget": in_budget[-1] if in_budget else None,
             "top": [{"name": str(r["name"]), "auc": round(float(r["score"]), 3),
                      "distance_to_presets": distances_to_presets(r["vector"])}
                     for _, r in top.iterrows()]}
@@ -178,14 +184,17 @@ def _goals(store: Any, scored: pd.DataFrame) -> int:
 
 
 def _mean(runs: Any) -> dict[str, Any]:
+    """Means over an algorithm's runs; a run without the figure is counted, not averaged
+    (`*_missing`)."""
     rows = list(runs)
     held = [r["best"]["held_out"]["diff"] for r in rows
             if r["best"] and r["best"]["held_out"] is not None]
+    rate = [r["designs_per_hour"] for r in rows if r["designs_per_hour"] is not None]
     return {"runs": len(rows),
-            "designs_per_hour": round(float(np.mean([r["designs_per_hour"] or 0 for r in rows])),
-                                      1) if rows else None,
+            "designs_per_hour": round(float(np.mean(rate)), 1) if rate else None,
             "best_held_out_diff_mean": round(float(np.mean(held)), 3) if held else None,
-            "best_held_out_diffs": held}
+            "best_held_out_diffs": held,
+            "best_held_out_missing": len(rows) - len(held)}
 
 
 def _plot(runs: list[dict[str, Any]], path: Path) -> Path:

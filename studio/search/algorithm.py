@@ -182,12 +182,9 @@ class _Search:
         self.pending: deque[Task] = deque()
         self.tries: dict[str, int] = {}
         self.theta = config.mutation_range()
-        # the run's working time [s]: its earlier processes' (meta active_s; a run from
-        # before it was recorded: its first write to its last) plus this process's so far
-        before = store.meta("active_s")
-        if before is None:
-            before = float(store.meta("updated_at", 0.0)) - float(store.meta("created_at", 0.0))
-        self._active_before, self._started = max(0.0, float(before)), time.monotonic()
+        # the run's working time [s]: its earlier processes' (`RunStore.working_time`) plus
+        # this process's so far
+        self._active_before, self._started = store.working_time(), time.monotonic()
         self._active_saved = 0.0
 
     # ---- the loop ----------------------------------------------------------------------
@@ -330,23 +327,27 @@ class _Search:
         vectors = np.vstack(pool.vector.to_list())  # (P, D)
         data: dict[str, Any] = {}
         if self.config.algorithm == "bo":
-            prop, tip, tries = self._propose_bo(i, vectors)
-            data["infeasible_tries"] = tries
+            from studio.search.bo import ProposalsExhausted
+
+            try:
+                prop, tip, tries = self._propose_bo(i, vectors)
+                data["infeasible_tries"] = tries
+            except ProposalsExhausted as exc:
+                # the model keeps proposing overlapping hands: this candidate is the GA's
+                # (recorded, so the model learns from the tries and a resume does the same)
+                data["infeasible_tries"] = [{"vector": t.vector.tolist(),
+                                             "fingertip": t.fingertip} for t in exc.tries]
+                data["proposed_by"] = "ga"
+                self.store.add_event("search", f"candidate {i}: {exc}; proposed by the GA")
+                prop, tip = self._propose_ga(pool, vectors, i, data)
         else:
-            prop = propose(vectors, self.theta, self.rng)
-            tip = self._fingertip(pool, prop.parents, i)
-            if self.config.repair:
-                fixed = repair(prop.vector, tip, vectors)
-                if fixed.repaired:  # an overlapping child moved to a feasible design near it
-                    prop = Proposal(prop.parents, fixed.vector,
-                                    nearest_source(vectors, fixed.vector))
-                data["repair"] = {"method": fixed.method, "distance": round(fixed.distance, 6),
-                                  "checks": fixed.checks, "feasible": fixed.feasible}
+            prop, tip = self._propose_ga(pool, vectors, i, data)
         source = pool.iloc[prop.source]
         target = HandDesign.from_normalized(prop.vector, fingertip=tip, name=f"c{i}")
         x, s = target.normalized(), np.asarray(source.vector)
         t = self.config.transfer
-        planned = len(stepping_stones(s, x, t.xi, t.epsilon))
+        planned = len(stepping_stones(s, x, t.xi, t.epsilon,
+                                      tip_changes=tip != source.parameters["fingertip"]))
         if t.q_frac is not None:
             data["q"] = t.threshold(source_m(source))
         self.store.add_candidate({
@@ -358,6 +359,21 @@ class _Search:
         self.next_i = i + 1
         return self._continue(i, queue=False)
 
+    def _propose_ga(self, pool: pd.DataFrame, vectors: np.ndarray, i: int,
+                    data: dict[str, Any]) -> tuple[Proposal, Fingertip]:
+        """Candidate `i` by Algorithm 1's crossover and mutation of two pool designs, an
+        overlapping child repaired (config `repair`; recorded in `data`)."""
+        prop = propose(vectors, self.theta, self.rng)
+        tip = self._fingertip(pool, prop.parents, i)
+        if self.config.repair:
+            fixed = repair(prop.vector, tip, vectors)
+            if fixed.repaired:  # an overlapping child moved to a feasible design near it
+                prop = Proposal(prop.parents, fixed.vector,
+                                nearest_source(vectors, fixed.vector))
+            data["repair"] = {"method": fixed.method, "distance": round(fixed.distance, 6),
+                              "checks": fixed.checks, "feasible": fixed.feasible}
+        return prop, tip
+
     def _propose_bo(self, i: int, vectors: np.ndarray
                     ) -> tuple[Proposal, Fingertip, list[dict[str, Any]]]:
         """Candidate `i` by Bayesian optimization (`studio.search.bo`) over every design the
@@ -367,12 +383,19 @@ class _Search:
         tip and the infeasible tries to record with it."""
         from studio.search.bo import Observation, propose_bo
 
-        designs, cands = self.store.designs(), self.store.candidates()
+        designs, cands, events = self.store.designs(), self.store.candidates(), self.store.events()
+        # a stone on the way whose fingers overlap was scored, but is no hand to print: the
+        # model sees it as infeasible (its event says so; older runs: its message)
+        overlap = {int(e.design_id) for e in events[events.design_id.notna()].itertuples()
+                   if (isinstance(e.data, dict) and e.data.get("feasible") is False)
+                   or "fingers overlap: not pooled" in str(e.message)}
         seen = [Observation(np.asarray(r.vector, dtype=float), str(r.parameters["fingertip"]),
-                            float(r.score)) for r in designs[designs.score.notna()].itertuples()]
+                            None if int(r.id) in overlap else float(r.score),
+                            int(r.id) not in overlap)
+                for r in designs[designs.score.notna()].itertuples()]
         seen += [Observation(np.asarray(r.vector, dtype=float), str(r.parameters["fingertip"]),
                              None, False) for r in cands[cands.status == "infeasible"].itertuples()]
-        for data in self.store.events().data:  # one read: every candidate's refused tries
+        for data in events.data:  # one read: every candidate's refused tries
             tries = data.get("infeasible_tries", []) if isinstance(data, dict) else []
             seen += [Observation(np.asarray(t["vector"]), t["fingertip"], None, False)
                      for t in tries]
@@ -468,6 +491,14 @@ class _Search:
         feasible = interference(HandDesign.from_parameters(rec.parameters, f"c{cid}s{k}")).feasible
         dropped = rec.race is not None and bool(rec.race["dropped"])
         in_pool = passes_q(rec.auc, self._chain_q(cand)) and feasible and not dropped
+        raced_to_confirm = rec.goals >= self.config.confirm_goals and rec.seed == self.config.seed
+        # A survivor ran the confirmation's episodes: that is its confirmed score (its time
+        # is the stone's, wall_s, counted once in a run's work time), written with the row.
+        confirmed = {
+            "auc": rec.auc, "auc_se": rec.auc_se, "success_at_zero": rec.success_at_zero,
+            "per_object": rec.per_object, "curve": rec.curve, "per_goal": rec.per_goal,
+            "goals": rec.goals, "seed": rec.seed, "wall_s": 0.0,
+        } if rec.race is not None and not dropped and raced_to_confirm else None
         rid, _ = self.store.add_design({
             "key": f"c{cid}:s{k}", "kind": "stone", "name": f"c{cid}s{k}", "candidate_id": cid,
             "stone": k, "source_id": int(cand["source_id"]), "parent_a": int(cand["parent_a"]),
@@ -480,20 +511,14 @@ class _Search:
             "policy": self._rel(rec.policy), "policy_sha256": msg.policy_sha256,
             "status": "passed" if rec.passed else "failed", "in_pool": in_pool,
         }, event_data={"q": self._chain_q(cand), "zero_shot_auc": rec.zero_shot_auc,
-                       "tuned_auc": rec.tuned_auc, "goals": rec.goals, "race": rec.race},
+                       "tuned_auc": rec.tuned_auc, "goals": rec.goals, "race": rec.race,
+                       "feasible": feasible},
             event=f"candidate {cid} stone {k}: M {rec.auc:.2f} %"
                  + (f" at {rec.goals} goals" if rec.race is not None else "")
                  + (" (dropped by its race)" if dropped else "")
                  + (" (joins the pool)" if in_pool else "")
-                 + ("" if feasible else " (fingers overlap: not pooled)"))
-        raced_to_confirm = rec.goals >= self.config.confirm_goals and rec.seed == self.config.seed
-        if rec.race is not None and not dropped and raced_to_confirm:
-            # A survivor ran the confirmation's episodes: that is its confirmed score.
-            self.store.set_confirmed(rid, {
-                "auc": rec.auc, "auc_se": rec.auc_se, "success_at_zero": rec.success_at_zero,
-                "per_object": rec.per_object, "curve": rec.curve, "per_goal": rec.per_goal,
-                # its time is the stone's (wall_s), counted once in a run's work time
-                "goals": rec.goals, "seed": rec.seed, "wall_s": 0.0})
+                 + ("" if feasible else " (fingers overlap: not pooled)"),
+            confirmed=confirmed)
         self._progress(f"candidate {cid} stone {k}/{cand['stones_planned']}: M "
                        f"{rec.auc:.2f} %{', pooled' if in_pool else ''} (design #{rid})")
 

@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from optuna.distributions import BaseDistribution
     from optuna.trial import FrozenTrial
 
-__all__ = ["BOProposal", "Observation", "propose_bo"]
+__all__ = ["BOProposal", "Observation", "ProposalsExhausted", "propose_bo"]
 
 _CONSTRAINT = "overlap"
 """Name of the one constraint: > 0 when the fingers overlap (Optuna: feasible iff <= 0)."""
@@ -58,6 +58,14 @@ class Observation:
         if not self.feasible and self.score is not None:
             raise SearchError(f"an infeasible observation has score {self.score!r}; "
                               "must be None (an infeasible design is never run)")
+
+
+class ProposalsExhausted(SearchError):
+    """`max_tries` proposals in a row were infeasible; `tries` are they (to record)."""
+
+    def __init__(self, message: str, tries: tuple[Observation, ...]) -> None:
+        super().__init__(message)
+        self.tries = tries
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,7 +104,8 @@ def propose_bo(observed: Sequence[Observation], *, seed: int, index: int,
       The first feasible proposal, with the refused ones before it.
 
     Raises:
-      SearchError: a bad argument, or `max_tries` proposals in a row were infeasible.
+      SearchError: a bad argument; ProposalsExhausted: `max_tries` proposals in a row were
+        infeasible (the search then proposes that candidate by the GA).
     """
     import optuna
 
@@ -127,9 +136,9 @@ def propose_bo(observed: Sequence[Observation], *, seed: int, index: int,
             trial.set_constraint(_CONSTRAINT, _VIOLATED)
             study.tell(trial, fill)
             tries.append(Observation(vector, tip, None, feasible=False))
-    raise SearchError(
+    raise ProposalsExhausted(
         f"Bayesian optimization proposed {max_tries} infeasible designs in a row (fingers "
-        f"overlap) at proposal {index}; raise max_tries or widen the feasible region")
+        f"overlap) at proposal {index}", tuple(tries))
 
 
 def _distributions(fingertip: str | None) -> dict[str, BaseDistribution]:

@@ -42,7 +42,8 @@ class RaceResult:
     """How a design's race ended."""
 
     dropped: bool
-    """The paired bound fell below zero before the full goal count."""
+    """The paired bound fell below zero after one of its batches (the last included: a design
+    still below its reference at the full goal count is dropped, not pooled)."""
     goals: int
     """Goals per instance and force level the design was scored on."""
     diff: float

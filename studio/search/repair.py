@@ -186,7 +186,8 @@ def _spread(u0: np.ndarray, before: Interference, check: Callable[[np.ndarray], 
 
 def _segment(u0: np.ndarray, pool: np.ndarray, check: Callable[[np.ndarray], Interference],
              left: Callable[[], int]) -> tuple[np.ndarray | None, int | None]:
-    """The feasible point nearest `u0` on the segment toward the nearest feasible pool row."""
+    """The feasible point nearest `u0` on the segment toward the nearest feasible pool row,
+    short of the row itself (a child moved all the way onto a pool design is no new hand)."""
     for row in np.argsort(np.linalg.norm(pool - u0, axis=1), kind="stable"):
         if left() < 1:
             break
@@ -200,5 +201,7 @@ def _segment(u0: np.ndarray, pool: np.ndarray, check: Callable[[np.ndarray], Int
                 good = mid
             else:
                 bad = mid
+        if good == 1.0:
+            continue  # no feasible point short of the pool design itself: no new hand here
         return u0 + good * (end - u0), int(row)
     return None, None

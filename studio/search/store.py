@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import sqlite3
 import time
@@ -254,9 +255,12 @@ class RunStore:
 
     # ---- writes (keyed, idempotent) ----------------------------------------------------
     def add_design(self, row: dict[str, Any], event: str | None = None,
-                   event_data: Any = None) -> tuple[int, bool]:
+                   event_data: Any = None,
+                   confirmed: dict[str, Any] | None = None) -> tuple[int, bool]:
         """Insert a design row unless its key exists; returns (id, whether inserted).
-        `event` (with `event_data`, JSON) is logged with it."""
+        `event` (with `event_data`, JSON) is logged with it; `confirmed` (as for
+        `set_confirmed`: a raced survivor's score) is its confirmed score, in the same
+        transaction, so no kill leaves it pooled but unconfirmed."""
         with self.transaction() as c:
             cur = c.execute(
                 f"INSERT INTO designs({', '.join(_DESIGN_COLS)}, created_at) VALUES "
@@ -268,6 +272,8 @@ class RunStore:
             if inserted and event is not None:
                 self._event("design", event, key=f"design:{row['key']}", design_id=rid,
                             candidate_id=row.get("candidate_id"), data=event_data)
+            if confirmed is not None:
+                self._rescored_in(c, "confirmed", rid, confirmed)
         return rid, inserted
 
     def set_scores(self, design_id: int, scores: dict[str, Any]) -> None:
@@ -296,26 +302,31 @@ class RunStore:
         self._set_rescored("validated", design_id, scores)
 
     def _set_rescored(self, stage: str, design_id: int, scores: dict[str, Any]) -> None:
+        with self.transaction() as c:
+            self._rescored_in(c, stage, design_id, scores)
+
+    def _rescored_in(self, c: sqlite3.Connection, stage: str, design_id: int,
+                     scores: dict[str, Any]) -> None:
+        """`_set_rescored` inside the caller's transaction."""
         columns = _CONFIRMED_COLS if stage == "confirmed" else _VALIDATED_COLS
         cols = list(columns.values())
-        with self.transaction() as c:
-            cur = c.execute(
-                f"UPDATE designs SET {', '.join(f'{k} = ?' for k in cols)}, {stage}_at = ? "
-                f"WHERE id = ? AND {stage}_auc IS NULL",
-                [_enc(col, scores.get(k)) for k, col in columns.items()]
-                + [time.time(), design_id])
-            if cur.rowcount:
-                row = c.execute("SELECT auc, confirmed_auc FROM designs WHERE id = ?",
-                                (design_id,)).fetchone()
-                before = None if row is None else (row[0] if stage == "confirmed" else row[1])
-                label = "screened" if stage == "confirmed" else "confirmed"
-                known = "" if before is None else f" ({label} {before:.2f} %)"
-                where = (f"{scores['goals']} goals" if stage == "confirmed"
-                         else f"{scores['goals']} goals, held-out seed {scores['seed']}")
-                self._event("confirm" if stage == "confirmed" else "validate",
-                            f"design #{design_id} {stage}: M "
-                            f"{_pm(scores['auc'], scores.get('auc_se'))} at {where}{known}",
-                            key=f"{stage}:{design_id}", design_id=design_id)
+        cur = c.execute(
+            f"UPDATE designs SET {', '.join(f'{k} = ?' for k in cols)}, {stage}_at = ? "
+            f"WHERE id = ? AND {stage}_auc IS NULL",
+            [_enc(col, scores.get(k)) for k, col in columns.items()]
+            + [time.time(), design_id])
+        if cur.rowcount:
+            row = c.execute("SELECT auc, confirmed_auc FROM designs WHERE id = ?",
+                            (design_id,)).fetchone()
+            before = None if row is None else (row[0] if stage == "confirmed" else row[1])
+            label = "screened" if stage == "confirmed" else "confirmed"
+            known = "" if before is None else f" ({label} {before:.2f} %)"
+            where = (f"{scores['goals']} goals" if stage == "confirmed"
+                     else f"{scores['goals']} goals, held-out seed {scores['seed']}")
+            self._event("confirm" if stage == "confirmed" else "validate",
+                        f"design #{design_id} {stage}: M "
+                        f"{_pm(scores['auc'], scores.get('auc_se'))} at {where}{known}",
+                        key=f"{stage}:{design_id}", design_id=design_id)
 
     def add_candidate(self, row: dict[str, Any], rng_state: dict[str, Any],
                       event_data: Any = None) -> None:
@@ -489,17 +500,39 @@ class RunStore:
         """The run's working time [s] at wall-clock time `t` (None: its last record, meta
         `active_s`): the time its run processes had worked by then, pauses between them left
         out. Each process records when it began and the working time then (meta
-        `sessions`); a run from before they were recorded counts from its creation."""
-        created = float(self.meta("created_at"))
+        `sessions`); for a run from before they were recorded, the spans of its processes
+        from their events."""
+        sessions = self.meta("sessions")
         if t is None:
             active = self.meta("active_s")
-            return float(active) if active is not None else (
-                float(self.meta("updated_at")) - created)
-        began = [(float(a), float(b)) for a, b in self.meta("sessions") or [] if a <= t]
-        if not began:
-            return max(0.0, t - created)
-        start, before = began[-1]
-        return before + t - start
+            if active is not None:
+                return float(active)
+        if t is not None and sessions:
+            began = [(float(a), float(b)) for a, b in sessions if a <= t]
+            if began:
+                start, before = began[-1]
+                return before + t - start
+        # recorded before working time was: from its events, each process's span from its
+        # "run started" to its last event before the next one
+        end = math.inf if t is None else t
+        return sum(max(0.0, min(b, end) - a) for a, b in self._spans())
+
+    def _spans(self) -> list[tuple[float, float]]:
+        """Wall-clock spans of the run's processes, from the events."""
+        rows = self._conn.execute("SELECT time, kind = 'status' AND message LIKE 'run started%' "
+                                  "FROM events ORDER BY id").fetchall()
+        spans: list[tuple[float, float]] = []
+        start: float | None = None
+        last = 0.0
+        for when, started in rows:
+            if started:
+                if start is not None:
+                    spans.append((start, last))
+                start = float(when)
+            last = float(when)
+        if start is not None:
+            spans.append((start, max(last, float(self.meta("updated_at", last)))))
+        return spans
 
     def integrity_check(self, check_files: bool = True) -> list[str]:
         """Problems found (empty: the store is sound): SQLite's own check, references,

@@ -174,11 +174,13 @@ class StoneRecord:
 
 
 def stepping_stones(source: np.ndarray, target: np.ndarray, xi: float,
-                    eps: float = 1e-6) -> list[np.ndarray]:
+                    eps: float = 1e-6, *, tip_changes: bool = False) -> list[np.ndarray]:
     """Normalized stones from `source` (excluded) to `target` (included), `xi` apart.
 
     Algorithm 1's `theta += xi * (new - theta) / |new - theta|` while `|theta - new| > eps`,
-    with the last step shortened so that the last stone is the target itself.
+    with the last step shortened so that the last stone is the target itself. With
+    `tip_changes` (the target's fingertip is not the source's) a target at the source's
+    parameters is still another hand: it is the one stone.
     """
     theta, new = np.asarray(source, dtype=float).copy(), np.asarray(target, dtype=float)
     out = []
@@ -188,6 +190,8 @@ def stepping_stones(source: np.ndarray, target: np.ndarray, xi: float,
         if step == dist:
             theta = new.copy()
         out.append(theta.copy())
+    if not out and tip_changes:
+        out.append(np.asarray(target, dtype=float).copy())
     return out
 
 
@@ -218,7 +222,8 @@ def transfer(source: HandDesign, source_policy: str | Path, target: HandDesign,
         source_auc = float(evaluate(source_task, load_policy(policy, source_task),
                                     goals=config.eval_goals, seed=config.seed).auc)
     q = config.threshold(source_auc)
-    stones = stepping_stones(source.normalized(), target.normalized(), config.xi, config.epsilon)
+    stones = stepping_stones(source.normalized(), target.normalized(), config.xi, config.epsilon,
+                             tip_changes=source.fingertip != target.fingertip)
     for k, unit in enumerate(stones, start=1):
         rec = _stone(k, unit, target, policy, out, config, q, should_stop, race_against,
                      race_ref)
