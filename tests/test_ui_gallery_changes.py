@@ -12,6 +12,7 @@ from ws_helpers import wait_for
 
 from studio.design import PRESETS
 from studio.search.changes import seed_changes
+from studio.ui.gallery import seed_of
 
 
 def test_the_largest_changes_first_in_their_units_and_the_fingertip():
@@ -40,8 +41,21 @@ def studio(tmp_path_factory):
     st.stop()
 
 
+def _demo_snapshot(tmp_path):
+    """The shipped demo run as the gallery reads it (from a copy: opening writes)."""
+    import shutil
+
+    from studio.search.demo import shipped_demos
+    from studio.search.store import RunStore
+
+    (demo,) = shipped_demos()
+    shutil.copytree(demo, tmp_path / demo.name)
+    with RunStore.open(tmp_path / demo.name) as store:
+        return store.snapshot(demo.name)
+
+
 @browser
-def test_a_gallery_card_names_its_changes_from_its_seed(studio):
+def test_a_gallery_card_names_its_changes_from_its_seed(studio, tmp_path):
     from studio.ui.browser import headless_page, open_runs_window
 
     with headless_page(f"http://127.0.0.1:{studio.port}", 1400, 900) as page:
@@ -49,9 +63,14 @@ def test_a_gallery_card_names_its_changes_from_its_seed(studio):
         wait_for(lambda: len(studio.sessions) == 1, what="the tab's session")
         open_runs_window(page)
         page.get_by_text("Gallery", exact=True).first.click()
-        page.get_by_text("rank 1 · M 88.3 %", exact=False).first.wait_for(timeout=60000)
-        card = page.get_by_text("changed from v5: ring x +2.0 mm, middle yaw -1.7 deg, ring yaw "
-                                "-1.6 deg; 19 of 20 parameters differ", exact=False).first
+        # what the demo's best card must say, from its data (the README's tour says it too)
+        snap = _demo_snapshot(tmp_path)
+        best = snap.elites[0]
+        said = seed_changes(best.parameters, seed_of(best, snap).parameters,
+                            seed_of(best, snap).name).describe()
+        page.get_by_text(f"rank 1 · M {best.score:.1f} %", exact=False).first.wait_for(
+            timeout=60000)
+        card = page.get_by_text(f"changed {said}", exact=False).first
         card.wait_for(timeout=10000)
         # A seed's card has no such line; every other card of the top 6 has one.
         (s,) = studio.sessions.values()

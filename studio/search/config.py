@@ -249,7 +249,7 @@ SEARCH_BUDGETS: dict[str, dict[str, Any]] = {
 """Named sets of SearchConfig fields (`studio search --budget NAME`)."""
 DEFAULT_BUDGET = "quick"
 """The budget `studio search` and the studio's New search form start from."""
-BUDGET_WALL_TIME = {"tiny": "1-2 min", "quick": "3-8 min", "standard": "1-3 h"}
+BUDGET_WALL_TIME = {"tiny": "1-2 min", "quick": "3-8 min", "standard": "about 70 min"}
 """Rough wall time of each budget on 2 cores from the shipped v3 and v5 experts (measured:
 docs/search.md#measured-runs; fine-tuned stones make a run longer)."""
 
