@@ -98,3 +98,27 @@ def test_a_wall_budget_run_shows_its_minutes_not_candidates_of_n(tmp_path):
     assert plain.fraction_done == 0.25 and "| 12/48 |" in runs_table({"p": plain}, Path("runs"))
     assert RunSnapshot("f", Path("runs/f"), "finished", N=48, candidates_done=3,
                        config={"wall_s": 60.0}).fraction_done == 1.0
+
+
+def test_a_stopped_search_quality_run_stops_the_benchmark_and_resumes(tmp_path,
+                                                                      seed_policies):  # noqa: F811
+    import os
+    import signal
+
+    pool = _config(seed_policies).initial_pool
+    changes = {"initial_pool": pool, "executor": "inline", "N": 3, "xi": 0.3, "eval_goals": 2,
+               "confirm_goals": 8, "confirm_top": 3, "validate_top": 2}
+    sent = []
+
+    def stopped_once(task, *a, **kw):  # SIGTERM, as `kill` would, during the first task
+        if not sent:
+            sent.append(True)
+            os.kill(os.getpid(), signal.SIGTERM)
+        return fake_worker(task, *a, **kw)
+
+    args = _args(tmp_path, algorithms="ga")
+    with pytest.raises(SearchError, match=r"ga-s0' stopped; run `studio bench search-quality` "
+                                          r"with the same --out-dir again to resume it"):
+        search_quality.run(args, worker_fn=stopped_once, changes=changes)
+    doc = search_quality.run(args, worker_fn=fake_worker, changes=changes)  # resumed
+    assert [r["status"] for r in doc["runs"]] == ["finished"]

@@ -87,21 +87,29 @@ def run(args: argparse.Namespace, worker_fn: Any = None,
 
 def _one(folder: Path, algorithm: str, seed: int, args: argparse.Namespace,
          worker_fn: Any, changes: dict[str, Any]) -> dict[str, Any]:
-    from studio.search.algorithm import run_search
+    from studio.progress import terminal_bar
     from studio.search.config import SearchConfig
+    from studio.search.runner import run_foreground
     from studio.search.store import RunStore
 
     kw = {} if worker_fn is None else {"worker_fn": worker_fn}
+    config, resume = None, False
     if (folder / "run.sqlite").is_file():
         with RunStore.open(folder, readonly=True) as store:
-            status = store.summary()["status"]
-        if status != "finished":
-            run_search(folder, resume=True, **kw)
+            resume = store.summary()["status"] != "finished"
     else:
         config = SearchConfig.for_budget(args.budget, **{
             "algorithm": algorithm, "seed": seed, "wall_s": 60.0 * args.wall_min, "N": 100_000,
             **changes})
-        run_search(folder, config, **kw)
+    if config is not None or resume:
+        # SIGTERM / SIGINT stop the run at a stone boundary (resumable), and the benchmark
+        # with it; progress counts the run's working time against its wall budget
+        with terminal_bar(f"{algorithm} seed {seed}", "s", messages=True,
+                          tty_only=False) as bar:
+            summary = run_foreground(folder, config, resume=resume, progress_fn=bar, **kw)
+        if summary["status"] != "finished":
+            raise SearchError(f"run {str(folder)!r} {summary['status']}; run `studio bench "
+                              f"search-quality` with the same --out-dir again to resume it")
     with RunStore.open(folder, readonly=True) as store:
         return measure_run(store)
 
