@@ -13,6 +13,7 @@ from pathlib import Path
 
 from studio.atomic import write_bytes_atomic
 from studio.commands.bench import BENCHES, module_name
+from studio.errors import StudioError
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -23,7 +24,11 @@ def main(argv: list[str] | None = None) -> None:
     module = importlib.import_module(module_name(name))
     parser = argparse.ArgumentParser(prog=f"run.py {name}", description=BENCHES[name])
     module.add_arguments(parser)
-    doc = module.run(parser.parse_args(argv[1:]))
+    try:
+        doc = module.run(parser.parse_args(argv[1:]))
+    except StudioError as exc:  # bad input, or a run stopped: one line, as `studio bench`
+        print(f"run.py {name}: {exc}", file=sys.stderr)
+        sys.exit(2)
     out = Path(__file__).parent / "results" / f"{name.replace('-', '_')}.json"
     write_bytes_atomic(out, (json.dumps(doc, indent=2) + "\n").encode())  # whole or not at all
     print(json.dumps(doc, indent=2))
