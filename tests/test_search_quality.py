@@ -38,6 +38,9 @@ def test_search_quality_runs_each_algorithm_and_reports_held_out_gains(tmp_path,
         assert [p["diff"] for p in r["curve"]] == sorted(p["diff"] for p in r["curve"])
         # within its 30 min budget the whole curve (these runs end long before)
         assert r["best_confirmed_in_budget"] == (r["curve"][-1] if r["curve"] else None)
+        assert r["best_confirmed_at_common"] == search_quality.best_at(r["curve"],
+                                                                       doc["common_time_s"])
+    assert doc["common_time_s"] == min(r["wall_s"] for r in doc["runs"])
     assert set(doc["by_algorithm"]) == {"ga", "bo"}
     for a in doc["by_algorithm"].values():  # a run without a held-out best is counted
         assert a["best_held_out_missing"] + len(a["best_held_out_diffs"]) == a["runs"] == 1
@@ -45,6 +48,27 @@ def test_search_quality_runs_each_algorithm_and_reports_held_out_gains(tmp_path,
     # a second call reads the finished runs as they are
     again = search_quality.run(_args(tmp_path), worker_fn=fake_worker, changes=changes)
     assert json.dumps(again["runs"]) == json.dumps(doc["runs"])
+    # --report-only with a seed not run yet: the finished runs, the others pending, none started
+    report = search_quality.run(_args(tmp_path, seeds="0,1", report_only=True),
+                                worker_fn=fake_worker, changes=changes)
+    assert json.dumps(report["runs"]) == json.dumps(doc["runs"])
+    assert [(p["algorithm"], p["seed"], p["status"]) for p in report["pending"]] == [
+        ("ga", 1, "missing"), ("bo", 1, "missing")]
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["bo-s0", "ga-s0"]
+
+
+def test_report_only_without_a_finished_run_is_an_error_that_starts_nothing(tmp_path):
+    with pytest.raises(SearchError, match="no finished run"):
+        search_quality.run(_args(tmp_path, report_only=True))
+    assert not (tmp_path / "runs").exists()
+
+
+def test_best_at_is_the_best_confirmed_design_by_a_time():
+    curve = [{"t_s": 10.0, "diff": 1.0}, {"t_s": 50.0, "diff": 3.0}, {"t_s": 90.0, "diff": 7.0}]
+    assert search_quality.best_at(curve, 5.0) is None  # nothing confirmed yet
+    assert search_quality.best_at(curve, 50.0)["diff"] == 3.0  # a point at the time counts
+    assert search_quality.best_at(curve, 89.9)["diff"] == 3.0  # not the tail's later gain
+    assert search_quality.best_at(curve, 1e9)["diff"] == 7.0
 
 
 def test_a_spent_wall_budget_samples_no_more_candidates(tmp_path, seed_policies):  # noqa: F811

@@ -5,7 +5,9 @@ Each (algorithm, seed) is a real search run (`studio search`, the `standard` bud
 with `algorithm`, `seed` and `wall_s` set) in its own folder under `--out-dir`: sampling stops
 at the wall budget, then the run ends its chains, confirms its top K and validates its best
 and its seeds on held-out episodes, as any run does. A folder that holds a stopped run is
-resumed and a finished one is read as it is, so the benchmark can span sessions.
+resumed and a finished one is read as it is, so the benchmark can span sessions;
+`--report-only` starts and resumes nothing, reports the finished runs and lists the others
+under `pending`.
 
 Per run it reports:
 - designs evaluated (seeds and stones; a stone dropped by its race counts, it was scored on
@@ -16,8 +18,11 @@ Per run it reports:
 - the best design by confirmed M and its paired difference to v5 on the held-out episodes
   (validated scores: the numbers a gain stands on), and to v5 on the run's episodes;
 - the curve: after each confirmed pool design, by wall time, the best confirmed paired
-  difference to v5 so far, and its last point within the wall budget (the same budget for
-  every run: the tail of chains, confirmations and validations after it differs);
+  difference to v5 so far; its last point within the wall budget (the same budget for
+  every run), and at the shortest run's end (`common_time_s`): the tail after the budget
+  (running chains finish, the top K is confirmed and validated) differs between runs, and a
+  run whose long chain finishes in its tail would otherwise be compared over more time;
+  the tail's length (`tail_s`);
 - each top design's distance from the presets.
 A plot of the curves (held-out end points marked) is written beside the JSON.
 """
@@ -51,12 +56,47 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="folder of the runs, one per algorithm and seed (default "
                              "out/search-quality); existing runs are resumed or read")
     parser.add_argument("--plot", default=None, help=f"plot PNG (default {DEFAULT_PLOT})")
+    parser.add_argument("--report-only", action="store_true",
+                        help="start and resume nothing: report the finished runs, list the "
+                             "others as pending")
 
 
 def run(args: argparse.Namespace, worker_fn: Any = None,
         changes: dict[str, Any] | None = None) -> dict[str, Any]:
     """The benchmark (module docstring); `worker_fn` and config `changes` are for tests (a
     stand-in simulation, a small pool)."""
+    algorithms, seeds = _checked(args)
+    out = Path(args.out_dir)
+    report_only = bool(getattr(args, "report_only", False))
+    runs, pending = [], []
+    for a in algorithms:
+        for s in seeds:
+            folder = out / f"{a}-s{s}"
+            status = _status(folder)
+            if report_only and status != "finished":
+                pending.append({"run_dir": str(folder), "algorithm": a, "seed": s,
+                                "status": status})
+                continue
+            runs.append(_one(folder, a, s, args, worker_fn, changes or {}))
+    if not runs:
+        raise SearchError(f"no finished run in {str(out)!r} to report (--report-only); run "
+                          f"`studio bench search-quality` without it to start them")
+    # the runs' tails differ (a long chain running at the budget goes on): compare them at
+    # the budget, and at the shortest run's end, as well as at their own ends
+    common = min(r["wall_s"] for r in runs)
+    for r in runs:
+        r["best_confirmed_at_common"] = best_at(r["curve"], common)
+    doc: dict[str, Any] = {"wall_budget_s": round(60.0 * args.wall_min, 1),
+                           "budget": args.budget, "common_time_s": common, "runs": runs,
+                           "pending": pending,
+                           "by_algorithm": {a: _mean(r for r in runs if r["algorithm"] == a)
+                                            for a in algorithms}}
+    doc["plot"] = str(_plot(runs, Path(args.plot or DEFAULT_PLOT), 60.0 * args.wall_min))
+    return doc
+
+
+def _checked(args: argparse.Namespace) -> tuple[list[str], list[int]]:
+    """The algorithms and seeds `args` name; a StudioError names a bad option."""
     from studio.search.config import ALGORITHMS, SEARCH_BUDGETS
 
     algorithms = [a for a in args.algorithms.split(",") if a]
@@ -74,15 +114,24 @@ def run(args: argparse.Namespace, worker_fn: Any = None,
         raise SearchError(f"--wall-min {args.wall_min}; must be minutes > 0")
     if args.budget not in SEARCH_BUDGETS:
         raise SearchError(f"--budget {args.budget!r}; allowed: {', '.join(SEARCH_BUDGETS)}")
-    out = Path(args.out_dir)
-    runs = [_one(out / f"{a}-s{s}", a, s, args, worker_fn, changes or {})
-            for a in algorithms for s in seeds]
-    doc: dict[str, Any] = {"wall_budget_s": round(60.0 * args.wall_min, 1),
-                           "budget": args.budget, "runs": runs,
-                           "by_algorithm": {a: _mean(r for r in runs if r["algorithm"] == a)
-                                            for a in algorithms}}
-    doc["plot"] = str(_plot(runs, Path(args.plot or DEFAULT_PLOT)))
-    return doc
+    return algorithms, seeds
+
+
+def _status(folder: Path) -> str:
+    """A run folder's status: `missing` (not started), else its store's."""
+    from studio.search.store import RunStore
+
+    if not (folder / "run.sqlite").is_file():
+        return "missing"
+    with RunStore.open(folder, readonly=True) as store:
+        return str(store.summary()["status"])
+
+
+def best_at(curve: list[dict[str, Any]], t_s: float) -> dict[str, Any] | None:
+    """The last point of a run's curve (`measure_run`) at or before `t_s` [s]: the best
+    confirmed design by then; None before the first."""
+    points = [p for p in curve if p["t_s"] <= t_s]
+    return points[-1] if points else None
 
 
 def _one(folder: Path, algorithm: str, seed: int, args: argparse.Namespace,
@@ -95,8 +144,7 @@ def _one(folder: Path, algorithm: str, seed: int, args: argparse.Namespace,
     kw = {} if worker_fn is None else {"worker_fn": worker_fn}
     config, resume = None, False
     if (folder / "run.sqlite").is_file():
-        with RunStore.open(folder, readonly=True) as store:
-            resume = store.summary()["status"] != "finished"
+        resume = _status(folder) != "finished"
     else:
         config = SearchConfig.for_budget(args.budget, **{
             "algorithm": algorithm, "seed": seed, "wall_s": 60.0 * args.wall_min, "N": 100_000,
@@ -153,7 +201,6 @@ def measure_run(store: Any) -> dict[str, Any]:
     # the tail after the budget (chains that were running end, the top K is confirmed and
     # validated) is not the same length for every run: the best confirmed by the budget too
     budget = config.get("wall_s")
-    in_budget = [p for p in curve if budget is None or p["t_s"] <= float(budget)]
     per_goal = 18 * FORCE_LEVELS
     return {"run_dir": summary["run_dir"], "algorithm": config.get("algorithm", "ga"),
             "seed": int(config["seed"]), "status": summary["status"],
@@ -163,7 +210,9 @@ def measure_run(store: Any) -> dict[str, Any]:
             "goals_per_design": round(goals / len(scored), 2) if len(scored) else None,
             "episodes_per_design": round(per_goal * goals / len(scored)) if len(scored) else None,
             "best": best, "curve": curve,
-            "best_confirmed_in_budget": in_budget[-1] if in_budget else None,
+            "best_confirmed_in_budget": (curve[-1] if curve else None) if budget is None
+            else best_at(curve, float(budget)),
+            "tail_s": None if budget is None else round(max(0.0, wall - float(budget)), 1),
             "top": [{"name": str(r["name"]), "auc": round(float(r["score"]), 3),
                      "distance_to_presets": distances_to_presets(r["vector"])}
                     for _, r in top.iterrows()]}
@@ -198,14 +247,21 @@ def _mean(runs: Any) -> dict[str, Any]:
     held = [r["best"]["held_out"]["diff"] for r in rows
             if r["best"] and r["best"]["held_out"] is not None]
     rate = [r["designs_per_hour"] for r in rows if r["designs_per_hour"] is not None]
+
+    def diffs(key: str) -> list[float]:
+        return [r[key]["diff"] for r in rows if r.get(key)]
+
+    in_budget, common = diffs("best_confirmed_in_budget"), diffs("best_confirmed_at_common")
     return {"runs": len(rows),
             "designs_per_hour": round(float(np.mean(rate)), 1) if rate else None,
             "best_held_out_diff_mean": round(float(np.mean(held)), 3) if held else None,
             "best_held_out_diffs": held,
-            "best_held_out_missing": len(rows) - len(held)}
+            "best_held_out_missing": len(rows) - len(held),
+            "best_confirmed_in_budget_diffs": in_budget,
+            "best_confirmed_at_common_diffs": common}
 
 
-def _plot(runs: list[dict[str, Any]], path: Path) -> Path:
+def _plot(runs: list[dict[str, Any]], path: Path, budget_s: float) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -228,6 +284,10 @@ def _plot(runs: list[dict[str, Any]], path: Path) -> Path:
             ax.errorbar([r["wall_s"] / 60], [held["diff"]], yerr=[2 * (held["diff_se"] or 0)],
                         fmt="D", c=c, ms=6, mfc="none", capsize=3)
     ax.axhline(0.0, c="gray", lw=0.8)
+    ax.axvline(budget_s / 60, c="k", lw=0.8, ls=":")
+    ax.annotate("wall budget: sampling stops,\nrunning chains finish", (budget_s / 60, 0.97),
+                xycoords=("data", "axes fraction"), xytext=(-4, 0), textcoords="offset points",
+                fontsize=7, va="top", ha="right")
     ax.set_xlabel("wall time [min]")
     ax.set_ylabel("best design's M - v5's M [points], paired")
     ax.set_title("best confirmed design against v5 (steps); held-out at the end (diamonds, "
