@@ -77,7 +77,7 @@ def run(args: argparse.Namespace, worker_fn: Any = None,
                 pending.append({"run_dir": str(folder), "algorithm": a, "seed": s,
                                 "status": status})
                 continue
-            runs.append(_one(folder, a, s, args, worker_fn, changes or {}))
+            runs.append(_one(folder, status, a, s, args, worker_fn, changes or {}))
     if not runs:
         raise SearchError(f"no finished run in {str(out)!r} to report (--report-only); run "
                           f"`studio bench search-quality` without it to start them")
@@ -134,7 +134,7 @@ def best_at(curve: list[dict[str, Any]], t_s: float) -> dict[str, Any] | None:
     return points[-1] if points else None
 
 
-def _one(folder: Path, algorithm: str, seed: int, args: argparse.Namespace,
+def _one(folder: Path, status: str, algorithm: str, seed: int, args: argparse.Namespace,
          worker_fn: Any, changes: dict[str, Any]) -> dict[str, Any]:
     from studio.progress import terminal_bar
     from studio.search.config import SearchConfig
@@ -143,8 +143,8 @@ def _one(folder: Path, algorithm: str, seed: int, args: argparse.Namespace,
 
     kw = {} if worker_fn is None else {"worker_fn": worker_fn}
     config, resume = None, False
-    if (folder / "run.sqlite").is_file():
-        resume = _status(folder) != "finished"
+    if status != "missing":
+        resume = status != "finished"
     else:
         config = SearchConfig.for_budget(args.budget, **{
             "algorithm": algorithm, "seed": seed, "wall_s": 60.0 * args.wall_min, "N": 100_000,
@@ -210,8 +210,8 @@ def measure_run(store: Any) -> dict[str, Any]:
             "goals_per_design": round(goals / len(scored), 2) if len(scored) else None,
             "episodes_per_design": round(per_goal * goals / len(scored)) if len(scored) else None,
             "best": best, "curve": curve,
-            "best_confirmed_in_budget": (curve[-1] if curve else None) if budget is None
-            else best_at(curve, float(budget)),
+            "best_confirmed_in_budget": best_at(curve, math.inf if budget is None
+                                                else float(budget)),
             "tail_s": None if budget is None else round(max(0.0, wall - float(budget)), 1),
             "top": [{"name": str(r["name"]), "auc": round(float(r["score"]), 3),
                      "distance_to_presets": distances_to_presets(r["vector"])}
