@@ -203,3 +203,23 @@ def test_bo_beats_random_sampling_on_a_noisy_bowl():
         randoms = [(rng.random(D), FINGERTIPS[rng.integers(len(FINGERTIPS))]) for _ in range(n)]
         best_random.append(max(_bowl(v, tip, rng) for v, tip in seeds + randoms))
     assert np.mean(best_bo) > np.mean(best_random) + 0.2, (best_bo, best_random)
+
+
+# ---- designs under evaluation -----------------------------------------------------------------
+def test_a_running_design_moves_the_proposal_away_from_it():
+    observed = _observed(8)
+    first = propose_bo(observed, seed=3, index=10, feasible=_always)
+    again = propose_bo(observed, seed=3, index=10, feasible=_always)
+    beside = propose_bo(observed, seed=3, index=10, feasible=_always,
+                        running=[(first.vector, first.fingertip)])
+    assert np.array_equal(first.vector, again.vector)  # unaware: the same design twice
+    assert np.linalg.norm(beside.vector - first.vector) > 0.05
+
+
+def test_a_bad_running_design_says_what_is_wrong():
+    with pytest.raises(SearchError, match=r"running vector .* is outside \[0, 1\]"):
+        propose_bo(_observed(8), seed=0, index=0, feasible=_always,
+                   running=[(np.full(D, 1.5), "flat")])
+    with pytest.raises(SearchError, match="running fingertip 'spoon'; expected one of"):
+        propose_bo(_observed(8), seed=0, index=0, feasible=_always,
+                   running=[(np.full(D, 0.5), "spoon")])

@@ -118,3 +118,27 @@ def test_a_scored_stone_whose_fingers_overlap_is_an_infeasible_observation(
     # candidate 2's model saw the seeds as scored, candidate 1's scored stones as infeasible
     first = [o for o in seen[-1] if o.feasible]
     assert len(first) == 2 and sum(not o.feasible for o in seen[-1]) >= 1
+
+
+@pytest.mark.slow
+def test_the_candidates_still_running_are_told_to_the_model(tmp_path, seed_policies,
+                                                            monkeypatch):  # noqa: F811
+    # with nothing new scored between two proposals, a model that did not know of the first
+    # would propose the second beside it (measured: 0.004 apart, 2 workers, search-quality)
+    from studio.search import bo
+
+    calls: list[tuple[int, list[np.ndarray]]] = []
+    propose = bo.propose_bo
+
+    def spy(observed, **kw):
+        calls.append((kw["index"], [np.asarray(v) for v, _ in kw["running"]]))
+        return propose(observed, **kw)
+
+    monkeypatch.setattr(bo, "propose_bo", spy)
+    run_search(tmp_path / "run", _config(seed_policies, **BO), worker_fn=fake_worker)
+    with RunStore.open(tmp_path / "run") as store:
+        vectors = {int(r.id): np.asarray(r.vector) for r in store.candidates().itertuples()}
+    assert [i for i, _ in calls] == sorted(vectors)
+    assert any(running for _, running in calls), calls  # the loop samples ahead of the scores
+    for i, running in calls:  # each running design is an earlier candidate's
+        assert all(any(np.allclose(v, vectors[j]) for j in vectors if j < i) for v in running)

@@ -71,6 +71,19 @@ def test_best_at_is_the_best_confirmed_design_by_a_time():
     assert search_quality.best_at(curve, 1e9)["diff"] == 7.0
 
 
+def test_candidate_spacing_counts_twins_of_earlier_candidates():
+    import numpy as np
+    import pandas as pd
+
+    d = 19
+    v = [np.zeros(d), np.full(d, 0.5), np.full(d, 0.5) + 0.01, np.zeros(d) + 0.2]
+    cands = pd.DataFrame({"id": [3, 0, 1, 2], "vector": [v[3], v[0], v[1], v[2]]})
+    got = search_quality.candidate_spacing(cands)  # by id: v0, v1, v1 + 0.01 (a twin), v0 + 0.2
+    assert got["twins"] == 1 and got["of"] == 3
+    assert got["min"] == pytest.approx(0.01 * np.sqrt(d), abs=1e-4)
+    assert search_quality.candidate_spacing(cands.iloc[:1])["min"] is None
+
+
 def test_a_spent_wall_budget_samples_no_more_candidates(tmp_path, seed_policies):  # noqa: F811
     config = _config(seed_policies, **{**FAKE, "wall_s": 1e-3})
     s = run_search(tmp_path / "run", config, worker_fn=fake_worker)

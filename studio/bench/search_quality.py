@@ -23,7 +23,10 @@ Per run it reports:
   (running chains finish, the top K is confirmed and validated) differs between runs, and a
   run whose long chain finishes in its tail would otherwise be compared over more time;
   the tail's length (`tail_s`);
-- each top design's distance from the presets.
+- each top design's distance from the presets;
+- how far apart the candidates are (`candidate_spacing`): each candidate's distance to the
+  nearest earlier one, its minimum and the count under `TWIN_DISTANCE` (a proposal made
+  beside one still running wastes a worker on the same hand).
 A plot of the curves (held-out end points marked) is written beside the JSON.
 """
 
@@ -39,9 +42,12 @@ import pandas as pd
 
 from studio.errors import SearchError
 
-__all__ = ["add_arguments", "measure_run", "run"]
+__all__ = ["add_arguments", "candidate_spacing", "measure_run", "run"]
 
 DEFAULT_PLOT = "benchmarks/results/search_quality.png"
+TWIN_DISTANCE = 0.06
+"""Normalized L2 under which two candidates count as twins (`candidate_spacing`): the GA's
+candidates, measured, were never within 0.15 of each other."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -213,9 +219,22 @@ def measure_run(store: Any) -> dict[str, Any]:
             "best_confirmed_in_budget": best_at(curve, math.inf if budget is None
                                                 else float(budget)),
             "tail_s": None if budget is None else round(max(0.0, wall - float(budget)), 1),
+            "candidate_spacing": candidate_spacing(store.candidates()),
             "top": [{"name": str(r["name"]), "auc": round(float(r["score"]), 3),
                      "distance_to_presets": distances_to_presets(r["vector"])}
                     for _, r in top.iterrows()]}
+
+
+def candidate_spacing(cands: pd.DataFrame) -> dict[str, Any]:
+    """Each candidate's normalized distance to the nearest earlier candidate (by id): the
+    smallest and how many are under `TWIN_DISTANCE`; None with fewer than two."""
+    rows = cands.sort_values("id")
+    vectors = np.vstack(rows.vector.to_list()) if len(rows) else np.zeros((0, 0))  # (C, D)
+    nearest = [float(np.min(np.linalg.norm(vectors[:k] - vectors[k], axis=1)))
+               for k in range(1, len(vectors))]
+    return {"min": round(min(nearest), 4) if nearest else None,
+            "twins": sum(d < TWIN_DISTANCE for d in nearest), "of": len(nearest),
+            "twin_distance": TWIN_DISTANCE}
 
 
 def _goals(store: Any, scored: pd.DataFrame) -> int:

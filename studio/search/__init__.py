@@ -1,5 +1,5 @@
 """Co-design search (docs/search.md): GA + policy transfer, run store, runs, executors, and a
-Bayesian-optimization proposer (`propose_bo`, not yet used by the search loop).
+Bayesian-optimization proposer (`propose_bo`, the search's `algorithm="bo"`).
 
 Start here: `run_search(DIR, SearchConfig.for_budget("quick"))` in this process, or
 `start_run(DIR, config)` for a detached run; read a run with `RunStore.open(DIR)`.

@@ -377,9 +377,9 @@ class _Search:
     def _propose_bo(self, i: int, vectors: np.ndarray
                     ) -> tuple[Proposal, Fingertip, list[dict[str, Any]]]:
         """Candidate `i` by Bayesian optimization (`studio.search.bo`) over every design the
-        run has scored (ranking score: confirmed M where there is one) and every proposal
-        found infeasible, from a sampler seeded by (seed, i): a resumed run proposes the same.
-        Its source (and both "parents") is the nearest pool design; returns the proposal, its
+        run has scored (ranking score: confirmed M where there is one), every proposal found
+        infeasible and the candidates still running (another worker's, not scored: the model
+        proposes away from them), from a sampler seeded by (seed, i). Its source (and both "parents") is the nearest pool design; returns the proposal, its
         tip and the infeasible tries to record with it."""
         from studio.search.bo import Observation, propose_bo
 
@@ -399,7 +399,10 @@ class _Search:
             tries = data.get("infeasible_tries", []) if isinstance(data, dict) else []
             seen += [Observation(np.asarray(t["vector"]), t["fingertip"], None, False)
                      for t in tries]
+        running = [(np.asarray(r.vector, dtype=float), str(r.parameters["fingertip"]))
+                   for r in cands[cands.status == "running"].itertuples()]
         out = propose_bo(seen, seed=self.config.seed, index=i, fingertip=self.config.fingertip,
+                         running=running,
                          feasible=lambda x, tip: interference(HandDesign.from_normalized(
                              x, fingertip=tip)).feasible)  # type: ignore[arg-type]
         src = nearest_source(vectors, out.vector)

@@ -2,8 +2,10 @@
 overlap as a constraint (Optuna's GPSampler), beside the GA of `operators.py`.
 
 Each call is stateless: it builds a fresh in-memory study from every design evaluated so far
-(infeasible ones with the constraint violated) and a sampler seeded by (seed, index), so a
-resumed search proposes the same design again *(ours: docs/search.md)*. The GP learns a
+(infeasible ones with the constraint violated), the designs still being evaluated as running
+trials (the sampler's batch acquisition, qLogCEI, then proposes away from them instead of
+beside them), and a sampler seeded by (seed, index), so the same inputs give the same proposal
+*(ours: docs/search.md)*. The GP learns a
 homoscedastic noise variance from the scores (M is noisy); it is not given their standard
 errors. Optuna is imported inside the calls: importing `studio.search` stays fast.
 """
@@ -83,7 +85,8 @@ class BOProposal:
 
 def propose_bo(observed: Sequence[Observation], *, seed: int, index: int,
                feasible: Callable[[np.ndarray, str], bool], fingertip: str | None = None,
-               max_tries: int = 20, n_startup: int = 5) -> BOProposal:
+               running: Sequence[tuple[np.ndarray, str]] = (), max_tries: int = 20,
+               n_startup: int = 5) -> BOProposal:
     """The design that maximizes the GP's constrained log expected improvement of M.
 
     Args:
@@ -96,6 +99,9 @@ def propose_bo(observed: Sequence[Observation], *, seed: int, index: int,
         again.
       fingertip: the fingertip of every proposal (not a dimension of the model: observations
         of any tip count alike, as the GA's pool does); None: searched, a categorical.
+      running: (vector (D,) normalized, fingertip) of each design proposed earlier and not
+        scored yet (another worker evaluates it); told to the study as running trials, so the
+        proposal is chosen for the batch of them and itself, not next to one of them.
       max_tries: proposals `feasible` may refuse before giving up.
       n_startup: below this many observations (tries included) the sampler draws uniformly
         at random instead of fitting the GP.
@@ -126,6 +132,8 @@ def propose_bo(observed: Sequence[Observation], *, seed: int, index: int,
                                             warn_independent_sampling=False)
         study = optuna.create_study(direction="maximize", sampler=sampler)
         study.add_trials([_frozen(o, distributions, fill) for o in observed])
+        study.add_trials([_running(_unit_vector(v, "running vector"), tip, distributions)
+                          for v, tip in running])
         tries: list[Observation] = []
         for _ in range(max_tries):
             trial = study.ask(distributions)
@@ -164,6 +172,19 @@ def _frozen(obs: Observation, distributions: dict[str, BaseDistribution],
     score = fill if obs.score is None else obs.score
     return create_trial(value=score, params=params, distributions=distributions,
                         constraints={_CONSTRAINT: _SATISFIED if obs.feasible else _VIOLATED})
+
+
+def _running(vector: np.ndarray, tip: str, distributions: dict[str, BaseDistribution]
+             ) -> FrozenTrial:
+    """A design under evaluation as a running trial (parameters only: no value, no
+    constraint)."""
+    from optuna.trial import TrialState, create_trial
+
+    _check_tip(tip, "running fingertip")
+    params: dict[str, object] = dict(zip(SEARCH_NAMES, vector.tolist(), strict=True))
+    if "fingertip" in distributions:
+        params["fingertip"] = tip
+    return create_trial(state=TrialState.RUNNING, params=params, distributions=distributions)
 
 
 @contextmanager
