@@ -3,6 +3,8 @@ optimization (`algorithm: bo`) and the GA's repaired children."""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 from test_search_run import FAKE, _config, fake_worker, seed_policies  # noqa: F401
@@ -13,6 +15,12 @@ from studio.search.config import SearchConfig
 from studio.search.store import RunStore
 
 BO = {**FAKE, "algorithm": "bo", "N": 4, "xi": 0.4, "q": -100.0}
+
+
+def slow_fake_worker(task, emit, should_stop):
+    """`fake_worker` after 0.5 s (module level: the local executor's processes import it)."""
+    time.sleep(0.5)
+    fake_worker(task, emit, should_stop)
 
 
 @pytest.mark.slow
@@ -135,7 +143,10 @@ def test_the_candidates_still_running_are_told_to_the_model(tmp_path, seed_polic
         return propose(observed, **kw)
 
     monkeypatch.setattr(bo, "propose_bo", spy)
-    run_search(tmp_path / "run", _config(seed_policies, **BO), worker_fn=fake_worker)
+    # two worker processes, each task a little slow: a worker frees while the other's chain
+    # still runs, and the loop proposes then
+    config = _config(seed_policies, **BO, executor="local", workers=2)
+    run_search(tmp_path / "run", config, worker_fn=slow_fake_worker)
     with RunStore.open(tmp_path / "run") as store:
         vectors = {int(r.id): np.asarray(r.vector) for r in store.candidates().itertuples()}
     assert [i for i, _ in calls] == sorted(vectors)
