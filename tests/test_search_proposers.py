@@ -129,8 +129,8 @@ def test_a_scored_stone_whose_fingers_overlap_is_an_infeasible_observation(
 
 
 @pytest.mark.slow
-def test_the_candidates_still_running_are_told_to_the_model(tmp_path, seed_policies,
-                                                            monkeypatch):  # noqa: F811
+def test_the_candidates_still_running_are_told_to_the_model(
+        tmp_path, seed_policies, monkeypatch):  # noqa: F811
     # with nothing new scored between two proposals, a model that did not know of the first
     # would propose the second beside it (measured: 0.004 apart, 2 workers, search-quality)
     from studio.search import bo

@@ -379,8 +379,9 @@ class _Search:
         """Candidate `i` by Bayesian optimization (`studio.search.bo`) over every design the
         run has scored (ranking score: confirmed M where there is one), every proposal found
         infeasible and the candidates still running (another worker's, not scored: the model
-        proposes away from them), from a sampler seeded by (seed, i). Its source (and both "parents") is the nearest pool design; returns the proposal, its
-        tip and the infeasible tries to record with it."""
+        proposes away from them), from a sampler seeded by (seed, i). Its source (and both
+        "parents") is the nearest pool design; returns the proposal, its tip and the
+        infeasible tries to record with it."""
         from studio.search.bo import Observation, propose_bo
 
         designs, cands, events = self.store.designs(), self.store.candidates(), self.store.events()
