@@ -3,6 +3,7 @@ table and the S(F) plot.
 
     .venv/bin/python scripts/expert_report.py [--designs v3,v5,v6,v7] [--goals 32] [--seed 0]
     .venv/bin/python scripts/expert_report.py --from-evaluate v5=FILE.json
+    .venv/bin/python scripts/expert_report.py --level poses --from-evaluate v5=FILE.json
     .venv/bin/python scripts/expert_report.py --tables-only
 
 For each preset this runs the full metric (18 instances x 11 forces x `goals`, seed 0) of its
@@ -16,7 +17,8 @@ scripted --json > FILE`) instead of measuring it again. Then it redraws
 `studio/policies/experts/sf_curves.png` (S(F) of every expert with a current metric file, the
 scripts dashed) and prints two Markdown tables: each expert against its script, and the
 paired differences between the presets' experts (from their per-goal M: every design plays
-the same episodes at a seed).
+the same episodes at a seed). `--level poses` does the same for the goal-pose experts
+(studio/policies/experts/poses/: metric files and the first table; no plot).
 """
 
 from __future__ import annotations
@@ -39,55 +41,62 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--goals", type=int, default=32)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--from-evaluate", action="append", default=[], metavar="NAME=FILE")
+    parser.add_argument("--level", choices=("grasp", "poses"), default="grasp",
+                        help="the experts' level: grasp (studio/policies/experts/) or poses "
+                             "(its poses/ folder)")
     parser.add_argument("--tables-only", action="store_true",
                         help="measure nothing, write nothing: print the tables of the metric "
                              "files there are")
     args = parser.parse_args(argv)
     try:
+        level = args.level
         if args.tables_only:
-            _table(_current())
-            _between(_current())
+            _table(_current(level))
+            _between(_current(level))
             return 0
         if args.from_evaluate:
             for item in args.from_evaluate:
                 name, _, file = item.partition("=")
-                _write(name, _checked(name, json.loads(Path(file).read_text("utf-8"))))
+                doc = json.loads(Path(file).read_text("utf-8"))
+                _write(name, _checked(name, doc, level), level)
         else:
             for name in args.designs.split(","):
-                _write(name, _measure(name, args.goals, args.seed))
-        docs = _current()
+                _write(name, _measure(name, args.goals, args.seed, level), level)
+        docs = _current(level)
     except (StudioError, OSError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     _table(docs)
     _between(docs)
-    _plot(docs, _policy_dir() / "sf_curves.png")
+    if level == "grasp":
+        _plot(docs, _policy_dir() / "sf_curves.png")
     return 0
 
 
-def _policy_dir() -> Path:
+def _policy_dir(level: str = "grasp") -> Path:
+    """The folder of the shipped experts of `level` (grasp: POLICY_DIR; poses: its poses/)."""
     from studio.policies.experts import POLICY_DIR
 
-    return POLICY_DIR
+    return POLICY_DIR if level == "grasp" else POLICY_DIR / level
 
 
-def _measure(name: str, goals: int, seed: int) -> dict[str, Any]:
+def _measure(name: str, goals: int, seed: int, level: str) -> dict[str, Any]:
     from studio.commands.evaluate import run
 
-    path = _policy_dir() / f"{name}.pt"
+    path = _policy_dir(level) / f"{name}.pt"
     if not path.is_file():
         raise StudioError(f"no shipped expert {path} (train one: docs/policies.md)")
     ns = argparse.Namespace(
-        design=name, policy=str(path), against="scripted", level="grasp", pose=None,
+        design=name, policy=str(path), against="scripted", level=level, pose=None,
         actuation="joint", object=None, scale=None, goals=goals, forces="11",
         force_onset=3.0, ablate=None, seed=seed, threads=None, json=True, no_progress=False)
     buf = io.StringIO()
     ns.json_stream = buf  # where print_json writes the document
     run(ns)
-    return _checked(name, json.loads(buf.getvalue()))
+    return _checked(name, json.loads(buf.getvalue()), level)
 
 
-def _checked(name: str, doc: dict[str, Any]) -> dict[str, Any]:
+def _checked(name: str, doc: dict[str, Any], level: str) -> dict[str, Any]:
     import torch
 
     from studio.task.definition import TaskConfig
@@ -95,10 +104,11 @@ def _checked(name: str, doc: dict[str, Any]) -> dict[str, Any]:
     if doc.get("design") != name or (doc.get("against") or {}).get("policy") != "scripted":
         raise StudioError(f"the document for {name} is not `studio evaluate --design {name} "
                           f"--against scripted --json`")
-    if doc.get("metric_version") != TaskConfig().metric_version:
+    version = TaskConfig(level=level).metric_version
+    if doc.get("metric_version") != version:
         raise StudioError(f"the document for {name} was measured under "
-                          f"{doc.get('metric_version')!r}, not {TaskConfig().metric_version!r}")
-    path = _policy_dir() / f"{name}.pt"
+                          f"{doc.get('metric_version')!r}, not {version!r}")
+    path = _policy_dir(level) / f"{name}.pt"
     ckpt = torch.load(path, weights_only=True)
     gate = ckpt.get("gate") or {}
     choice = (ckpt.get("grasp_choice") or {}).get("choice") or {}
@@ -107,21 +117,23 @@ def _checked(name: str, doc: dict[str, Any]) -> dict[str, Any]:
             "grasp_choice": dict(choice)}
 
 
-def _write(name: str, doc: dict[str, Any]) -> None:
-    write_bytes_atomic(_policy_dir() / f"{name}.metric.json",
+def _write(name: str, doc: dict[str, Any], level: str) -> None:
+    write_bytes_atomic(_policy_dir(level) / f"{name}.metric.json",
                        (json.dumps(doc, indent=2) + "\n").encode())
 
 
-def _current() -> list[dict[str, Any]]:
-    """The metric files of the presets measured under the current metric (with `against`)."""
+def _current(level: str = "grasp") -> list[dict[str, Any]]:
+    """The metric files of the presets at `level` measured under its current metric (with
+    `against`)."""
     from studio.task.definition import TaskConfig
 
     docs = []
     for name in PRESETS:
-        p = _policy_dir() / f"{name}.metric.json"
+        p = _policy_dir(level) / f"{name}.metric.json"
         if p.is_file():
             doc = json.loads(p.read_text("utf-8"))
-            if doc.get("metric_version") == TaskConfig().metric_version and "against" in doc:
+            if (doc.get("metric_version") == TaskConfig(level=level).metric_version
+                    and "against" in doc):
                 docs.append(doc)
     return docs
 

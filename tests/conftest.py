@@ -143,7 +143,8 @@ def _expert_copies(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
 @pytest.fixture
 def current_experts(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     """The shipped experts as if trained under the current metric (`_expert_copies`), in
-    place of `POLICY_DIR`; returns the folder. The shipped ones are older (benchmark v2)."""
+    place of `POLICY_DIR`; returns the folder: the tests that pick an expert by its metric
+    do not depend on which shipped expert is current (the reorient one is benchmark v2's)."""
     return _expert_copies(tmp_path, monkeypatch, ())
 
 
