@@ -47,8 +47,9 @@ def test_play_at_level_poses_shows_the_goal_ghost_at_the_palm_frame_goal(page, s
     select_option(page, "pose", "vertical")  # shown once the level is poses
     # At poses only the poses experts are offered (studio/policies/experts/poses/).
     experts = [o for o in player.policy_menu.options if o.startswith("expert")]
-    # (shipped under benchmark v2, so labelled as trained under an older metric)
     assert any(o.startswith("expert v5") for o in experts)
+    # both trained under poses-v3, the current metric: offered without the older-metric mark
+    assert experts and not any("older metric" in o for o in experts), experts
     assert all(Path(player._choices[o]).parent.name == "poses" for o in experts)
     select_option(page, "policy", "scripted grasp")
     root = np.asarray(physics.root.position)
