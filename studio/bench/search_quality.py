@@ -46,8 +46,8 @@ __all__ = ["add_arguments", "candidate_spacing", "measure_run", "run"]
 
 DEFAULT_PLOT = "benchmarks/results/search_quality.png"
 TWIN_DISTANCE = 0.06
-"""Normalized L2 under which two candidates count as twins (`candidate_spacing`): the GA's
-candidates, measured, were never within 0.15 of each other."""
+"""Normalized L2 under which two candidates count as twins (`candidate_spacing`); measured
+spacings: docs/results/2026-12-24-search-quality.md."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -166,9 +166,7 @@ def _frozen(obs: Observation, distributions: dict[str, BaseDistribution],
     constraint (every trial carries it: Optuna wants the same constraints on all)."""
     from optuna.trial import create_trial
 
-    params: dict[str, object] = dict(zip(SEARCH_NAMES, obs.vector.tolist(), strict=True))
-    if "fingertip" in distributions:
-        params["fingertip"] = obs.fingertip
+    params = _params(obs.vector, obs.fingertip, distributions)
     score = fill if obs.score is None else obs.score
     return create_trial(value=score, params=params, distributions=distributions,
                         constraints={_CONSTRAINT: _SATISFIED if obs.feasible else _VIOLATED})
@@ -181,10 +179,17 @@ def _running(vector: np.ndarray, tip: str, distributions: dict[str, BaseDistribu
     from optuna.trial import TrialState, create_trial
 
     _check_tip(tip, "running fingertip")
+    return create_trial(state=TrialState.RUNNING, params=_params(vector, tip, distributions),
+                        distributions=distributions)
+
+
+def _params(vector: np.ndarray, tip: str, distributions: dict[str, BaseDistribution]
+            ) -> dict[str, object]:
+    """A trial's parameters: the vector by `SEARCH_NAMES`, and the tip when searched."""
     params: dict[str, object] = dict(zip(SEARCH_NAMES, vector.tolist(), strict=True))
     if "fingertip" in distributions:
         params["fingertip"] = tip
-    return create_trial(state=TrialState.RUNNING, params=params, distributions=distributions)
+    return params
 
 
 @contextmanager
